@@ -149,6 +149,7 @@ _BATCH_HEADER = """
    so a thread that the system is slow to start costs nothing; every sample is computed
    by the same code, so the result does not depend on the thread count. */
 #include <stdlib.h>
+#include <string.h>
 #if !defined(_WIN32) || defined(__MINGW32__)
 #include <pthread.h>
 #include <sched.h>
@@ -157,6 +158,7 @@ _BATCH_HEADER = """
 #define ROCP_MAX_THREADS 64
 #define ROCP_MIN_CHUNK 64
 #define ROCP_REDO 3 /* a vector body's "evaluate these samples on the scalar code" */
+#define ROCP_NONFINITE 4 /* some output entry is NaN or inf: reported, not an error */
 {vector_type}
 typedef struct {
   const casadi_real* const* in;
@@ -181,6 +183,35 @@ static int rocp_claim(rocp_job* job, long long* k0, long long* k1) {
 static void rocp_done(rocp_job* job, int flag) {
   if (flag) __atomic_fetch_or(&job->flag, flag, __ATOMIC_RELAXED);
   __atomic_fetch_add(&job->done, 1, __ATOMIC_RELEASE);
+}
+
+/* ROCP_NONFINITE if an entry of outputs 0 .. n_out-1 of samples k0 .. k1-1 is NaN or inf
+   (exponent bits all ones: adding one to the exponent field then carries into the sign
+   bit). Integer operations only, run on each chunk while it is still in cache. */
+static int rocp_scan(const rocp_job* job, const long long* out_size, int n_out, long long k0,
+                     long long k1) {
+  const unsigned long long exp_mask = 0x7ff0000000000000ULL, exp_one = 0x0010000000000000ULL;
+  unsigned long long acc = 0, b;
+  long long e, k;
+  int i;
+  for (i = 0; i < n_out; ++i) {
+    const long long st = job->out_stride[i], sp = job->out_step[i];
+    for (e = 0; e < out_size[i]; ++e) {
+      const casadi_real* y = job->out[i] + e * sp;
+      if (st == 1) {
+        for (k = k0; k < k1; ++k) {
+          memcpy(&b, y + k, sizeof b);
+          acc |= (b & exp_mask) + exp_one;
+        }
+      } else {
+        for (k = k0; k < k1; ++k) {
+          memcpy(&b, y + k * st, sizeof b);
+          acc |= (b & exp_mask) + exp_one;
+        }
+      }
+    }
+  }
+  return (acc >> 63) ? ROCP_NONFINITE : 0;
 }
 
 static void rocp_release(rocp_job* job) {
@@ -303,7 +334,7 @@ static void* {prefix}_work_{name}(void* p) {{
   while (rocp_claim(job, &k0, &k1)) {{
     k = k0;{vector_block}
     for (; k < k1 && !flag; ++k) flag = {prefix}_one_{name}(job, &ws, k);
-    rocp_done(job, flag);
+    rocp_done(job, flag ? flag : rocp_scan(job, {prefix}_out_size_{name}, {n_out}, k0, k1));
   }}
   free(ws.iw);
   free(ws.w);
@@ -414,8 +445,9 @@ ROCP_INLINE rocp_v rocp_vcos_(rocp_v x, rocp_vi* big) {
 #define ROCP_REDO 3
 """
 
-#: Samples evaluated together by the vectorised copy of a Function (0: no vector code).
-VECTOR_LANES = 2
+#: Samples evaluated together by the vectorised copy of a Function (0: no vector code): one
+#: AVX2 register on x86-64 (the clone chosen at load time), two SSE or NEON registers else.
+VECTOR_LANES = 4
 
 _VECTOR_TYPE = """
 #define ROCP_LANES {lanes}
@@ -431,6 +463,11 @@ _TRIG = (
 typedef double rocp_v __attribute__((vector_size({nbytes})));
 typedef long long rocp_vi __attribute__((vector_size({nbytes})));
 #define ROCP_SPLAT(c) ((c) - ((rocp_v) {{0}})) /* keeps the sign of -0.0 */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define ROCP_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define ROCP_CLONES
+#endif
 """
     + _TRIG_BODY.replace("{", "{{").replace("}", "}}")
     + """
@@ -544,12 +581,16 @@ def _lane_helpers(used: set) -> str:
     return "\n".join(helpers) + "\n"
 
 
-def _vectorised(code: str, fast_name: str, vec_name: str, used: set, n_in: int, n_out: int):
+def _vectorised(
+    code: str, fast_name: str, vec_name: str, used: set, n_in: int, n_out: int, lanes: int
+):
     """C source of ``vec_name(in, in_stride, in_step, out, out_stride, out_step, k)``: the
-    body of ``fast_name`` (in ``code``) on samples k .. k+L-1 at once, L =
-    :data:`VECTOR_LANES` (GCC/Clang vector extensions), each lane loading its inputs and
-    storing its outputs in place; or None when the body holds anything but straight-line
-    arithmetic and whitelisted calls."""
+    body of ``fast_name`` (in ``code``) on samples k .. k+L-1 at once, L = ``lanes``
+    (GCC/Clang vector extensions), each lane loading its inputs and storing its outputs in
+    place; or None when the body holds anything but straight-line arithmetic and
+    whitelisted calls. On x86-64 Linux with GCC the function is cloned for AVX2 and
+    chosen when the library loads (``target_clones``; the same IEEE operations, so the
+    same bits, on any CPU)."""
     m = re.search(rf"int {fast_name}\(.*?\)\s*\{{\s*return (casadi_f\d+)\(", code)
     if m is None:
         return None
@@ -583,24 +624,26 @@ def _vectorised(code: str, fast_name: str, vec_name: str, used: set, n_in: int, 
     for i in range(n_in):
         pro += [
             f"  const casadi_real* rocp_in{i}_{lane} = in[{i}] + (k + {lane}) * in_stride[{i}];"
-            for lane in range(VECTOR_LANES)
+            for lane in range(lanes)
         ]
         pro.append(f"  const long long rocp_sin{i} = in_step[{i}];")
     for j in range(n_out):
         pro += [
             f"  casadi_real* rocp_out{j}_{lane} = out[{j}] + (k + {lane}) * out_stride[{j}];"
-            for lane in range(VECTOR_LANES)
+            for lane in range(lanes)
         ]
         pro.append(f"  const long long rocp_sout{j} = out_step[{j}];")
     pro.append("  rocp_vi rocp_big = {0};")
     body = "\n".join(pro + lines)
     return (
-        f"CASADI_SYMBOL_EXPORT int {vec_name}(const casadi_real* const* in, "
+        f"ROCP_CLONES CASADI_SYMBOL_EXPORT int {vec_name}(const casadi_real* const* in, "
         "const long long* in_stride, const long long* in_step, casadi_real* const* out, "
         f"const long long* out_stride, const long long* out_step, long long k) {{\n"
         f"{body}\n}}\n"
     )
 
+
+_NONFINITE = 4  # ROCP_NONFINITE of the batch loops: some output entry is NaN or inf
 
 _REDO_CHECK = "{ int l; for (l = 0; l < ROCP_LANES; ++l) if (rocp_big[l]) return ROCP_REDO; }"
 
@@ -657,7 +700,9 @@ def generate(functions: Mapping[str, cs.Function], *, lanes: int | None = None) 
     for name, f in dense.items():
         vec = f"{_PREFIX}_vec_{name}"
         body = (
-            _vectorised(unguarded, f"{_PREFIX}_fast_{name}", vec, used, f.n_in(), f.n_out())
+            _vectorised(
+                unguarded, f"{_PREFIX}_fast_{name}", vec, used, f.n_in(), f.n_out(), lanes
+            )
             if lanes
             else None
         )
@@ -788,6 +833,20 @@ class BatchFunction:
     ):
         """Outputs for N samples of ``arrays``; ``order="F"`` returns the (N, nnz_j) outputs
         in Fortran order (each output element contiguous over the samples)."""
+        outs, _ = self.evaluate(arrays, N, threads=threads, order=order)
+        return outs[0] if len(outs) == 1 else outs
+
+    def evaluate(
+        self,
+        arrays: Sequence[np.ndarray],
+        N: int,
+        *,
+        threads: int | None = None,
+        order: str = "C",
+    ) -> tuple[list[np.ndarray], bool]:
+        """(outputs as a list, all finite): like ``__call__``, and whether every output entry
+        is finite. The C loop scans each chunk of outputs for NaN and inf while it is still
+        in cache, so callers need not scan the arrays again."""
         ct = self._ctypes
         if len(arrays) != len(self.sizes):
             raise ValueError(f"{self.name}: expected {len(self.sizes)} inputs, got {len(arrays)}")
@@ -823,9 +882,10 @@ class BatchFunction:
         osp = (ct.c_longlong * len(outs))(
             *[o.strides[1] // 8 if o.shape[1] > 1 else 1 for o in outs]
         )
-        if self._fn(ptrs, st, sp, res, ost, osp, N, self.threads_for(N, threads)) != 0:
+        rc = self._fn(ptrs, st, sp, res, ost, osp, N, self.threads_for(N, threads))
+        if rc & ~_NONFINITE:
             raise RuntimeError(f"{self.name}: compiled evaluation failed")
-        return outs[0] if len(outs) == 1 else outs
+        return outs, not rc & _NONFINITE
 
 
 def _compile(sources: Sequence[str], so_path: Path, cc: str, flags: Sequence[str]) -> None:

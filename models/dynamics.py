@@ -350,10 +350,12 @@ class Dynamics:
             raise ValueError(f"{name}: empty batch")
         batch = self._batch.get(name) if name in self._compiled else None
         if batch is not None:
-            out = batch(arrays, N)  # (N, rows*cols), column-major per sample
+            (out,), finite = batch.evaluate(arrays, N)  # (N, rows*cols), column-major per sample
+            if not finite:  # the C loop scanned the outputs
+                self._check_result(name, out)
         else:
             out = self._mapped(name, N)(arrays)
-        self._check_result(name, out)
+            self._check_result(name, out)
         if layout == "scalar":
             return out.reshape(N)
         if layout == "vector":

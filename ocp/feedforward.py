@@ -40,7 +40,7 @@ import numpy as np
 from models.dynamics import Dynamics
 from models.validation import positive
 from ocp.reference import RuckigProfiles, freeze, model_digest, package_version, stretched
-from ocp.trajectory import Trajectory
+from ocp.trajectory import Trajectory, certify_finite
 
 TERMS = ("tau_inertial", "tau_coriolis", "tau_gravity", "tau_friction", "tau_armature")
 UNITS = {"power": "W"}
@@ -110,11 +110,17 @@ def _batch(dyn: Dynamics):
 
 def _evaluate(dyn: Dynamics, q, qd, qdd, pv, compile: bool | None) -> list[np.ndarray]:
     """[τ, *TERMS, power], each (N, n), for (N, n) float arrays; see :func:`evaluate_terms`."""
+    return _evaluate_scanned(dyn, q, qd, qdd, pv, compile)[0]
+
+
+def _evaluate_scanned(dyn: Dynamics, q, qd, qdd, pv, compile) -> tuple[list[np.ndarray], bool]:
+    """(:func:`_evaluate`'s arrays, whether they are known to be finite): the compiled loop
+    scans its outputs for NaN and inf as it goes; the VM's are not scanned (False)."""
     N = q.shape[0]
     pv = [pv] if dyn.n_p else []
     batch = _batch(dyn) if (compile is None or compile) else None
     if batch is not None:
-        return batch([q, qd, qdd, *pv], N, order="F")  # like the reference's arrays
+        return batch.evaluate([q, qd, qdd, *pv], N, order="F")  # like the reference's arrays
     f = terms_function(dyn)
     key = (id(f), N)
     fm = _MAPS.get(key)
@@ -123,7 +129,7 @@ def _evaluate(dyn: Dynamics, q, qd, qdd, pv, compile: bool | None) -> list[np.nd
         _MAPS[key] = fm
         if len(_MAPS) > 16:
             _MAPS.popitem(last=False)
-    return [np.asarray(o).T for o in fm[1](q.T, qd.T, qdd.T, *pv)]
+    return [np.asarray(o).T for o in fm[1](q.T, qd.T, qdd.T, *pv)], False
 
 
 def evaluate_terms(
@@ -223,9 +229,12 @@ def feedforward(
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:
         raise ValueError(f"feedforward: model '{dyn.name}' has no parameters, but p was given")
-    tau, *terms, power = _evaluate(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
-    for a in (tau, *terms, power):  # ours alone: the Trajectory shares them, no copies
+    outs, finite = _evaluate_scanned(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
+    for a in outs:  # ours alone: the Trajectory shares them, no copies
         freeze(a)
+    if finite:  # scanned by the compiled loop: the Trajectory need not scan them again
+        certify_finite(*outs)
+    tau, *terms, power = outs
     robot = dyn.robot
     extra = {k: v for k, v in traj.extra.items() if k not in (*TERMS, "power")}
     extra.update(zip(TERMS, terms))

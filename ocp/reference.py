@@ -272,6 +272,15 @@ class RuckigProfiles:
         q *= x
         q += rep(2)  # p
 
+    def bounded(self, t: np.ndarray) -> bool:
+        """True when :meth:`evaluate` at times ``t`` cannot overflow, which proves its
+        results finite without scanning them: every coefficient is finite and
+        |x|³·|j| and the sums of four such terms stay far below the float64 range."""
+        C = self._tables()
+        big = float(np.max(np.abs(C))) if C.size else 0.0
+        span = float(np.max(np.abs(t))) if np.size(t) else 0.0
+        return bool(span + big + 1.0 < 1e74)  # 8·(1e74)⁴ < 1e300; NaN or inf compare False
+
     def __call__(self, t) -> dict[str, np.ndarray]:
         q, qd, qdd, jerk = self.evaluate(t)
         return {"q": q, "qd": qd, "qdd": qdd, "jerk": jerk}
@@ -464,13 +473,15 @@ def _common(fn, n, robot, v_max, a_max, j_max, sync, rate, minimum_duration):
 
 
 def _build(fn, trs, names, robot, rate, meta) -> Any:
-    from ocp.trajectory import Trajectory, joint_units_of
+    from ocp.trajectory import Trajectory, certify_finite, joint_units_of
 
     prof = RuckigProfiles(trs)
     t = sample_times(prof.duration, rate)
     q, qd, qdd, jerk = prof.evaluate(t)
     for a in (t, q, qd, qdd, jerk):  # ours alone: the Trajectory shares them, no copies
         freeze(a)
+    if prof.bounded(t):  # finite coefficients and times: the polynomials are finite
+        certify_finite(q, qd, qdd, jerk)
     meta = {
         "source": f"ruckig ({fn})",
         "duration": prof.duration,

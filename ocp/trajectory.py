@@ -82,6 +82,16 @@ def _check_finite(field: str, a: np.ndarray, names=None) -> None:
         _CHECKED[id(a)] = a
 
 
+def certify_finite(*arrays: np.ndarray) -> None:
+    """Record that ``arrays`` are known to be finite (their producer proved it, e.g. the
+    compiled batch loops scan their outputs), so that a Trajectory holding them does not
+    scan them again. Only frozen arrays (read-only, and every array they view) are
+    recorded; others are scanned as usual."""
+    for a in arrays:
+        if _frozen(a):
+            _CHECKED[id(a)] = a
+
+
 def _float_array(value) -> np.ndarray:
     return value if _frozen(value) else np.array(value, dtype=float)
 

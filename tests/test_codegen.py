@@ -12,7 +12,7 @@ import pytest
 
 import models
 from models import codegen
-from models.dynamics import DEFAULT_COMPILED
+from models.dynamics import DEFAULT_COMPILED, NonFiniteResult
 from tests import robots
 
 
@@ -311,3 +311,40 @@ def test_batch_sin_cos_kernels_are_within_2_ulp_of_libm(cache, monkeypatch):
         )
     odd = batches["trig"]([xs[1:, None]], xs.size - 1, threads=1)
     assert np.array_equal(odd, got[1:], equal_nan=True)
+
+
+def test_batch_loops_report_nonfinite_outputs(cache, monkeypatch):
+    """The C loop scans its outputs for NaN and inf (any layout, any thread count), so that
+    callers can skip their own scan; a non-finite entry anywhere is reported."""
+    import casadi as cs
+
+    monkeypatch.setattr(codegen, "MIN_THREAD_WORK", 1)
+    x = cs.SX.sym("x", 2)
+    f = cs.Function("recip", [x], [1 / x, cs.vertcat(x[0] * x[1], cs.exp(x[1]))])
+    _, batches = codegen.compile_functions({"recip": f}, cache_dir=cache)
+    b = batches["recip"]
+    N = 3001
+    X = np.linspace(1.0, 2.0, 2 * N).reshape(N, 2)
+    for threads in (1, 2):
+        for order in ("C", "F"):
+            outs, finite = b.evaluate([X], N, threads=threads, order=order)
+            assert finite
+            np.testing.assert_allclose(outs[0], 1 / X, rtol=1e-15)
+            for k, (i, value) in enumerate([(0, 0.0), (N - 1, 0.0), (N // 2, np.nan)]):
+                bad = X.copy()
+                bad[i, k % 2] = value
+                outs, finite = b.evaluate([bad], N, threads=threads, order=order)
+                assert not finite, (threads, order, i, value)
+                assert not np.isfinite(outs[0][i, k % 2])
+            huge = X.copy()
+            huge[7, 1] = 800.0  # exp overflows in the second output only
+            assert not b.evaluate([huge], N, threads=threads, order=order)[1]
+
+
+def test_nonfinite_compiled_result_raises(panda_pair):
+    robot, _, compiled = panda_pair
+    q = np.zeros((50, robot.n_dof))
+    qd = q.copy()
+    qd[31] = 1e200  # the centrifugal terms (q̇²) overflow at sample 31
+    with pytest.raises(NonFiniteResult, match="sample 31"):
+        compiled.inverse_dynamics(q, qd, q)

@@ -446,3 +446,26 @@ def test_track_nominal_model_believes_the_table_parameters():
     assert same.max.max() < 1e-5
     lighter = ocp.track(dyn, table, gains, p=[0.0])  # the plant lost its payload
     assert lighter.max.max() > 100 * same.max.max()
+
+
+def test_proven_finite_arrays_are_not_scanned_again(panda_table, monkeypatch):
+    """The reference's polynomials (finite, bounded coefficients) and the compiled loop's
+    outputs (scanned in C) are certified finite; a Trajectory holding them skips its scan,
+    while any other array is still scanned."""
+    from ocp import trajectory
+
+    ref, table = panda_table
+    tr = table.trajectory
+    for a in (ref.q, ref.qd, ref.qdd, ref.extra["jerk"], tr.tau, tr.extra["power"]):
+        assert trajectory._CHECKED.get(id(a)) is a
+    assert ref.interpolation.bounded(ref.t)
+    assert not ref.interpolation.bounded(np.array([0.0, 1e80]))
+    scanned = []
+    monkeypatch.setattr(trajectory, "first_nonfinite", lambda *a, **k: scanned.append(a[0]))
+    ocp.Trajectory(tr.t, tr.q, tr.qd, tr.qdd, tr.tau, extra=dict(tr.extra))
+    assert scanned == []
+    bad = np.array(tr.tau)  # a writable copy: scanned, and a NaN in it is named
+    bad[3, 1] = np.nan
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="tau contains NaN or inf.*sample 3"):
+        ocp.Trajectory(tr.t, tr.q, tau=bad)
