@@ -700,9 +700,7 @@ def generate(functions: Mapping[str, cs.Function], *, lanes: int | None = None) 
     for name, f in dense.items():
         vec = f"{_PREFIX}_vec_{name}"
         body = (
-            _vectorised(
-                unguarded, f"{_PREFIX}_fast_{name}", vec, used, f.n_in(), f.n_out(), lanes
-            )
+            _vectorised(unguarded, f"{_PREFIX}_fast_{name}", vec, used, f.n_in(), f.n_out(), lanes)
             if lanes
             else None
         )
