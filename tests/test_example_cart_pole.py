@@ -12,9 +12,8 @@ def test_cart_pole_example(tmp_path, capsys):
     spec.loader.exec_module(mod)
     res = mod.main(tmp_path)
     assert res["success"]
-    assert (
-        55.0 < res["cost"] < 62.0
-    )  # HS, Radau and trapezoidal agree near 58.8 (tests/test_ocp_solve.py)
+    # HS, Radau and trapezoidal agree near 58.8 (tests/test_ocp_solve.py)
+    assert 55.0 < res["cost"] < 62.0
     assert res["deviation"] < 1e-2
     costs = res["costs"]
     assert all(c is not None for c in costs.values())
