@@ -46,6 +46,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -932,32 +933,56 @@ def library_path(
     for fl in flags:
         if not isinstance(fl, str):
             raise ValueError(f"compile: flags must be strings, got {fl!r}")
+    for lanes in dict.fromkeys((VECTOR_LANES, 0)):  # vector code needs GCC/Clang extensions
+        try:
+            return _cached_library(generate(functions, lanes=lanes), cache_dir, flags)
+        except CompilerUnavailable:
+            if lanes == 0 or not VECTOR_LANES:
+                raise  # else try again with plain scalar code
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _cached_library(sources: Sequence[str], cache_dir, flags: tuple[str, ...]) -> Path:
+    """The cached shared library built from C ``sources``, compiled if it is not there yet
+    (keyed by the sources, CasADi version, machine, compiler and flags)."""
     directory = prepare_cache(cache_dir)
     cc = _compiler()
-    for lanes in dict.fromkeys((VECTOR_LANES, 0)):  # vector code needs GCC/Clang extensions
-        sources = generate(functions, lanes=lanes)
-        key = "\n".join(
-            [
-                cs.__version__,
-                platform.machine(),
-                _compiler_identity(cc),
-                shlex.join(flags),
-                shlex.join(LINK_FLAGS),
-                *sources,
-            ]
-        )
-        digest = hashlib.sha256(key.encode()).hexdigest()[:32]
-        so_path = directory / f"{_PREFIX}-{digest}.so"
-        if not so_path.exists():
-            try:
-                _compile(sources, so_path, cc, flags)
-            except CompilerUnavailable:
-                if lanes == 0 or not VECTOR_LANES:
-                    raise
-                continue  # try again with plain scalar code
-        _check_private(so_path, "file")
-        return so_path
-    raise AssertionError("unreachable")  # pragma: no cover
+    key = "\n".join(
+        [
+            cs.__version__,
+            platform.machine(),
+            _compiler_identity(cc),
+            shlex.join(flags),
+            shlex.join(LINK_FLAGS),
+            *sources,
+        ]
+    )
+    digest = hashlib.sha256(key.encode()).hexdigest()[:32]
+    so_path = directory / f"{_PREFIX}-{digest}.so"
+    if not so_path.exists():
+        _compile(sources, so_path, cc, flags)
+    _check_private(so_path, "file")
+    return so_path
+
+
+_SOURCES: dict[str, Any] = {}
+
+
+def load_source(code: str, *, cache_dir: str | os.PathLike | None = None):
+    """A hand-written C kernel ``code`` compiled once (cached per user like the generated
+    code, with the same safety checks) and loaded with :mod:`ctypes`; the ``ctypes.CDLL``,
+    or None without a working C compiler (the caller then uses its numpy path). Loaded
+    libraries are remembered per process."""
+    import ctypes
+
+    key = (code, str(cache_dir))
+    if key not in _SOURCES:
+        try:
+            path = _cached_library([code], cache_dir, tuple(DEFAULT_FLAGS))
+            _SOURCES[key] = ctypes.CDLL(str(path))
+        except CompilerUnavailable:
+            _SOURCES[key] = None
+    return _SOURCES[key]
 
 
 def compile_functions(
@@ -1007,5 +1032,6 @@ __all__ = [
     "default_threads",
     "generate",
     "library_path",
+    "load_source",
     "prepare_cache",
 ]

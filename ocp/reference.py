@@ -196,6 +196,34 @@ class RuckigProfiles:
         np.clip(E[:, 3:10], E[:, 2:3], after, out=E[:, 3:10])
         return E
 
+    def _runs(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pieces of :meth:`_tables` as runs of the sorted times ``t`` (M,), for the C
+        kernel: (R, 3) int64 rows (first sample, end sample, joint) and (R, 7) coefficients
+        (segment start, offset₁, offset₂, p, v, a, j); local time
+        x = ((t − start) − offset₁) − offset₂, the numpy path's subtractions."""
+        M, n = t.size, self.n_dof
+        C = self._tables()
+        S = len(self.ends)
+        rows = np.concatenate([[0], np.searchsorted(t, self.ends[:-1], side="left"), [M]])
+        idx, coef = [], []
+        for s in range(S):
+            r0, r1 = int(rows[s]), int(rows[s + 1])
+            if r1 <= r0:
+                continue
+            tl = t[r0:r1] - self.starts[s] if s else t[r0:r1]
+            E = self._edges(s, tl) + r0  # (n, 12) global rows where each piece begins
+            run = np.empty((n, 11, 3), dtype=np.int64)
+            run[..., 0], run[..., 1] = E[:, :-1], E[:, 1:]
+            run[..., 2] = np.arange(n)[:, None]
+            c = np.empty((n, 11, 7))
+            c[..., 0] = self.starts[s] if s else 0.0
+            c[..., 1:] = np.moveaxis(C[:6, s], 0, -1)  # offset₁, offset₂, p, v, a, j
+            idx.append(run.reshape(-1, 3))
+            coef.append(c.reshape(-1, 7))
+        if not idx:
+            return np.zeros((0, 3), dtype=np.int64), np.zeros((0, 7))
+        return np.concatenate(idx), np.concatenate(coef)
+
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(q, q̇, q̈, q⃛) at times ``t`` (M,) [s]; each (M, n).
 
@@ -213,8 +241,32 @@ class RuckigProfiles:
         if M > 1 and not np.all(t[1:] >= t[:-1]):
             order = np.argsort(t, kind="stable")
             t = t[order]
-        C = self._tables()
         block = np.empty((4, n, M))  # q, q̇, q̈, q⃛ joint-major: one allocation
+        kernel = _kernel()
+        if kernel is not None and M:
+            t = np.ascontiguousarray(t)
+            idx, coef = self._runs(t)
+            kernel(
+                t.ctypes.data,
+                idx.ctypes.data,
+                coef.ctypes.data,
+                idx.shape[0],
+                block.ctypes.data,
+                n,
+                M,
+            )
+        else:
+            self._evaluate_numpy(t, block)
+        if order is not None:
+            sorted_block = block
+            block = np.empty_like(sorted_block)
+            block[:, :, order] = sorted_block
+        return tuple(block[k].T for k in range(4))
+
+    def _evaluate_numpy(self, t: np.ndarray, block: np.ndarray) -> None:
+        """:meth:`evaluate` at sorted times ``t`` into ``block`` (4, n, M), in numpy."""
+        M = t.size
+        C = self._tables()
         # segment s holds the samples with ends[s-1] <= t < ends[s] (the last one the rest)
         S = len(self.ends)
         rows = np.concatenate([[0], np.searchsorted(t, self.ends[:-1], side="left"), [M]])
@@ -227,11 +279,6 @@ class RuckigProfiles:
                 jobs.append((s, tl, counts, r0, r1))
         for job in jobs:  # (numpy on two threads by joint groups was slower: the GIL)
             self._segment(C, block, *job, slice(None))
-        if order is not None:
-            sorted_block = block
-            block = np.empty_like(sorted_block)
-            block[:, :, order] = sorted_block
-        return tuple(block[k].T for k in range(4))
 
     @staticmethod
     def _segment(C, block, s: int, tl, counts, r0: int, r1: int, joints: slice) -> None:
@@ -287,6 +334,55 @@ class RuckigProfiles:
 
     def __repr__(self) -> str:
         return f"RuckigProfiles(n_dof={self.n_dof}, segments={len(self.durations)}, duration={self.duration:.6g} s)"
+
+
+# The pieces of RuckigProfiles in C: the same IEEE operations in the same order as the
+# numpy path (and ruckig's at_time), so the same bits; one pass writing q, q̇, q̈, q⃛.
+_KERNEL_SOURCE = r"""
+void rocp_ruckig_eval(const double* t, const long long* run, const double* coef,
+                      long long n_runs, double* block, long long n, long long M) {
+  double* q = block;
+  double* qd = block + n * M;
+  double* qdd = block + 2 * n * M;
+  double* jerk = block + 3 * n * M;
+  long long r, k;
+  for (r = 0; r < n_runs; ++r) {
+    const long long k0 = run[3 * r], k1 = run[3 * r + 1], d = run[3 * r + 2];
+    const double* c = coef + 7 * r;
+    const double start = c[0], o1 = c[1], o2 = c[2], p = c[3], v = c[4], a = c[5], j = c[6];
+    const double ha = a * 0.5;
+    for (k = k0; k < k1; ++k) {
+      const double x = ((t[k] - start) - o1) - o2;
+      const double xj = x * j;
+      const long long e = d * M + k;
+      qdd[e] = xj + a;
+      qd[e] = (xj * 0.5 + a) * x + v;
+      q[e] = ((xj / 6 + ha) * x + v) * x + p;
+      jerk[e] = j;
+    }
+  }
+}
+"""
+
+
+@functools.lru_cache(maxsize=1)
+def _kernel():
+    """``rocp_ruckig_eval`` compiled (cached per user), or None without a C compiler."""
+    try:
+        from models.codegen import load_source
+    except ImportError:  # pragma: no cover - a models package without code generation
+        return None
+    lib = load_source(_KERNEL_SOURCE)
+    if lib is None:
+        return None
+    import ctypes
+
+    fn = lib.rocp_ruckig_eval
+    fn.restype = None
+    fn.argtypes = (
+        [ctypes.c_void_p] * 3 + [ctypes.c_longlong, ctypes.c_void_p] + [ctypes.c_longlong] * 2
+    )
+    return fn
 
 
 def sample_times(duration: float, rate: float) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import socket
 
 import numpy as np
@@ -111,6 +112,33 @@ def test_vectorised_profiles_match_at_time():
         brakes += any(p.brake.duration > 0 for p in tr.profiles[0])
     assert checked > 100 and brakes > 20
     assert worst <= 1e-12
+
+
+def test_compiled_and_numpy_profiles_agree_to_the_bit():
+    """The C kernel (used when a compiler is there) and the numpy path (without one) make
+    the same bits, brakes and chained segments included, for unsorted times too."""
+    reference_module = importlib.import_module("ocp.reference")
+
+    rng = np.random.default_rng(11)
+    assert reference_module._kernel() is not None  # the CI machine has a compiler
+    trs = [tr for tr in (_random_ruckig(rng, SYNCS[k % 4]) for k in range(60)) if tr]
+    by_n: dict = {}
+    for tr in trs:
+        by_n.setdefault(tr.degrees_of_freedom, []).append(tr)
+    brakes = 0
+    for group in by_n.values():
+        for prof in (RuckigProfiles(group[:1]), RuckigProfiles(group)):
+            ts = rng.uniform(-0.1, prof.duration * 1.05, 3000)  # unsorted, beyond both ends
+            got = prof.evaluate(ts)
+            block = np.empty((4, prof.n_dof, ts.size))
+            order = np.argsort(ts, kind="stable")
+            prof._evaluate_numpy(ts[order], block)
+            for k in range(4):
+                want = np.empty_like(block[k].T)
+                want[order] = block[k].T
+                assert np.array_equal(got[k], want), k
+            brakes += int(np.any(prof.brake_duration > 0))
+    assert brakes > 3
 
 
 def test_jerk_is_derivative_of_acceleration():
