@@ -472,18 +472,16 @@ class TorqueTable:
             tr = self.trajectory
             power = tr.extra.get("power")
             out = {}
-            buf = None  # one |x| buffer for the three (fresh memory costs page faults)
             cols = np.arange(tr.n_dof)
             for key, data in (
                 ("torque", tr.tau),
                 ("power", tr.tau * tr.qd if power is None else power),
                 ("velocity", tr.qd),
-            ):
-                if buf is None or buf.strides != data.strides:
-                    buf = np.empty_like(data)
-                a = np.abs(data, out=buf)
-                i = np.argmax(a, axis=0)
-                out[key] = a[i, cols]
+            ):  # the largest and the smallest entry: two reads, no |x| array to write
+                hi, lo = np.argmax(data, axis=0), np.argmin(data, axis=0)
+                top, bottom = data[hi, cols], -data[lo, cols]
+                i = np.where(bottom > top, lo, hi)  # the first of equals: the maximum's
+                out[key] = np.maximum(top, bottom)
                 out[f"t_{key}"] = tr.t[i]
             self._peaks = out  # the trajectory's arrays are read-only: computed once
         return {k: v.copy() for k, v in self._peaks.items()}

@@ -605,8 +605,9 @@ def simulate(
         plugins; rtol/atol apply to cvodes and idas) or ``"rk4"`` (fixed step).
     rtol, atol : relative and absolute tolerances of the adaptive plugins.
     hold : ``"linear"`` or ``"zoh"``, how a torque Trajectory is held between its samples.
-    max_step : largest integration step [s]; the grid (t plus the torque's sample times) is
-        refined to respect it. For rk4 the default step is the output spacing.
+    max_step : largest integration step [s]: cvodes and idas cap their internal steps
+        (``max_step_size``); the other methods refine their grid (t plus the torque's sample
+        times) to respect it. For rk4 the default step is the output spacing.
     p : plant parameters (``dyn.parameter_names``) as vector or dict; defaults otherwise.
     options : extra CasADi integrator options (merged over :data:`DEFAULT_OPTIONS`).
     compiled : run the rk4 step as generated C code (compiled once, cached per user by
@@ -700,8 +701,8 @@ def simulate(
 
     # ---- integration grid and per-interval coefficient table U (nu, M)
     knots = st.tau_traj.t if st.kind == "trajectory" else None
-    step_cap = max_step
-    grid, idx = _integration_grid(t, knots, step_cap)
+    adaptive = method in ("cvodes", "idas")  # they cap their own steps (max_step_size)
+    grid, idx = _integration_grid(t, knots, None if adaptive else max_step)
     M = grid.size
     H = np.diff(grid)
     table = st.kind in ("constant", "trajectory", "callable")
@@ -729,8 +730,10 @@ def simulate(
     U = np.vstack(cols) if cols else np.zeros((0, M))
 
     opts = {**DEFAULT_OPTIONS.get(method, {}), **(options or {})}
-    if method in ("cvodes", "idas"):
+    if adaptive:
         opts = {"abstol": atol, "reltol": rtol, **_QUIET, **opts}
+        if max_step is not None:
+            opts.setdefault("max_step_size", max_step)
     elif method in PLUGINS:
         opts = {"show_eval_warnings": False, **opts}
 

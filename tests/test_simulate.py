@@ -58,8 +58,14 @@ def test_passive_energy_is_conserved(request, which, q0):
     tr = simulate(dyn, q0, 0.0, t, method="cvodes", rtol=1e-10, atol=1e-12)
     drift_k, drift_e0 = _energy_drift(dyn, tr)
     assert drift_k < 1e-8, (drift_k, drift_e0)
-    assert drift_e0 < 3e-8  # CVODES drifts ~100-250 rtol; relative to |E(0)| it is marginal
+    assert drift_e0 < 3e-8  # CVODES drifts ~100-250 rtol when its steps span many samples
     assert tr.meta["method"] == "cvodes" and tr.meta["rtol"] == 1e-10
+    # internal steps capped at the 1 ms output spacing: below 1e-8 on either scale
+    # (measured: 2R 7.6e-10 and 4.0e-9 of |E(0)|, chain7 1.6e-9 and 4.4e-9)
+    capped = simulate(dyn, q0, 0.0, t, method="cvodes", rtol=1e-10, atol=1e-12, max_step=1e-3)
+    drift_k, drift_e0 = _energy_drift(dyn, capped)
+    assert drift_k < 1e-8 and drift_e0 < 1e-8, (drift_k, drift_e0)
+    assert capped.meta["max_step"] == 1e-3
     # the arm really moved (energy exchanged between K and P)
     assert dyn.kinetic_energy(tr.q, tr.qd).max() > 1.0
 
