@@ -8,12 +8,17 @@ Kd = 20/s, perfect model) tracking smooth sinusoids, output at 1 kHz (issue 3, a
   via ``dyn.compile()``/models.codegen; warm = second run in the process);
 * scipy:  ``solve_ivp(RK45)`` with ``pin.crba``/``pin.rnea`` for the controller and
   ``pin.aba`` for the dynamics in a Python right-hand side, ``t_eval`` at 1 kHz, run
-  (a) like for like, steps of at most 1 ms (``max_step=1e-3``), and
-  (b) adaptive steps at rtol = 1e-8, atol = 1e-10.
+  (a) like for like: the same 10 s at 1 kHz, steps of at most 1 ms (``max_step=1e-3``);
+      this is the comparison of the goal (issue 3: ours <= 0.1 x scipy+Pinocchio);
+  (b) for context, adaptive steps at rtol = 1e-8, atol = 1e-10: about 1,000 steps
+      instead of 10,000, so 5,936 right-hand sides instead of our 40,000, and 100-300x
+      less accurate than ours (see the tracking errors and the final-state difference).
+      Its ratio is the price of our extra accuracy, not of our speed per evaluation,
+      which the line "per right-hand side" compares directly.
 
-Prints the wall times, their ratios (goal: ours <= 0.1 x scipy+Pinocchio), the max
-difference of the final state, and each side's max tracking error. Timings are the best of
-a few repeats (the machine may be shared).
+Prints the wall times, their ratios, the max difference of the final state, and each
+side's max tracking error. Timings are the best of a few repeats (the machine may be
+shared).
 
 Run:  python benchmarks/simulate_vs_scipy.py
 """
@@ -131,12 +136,21 @@ def main() -> None:
             f"  scipy {label:<31}: {wall * 1e3:8.1f} ms ({ncalls} RHS calls)   max tracking error"
             f" {track:.2e} rad   final-state max |ours - scipy| = {diff:.2e}"
         )
-    for label, (wall, _, _) in results.items():
+    ours_rhs = 4 * (t.size - 1)  # rk4: four right-hand sides per step
+    for label, (wall, ncalls, _) in results.items():
         ratio = warm / wall
-        verdict = "meets" if ratio <= GOAL else "misses"
+        if label.startswith("(a)"):
+            verdict = f"goal <= {GOAL}: {'met' if ratio <= GOAL else 'NOT met'}"
+        else:
+            verdict = "context, not the goal: fewer, less accurate steps"
         print(
-            f"  ratio ours/scipy {label:<31}: {ratio:.3f} warm, {cold / wall:.3f} cold"
-            f"  ({verdict} the goal <= {GOAL})"
+            f"  ratio ours/scipy {label:<31}: {ratio:.3f} warm, {cold / wall:.3f} cold  ({verdict})"
+        )
+    for label, (wall, ncalls, _) in results.items():
+        per_ours, per_scipy = warm / ours_rhs, wall / ncalls
+        print(
+            f"  per right-hand side, ours {per_ours * 1e6:.2f} µs vs scipy {label[:3]} "
+            f"{per_scipy * 1e6:.1f} µs: ratio {per_ours / per_scipy:.3f}"
         )
 
 

@@ -532,6 +532,21 @@ def _warm_plotting() -> None:
     _png(fig)
 
 
+def _locality_order(tasks: list, workers: int) -> list:
+    """``tasks`` (in sweep order) cut into ``workers`` contiguous blocks and interleaved,
+    odd blocks reversed: [0, n-1, 1, n-2, ...] for two workers. The pool hands tasks out
+    first come, first served, so each worker mostly takes the next neighbour of its
+    previous case (whose solution warm-starts the next solve), while a worker that falls
+    behind on expensive cases is helped by the others (the blocks meet where the work
+    balances)."""
+    blocks = [list(b) for b in np.array_split(np.arange(len(tasks)), workers) if b.size]
+    blocks = [b if i % 2 == 0 else b[::-1] for i, b in enumerate(blocks)]
+    order = []
+    for k in range(max(map(len, blocks), default=0)):
+        order += [b[k] for b in blocks if k < len(b)]
+    return [tasks[i] for i in order]
+
+
 def _iter_local(tasks, workers: int):
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
@@ -562,7 +577,7 @@ def _iter_local(tasks, workers: int):
     else:
         ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_case, t) for t in tasks]
+        futures = [pool.submit(run_case, t) for t in _locality_order(tasks, workers)]
         for f in as_completed(futures):
             yield f.result()
 

@@ -260,3 +260,14 @@ def test_default_experiment_cli(tmp_path):
         assert (d / f).is_file(), f
     s = json.loads((d / "summary.json").read_text())
     assert s["status"] == "ok" and s["feedforward"]["ok"] is True
+
+
+def test_locality_order_interleaves_contiguous_blocks():
+    from ocp.experiments import _locality_order
+
+    tasks = list(range(10))
+    assert _locality_order(tasks, 2) == [0, 9, 1, 8, 2, 7, 3, 6, 4, 5]
+    assert _locality_order(tasks, 3) == [0, 6, 7, 1, 5, 8, 2, 4, 9, 3]
+    for n in range(0, 12):
+        for w in range(1, 5):
+            assert sorted(_locality_order(list(range(n)), w)) == list(range(n))
