@@ -137,7 +137,7 @@ def main() -> None:
             f" {track:.2e} rad   final-state max |ours - scipy| = {diff:.2e}"
         )
     ours_rhs = 4 * (t.size - 1)  # rk4: four right-hand sides per step
-    for label, (wall, ncalls, _) in results.items():
+    for label, (wall, _, _) in results.items():
         ratio = warm / wall
         if label.startswith("(a)"):
             verdict = f"goal <= {GOAL}: {'met' if ratio <= GOAL else 'NOT met'}"
