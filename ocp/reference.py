@@ -369,10 +369,16 @@ void rocp_ruckig_eval(const double* t, const long long* run, const double* coef,
 def _kernel():
     """``rocp_ruckig_eval`` compiled (cached per user), or None without a C compiler."""
     try:
-        from models.codegen import load_source
+        from models.codegen import UnsafeCacheError, load_source
     except ImportError:  # pragma: no cover - a models package without code generation
         return None
-    lib = load_source(_KERNEL_SOURCE)
+    try:
+        lib = load_source(_KERNEL_SOURCE)
+    except (UnsafeCacheError, OSError) as e:  # the numpy path gives the same bits
+        import warnings
+
+        warnings.warn(f"ruckig profiles evaluated in numpy: {e}", RuntimeWarning, 3)
+        return None
     if lib is None:
         return None
     import ctypes

@@ -393,3 +393,24 @@ def test_sampling_is_order_free_and_arrays_are_shared_read_only():
     copies = [Trajectory(tr.t, w), Trajectory(tr.t, view)]
     w[0, 0] = 99.0
     assert all(c.q[0, 0] == tr.q[0, 0] for c in copies)
+
+
+def test_unsafe_cache_falls_back_to_numpy_with_a_warning(monkeypatch):
+    from models import codegen
+
+    reference_module = importlib.import_module("ocp.reference")
+    want = ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0, rate=100.0)
+
+    def unsafe(*a, **k):
+        raise codegen.UnsafeCacheError("cache directory /x is writable by group or others")
+
+    monkeypatch.setattr(codegen, "load_source", unsafe)
+    reference_module._kernel.cache_clear()
+    try:
+        with pytest.warns(RuntimeWarning, match="numpy: cache directory"):
+            assert reference_module._kernel() is None
+        got = ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0, rate=100.0)
+    finally:
+        reference_module._kernel.cache_clear()
+    for k in ("q", "qd", "qdd"):
+        assert np.array_equal(getattr(got, k), getattr(want, k))
