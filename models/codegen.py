@@ -464,7 +464,7 @@ _TRIG = (
 typedef double rocp_v __attribute__((vector_size({nbytes})));
 typedef long long rocp_vi __attribute__((vector_size({nbytes})));
 #define ROCP_SPLAT(c) ((c) - ((rocp_v) {{0}})) /* keeps the sign of -0.0 */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__)
 #define ROCP_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define ROCP_CLONES
@@ -589,7 +589,7 @@ def _vectorised(
     body of ``fast_name`` (in ``code``) on samples k .. k+L-1 at once, L = ``lanes``
     (GCC/Clang vector extensions), each lane loading its inputs and storing its outputs in
     place; or None when the body holds anything but straight-line arithmetic and
-    whitelisted calls. On x86-64 Linux with GCC the function is cloned for AVX2 and
+    whitelisted calls. On x86-64 with GCC and glibc the function is cloned for AVX2 and
     chosen when the library loads (``target_clones``; the same IEEE operations, so the
     same bits, on any CPU)."""
     m = re.search(rf"int {fast_name}\(.*?\)\s*\{{\s*return (casadi_f\d+)\(", code)
