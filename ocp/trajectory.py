@@ -74,8 +74,9 @@ _CHECKED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
 def _check_finite(field: str, a: np.ndarray, names=None) -> None:
-    """first_nonfinite, skipped for a frozen array that passed before."""
-    if _CHECKED.get(id(a)) is a:
+    """first_nonfinite, skipped for a frozen array that passed before (and is still frozen:
+    an array made writable again is scanned again)."""
+    if _CHECKED.get(id(a)) is a and _frozen(a):
         return
     first_nonfinite(field, a, names)
     if _frozen(a):
@@ -203,7 +204,7 @@ class Trajectory:
                 raise ValueError(
                     f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}"
                 )
-            if _CHECKED.get(id(a)) is not a:
+            if _CHECKED.get(id(a)) is not a or not _frozen(a):
                 first_nonfinite(f"Trajectory: extra '{k}'", a.reshape(N, -1))
             a.setflags(write=False)
             if _frozen(a):

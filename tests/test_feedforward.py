@@ -469,3 +469,10 @@ def test_proven_finite_arrays_are_not_scanned_again(panda_table, monkeypatch):
     monkeypatch.undo()
     with pytest.raises(ValueError, match="tau contains NaN or inf.*sample 3"):
         ocp.Trajectory(tr.t, tr.q, tau=bad)
+    thawed = np.array(tr.tau)
+    thawed.setflags(write=False)
+    ocp.trajectory.certify_finite(thawed)
+    thawed.setflags(write=True)  # writable again: the certificate no longer holds
+    thawed[0, 0] = np.inf
+    with pytest.raises(ValueError, match="tau contains NaN or inf"):
+        ocp.Trajectory(tr.t, tr.q, tau=thawed)
