@@ -240,7 +240,7 @@ static int rocp_parallel(void* (*work)(void*), void* (*thread)(void*),
   job->out_stride = out_stride;
   job->out_step = out_step;
   job->N = N;
-  job->chunk = n_threads > 1 ? N / (8 * (long long) n_threads) : N;
+  job->chunk = N / (8 * (long long) n_threads); /* serial too: each chunk scanned in cache */
   if (job->chunk < ROCP_MIN_CHUNK) job->chunk = ROCP_MIN_CHUNK;
   job->n_chunks = (N + job->chunk - 1) / job->chunk;
   job->next = job->done = 0;

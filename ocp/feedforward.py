@@ -480,7 +480,8 @@ class TorqueTable:
             ):  # the largest and the smallest entry: two reads, no |x| array to write
                 hi, lo = np.argmax(data, axis=0), np.argmin(data, axis=0)
                 top, bottom = data[hi, cols], -data[lo, cols]
-                i = np.where(bottom > top, lo, hi)  # the first of equals: the maximum's
+                i = np.where(bottom > top, lo, hi)
+                i = np.where(bottom == top, np.minimum(lo, hi), i)  # a tie: the first sample
                 out[key] = np.maximum(top, bottom)
                 out[f"t_{key}"] = tr.t[i]
             self._peaks = out  # the trajectory's arrays are read-only: computed once

@@ -321,10 +321,10 @@ class RuckigProfiles:
 
     def bounded(self, t: np.ndarray) -> bool:
         """True when :meth:`evaluate` at times ``t`` cannot overflow, which proves its
-        results finite without scanning them: every coefficient is finite and
-        |x|³·|j| and the sums of four such terms stay far below the float64 range."""
+        results finite without scanning them: every coefficient and segment start is finite
+        and |x|³·|j| and the sums of four such terms stay far below the float64 range."""
         C = self._tables()
-        big = float(np.max(np.abs(C))) if C.size else 0.0
+        big = float(np.max(np.abs(np.concatenate([C.ravel(), self.starts]))))  # NaN stays NaN
         span = float(np.max(np.abs(t))) if np.size(t) else 0.0
         return bool(span + big + 1.0 < 1e74)  # 8·(1e74)⁴ < 1e300; NaN or inf compare False
 

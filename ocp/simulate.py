@@ -605,9 +605,10 @@ def simulate(
         plugins; rtol/atol apply to cvodes and idas) or ``"rk4"`` (fixed step).
     rtol, atol : relative and absolute tolerances of the adaptive plugins.
     hold : ``"linear"`` or ``"zoh"``, how a torque Trajectory is held between its samples.
-    max_step : largest integration step [s]: cvodes and idas cap their internal steps
-        (``max_step_size``); the other methods refine their grid (t plus the torque's sample
-        times) to respect it. For rk4 the default step is the output spacing.
+    max_step : largest integration step [s]: the grid (t plus the torque's sample times) is
+        refined to respect it, and cvodes and idas also cap their internal steps to it
+        (``max_step_size``; a callable torque's per-interval integrators excepted). For rk4
+        the default step is the output spacing.
     p : plant parameters (``dyn.parameter_names``) as vector or dict; defaults otherwise.
     options : extra CasADi integrator options (merged over :data:`DEFAULT_OPTIONS`).
     compiled : run the rk4 step as generated C code (compiled once, cached per user by
@@ -701,8 +702,8 @@ def simulate(
 
     # ---- integration grid and per-interval coefficient table U (nu, M)
     knots = st.tau_traj.t if st.kind == "trajectory" else None
-    adaptive = method in ("cvodes", "idas")  # they cap their own steps (max_step_size)
-    grid, idx = _integration_grid(t, knots, None if adaptive else max_step)
+    adaptive = method in ("cvodes", "idas")
+    grid, idx = _integration_grid(t, knots, max_step)
     M = grid.size
     H = np.diff(grid)
     table = st.kind in ("constant", "trajectory", "callable")
@@ -732,8 +733,8 @@ def simulate(
     opts = {**DEFAULT_OPTIONS.get(method, {}), **(options or {})}
     if adaptive:
         opts = {"abstol": atol, "reltol": rtol, **_QUIET, **opts}
-        if max_step is not None:
-            opts.setdefault("max_step_size", max_step)
+        if max_step is not None and st.kind != "callable":  # (that path runs in s ∈ [0, 1])
+            opts.setdefault("max_step_size", max_step)  # their internal steps too
     elif method in PLUGINS:
         opts = {"show_eval_warnings": False, **opts}
 

@@ -3,6 +3,7 @@ exports and closed-loop tracking."""
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 import subprocess
@@ -460,6 +461,9 @@ def test_proven_finite_arrays_are_not_scanned_again(panda_table, monkeypatch):
         assert trajectory._CHECKED.get(id(a)) is a
     assert ref.interpolation.bounded(ref.t)
     assert not ref.interpolation.bounded(np.array([0.0, 1e80]))
+    odd = copy.copy(ref.interpolation)
+    odd.starts = np.array([np.nan])  # a segment start enters every local time
+    assert not odd.bounded(ref.t)
     scanned = []
     monkeypatch.setattr(trajectory, "first_nonfinite", lambda *a, **k: scanned.append(a[0]))
     ocp.Trajectory(tr.t, tr.q, tr.qd, tr.qdd, tr.tau, extra=dict(tr.extra))
@@ -476,3 +480,12 @@ def test_proven_finite_arrays_are_not_scanned_again(panda_table, monkeypatch):
     thawed[0, 0] = np.inf
     with pytest.raises(ValueError, match="tau contains NaN or inf"):
         ocp.Trajectory(tr.t, tr.q, tau=thawed)
+
+
+def test_peak_time_of_a_tie_is_the_first_sample():
+    t = np.arange(5.0)
+    tau = np.array([[0.0], [-5.0], [1.0], [5.0], [0.0]])
+    zeros = np.zeros_like(tau)
+    tr = ocp.Trajectory(t, zeros, zeros, zeros, tau, extra={k: zeros for k in TERMS})
+    pk = TorqueTable(tr).peaks
+    assert pk["torque"][0] == 5.0 and pk["t_torque"][0] == 1.0

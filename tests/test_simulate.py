@@ -646,3 +646,20 @@ def test_rk4_chunks_are_seamless(two_r, monkeypatch):
     whole = simulate(two_r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)
     np.testing.assert_array_equal(chunked.q, whole.q)
     np.testing.assert_array_equal(chunked.qd, whole.qd)
+
+
+def test_max_step_caps_adaptive_steps_on_long_output_intervals(two_r):
+    """max_step both refines the grid and caps cvodes/idas steps, so a long output interval
+    is no reason to run out of steps, and a callable torque is held per max_step."""
+    for method in ("cvodes", "idas"):
+        tr = simulate(two_r, [0.3, -0.2], 0.0, [0.0, 1.0], method=method, max_step=1e-4)
+        ref = simulate(two_r, [0.3, -0.2], 0.0, np.linspace(0, 1, 1001), method=method)
+        np.testing.assert_allclose(tr.q[-1], ref.q[-1], atol=1e-6)
+    calls = []
+
+    def feedback(t, q, qd):
+        calls.append(t)
+        return -np.asarray(qd)
+
+    simulate(two_r, [0.3, -0.2], 0.0, [0.0, 0.5, 1.0], torque=feedback, max_step=1e-2)
+    assert len(calls) >= 100  # zero-order held per 10 ms step, not per output interval
