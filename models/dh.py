@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from models.description import Joint, Limits, Link, Robot
-from models.spatial import matrix_to_rpy, rot_x, rot_z
+from models.spatial import homogeneous, matrix_to_rpy, rot_x, rot_z
 
 
 @dataclass(frozen=True)
@@ -68,15 +68,6 @@ def _row(i: int, r) -> DHRow:
     return r
 
 
-def _T(R=None, p=None):
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    if p is not None:
-        T[:3, 3] = p
-    return T
-
-
 def _split(T):
     R = T[:3, :3].copy()
     R[np.abs(R) < 1e-15] = 0.0
@@ -114,12 +105,16 @@ def from_dh(
         if convention == "standard":
             # A_i = Rz(θ+q) Tz(d) Tx(a) Rx(α) (revolute) or Rz(θ) Tz(d+q) Tx(a) Rx(α)
             # (prismatic). The joint frame is where q acts; `post` leads on to DH frame i.
-            origin = pre @ _T(rot_z(r.theta))
+            origin = pre @ homogeneous(rot_z(r.theta))
             if r.type == "revolute":
-                post = _T(p=[0, 0, r.d]) @ _T(p=[r.a, 0, 0]) @ _T(rot_x(r.alpha))
+                post = (
+                    homogeneous(p=[0, 0, r.d])
+                    @ homogeneous(p=[r.a, 0, 0])
+                    @ homogeneous(rot_x(r.alpha))
+                )
             else:
-                origin = origin @ _T(p=[0, 0, r.d])
-                post = _T(p=[r.a, 0, 0]) @ _T(rot_x(r.alpha))
+                origin = origin @ homogeneous(p=[0, 0, r.d])
+                post = homogeneous(p=[r.a, 0, 0]) @ homogeneous(rot_x(r.alpha))
             # inertial data are given in DH frame i = joint frame · post
             Rp, pp = post[:3, :3], post[:3, 3]
             com_j = Rp @ com + pp
@@ -129,10 +124,10 @@ def from_dh(
             # A_i = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i+q) Tz(d_i); link i's frame is the joint frame
             origin = (
                 pre
-                @ _T(rot_x(r.alpha))
-                @ _T(p=[r.a, 0, 0])
-                @ _T(rot_z(r.theta))
-                @ _T(p=[0, 0, r.d])
+                @ homogeneous(rot_x(r.alpha))
+                @ homogeneous(p=[r.a, 0, 0])
+                @ homogeneous(rot_z(r.theta))
+                @ homogeneous(p=[0, 0, r.d])
             )
             com_j, inertia_j = com, inertia
             pre = np.eye(4)

@@ -49,12 +49,20 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     return np.array([roll, pitch, yaw])
 
 
+def homogeneous(R=None, p=None) -> np.ndarray:
+    """(4, 4) transform of rotation ``R`` (3, 3) (identity if None) and translation ``p``
+    (3,) [m] (zero if None)."""
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    if p is not None:
+        T[:3, 3] = p
+    return T
+
+
 def transform(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
     """xyz [m] and rpy [rad] -> (4, 4) homogeneous transform."""
-    T = np.eye(4)
-    T[:3, :3] = rpy_to_matrix(rpy)
-    T[:3, 3] = np.asarray(xyz, dtype=float)
-    return T
+    return homogeneous(rpy_to_matrix(rpy), np.asarray(xyz, dtype=float))
 
 
 def axis_angle(axis, angle):

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from models.description import Joint, Limits, Link, Robot
-from models.spatial import axis_angle, matrix_to_rpy, rpy_to_matrix
+from models.spatial import axis_angle, homogeneous, matrix_to_rpy, rpy_to_matrix, transform
 
 _MOVING = ("revolute", "continuous", "prismatic")
 _MAX_BYTES = 64 * 1024 * 1024
@@ -110,15 +110,6 @@ def _read_urdf(root, source: str):
 
 
 # ---------------------------------------------------------------------------- geometry
-def _T(xyz=None, R=None) -> np.ndarray:
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    if xyz is not None:
-        T[:3, 3] = xyz
-    return T
-
-
 def _origin(obj) -> tuple[np.ndarray, np.ndarray]:
     o = getattr(obj, "origin", None)
     xyz = np.zeros(3) if o is None or o.xyz is None else np.asarray(o.xyz, dtype=float)
@@ -173,13 +164,13 @@ def _merge(parts: list[tuple[np.ndarray, _Body]]) -> tuple[float, np.ndarray, np
 def _joint_motion(j, value: float) -> np.ndarray:
     """T_origin · motion(value) of a URDF joint locked at ``value``."""
     xyz, rpy = _origin(j)
-    T = _T(xyz, rpy_to_matrix(rpy))
+    T = transform(xyz, rpy)
     if j.type == "fixed" or value == 0.0:
         return T
     axis = _axis(j)
     if j.type == "prismatic":
-        return T @ _T(axis * value)
-    return T @ _T(R=axis_angle(axis, value))
+        return T @ homogeneous(p=axis * value)
+    return T @ homogeneous(R=axis_angle(axis, value))
 
 
 def _axis(j) -> np.ndarray:
@@ -409,7 +400,7 @@ def from_urdf(
         xyz, rpy = _origin(j)
         _finite(f"joint '{j.name}' origin", np.concatenate([xyz, rpy]))
         if has_prefix:
-            T = prefix @ _T(xyz, rpy_to_matrix(rpy))
+            T = prefix @ transform(xyz, rpy)
             xyz, rpy = T[:3, 3].copy(), matrix_to_rpy(T[:3, :3])
         viscous, coulomb = _friction(j)
         lim = _limits(j, raw_joints.get(j.name))
