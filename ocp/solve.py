@@ -493,6 +493,18 @@ def solve(
         problem=problem, method=method, formulation=formulation, solver=solver, options=options
     )
 
+    def failed(status: str, message: str, stats: dict) -> Solution:
+        return Solution(
+            **common,
+            success=False,
+            status=status,
+            message=message,
+            cost=float("nan"),
+            iterations=0,
+            stats=stats,
+            trajectory=None,
+        )
+
     key = structure_key(problem, method, formulation, solver, options)
     tr = _CACHE.get(key)
     cached = tr is not None
@@ -504,15 +516,10 @@ def solve(
             if bad is not None:
                 raise bad from None
             first = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
-            return Solution(
-                **common,
-                success=False,
-                status="build_failed",
-                message=f"could not build the {solver} NLP for this problem: {first}",
-                cost=float("nan"),
-                iterations=0,
-                stats={"build_time": 0.0, "cached": False},
-                trajectory=None,
+            return failed(
+                "build_failed",
+                f"could not build the {solver} NLP for this problem: {first}",
+                {"build_time": 0.0, "cached": False},
             )
         _CACHE[key] = tr
         if len(_CACHE) > CACHE_SIZE:
@@ -535,19 +542,14 @@ def solve(
             _CACHE.pop(key, None)
             raise bad from None
         msg = str(e).strip().splitlines()[-1] if str(e).strip() else "solver error"
-        return Solution(
-            **common,
-            success=False,
-            status="solver_error",
-            message=f"the {solver} solver stopped with an error: {msg}",
-            cost=float("nan"),
-            iterations=0,
-            stats={
+        return failed(
+            "solver_error",
+            f"the {solver} solver stopped with an error: {msg}",
+            {
                 "build_time": build_time,
                 "cached": cached,
                 "solve_time": time.perf_counter() - t0,
             },
-            trajectory=None,
         )
     solve_time = time.perf_counter() - t0
     st = tr.solver.stats()
