@@ -73,7 +73,6 @@ def test_infeasible_case_recorded_others_succeed(tmp_path):
 
 
 def test_cli_exit_code_1_on_failed_case(tmp_path):
-    import tomllib  # noqa: F401  (spec written as TOML below)
 
     text = """
 name = "inf"
