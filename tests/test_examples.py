@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.test_lecture_2r import lecture_terms
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -31,23 +33,7 @@ def test_lecture_2r_example_prints_the_lecture_torques():
     q, qd, qdd, tau = (_vector(k, out) for k in ("q", "qd", "qdd", "tau"))
     np.testing.assert_allclose(q, [np.pi / 6, np.pi / 4], rtol=1e-7)
     # the lecture's closed form with m1 = m2 = 1 kg, L1 = L2 = 1 m, g = 9.81 m/s²
-    m1 = m2 = L1 = L2 = 1.0
-    g = 9.81
-    (t1, t2), (w1, w2), (a1, a2) = q, qd, qdd
-    C1, C2, S2, C12 = np.cos(t1), np.cos(t2), np.sin(t2), np.cos(t1 + t2)
-    tau1 = (
-        (m1 * L1**2 + m2 * L1**2 + m2 * L2**2 + 2 * m2 * L1 * L2 * C2) * a1
-        + (m2 * L2**2 + m2 * L1 * L2 * C2) * a2
-        - 2 * m2 * L1 * L2 * S2 * w1 * w2
-        - m2 * L1 * L2 * S2 * w2**2
-        + g * (m1 * L1 + m2 * L1) * C1
-        + g * m2 * L2 * C12
-    )
-    tau2 = (
-        (m2 * L2**2 + m2 * L1 * L2 * C2) * a1
-        + m2 * L2**2 * a2
-        + m2 * L1 * L2 * S2 * w1**2
-        + g * m2 * L2 * C12
-    )
+    terms1, terms2 = lecture_terms(1.0, 1.0, 1.0, 1.0, 9.81, q[None], qd[None], qdd[None])
+    tau1, tau2 = terms1.sum(axis=1)[0], terms2.sum(axis=1)[0]
     np.testing.assert_allclose(tau, [tau1, tau2], rtol=1e-7)  # numpy prints 8 digits
     assert "N*m" in out
