@@ -12,6 +12,7 @@ Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is p
 from __future__ import annotations
 
 import argparse
+import gc
 import inspect
 import json
 import sys
@@ -382,7 +383,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def _entry() -> int:
     try:
-        return main()
+        code = main()
+        # Everything is written and closed. Exempt the live objects from the collections
+        # at interpreter shutdown, which would otherwise take ~0.13 s walking CasADi and
+        # matplotlib objects that the OS reclaims anyway.
+        gc.freeze()
+        return code
     except BrokenPipeError:  # e.g. `ocp show ... | head`
         import os
 
