@@ -382,33 +382,43 @@ def _unit(robot, i) -> str:
 
 
 def diagnose(problem: Problem) -> list[str]:
-    """Plain-words reasons a problem may be infeasible (cheap checks, no solve)."""
+    """Plain-words reasons a problem may be infeasible (cheap checks, no solve): the
+    definite ones first (a joint that must move faster than its velocity limit allows),
+    then observations that make a problem hard without making it infeasible (a torque
+    limit below the gravity torque at a boundary pose, where the arm can pass at rest
+    but not stay)."""
+    definite, notes = _diagnose(problem)
+    return definite + notes
+
+
+def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
     dyn = problem.dyn
     robot = problem.robot
     lim = problem.limits
     names = robot.joint_names
     act = robot.actuated
-    issues = []
+    definite, notes = [], []
     pkw = {"p": problem.p} if dyn.n_p else {}
+    if not problem.free_T:
+        q0, qT = problem.q0, problem.qT
+        d = np.abs(qT - q0)
+        for i in np.flatnonzero(np.isfinite(d) & (d > lim["velocity"] * problem.T)):
+            definite.append(
+                f"joint '{names[i]}' must move {d[i]:.4g} in T = {problem.T:.4g} s, more than its "
+                f"velocity limit {lim['velocity'][i]:.4g} allows"
+            )
     for label, q in (("q0", problem.q0), ("qT", problem.qT)):
         if np.isnan(q).any():
             continue
         g = dyn.gravity(q, **pkw)
         for i in np.flatnonzero(act & (np.abs(g) > lim["effort"])):
             u = _unit(robot, i)
-            issues.append(
-                f"joint '{names[i]}' torque limit {lim['effort'][i]:.4g} {u} cannot hold the arm "
-                f"against gravity at {label} (needs {abs(g[i]):.4g} {u})"
+            notes.append(
+                f"joint '{names[i]}' torque limit {lim['effort'][i]:.4g} {u} is below the gravity "
+                f"torque at {label} ({abs(g[i]):.4g} {u}): the arm can pass {label} at rest but "
+                "not stay there"
             )
-    if not problem.free_T:
-        q0, qT = problem.q0, problem.qT
-        d = np.abs(qT - q0)
-        for i in np.flatnonzero(np.isfinite(d) & (d > lim["velocity"] * problem.T)):
-            issues.append(
-                f"joint '{names[i]}' must move {d[i]:.4g} in T = {problem.T:.4g} s, more than its "
-                f"velocity limit {lim['velocity'][i]:.4g} allows"
-            )
-    return issues
+    return definite, notes
 
 
 def _message(problem, solver, status, success, iterations) -> str:
@@ -420,19 +430,20 @@ def _message(problem, solver, status, success, iterations) -> str:
     else:
         words = "infeasible" if status.startswith("SOLVER_RET_INFEASIBLE") else "not solved"
         tag = f"fatrop: {status}, {iterations} iterations"
-    issues = diagnose(problem)
+    definite, notes = _diagnose(problem)
+    note = f"; note: {'; '.join(notes)}" if notes else ""
     if words == "infeasible":
-        if issues:
-            return f"infeasible: {'; '.join(issues)} ({tag})"
+        if definite:
+            return f"infeasible: {'; '.join(definite)} ({tag}){note}"
         hint = (
             f"; with the horizon fixed at T = {problem.T:.4g} s it may be too short for the "
             "torque limits, try a longer T or a free horizon T=(T_min, T_max)"
             if not problem.free_T
             else ""
         )
-        return f"infeasible: no motion satisfies the limits and constraints ({tag}){hint}"
-    extra = f"; possible cause: {'; '.join(issues)}" if issues else ""
-    return f"{words} ({tag}){extra}"
+        return f"infeasible: no motion satisfies the limits and constraints ({tag}){hint}{note}"
+    extra = f"; possible cause: {'; '.join(definite)}" if definite else ""
+    return f"{words} ({tag}){extra}{note}"
 
 
 def _stats_timings(st: dict) -> tuple[float, dict]:

@@ -151,10 +151,32 @@ def test_infeasible_gravity_message_names_the_joint(arm):
     pr = ocp.Problem(arm, T=2.0, q0=[0.0, 0.0], qT=[PI / 2, 0.0], limits={"effort": [30.0, 5.0]})
     sol = ocp.solve(pr, ocp.HermiteSimpson(20))
     assert not sol.success
+    # Not a proof of infeasibility (the arm may pass q0 at rest), so a note after the hint.
+    assert sol.message.startswith("infeasible: no motion satisfies")
     assert (
-        "joint 'joint2' torque limit 5 N·m cannot hold the arm against gravity at q0" in sol.message
+        "note: joint 'joint2' torque limit 5 N·m is below the gravity torque at q0" in sol.message
     )
     assert any("joint2" in issue for issue in solve_module.diagnose(pr))
+
+
+def test_gravity_note_is_not_called_the_cause(arm):
+    """A torque limit below the gravity torque at qT does not make a problem infeasible:
+    the arm can arrive at rest with q̈(T) ≠ 0 (review finding). A solvable such problem
+    succeeds, and a short horizon's failure blames the horizon first."""
+    lim = {"effort": 15.0}
+    qT = [PI / 6, PI / 3]
+    g = arm.gravity(np.array(qT))
+    assert np.abs(g).max() > 15.0  # the note's premise holds
+    ok = ocp.solve(
+        ocp.Problem(arm, T=2.0, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
+    )
+    assert ok.success and np.max(np.abs(ok.trajectory.tau)) <= 15.0 + 1e-6
+    short = ocp.solve(
+        ocp.Problem(arm, T=0.05, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
+    )
+    assert not short.success
+    assert "T = 0.05 s it may be too short" in short.message
+    assert short.message.index("too short") < short.message.index("note: joint")
 
 
 def test_not_converged_is_a_result(arm):
