@@ -19,6 +19,7 @@ import json
 import os
 import platform
 import shutil
+import signal
 import sys
 import time
 import traceback
@@ -66,9 +67,28 @@ def _canonical(obj) -> str:
     return json.dumps(obj, sort_keys=True, default=_json_default, separators=(",", ":"))
 
 
+def _file_digest(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:  # reported when the case builds its model
+        return f"unreadable:{path}"
+
+
+def _model_identity(model: dict) -> dict:
+    """The model section with a URDF path replaced by the file's content hash: editing
+    the file changes the case, moving the project folder does not."""
+    if "urdf" not in model:
+        return model
+    m = {k: v for k, v in model.items() if k != "urdf"}
+    m["urdf_sha256"] = _file_digest(model["urdf"])
+    return m
+
+
 def case_id(resolved: dict) -> str:
-    """Hash of a case's resolved spec (model, task, outputs)."""
+    """Hash of a case's resolved spec (model, task, outputs); a URDF counts by content."""
     core = {k: resolved.get(k) for k in ("model", "task", "outputs", "seed")}
+    if isinstance(core["model"], dict):
+        core["model"] = _model_identity(core["model"])
     return hashlib.sha256(_canonical(core).encode()).hexdigest()[:12]
 
 
@@ -96,7 +116,7 @@ _SOLUTIONS: dict[str, Any] = {}
 
 
 def _model_key(model: dict) -> str:
-    m = {k: v for k, v in model.items() if k != "payload_mass"}
+    m = {k: v for k, v in _model_identity(model).items() if k != "payload_mass"}
     m["has_payload"] = "payload_mass" in model
     return _canonical(m)
 
@@ -148,6 +168,10 @@ def _p_of(dyn, model: dict):
         if "payload_mass" in model
         else None
     )
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and np.isfinite(v) else None
 
 
 def _free(v):
@@ -238,7 +262,10 @@ def _run_solve(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: d
     t0 = time.perf_counter()
     cached = _SOLUTIONS.get(key)
     if cached is not None:
-        sol = cached.resolve(T=T, p=p, limits=limits, **boundary)
+        # Same NLP, new parameters, and the same initial guess as a fresh solve (the
+        # straight line): a case's result depends on the case alone, not on which case
+        # its worker solved before.
+        sol = cached.resolve(T=T, p=p, limits=limits, initial_guess=None, **boundary)
         summary["rebuilt"] = False
     else:
         problem = ocp.Problem(dyn, T=T, objective=o["objective"], limits=limits, p=p, **boundary)
@@ -261,12 +288,14 @@ def _run_solve(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: d
         status=STATUS_OK if sol.success else "failed",
         solver_status=str(sol.status),
         message=sol.message,
-        cost=float(sol.cost) if sol.cost is not None and np.isfinite(sol.cost) else None,
+        cost=_finite(sol.cost) if sol.success else None,  # a failed case has no cost
         iterations=int(sol.iterations) if sol.iterations is not None else None,
         build_time=float(sol.stats.get("build_time", 0.0)),
         solve_time=float(sol.stats.get("solve_time", 0.0)),
         T=float(sol.trajectory.duration) if sol.trajectory is not None else None,
     )
+    if not sol.success:
+        summary["last_iterate_cost"] = _finite(sol.cost)
     if not sol.success or sol.trajectory is None:
         return
     traj = sol.trajectory
@@ -384,6 +413,32 @@ def _track(dyn, model: dict, o: dict, reference) -> dict:
     return {"controller": "computed_torque", "payload_error": err, **sim.meta["tracking_error"]}
 
 
+def _held(reference, t: np.ndarray):
+    """``reference`` on the grid ``t`` (n_t,), holding its final state once it has ended
+    (a set-point after the motion), as a controller's reference does."""
+    from ocp.trajectory import Trajectory
+
+    inside = t <= reference.t[-1]
+    s = reference.sample(t[inside]) if inside.any() else None
+    n_hold = int((~inside).sum())
+    end = reference.sample(reference.t[-1:])
+
+    def stack(name: str, zero: bool) -> np.ndarray:
+        last = np.zeros_like(getattr(end, name)) if zero else getattr(end, name)
+        parts = ([getattr(s, name)] if s is not None else []) + [np.repeat(last, n_hold, 0)]
+        return np.concatenate(parts)
+
+    return Trajectory(
+        t,
+        q=stack("q", False),
+        qd=stack("qd", True),
+        qdd=stack("qdd", True),
+        joint_names=reference.joint_names,
+        joint_units=reference.joint_units,
+        meta=dict(reference.meta),
+    )
+
+
 def _run_simulate(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict) -> None:
     import ocp
 
@@ -416,6 +471,7 @@ def _run_simulate(dyn, model: dict, o: dict, outputs: dict, summary: dict, files
             j_max=r.get("j_max", 10.0),
             dyn=dyn,
         )
+        reference = _held(reference, t)
         kw["reference"] = reference
     t0 = time.perf_counter()
     sim = ocp.simulate(
@@ -442,20 +498,41 @@ def _run_simulate(dyn, model: dict, o: dict, outputs: dict, summary: dict, files
 _RUNNERS = {"solve": _run_solve, "feedforward": _run_feedforward, "simulate": _run_simulate}
 
 
-def run_case(task: CaseTask) -> CaseOutcome:
-    """Run one case in this process. Never raises: errors become a failed outcome."""
-    resolved = task.resolved
-    kind = resolved["task"]["kind"]
-    summary: dict = {
+def _new_summary(task: CaseTask) -> dict:
+    return {
         "case_id": task.case_id,
         "parameters": task.overrides,
-        "task": kind,
+        "task": task.resolved["task"]["kind"],
         "status": "failed",
         "message": "",
         "cost": None,
         "started": datetime.now(timezone.utc).isoformat(),
         "worker_pid": os.getpid(),
     }
+
+
+def _outcome(task: CaseTask, summary: dict, files: dict, elapsed: float) -> CaseOutcome:
+    summary["elapsed"] = elapsed
+    summary["finished"] = datetime.now(timezone.utc).isoformat()
+    summary["spec"] = task.resolved
+    files["summary.json"] = json.dumps(
+        _json_safe(summary), indent=2, default=_json_default
+    ).encode()
+    return CaseOutcome(task.case_id, _json_safe(summary), files)
+
+
+def _error_outcome(task: CaseTask, message: str) -> CaseOutcome:
+    """A case that ended without a result of its own (its worker died, say)."""
+    summary = _new_summary(task)
+    summary.update(status="error", message=message, worker_pid=None)
+    return _outcome(task, summary, {}, 0.0)
+
+
+def run_case(task: CaseTask) -> CaseOutcome:
+    """Run one case in this process. Never raises: errors become a failed outcome."""
+    resolved = task.resolved
+    kind = resolved["task"]["kind"]
+    summary = _new_summary(task)
     files: dict = {}
     t0 = time.perf_counter()
     try:
@@ -468,13 +545,7 @@ def run_case(task: CaseTask) -> CaseOutcome:
         summary["message"] = f"{type(e).__name__}: {e}"
         summary["traceback"] = traceback.format_exc(limit=8)
         files = {}
-    summary["elapsed"] = time.perf_counter() - t0
-    summary["finished"] = datetime.now(timezone.utc).isoformat()
-    summary["spec"] = resolved
-    files["summary.json"] = json.dumps(
-        _json_safe(summary), indent=2, default=_json_default
-    ).encode()
-    return CaseOutcome(task.case_id, _json_safe(summary), files)
+    return _outcome(task, summary, files, time.perf_counter() - t0)
 
 
 # ---------------------------------------------------------------------- driver side
@@ -532,54 +603,173 @@ def _warm_plotting() -> None:
     _png(fig)
 
 
-def _locality_order(tasks: list, workers: int) -> list:
-    """``tasks`` (in sweep order) cut into ``workers`` contiguous blocks and interleaved,
-    odd blocks reversed: [0, n-1, 1, n-2, ...] for two workers. The pool hands tasks out
-    first come, first served, so each worker mostly takes the next neighbour of its
-    previous case (whose solution warm-starts the next solve), while a worker that falls
-    behind on expensive cases is helped by the others (the blocks meet where the work
-    balances)."""
-    blocks = [list(b) for b in np.array_split(np.arange(len(tasks)), workers) if b.size]
-    blocks = [b if i % 2 == 0 else b[::-1] for i, b in enumerate(blocks)]
-    order = []
-    for k in range(max(map(len, blocks), default=0)):
-        order += [b[k] for b in blocks if k < len(b)]
-    return [tasks[i] for i in order]
+# ---------------------------------------------------------------------- local workers
+_MARKERS: Path | None = None  # in a pool worker: where it notes the case it is running
+
+
+def _init_worker(markers: str | None, parent: int) -> None:
+    """Start-up of a local worker process: it dies with the parent (Linux), leaves Ctrl-C
+    to the parent, and (in a pool) notes each case before running it, so that the case
+    of a worker that dies can be told apart."""
+    global _MARKERS
+    _MARKERS = Path(markers) if markers else None
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before that took effect
+        os._exit(1)
+
+
+def _run_marked(task: CaseTask) -> CaseOutcome:
+    if _MARKERS is not None:
+        tmp = _MARKERS / f"{os.getpid()}.tmp"
+        tmp.write_text(task.case_id)
+        os.replace(tmp, _MARKERS / str(os.getpid()))
+    return run_case(task)
+
+
+def _run_isolated_entry(task: CaseTask, conn, parent: int) -> None:
+    _init_worker(None, parent)
+    conn.send(run_case(task))
+    conn.close()
+
+
+def _run_isolated(task: CaseTask, ctx) -> CaseOutcome:
+    """``task`` alone in a fresh process; a death there is the case's own."""
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_run_isolated_entry, args=(task, send, os.getpid()), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        try:
+            outcome = recv.recv()
+        except EOFError:
+            outcome = None
+        proc.join()
+    except BaseException:
+        proc.kill()
+        raise
+    finally:
+        recv.close()
+    if outcome is not None:
+        return outcome
+    code = proc.exitcode
+    how = f"signal {signal.Signals(-code).name}" if code and code < 0 else f"exit code {code}"
+    return _error_outcome(
+        task,
+        f"the worker process died while running this case ({how}: killed, out of memory "
+        "or a crash in native code)",
+    )
+
+
+def _kill_workers(pool) -> None:
+    kill = getattr(pool, "kill_workers", None)  # Python >= 3.14
+    if kill is not None:
+        kill()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.kill()
+        except (OSError, ValueError):
+            pass
+
+
+def _fork_context(tasks):
+    import multiprocessing as mp
+
+    if not sys.platform.startswith("linux"):
+        return mp.get_context("spawn")
+    # Forked workers inherit what the parent imported: import the heavy modules once here.
+    import importlib
+
+    for mod in (
+        "ocp.solve",
+        "ocp.transcription",
+        "ocp.feedforward",
+        "ocp.simulate",
+        "ocp.plotting",
+    ):
+        importlib.import_module(mod)
+    _warm_plotting()
+    for t in tasks:  # models are cheap to derive; the children inherit them
+        try:
+            build_dynamics(t.resolved["model"])
+        except Exception:  # reported by the case itself
+            pass
+    return mp.get_context("fork")
 
 
 def _iter_local(tasks, workers: int):
+    """Outcomes of ``tasks`` on ``workers`` local processes, as they finish.
+
+    A worker that dies (killed, out of memory, a crash in native code) breaks the pool:
+    the cases it and its peers were running are then re-run one by one in fresh
+    processes, a case that dies again is recorded as an error, and the rest go on in a
+    new pool."""
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
             yield run_case(t)
         return
-    import multiprocessing as mp
+    import tempfile
     from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
 
-    if sys.platform.startswith("linux"):
-        # Forked workers inherit what the parent imported: import the heavy modules once here.
-        import importlib
-
-        for mod in (
-            "ocp.solve",
-            "ocp.transcription",
-            "ocp.feedforward",
-            "ocp.simulate",
-            "ocp.plotting",
-        ):
-            importlib.import_module(mod)
-        _warm_plotting()
-        for t in tasks:  # models are cheap to derive; the children inherit them
+    ctx = _fork_context(tasks)
+    pending = {t.case_id: t for t in tasks}
+    fruitless = 0
+    while pending:
+        markers = Path(tempfile.mkdtemp(prefix="ocp-workers-"))
+        broken = False
+        try:
+            pool = ProcessPoolExecutor(
+                max_workers=min(workers, len(pending)),
+                mp_context=ctx,
+                initializer=_init_worker,
+                initargs=(str(markers), os.getpid()),
+            )
             try:
-                build_dynamics(t.resolved["model"])
-            except Exception:  # reported by the case itself
-                pass
-        ctx = mp.get_context("fork")
-    else:
-        ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_case, t) for t in _locality_order(tasks, workers)]
-        for f in as_completed(futures):
-            yield f.result()
+                futures = {pool.submit(_run_marked, t): t for t in pending.values()}
+                for f in as_completed(futures):
+                    try:
+                        outcome = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        break
+                    except Exception as e:  # e.g. an outcome that cannot be pickled
+                        outcome = _error_outcome(futures[f], f"{type(e).__name__}: {e}")
+                    del pending[futures[f].case_id]
+                    yield outcome
+            except BaseException:  # Ctrl-C, or the consumer stopped: stop the workers
+                _kill_workers(pool)
+                raise
+            finally:
+                pool.shutdown(wait=True, cancel_futures=True)
+            if not broken:
+                continue
+            for f, t in futures.items():  # finished before the break was noticed
+                if t.case_id in pending and f.done() and not f.cancelled():
+                    if f.exception() is None:
+                        del pending[t.case_id]
+                        yield f.result()
+            running = {m.read_text() for m in markers.iterdir() if m.name.isdigit()}
+        finally:
+            shutil.rmtree(markers, ignore_errors=True)
+        suspects = [pending[c] for c in sorted(running) if c in pending]
+        if not suspects:
+            fruitless += 1
+            if fruitless >= 3:
+                raise RuntimeError("local worker processes keep dying before they start a case")
+            continue
+        fruitless = 0
+        for t in suspects:
+            outcome = _run_isolated(t, ctx)
+            del pending[t.case_id]
+            yield outcome
 
 
 def _iter_dask(tasks, scheduler: str):
@@ -589,13 +779,25 @@ def _iter_dask(tasks, scheduler: str):
         raise ValueError(
             "--scheduler needs dask and distributed: pip install 'robot-ocp[dask]'"
         ) from None
-    with Client(scheduler, timeout="30s") as client:
-        futures = [
-            client.submit(run_case, t, pure=False, key=f"case-{t.case_id}-{uuid.uuid4().hex[:6]}")
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as e:
+        raise ValueError(
+            f"scheduler {scheduler}: cannot connect to a Dask scheduler ({e})"
+        ) from None
+    with client:
+        futures = {
+            client.submit(
+                run_case, t, pure=False, key=f"case-{t.case_id}-{uuid.uuid4().hex[:6]}"
+            ): t
             for t in tasks
-        ]
+        }
         for f in as_completed(futures):
-            yield f.result()
+            try:
+                outcome = f.result()
+            except Exception as e:  # e.g. KilledWorker: the case kept killing its workers
+                outcome = _error_outcome(futures[f], f"{type(e).__name__}: {e}")
+            yield outcome
 
 
 def run_experiment(
@@ -605,13 +807,17 @@ def run_experiment(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = True,
+    retry_failed: bool = False,
     progress: bool | None = None,
 ) -> ExperimentResult:
     """Run every case of ``spec`` (a Spec, a spec dict, a TOML path, or None for the default).
 
     Results go to ``out_dir`` (default ``out/<spec name>``): ``cases/<id>/``, ``summary.csv``
-    and ``manifest.json``. ``workers`` local processes (default: the number of cores), or a
-    Dask cluster at ``scheduler`` (``tcp://host:port``).
+    and ``manifest.json``. ``workers`` local processes (default: the cores this process may
+    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``). With ``resume`` a case
+    already recorded is skipped, unless it failed and ``retry_failed`` is set. On Ctrl-C,
+    ``summary.csv`` and ``manifest.json`` are written for the cases finished so far before
+    the KeyboardInterrupt propagates.
     """
     from ocp.spec import load_spec
 
@@ -622,12 +828,17 @@ def run_experiment(
     elif not isinstance(spec, Spec):
         spec = load_spec(spec)
     if workers is None:
-        workers = os.cpu_count() or 1
-    if not isinstance(workers, int) or workers < 1:
+        workers = _available_cores()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
     cases_dir = out / "cases"
-    cases_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        cases_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(
+            f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        ) from None
     for stale in cases_dir.glob(".staging-*"):
         shutil.rmtree(stale, ignore_errors=True)
     for stale in cases_dir.glob(".trash-*"):
@@ -642,9 +853,7 @@ def run_experiment(
             continue
         seen.add(cid)
         all_cases.append(CaseTask(cid, overrides, resolved))
-    todo = [
-        c for c in all_cases if not (resume and (cases_dir / c.case_id / "summary.json").is_file())
-    ]
+    todo = [c for c in all_cases if not (resume and _done(cases_dir, c.case_id, retry_failed))]
     n_skipped = len(all_cases) - len(todo)
 
     if progress is None:
@@ -656,6 +865,7 @@ def run_experiment(
     )
     n_done_ok = n_done_failed = 0
     iterator = _iter_dask(todo, scheduler) if scheduler else _iter_local(todo, workers)
+    interrupted = False
     try:
         for outcome in iterator:
             _write_case(cases_dir, outcome)
@@ -669,28 +879,84 @@ def run_experiment(
                 failed=n_done_failed,
                 remaining=len(todo) - n_done_ok - n_done_failed,
             )
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
+        iterator.close()
         bar.close()
+        # Also on Ctrl-C: the summary and manifest describe the cases finished so far.
+        result = _finish(out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted)
+    return result
 
+
+def _available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
+    """Is case ``cid`` recorded (and, with ``retry_failed``, recorded as ok)?"""
+    path = cases_dir / cid / "summary.json"
+    if not path.is_file():
+        return False
+    if not retry_failed:
+        return True
+    try:
+        return json.loads(path.read_text()).get("status") == STATUS_OK
+    except (OSError, ValueError):
+        return False
+
+
+def _finish(
+    out: Path,
+    spec: Spec,
+    all_cases: list,
+    started: str,
+    n_skipped: int,
+    workers,
+    scheduler,
+    interrupted,
+) -> ExperimentResult:
+    cases_dir = out / "cases"
     rows = []
     for c in all_cases:
         path = cases_dir / c.case_id / "summary.json"
         if path.is_file():
-            rows.append(json.loads(path.read_text()))
+            row = json.loads(path.read_text())
+            # Label the case by this spec's sweep: another spec sharing the folder may
+            # have recorded the same case under its own parameters.
+            row["parameters"] = c.overrides
+            rows.append(row)
     _write_summary_csv(out / "summary.csv", rows, spec)
     n_ok = sum(r.get("status") == STATUS_OK for r in rows)
     n_failed = len(rows) - n_ok
     sweep_keys = _sweep_keys(spec)
+    sweep_png = out / "sweep.png"
+    drawn = False
     if sweep_keys and "sweep" in spec.data.get("outputs", {}).get("plots", []) and len(rows) > 1:
-        _sweep_plot(out, rows, sweep_keys, spec)
+        drawn = _sweep_plot(out, rows, sweep_keys, spec)
+    if not drawn and sweep_png.exists():  # an earlier run's plot would now mislead
+        sweep_png.unlink()
+    first_started = started
+    try:
+        first_started = json.loads((out / "manifest.json").read_text()).get(
+            "first_started", started
+        )
+    except (OSError, ValueError):
+        pass
     manifest = {
         "spec": spec.data,
         "source": spec.source,
         "versions": _versions(),
         "python": sys.version,
         "platform": platform.platform(),
+        "first_started": first_started,
         "started": started,
         "finished": datetime.now(timezone.utc).isoformat(),
+        "interrupted": interrupted,
         "n_cases": len(all_cases),
         "n_ok": n_ok,
         "n_failed": n_failed,
@@ -729,6 +995,8 @@ def _write_summary_csv(path: Path, rows: list, spec: Spec) -> None:
         "solve_time",
         "wall_time",
         "elapsed",
+        "rebuilt",
+        "worker_pid",
         "message",
     ]
     buf = io.StringIO()
@@ -761,7 +1029,7 @@ def _cost_label(spec: Spec) -> str:
     return f"cost ({objective if isinstance(objective, str) else 'weighted sum'})"
 
 
-def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
+def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> bool:
     from ocp import plotting
 
     flat = []
@@ -771,5 +1039,6 @@ def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
         flat.append(d)
     numeric = [k for k in keys if all(isinstance(f[k], (int, float)) for f in flat)]
     if not numeric:
-        return
+        return False
     plotting.plot_sweep(flat, numeric[:2], out / "sweep.png", value_label=_cost_label(spec))
+    return True

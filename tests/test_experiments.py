@@ -212,7 +212,7 @@ def test_example_payload_sweep_reduced(tmp_path):
         EXAMPLES / "payload_sweep_panda.toml",
         **{"sweep.grid": {"model.payload_mass": [0.0, 2.0]}, "task.solve.N": 20},
     )
-    res = run_experiment(spec, tmp_path / "out", workers=1, progress=False)
+    res = run_experiment(spec, tmp_path / "out", workers=2, progress=False)
     assert res.n_ok == 2, [r["message"] for r in res.rows]
     c = {r["parameters"]["model.payload_mass"]: r["cost"] for r in res.rows}
     assert c[2.0] > c[0.0]  # a heavier payload needs more torque
@@ -259,14 +259,3 @@ def test_default_experiment_cli(tmp_path):
         assert (d / f).is_file(), f
     s = json.loads((d / "summary.json").read_text())
     assert s["status"] == "ok" and s["feedforward"]["ok"] is True
-
-
-def test_locality_order_interleaves_contiguous_blocks():
-    from ocp.experiments import _locality_order
-
-    tasks = list(range(10))
-    assert _locality_order(tasks, 2) == [0, 9, 1, 8, 2, 7, 3, 6, 4, 5]
-    assert _locality_order(tasks, 3) == [0, 6, 7, 1, 5, 8, 2, 4, 9, 3]
-    for n in range(0, 12):
-        for w in range(1, 5):
-            assert sorted(_locality_order(list(range(n)), w)) == list(range(n))
