@@ -274,3 +274,26 @@ def test_simulate_holds_the_reference_after_it_ends(tmp_path):
     del base["task"]["simulate"]["reference"]  # no reference: hold q0
     res = run_experiment(base, tmp_path / "b", workers=1, progress=False)
     assert res.n_ok == 1, res.rows[0]["message"]
+
+
+def test_results_get_the_permissions_of_ordinary_files(tmp_path):
+    run_experiment(sweep_spec([1.0, 1.5]), tmp_path / "out", workers=1, progress=False)
+    plain = tmp_path / "plain"
+    plain.write_text("x")
+    mode = plain.stat().st_mode & 0o777
+    for name in ("summary.csv", "manifest.json"):
+        assert (tmp_path / "out" / name).stat().st_mode & 0o777 == mode, name
+    for f in case_dirs(tmp_path / "out")[0].iterdir():
+        assert f.stat().st_mode & 0o777 == mode, f.name
+
+
+def test_unreachable_scheduler_is_a_value_error(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+
+    def refuse(address, timeout=None, **kw):
+        raise OSError(f"Timed out trying to connect to {address} after {timeout}")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    spec = sweep_spec([1.0, 1.5])
+    with pytest.raises(ValueError, match="tcp://127.0.0.1:1: cannot connect to a Dask scheduler"):
+        run_experiment(spec, tmp_path / "o", scheduler="tcp://127.0.0.1:1", progress=False)
