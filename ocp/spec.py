@@ -1,7 +1,9 @@
 """Experiment specs: TOML files that describe a model, a task, a sweep and outputs.
 
-A spec is validated completely before any work starts. Every error names the file, the
-key path, what was expected and what was given; unknown keys get a did-you-mean hint.
+A spec is validated completely before any work starts: the spec itself, then every case
+of its sweep as a whole spec (the case's model is built and the task's vectors, limits and
+work size are checked against it). Every error names the file, the key path, what was
+expected and what was given (in TOML syntax); unknown keys get a did-you-mean hint.
 Nothing in a spec is executed as code.
 
 Layout (see ``examples/*.toml``)::
@@ -11,17 +13,26 @@ Layout (see ``examples/*.toml``)::
     [task]             # kind = "solve" | "feedforward" | "simulate", options in [task.<kind>]
     [sweep]            # grid = {"task.solve.T" = [1, 2]} or cases = [{...}, ...]
     [outputs]          # plots = [...], formats = [...]
+
+A sweep names spec fields by dotted path: ``task.solve.T``, an entry of a list
+(``task.solve.qT.1``, the second joint) or of a table (``model.params.m2``,
+``model.viscous.joint1``, ``model.locked.elbow_joint``). Validation normalises the spec:
+numbers in real-valued fields become floats (``T = 2`` and ``T = 2.0`` are the same case)
+and ``outputs.plots``/``outputs.formats`` are sorted sets.
 """
 
 from __future__ import annotations
 
 import copy
+import datetime as _dt
 import difflib
 import inspect
 import itertools
+import json
 import math
 import os
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,28 +41,122 @@ import tomllib
 from models.catalogue import CATALOGUE
 from ocp.problem import OBJECTIVE_TERMS
 
+#: Work-size bounds (a spec beyond them is an error, not an hour of swapping).
+MAX_SAMPLES = 1_000_000  # samples of one trajectory or table (rate × duration)
+MAX_INTERVALS = 10_000  # task.solve.N
+MAX_RATE = 1e6  # Hz
+MAX_CASES = 100_000  # cases of one sweep
+
 
 class SpecError(ValueError):
-    """A spec that cannot run. ``str(err)`` is 'FILE: KEY.PATH: message'."""
+    """A spec that cannot run. ``str(err)`` is 'FILE: KEY.PATH: message'; the parts are
+    ``err.source``, ``err.key`` and ``err.detail``."""
 
     def __init__(self, source: str, key: str, message: str):
-        self.source, self.key = source, key
+        self.source, self.key, self.detail = source, key, message
         super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
+
+
+# ---------------------------------------------------------------------- TOML forms
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def toml_key(k: str) -> str:
+    """A table key as TOML writes it (quoted unless bare)."""
+    return k if _BARE_KEY.fullmatch(k) else json.dumps(k, ensure_ascii=False)
+
+
+def toml_value(v: Any, limit: int = 120) -> str:
+    """``v`` in TOML syntax (true, "text", [1.0, 2.0], { a = 1 }), cut to ``limit`` chars."""
+    s = _toml(v)
+    return s if len(s) <= limit else s[: limit - 4] + " ..."
+
+
+def _toml(v: Any) -> str:
+    if v is None:
+        return '"free"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    if isinstance(v, dict):
+        if not v:
+            return "{}"
+        return "{ " + ", ".join(f"{toml_key(str(k))} = {_toml(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, (_dt.date, _dt.time)):
+        return v.isoformat()
+    return str(v)
+
+
+def _type_name(v) -> str:
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, int):
+        return "an integer"
+    if isinstance(v, float):
+        return "a number"
+    if isinstance(v, (_dt.date, _dt.time)):
+        return "a date/time"
+    return {dict: "a table", list: "a list", str: "a string"}.get(type(v), type(v).__name__)
+
+
+def _got(v) -> str:
+    """'got VALUE' for a message; tables and lists also say what they are."""
+    s = toml_value(v)
+    return f"got {_type_name(v)} {s}" if isinstance(v, (dict, list)) else f"got {s}"
+
+
+def _fmt(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def case_label(overrides: dict) -> str:
+    """A case's overrides in TOML syntax: 'task.solve.T = 1.0, model.params.m2 = 2.0'."""
+    return ", ".join(f"{k} = {toml_value(v, 60)}" for k, v in overrides.items())
 
 
 # ---------------------------------------------------------------------- field checkers
 class _Check:
-    """A leaf of the schema: ``check(value) -> normalised value`` or raise ``_Bad(expected)``."""
+    """A leaf of the schema: ``check(value) -> normalised value`` or raise ``_Bad``.
 
-    def __init__(self, expected: str, fn, default=None):
+    ``entries`` says whether a sweep may address the value's entries by dotted path:
+    "list" (``task.solve.q0.1``) or "table" (``model.viscous.joint1``); ``item`` checks
+    one entry. ``required`` fields must be present when their table is."""
+
+    def __init__(self, expected: str, fn, default=None, *, item=None, entries=None, required=False):
         self.expected, self.fn, self.default = expected, fn, default
+        self.item, self.entries, self.required = item, entries, required
 
     def __call__(self, v):
         return self.fn(v)
 
 
 class _Bad(Exception):
-    pass
+    """A value that fails its check: ``_Bad(why)`` says which part and why; ``sub`` and
+    ``check`` name the failing entry of a table and what that entry expects."""
+
+    def __init__(self, why: str | None = None, *, sub: str | None = None, check=None):
+        super().__init__(*([why] if why else []))
+        self.sub, self.check = sub, check
+
+
+def _fail(src: str, key: str, chk: _Check, v, e: Exception):
+    """The SpecError for value ``v`` at ``key`` failing ``chk`` (raised as ``e``)."""
+    if isinstance(e, _Bad) and e.sub is not None:
+        entry = get_dotted({"v": v}, f"v.{e.sub}") if isinstance(v, dict) else None
+        return _fail(src, f"{key}.{toml_key(e.sub)}", e.check, entry, _Bad())
+    why = f" ({e.args[0]})" if isinstance(e, _Bad) and e.args else ""
+    return SpecError(src, key, f"expected {chk.expected}, {_got(v)}{why}")
 
 
 def _number(lo=None, hi=None, *, strict_lo=False, integer=False):
@@ -66,52 +171,68 @@ def _number(lo=None, hi=None, *, strict_lo=False, integer=False):
             raise _Bad
         if hi is not None and v > hi:
             raise _Bad
-        return v
+        return v if integer else float(v)
 
     return fn
 
 
-def num(lo=None, hi=None, *, strict_lo=False, integer=False, default=None) -> _Check:
-    kind = "an integer" if integer else "a number"
+def _range_text(lo, hi, strict_lo) -> str:
     rng = ""
     if lo is not None:
-        rng += f" {'>' if strict_lo else '>='} {lo}"
+        rng += f" {'>' if strict_lo else '>='} {_fmt(lo)}"
     if hi is not None:
-        rng += f"{' and' if rng else ''} <= {hi}"
-    return _Check(kind + rng, _number(lo, hi, strict_lo=strict_lo, integer=integer), default)
+        rng += f"{' and' if rng else ''} <= {_fmt(hi)}"
+    return rng
+
+
+def num(lo=None, hi=None, *, strict_lo=False, integer=False, default=None) -> _Check:
+    kind = "an integer" if integer else "a number"
+    return _Check(
+        kind + _range_text(lo, hi, strict_lo),
+        _number(lo, hi, strict_lo=strict_lo, integer=integer),
+        default,
+    )
 
 
 def vec(*, allow_scalar=False, allow_none=False, default=None, lo=None, strict_lo=False) -> _Check:
-    item = _number(lo, strict_lo=strict_lo)
+    number = _number(lo, strict_lo=strict_lo)
+
+    def item(x):
+        if allow_none and isinstance(x, str) and x.lower() in ("free", "nan"):
+            return None
+        return number(x)
 
     def fn(v):
         if allow_scalar and not isinstance(v, list):
-            return item(v)
+            return number(v)
         if not isinstance(v, list) or not v:
             raise _Bad
         out = []
-        for x in v:
-            if allow_none and isinstance(x, str) and x.lower() in ("free", "nan"):
-                out.append(None)
-            else:
+        for i, x in enumerate(v):
+            try:
                 out.append(item(x))
+            except _Bad:
+                raise _Bad(f"entry {i} is {toml_value(x)}") from None
         return out
 
+    each = "a number" + _range_text(lo, None, strict_lo)
     what = "a list of numbers" + (" or a number" if allow_scalar else "")
     if allow_none:
         what += ' ("free" marks a free entry)'
     if lo is not None:
-        what += f", each {'>' if strict_lo else '>='} {lo}"
-    return _Check(what, fn, default)
+        what += f", each{_range_text(lo, None, strict_lo)}"
+    each_check = _Check(each + (' or "free"' if allow_none else ""), item)
+    return _Check(what, fn, default, item=each_check, entries="list")
 
 
-def choice(*options, default=None) -> _Check:
+def choice(*options, default=None, required=False) -> _Check:
     def fn(v):
-        if v not in options:
+        if not isinstance(v, str) or v not in options:
             raise _Bad
         return v
 
-    return _Check("one of " + ", ".join(repr(o) for o in options), fn, default)
+    expected = "one of " + ", ".join(_toml(o) for o in options)
+    return _Check(expected, fn, default, required=required)
 
 
 def boolean(default=None) -> _Check:
@@ -132,15 +253,28 @@ def string(default=None) -> _Check:
     return _Check("a non-empty string", fn, default)
 
 
-def str_list(options=None, default=None) -> _Check:
+_FILE_NAME = re.compile(r"\w[\w.+-]*")
+
+
+def _file_name(v):
+    if not isinstance(v, str) or len(v) > 100 or not _FILE_NAME.fullmatch(v):
+        raise _Bad
+    return v
+
+
+def str_set(options=None, default=None) -> _Check:
+    """A list of strings used as a set: normalised to sorted, without repeats."""
+
     def fn(v):
         if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
             raise _Bad
-        if options is not None and any(x not in options for x in v):
-            raise _Bad
-        return v
+        if options is not None:
+            for x in v:
+                if x not in options:
+                    raise _Bad(f"{_toml(x)} is not one of them{_suggest(x, options)}")
+        return sorted(set(v))
 
-    what = "a list of strings" + (f" from {list(options)}" if options else "")
+    what = "a list of strings" + (f" from {_toml(list(options))}" if options else "")
     return _Check(what, fn, default)
 
 
@@ -150,9 +284,17 @@ def table_of(check: _Check, default=None) -> _Check:
     def fn(v):
         if not isinstance(v, dict):
             raise _Bad
-        return {k: check(x) for k, x in v.items()}
+        out = {}
+        for k, x in v.items():
+            try:
+                out[k] = check(x)
+            except _Bad:
+                raise _Bad(sub=k, check=check) from None
+        return out
 
-    return _Check(f"a table of {check.expected}", fn, default)
+    return _Check(
+        f"a table {{ name = {check.expected} }}", fn, default, item=check, entries="table"
+    )
 
 
 def horizon(v):
@@ -161,7 +303,7 @@ def horizon(v):
             raise _Bad
         lo, hi = (_number(0, strict_lo=True)(x) for x in v)
         if lo > hi:
-            raise _Bad
+            raise _Bad("T_min > T_max")
         return [lo, hi]
     return _number(0, strict_lo=True)(v)
 
@@ -173,36 +315,79 @@ def objective(v):
             raise _Bad
         return v
     if isinstance(v, dict) and v:
+        out = {}
         for k, w in v.items():
             if k not in terms:
-                raise _Bad
-            _number(0)(w)
-        return v
+                raise _Bad(f"unknown term {toml_key(k)}{_suggest(k, terms)}")
+            try:
+                out[k] = NONNEG(w)
+            except _Bad:
+                raise _Bad(sub=k, check=NONNEG) from None
+        return out
     raise _Bad
 
 
 def scalar_or_joint_table(v):
     if isinstance(v, dict):
-        return {k: _number(0)(x) for k, x in v.items()}
-    return _number(0)(v)
+        out = {}
+        for k, x in v.items():
+            try:
+                out[k] = NONNEG(x)
+            except _Bad:
+                raise _Bad(sub=k, check=NONNEG) from None
+        return out
+    return NONNEG(v)
 
 
+def builtin_params(v):
+    if not isinstance(v, dict):
+        raise _Bad
+    return v  # checked against the built-in's signature by _check_builtin_params
+
+
+NONNEG = num(0)
 OBJECTIVE = _Check(
-    f"an objective name ({', '.join(OBJECTIVE_TERMS)}) or a table of weights",
+    f"an objective name ({', '.join(_toml(t) for t in OBJECTIVE_TERMS)}) or a table of weights",
     objective,
     "torque",
+    item=NONNEG,
+    entries="table",
 )
-FRICTION = _Check("a number >= 0 or a table {joint = number}", scalar_or_joint_table)
+FRICTION = _Check(
+    "a number >= 0 or a table { joint = number }",
+    scalar_or_joint_table,
+    item=NONNEG,
+    entries="table",
+)
+PARAMS = _Check("a table of the built-in's parameters", builtin_params, entries="table")
+_VECTOR = vec()
+WAYPOINTS = _Check(
+    "a list of at least 2 joint vectors",
+    lambda v: [_VECTOR(w) for w in _list(v, 2)],
+    item=_VECTOR,
+    entries="list",
+)
+RATE = num(0, MAX_RATE, strict_lo=True, default=1000.0)
 
-GAINS = {"Kp": vec(allow_scalar=True, lo=0), "Kd": vec(allow_scalar=True, lo=0)}
+
+def _gain() -> _Check:
+    return vec(allow_scalar=True, lo=0)
+
+
+def _ruckig_limit() -> _Check:
+    return vec(allow_scalar=True, lo=0, strict_lo=True)
+
 
 SCHEMA: dict[str, Any] = {
-    "name": string(),
+    "name": _Check(
+        'a plain file name (letters, digits, ".", "_", "+", "-"; it names the output folder)',
+        _file_name,
+    ),
     "description": string(),
     "seed": num(0, integer=True, default=0),
     "model": {
         "builtin": choice(*sorted(CATALOGUE)),
-        "params": "builtin-params",  # validated against the constructor signature
+        "params": PARAMS,  # validated against the constructor signature
         "urdf": string(),
         "base": string(),
         "tip": string(),
@@ -223,11 +408,11 @@ SCHEMA: dict[str, Any] = {
             "qdT": vec(allow_scalar=True, allow_none=True, default=0.0),
             "objective": OBJECTIVE,
             "method": choice("trapezoidal", "hermite_simpson", "radau", default="hermite_simpson"),
-            "N": num(1, integer=True, default=25),
+            "N": num(1, MAX_INTERVALS, integer=True, default=25),
             "degree": num(1, 9, integer=True, default=3),
             "formulation": choice("inverse", "forward", default="inverse"),
             "solver": choice("ipopt", "fatrop", default="ipopt"),
-            "max_iter": num(1, integer=True, default=1000),
+            "max_iter": num(1, 1_000_000, integer=True, default=1000),
             "limits": {
                 "q_lower": vec(allow_scalar=True),
                 "q_upper": vec(allow_scalar=True),
@@ -236,66 +421,68 @@ SCHEMA: dict[str, Any] = {
             },
             "verify": boolean(False),
             "feedforward": boolean(False),
-            "rate": num(0, strict_lo=True, default=1000.0),
+            "rate": RATE,
         },
         "feedforward": {
             "q0": vec(),
             "qT": vec(),
-            "waypoints": _Check("a list of joint vectors", lambda v: [vec()(w) for w in _list(v)]),
-            "v_max": vec(allow_scalar=True, lo=0, strict_lo=True),
-            "a_max": vec(allow_scalar=True, lo=0, strict_lo=True),
-            "j_max": vec(allow_scalar=True, lo=0, strict_lo=True),
-            "rate": num(0, strict_lo=True, default=1000.0),
+            "waypoints": WAYPOINTS,
+            "v_max": _ruckig_limit(),
+            "a_max": _ruckig_limit(),
+            "j_max": _ruckig_limit(),
+            "rate": RATE,
             "fit_to_limits": boolean(False),
-            "track": {"Kp": GAINS["Kp"], "Kd": GAINS["Kd"], "payload_error": num(0)},
+            "track": {"Kp": _gain(), "Kd": _gain(), "payload_error": num(0)},
         },
         "simulate": {
             "q0": vec(),
             "qd0": vec(allow_scalar=True, default=0.0),
             "duration": num(0, strict_lo=True),
-            "rate": num(0, strict_lo=True, default=1000.0),
+            "rate": RATE,
             "method": choice("cvodes", "idas", "rk", "collocation", "rk4", default="cvodes"),
             "torque": vec(allow_scalar=True),
             "controller": {
-                "type": choice("pd", "gravity_pd", "computed_torque"),
-                "Kp": GAINS["Kp"],
-                "Kd": GAINS["Kd"],
+                "type": choice("pd", "gravity_pd", "computed_torque", required=True),
+                "Kp": _gain(),
+                "Kd": _gain(),
             },
             "reference": {
                 "qT": vec(),
-                "v_max": vec(allow_scalar=True, lo=0, strict_lo=True),
-                "a_max": vec(allow_scalar=True, lo=0, strict_lo=True),
-                "j_max": vec(allow_scalar=True, lo=0, strict_lo=True),
+                "v_max": _ruckig_limit(),
+                "a_max": _ruckig_limit(),
+                "j_max": _ruckig_limit(),
             },
         },
     },
     "sweep": {"grid": "sweep-grid", "cases": "sweep-cases"},
     "outputs": {
-        "plots": str_list(
-            ("trajectory", "arm", "terms", "sweep"), default=["trajectory", "arm", "terms", "sweep"]
+        "plots": str_set(
+            ("trajectory", "arm", "terms", "sweep"), default=["arm", "sweep", "terms", "trajectory"]
         ),
-        "formats": str_list(("npz", "csv", "c_header"), default=["npz", "csv"]),
+        "formats": str_set(("npz", "csv", "c_header"), default=["csv", "npz"]),
     },
 }
 
+#: Fields a sweep may not vary, and why.
+_NOT_SWEEPABLE = {
+    "task.kind": "each task kind has its own options; write one spec per task kind",
+    "name": "it names the experiment and its output folder, not a case",
+    "description": "it describes the experiment, not a case",
+}
 
-def _list(v):
-    if not isinstance(v, list) or not v:
+
+def _list(v, at_least: int = 1):
+    if not isinstance(v, list) or len(v) < at_least:
         raise _Bad
     return v
 
 
 def _suggest(key: str, options) -> str:
-    close = difflib.get_close_matches(key, list(options), n=1, cutoff=0.5)
-    return (
-        f" (did you mean '{close[0]}'?)" if close else f" (allowed: {', '.join(sorted(options))})"
-    )
-
-
-def _type_name(v) -> str:
-    return {dict: "a table", list: "a list", str: "a string", bool: "a boolean"}.get(
-        type(v), type(v).__name__
-    )
+    options = [str(o) for o in options]
+    close = difflib.get_close_matches(key, options, n=1, cutoff=0.5)
+    if close:
+        return f" (did you mean {_toml(close[0])}?)"
+    return f" (allowed: {', '.join(sorted(options))})" if options else ""
 
 
 def _schema_at(path: list[str]):
@@ -307,50 +494,107 @@ def _schema_at(path: list[str]):
     return node
 
 
-def _validate_builtin_params(src: str, builtin: str | None, params: Any, key: str) -> dict:
-    if not isinstance(params, dict):
-        raise SpecError(
-            src, key, f"expected a table of constructor arguments, got {_type_name(params)}"
-        )
-    if builtin is None:
-        raise SpecError(src, key, "model.params needs model.builtin")
-    sig = inspect.signature(CATALOGUE[builtin])
-    allowed = [
-        n for n, p in sig.parameters.items() if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
-    for k, v in params.items():
-        if k not in allowed:
-            raise SpecError(
-                src, f"{key}.{k}", f"unknown parameter of {builtin}{_suggest(k, allowed)}"
-            )
-        if isinstance(v, bool) or not isinstance(v, (int, float, list, str)):
-            raise SpecError(
-                src, f"{key}.{k}", f"expected a number, list or string, got {_type_name(v)}"
-            )
-    return params
-
-
-def _walk(src: str, data: Any, node: dict, path: list[str]) -> dict:
+def _walk(src: str, data: Any, node: dict, path: list[str], swept=frozenset()) -> dict:
     if not isinstance(data, dict):
-        raise SpecError(src, ".".join(path), f"expected a table, got {_type_name(data)}")
+        raise SpecError(src, ".".join(path), f"expected a table, {_got(data)}")
     out = {}
     for k, v in data.items():
-        key = ".".join([*path, k])
+        key = ".".join([*path, toml_key(k)])
         if k not in node:
             raise SpecError(src, key, f"unknown key{_suggest(k, node)}")
         sub = node[k]
         if isinstance(sub, dict):
-            out[k] = _walk(src, v, sub, [*path, k])
-        elif isinstance(sub, _Check):
+            out[k] = _walk(src, v, sub, [*path, k], swept)
+        else:
             try:
                 out[k] = sub(v)
-            except (_Bad, TypeError, ValueError):
-                raise SpecError(src, key, f"expected {sub.expected}, got {v!r}") from None
-        else:
-            out[k] = v  # special keys validated by the caller
+            except (_Bad, TypeError, ValueError) as e:
+                raise _fail(src, key, sub, v, e) from None
+    for k, sub in node.items():
+        dotted = ".".join([*path, k])
+        if isinstance(sub, _Check) and sub.required and k not in data and dotted not in swept:
+            raise SpecError(src, dotted, f"missing: expected {sub.expected}")
     return out
 
 
+# ---------------------------------------------------------------------- built-in params
+def _param_check(name: str, p: inspect.Parameter) -> _Check:
+    """What a built-in's constructor parameter accepts, from its annotation or default."""
+    ann = p.annotation if isinstance(p.annotation, str) else getattr(p.annotation, "__name__", "")
+    ann = ann.replace(" ", "")
+    default = p.default
+    if ann == "bool" or isinstance(default, bool):
+        return boolean()
+    if ann == "int" or (ann == "" and isinstance(default, int)):
+        return num(integer=True)
+    if ann == "float":
+        return num()
+    if ann in ("str", "str|None", "Optional[str]") or isinstance(default, str):
+        return string()
+    if isinstance(default, float):  # e.g. masses=1.0: one number, or one per joint
+        return vec(allow_scalar=True)
+    if isinstance(default, (tuple, list)):
+        return vec()
+
+    def anything(v):
+        if isinstance(v, dict):
+            raise _Bad
+        if isinstance(v, list):
+            return vec()(v)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return _number()(v) if isinstance(v, float) else v
+        return v
+
+    return _Check("a number, a list of numbers, a string or true/false", anything)
+
+
+def _builtin_signature(builtin: str) -> dict[str, inspect.Parameter]:
+    sig = inspect.signature(CATALOGUE[builtin])
+    return {
+        n: p
+        for n, p in sig.parameters.items()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
+
+
+def builtin_parameters(builtin: str) -> list[str]:
+    """The parameters of a built-in model as a spec writes them: 'm1 = 1.0', or
+    'n (required, an integer)' for one without a default."""
+    out = []
+    for k, p in _builtin_signature(builtin).items():
+        if p.default is inspect.Parameter.empty:
+            out.append(f"{k} (required, {_param_check(k, p).expected})")
+        elif p.default is None:
+            out.append(f"{k} (optional, {_param_check(k, p).expected})")
+        else:
+            out.append(f"{k} = {toml_value(p.default)}")
+    return out
+
+
+def _check_builtin_params(src: str, builtin: str, params: dict, swept) -> dict:
+    allowed = _builtin_signature(builtin)
+    out = {}
+    for k, v in params.items():
+        key = f"model.params.{toml_key(k)}"
+        if k not in allowed:
+            raise SpecError(src, key, f"unknown parameter of {builtin}{_suggest(k, allowed)}")
+        chk = _param_check(k, allowed[k])
+        try:
+            out[k] = chk(v)
+        except (_Bad, TypeError, ValueError) as e:
+            raise _fail(src, key, chk, v, e) from None
+    for k, p in allowed.items():
+        if p.default is inspect.Parameter.empty and k not in out:
+            if f"model.params.{k}" in swept or "model.params" in swept:
+                continue
+            chk = _param_check(k, p)
+            raise SpecError(
+                src, f"model.params.{toml_key(k)}", f"missing: {builtin} needs {k} ({chk.expected})"
+            )
+    return out
+
+
+# ---------------------------------------------------------------------- spec and cases
 @dataclass
 class Spec:
     """A validated experiment: the normalised spec dict, its source and its cases."""
@@ -358,178 +602,404 @@ class Spec:
     data: dict
     source: str
     base_dir: Path
+    _cases: list | None = field(default=None, repr=False, compare=False)
 
     @property
     def name(self) -> str:
         return self.data.get("name") or Path(self.source).stem
 
     def cases(self) -> list[tuple[dict, dict]]:
-        """[(overrides, resolved spec)] for every case of the sweep (one case if none)."""
-        sweep = self.data.get("sweep") or {}
-        if "grid" in sweep:
-            keys = list(sweep["grid"])
-            combos = [
-                dict(zip(keys, vals))
-                for vals in itertools.product(*(sweep["grid"][k] for k in keys))
-            ]
-        elif "cases" in sweep:
-            combos = [dict(c) for c in sweep["cases"]]
-        else:
-            combos = [{}]
-        out = []
-        for c in combos:
-            resolved = copy.deepcopy({k: v for k, v in self.data.items() if k != "sweep"})
-            for dotted, value in c.items():
-                set_dotted(resolved, dotted, value)
-            out.append((c, resolved))
-        return out
+        """[(overrides, resolved spec)] for every case of the sweep (one case if none).
+        ``overrides`` maps each swept dotted path to its (normalised) value in the case."""
+        if self._cases is None:
+            self._cases = validate(self.data, self.source, self.base_dir)._cases
+        return [(dict(o), copy.deepcopy(r)) for o, r in self._cases]
+
+
+def _index(part: str, node: list):
+    if part.isdigit() and int(part) < len(node):
+        return int(part)
+    return None
 
 
 def set_dotted(d: dict, dotted: str, value) -> None:
+    """Set ``d[a][b][c] = value`` for "a.b.c"; a numeric part indexes an existing list."""
     parts = dotted.split(".")
-    node = d
+    node: Any = d
     for p in parts[:-1]:
-        node = node.setdefault(p, {})
-    node[parts[-1]] = value
+        if isinstance(node, list):
+            i = _index(p, node)
+            if i is None:
+                raise KeyError(dotted)
+            node = node[i]
+        else:
+            node = node.setdefault(p, {})
+    last = parts[-1]
+    if isinstance(node, list):
+        i = _index(last, node)
+        if i is None:
+            raise KeyError(dotted)
+        node[i] = value
+    else:
+        node[last] = value
 
 
 def get_dotted(d: dict, dotted: str, default=None):
-    node = d
+    """``d[a][b][c]`` for "a.b.c" (a numeric part indexes a list), or ``default``."""
+    node: Any = d
     for p in dotted.split("."):
-        if not isinstance(node, dict) or p not in node:
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and _index(p, node) is not None:
+            node = node[int(p)]
+        else:
             return default
-        node = node[p]
     return node
 
 
-def _check_leaf(src: str, dotted: str, value, key_for_error: str):
+class _PathError(Exception):
+    pass
+
+
+def _field_at(dotted: str) -> _Check:
+    """The check of what a sweep path names: a schema leaf, or an entry of a leaf's value
+    (a list element or a table entry). Raises _PathError saying why the path names nothing."""
+    if dotted in _NOT_SWEEPABLE:
+        raise _PathError(f"{dotted} cannot be swept: {_NOT_SWEEPABLE[dotted]}")
     parts = dotted.split(".")
-    node = _schema_at(parts)
-    if node is None:
-        # did-you-mean on the deepest valid prefix
-        for i in range(len(parts)):
-            sub = _schema_at(parts[:i])
-            if not isinstance(sub, dict) or parts[i] not in sub:
-                raise SpecError(
-                    src,
-                    key_for_error,
-                    f"'{dotted}' is not a spec field: unknown key '{parts[i]}'{_suggest(parts[i], sub or {})}",
+    if not all(parts):
+        raise _PathError(f"{json.dumps(dotted)} is not a dotted path (an empty part)")
+    node: Any = {k: v for k, v in SCHEMA.items() if k != "sweep"}
+    for i, p in enumerate(parts):
+        if isinstance(node, dict):
+            if p not in node:
+                where = ".".join(parts[:i]) or "the spec"
+                raise _PathError(
+                    f"{dotted} is not a spec field: {where} has no key {toml_key(p)}"
+                    f"{_suggest(p, node)}"
                 )
-    if dotted.startswith("model.params."):
-        return value
-    if isinstance(node, dict) or not isinstance(node, _Check):
-        raise SpecError(src, key_for_error, f"'{dotted}' is a table, not a field that can be swept")
+            node = node[p]
+            continue
+        # below a leaf: entries of its value
+        leaf_path = ".".join(parts[:i])
+        chk = node
+        if chk.entries is None:
+            raise _PathError(
+                f"{dotted} names nothing: {leaf_path} is a single value ({chk.expected}), "
+                "without entries; sweep the whole field"
+            )
+        if chk.entries == "list" and not p.isdigit():
+            raise _PathError(
+                f"{dotted} names nothing: {leaf_path} is a list ({chk.expected}); its "
+                "entries are numbered 0, 1, ..."
+            )
+        node = chk.item if chk.item is not None else _Check("any value", lambda v: v)
+    if isinstance(node, dict):
+        raise _PathError(f"{dotted} is a table: sweep its fields, e.g. {dotted}.<key>")
+    return node
+
+
+def _leaf_depth(dotted: str) -> int:
+    """How many parts of ``dotted`` name schema tables and the leaf (the rest are entries)."""
+    node: Any = SCHEMA
+    for i, p in enumerate(dotted.split(".")):
+        if not isinstance(node, dict):
+            return i
+        node = node.get(p)
+    return len(dotted.split("."))
+
+
+def _apply(raw: dict, dotted: str, value) -> None:
+    """Set the (raw, unvalidated) spec's field ``dotted`` to ``value``; raises _PathError
+    when the spec has no such entry."""
+    parts = dotted.split(".")
+    depth = _leaf_depth(dotted)
+    node = raw
+    for i, p in enumerate(parts[: depth - 1]):
+        nxt = node.get(p)
+        if nxt is None:
+            nxt = node[p] = {}
+        elif not isinstance(nxt, dict):
+            raise _PathError(
+                f"{'.'.join(parts[: i + 1])} is {toml_value(nxt)}, not a table ({dotted})"
+            )
+        node = nxt
+    container: Any = node
+    key: Any = parts[depth - 1]
+    chk: Any = _schema_at(parts[:depth])
+    for j, p in enumerate(parts[depth:]):
+        here = ".".join(parts[: depth + j])
+        missing = isinstance(container, dict) and key not in container
+        cur = None if missing else container[key]
+        if missing:
+            if chk.entries != "table":
+                raise _PathError(
+                    f"{here} is not set in the spec, so {dotted} names nothing: give {here} "
+                    "in full, then sweep its entries"
+                )
+            cur = container[key] = {}
+        if isinstance(cur, list) and chk.entries == "list":
+            i = int(p)
+            if i >= len(cur):
+                raise _PathError(
+                    f"{here} has {len(cur)} entries (0 to {len(cur) - 1}): {dotted} is out of range"
+                )
+            container, key = cur, i
+        elif isinstance(cur, dict) and chk.entries == "table":
+            container, key = cur, p
+        else:
+            hint = " (give it as a table { name = value } to set entries one by one)"
+            raise _PathError(
+                f"{here} is {toml_value(cur)}, a single value: {dotted} names nothing"
+                + (hint if chk.entries == "table" else "")
+            )
+        chk = chk.item
+    container[key] = value
+
+
+def _check_sweep_value(dotted: str, value):
+    """Check one swept value against its field (or entry) where the schema knows it."""
+    chk = _field_at(dotted)
     try:
-        return node(value)
-    except (_Bad, TypeError, ValueError):
-        raise SpecError(
-            src, key_for_error, f"expected {node.expected} for '{dotted}', got {value!r}"
-        ) from None
+        return chk(value)
+    except (_Bad, TypeError, ValueError) as e:
+        err = _fail("", dotted, chk, value, e)
+        raise _PathError(f"{err.key}: {err.detail}") from None
 
 
-def _validate_sweep(src: str, sweep: Any) -> dict:
-    if not isinstance(sweep, dict):
-        raise SpecError(src, "sweep", f"expected a table, got {_type_name(sweep)}")
-    if "grid" in sweep and "cases" in sweep:
-        raise SpecError(src, "sweep", "give either grid or cases, not both")
+def _flatten_grid(grid: dict, prefix: str = "") -> dict:
+    """[sweep.grid] with TOML dotted keys (nested tables) -> {"a.b.c": [values]}."""
     out = {}
-    if "grid" in sweep:
-        grid = sweep["grid"]
-        if not isinstance(grid, dict) or not grid:
-            raise SpecError(
-                src, "sweep.grid", f'expected a table {{"dotted.path" = [values]}}, got {grid!r}'
-            )
-        out["grid"] = {}
-        for dotted, values in grid.items():
-            key = f'sweep.grid."{dotted}"'
-            if not isinstance(values, list) or not values:
-                raise SpecError(src, key, f"expected a non-empty list of values, got {values!r}")
-            out["grid"][dotted] = [_check_leaf(src, dotted, v, key) for v in values]
-    if "cases" in sweep:
-        cases = sweep["cases"]
-        if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
-            raise SpecError(
-                src, "sweep.cases", f"expected a non-empty list of tables, got {cases!r}"
-            )
-        out["cases"] = []
-        for i, c in enumerate(cases):
-            flat = _flatten(c)
-            out["cases"].append(
-                {d: _check_leaf(src, d, v, f"sweep.cases[{i}].{d}") for d, v in flat.items()}
-            )
-    return out
-
-
-def _flatten(d: dict, prefix: str = "") -> dict:
-    """{"task": {"solve": {"T": 1}}} or {"task.solve.T": 1} -> {"task.solve.T": 1}."""
-    out = {}
-    for k, v in d.items():
+    for k, v in grid.items():
         key = f"{prefix}{k}"
-        if (
-            isinstance(v, dict)
-            and _schema_at(key.split(".")) is not None
-            and isinstance(_schema_at(key.split(".")), dict)
-        ):
-            out.update(_flatten(v, key + "."))
+        if isinstance(v, dict):
+            out.update(_flatten_grid(v, key + "."))
         else:
             out[key] = v
     return out
 
 
+def _flatten_case(d: dict, base: dict, prefix: str = "") -> dict:
+    """A case table, nested (TOML dotted keys) or with quoted dotted keys -> {"a.b.c": v}.
+    A table value of a field whose spec value is a table sets its entries (merges);
+    otherwise it replaces the field."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            node = _schema_at(key.split("."))
+            if isinstance(node, dict) or (
+                isinstance(node, _Check)
+                and node.entries == "table"
+                and isinstance(get_dotted(base, key), dict)
+            ):
+                out.update(_flatten_case(v, base, key + "."))
+                continue
+        out[key] = v
+    return out
+
+
+def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[dict], list]:
+    """(keys, combos, places) of a [sweep] table: combos are {dotted: raw value}, places
+    say per combo where it comes from ({dotted: key path}, label)."""
+    if not isinstance(sweep, dict):
+        raise SpecError(src, "sweep", f"expected a table with grid or cases, {_got(sweep)}")
+    for k in sweep:
+        if k not in ("grid", "cases"):
+            raise SpecError(
+                src, f"sweep.{toml_key(k)}", f"unknown key{_suggest(k, SCHEMA['sweep'])}"
+            )
+    if "grid" in sweep and "cases" in sweep:
+        raise SpecError(src, "sweep", "give either grid or cases, not both")
+    if not sweep:
+        raise SpecError(
+            src, "sweep", 'empty: give grid = { "dotted.path" = [values] } or cases = [{ ... }]'
+        )
+    if "grid" in sweep:
+        where: dict[str, str] = {}
+        grid = sweep["grid"]
+        if not isinstance(grid, dict) or not grid:
+            raise SpecError(
+                src, "sweep.grid", f'expected a table {{ "dotted.path" = [values] }}, {_got(grid)}'
+            )
+        grid = _flatten_grid(grid)
+        n = 1
+        for dotted, values in grid.items():
+            key = f"sweep.grid.{json.dumps(dotted)}"
+            where[dotted] = key
+            if not isinstance(values, list) or not values:
+                raise SpecError(src, key, f"expected a non-empty list of values, {_got(values)}")
+            for v in values:
+                try:
+                    _check_sweep_value(dotted, v)
+                except _PathError as e:
+                    raise SpecError(src, key, str(e)) from None
+            n *= len(values)
+        if n > MAX_CASES:
+            raise SpecError(
+                src, "sweep.grid", f"{n} cases; at most {MAX_CASES} (split the sweep into specs)"
+            )
+        keys = list(grid)
+        combos = [dict(zip(keys, vals)) for vals in itertools.product(*grid.values())]
+        return keys, combos, [(where, "sweep case")] * len(combos)
+    cases = sweep["cases"]
+    if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
+        raise SpecError(src, "sweep.cases", f"expected a non-empty list of tables, {_got(cases)}")
+    if len(cases) > MAX_CASES:
+        raise SpecError(src, "sweep.cases", f"{len(cases)} cases; at most {MAX_CASES}")
+    combos, keys, places = [], [], []
+    for i, c in enumerate(cases):
+        where = {}
+        flat = _flatten_case(c, base)
+        if not flat:
+            raise SpecError(src, f"sweep.cases[{i}]", "empty: a case sets at least one field")
+        for dotted, v in flat.items():
+            key = f"sweep.cases[{i}].{json.dumps(dotted)}"
+            where[dotted] = key
+            try:
+                _check_sweep_value(dotted, v)
+            except _PathError as e:
+                raise SpecError(src, key, str(e)) from None
+            if dotted not in keys:
+                keys.append(dotted)
+        combos.append(flat)
+        places.append((where, f"sweep.cases[{i}]:"))
+    return keys, combos, places
+
+
 def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = ".") -> Spec:
-    """Validate a parsed spec dict; returns a :class:`Spec` or raises :class:`SpecError`."""
+    """Validate a parsed spec dict; returns a :class:`Spec` or raises :class:`SpecError`.
+
+    The spec is checked, then every case of its sweep as a whole spec (model built, vectors,
+    limits and work size checked against it); an error in a case names the case."""
     base_dir = Path(base_dir)
-    top = {k: v for k, v in data.items() if k != "sweep"}
-    out = _walk(source, top, {k: v for k, v in SCHEMA.items() if k != "sweep"}, [])
+    if not isinstance(data, dict):
+        raise SpecError(source, "", f"expected a table of spec keys, {_got(data)}")
+    raw = {k: v for k, v in data.items() if k != "sweep"}
+    keys, combos, places = [], [{}], [({}, "")]
+    if "sweep" in data:
+        keys, combos, places = _validate_sweep(source, data["sweep"], raw)
+    swept = frozenset(keys)
+    base = _resolve(source, base_dir, raw, swept)
+    robots: dict[str, Any] = {}
+    cases = []
+    for combo, (where, name) in zip(combos, places):
+        label = f" (in {name} {case_label(combo)})" if combo else ""
+        if combo:
+            case_raw = copy.deepcopy(raw)
+            for dotted, value in combo.items():
+                try:
+                    _apply(case_raw, dotted, copy.deepcopy(value))
+                except _PathError as e:
+                    raise SpecError(source, where[dotted], str(e)) from None
+        try:
+            resolved = _resolve(source, base_dir, case_raw, frozenset()) if combo else base
+            _check_against_model(source, resolved, robots)
+        except SpecError as e:
+            raise SpecError(e.source, e.key, e.detail + label) from None
+        overrides = {d: get_dotted(resolved, d) for d in combo}
+        cases.append((overrides, copy.deepcopy(resolved)))
+    if keys:
+        if "grid" in data["sweep"]:
+            grid: dict[str, list] = {k: [] for k in keys}
+            for o, _ in cases:
+                for k in keys:
+                    if o[k] not in grid[k]:
+                        grid[k].append(o[k])
+            base["sweep"] = {"grid": grid}
+        else:
+            base["sweep"] = {"cases": [o for o, _ in cases]}
+    return Spec(base, source, base_dir, cases)
+
+
+def _resolve(src: str, base_dir: Path, raw: dict, swept) -> dict:
+    """The checked, normalised spec ``raw`` (without its sweep), defaults filled in.
+    Fields in ``swept`` may be missing (the sweep gives them)."""
+    out = _walk(src, raw, {k: v for k, v in SCHEMA.items() if k != "sweep"}, [], swept)
+
+    def is_swept(path: str) -> bool:
+        return any(s == path or s.startswith(path + ".") for s in swept)
+
     model = out.get("model")
     if model is None:
-        raise SpecError(source, "model", "missing: give model.builtin or model.urdf")
-    if ("builtin" in model) == ("urdf" in model):
-        raise SpecError(source, "model", "give exactly one of model.builtin or model.urdf")
-    if "params" in model:
-        _validate_builtin_params(source, model.get("builtin"), model["params"], "model.params")
+        if not (is_swept("model.builtin") or is_swept("model.urdf")):
+            raise SpecError(src, "model", "missing: give model.builtin or model.urdf")
+        model = {}
+    if "builtin" in model and "urdf" in model:
+        raise SpecError(src, "model", "give exactly one of model.builtin or model.urdf, not both")
+    if not ({"builtin", "urdf"} & set(model)) and not (
+        is_swept("model.builtin") or is_swept("model.urdf")
+    ):
+        raise SpecError(src, "model", "give model.builtin or model.urdf")
+    if "builtin" in model:
+        model["params"] = _check_builtin_params(
+            src, model["builtin"], model.get("params", {}), swept
+        )
+        if not model["params"]:
+            del model["params"]
+    elif "params" in model and not is_swept("model.builtin"):
+        raise SpecError(src, "model.params", "only valid with model.builtin")
     if "urdf" in model:
         path = (base_dir / model["urdf"]).resolve()
         if not path.is_file():
+            what = "is a folder, not a file" if path.is_dir() else "not found"
             raise SpecError(
-                source, "model.urdf", f"model file not found: '{model['urdf']}' (looked at {path})"
+                src, "model.urdf", f"model file {what}: {_toml(model['urdf'])} (looked at {path})"
             )
         model["urdf"] = str(path)
-    else:
+    elif not is_swept("model.urdf"):
         for k in ("base", "tip", "locked"):
             if k in model:
-                raise SpecError(source, f"model.{k}", "only valid with model.urdf")
+                raise SpecError(src, f"model.{k}", "only valid with model.urdf")
+
     task = out.get("task")
+    kinds = ", ".join(_toml(k) for k in ("solve", "feedforward", "simulate"))
     if task is None or "kind" not in task:
-        raise SpecError(
-            source, "task.kind", "missing: expected one of 'solve', 'feedforward', 'simulate'"
-        )
+        raise SpecError(src, "task.kind", f"missing: expected one of {kinds}")
     kind = task["kind"]
     for other in ("solve", "feedforward", "simulate"):
         if other != kind and other in task:
             raise SpecError(
-                source, f"task.{other}", f"options for '{other}' given but task.kind is '{kind}'"
+                src,
+                f"task.{other}",
+                f"options for {_toml(other)} given, but task.kind is {_toml(kind)}",
             )
     opts = task.setdefault(kind, {})
+    pre = f"task.{kind}"
     required = {
         "solve": ("T", "q0", "qT"),
         "feedforward": ("v_max", "a_max", "j_max"),
         "simulate": ("q0", "duration"),
     }
-    if "sweep" in data:
-        out["sweep"] = _validate_sweep(source, data["sweep"])
-    swept = set()
-    for c in (out.get("sweep") or {}).get("grid", {}) or {}:
-        swept.add(c)
-    for case in (out.get("sweep") or {}).get("cases", []) or []:
-        swept.update(case)
     for r in required[kind]:
-        if r not in opts and f"task.{kind}.{r}" not in swept:
-            raise SpecError(source, f"task.{kind}.{r}", "missing required field")
-    if kind == "feedforward" and "waypoints" not in opts and not ("q0" in opts and "qT" in opts):
-        raise SpecError(source, f"task.{kind}", "give q0 and qT, or waypoints")
-    if kind == "simulate" and "torque" in opts and "controller" in opts:
-        raise SpecError(source, "task.simulate", "give torque or controller, not both")
+        if r not in opts and f"{pre}.{r}" not in swept:
+            raise SpecError(src, f"{pre}.{r}", "missing required field")
+    if kind == "solve":
+        obj = opts.get("objective", "torque")
+        has_time = obj == "time" or (isinstance(obj, dict) and "time" in obj)
+        if has_time and "T" in opts and not isinstance(opts["T"], list) and f"{pre}.T" not in swept:
+            raise SpecError(
+                src,
+                f"{pre}.objective",
+                f"the {_toml('time')} objective needs a free horizon T = [T_min, T_max], "
+                f"got T = {toml_value(opts['T'])}",
+            )
+    if kind == "feedforward":
+        given = {k for k in ("q0", "qT", "waypoints") if k in opts or is_swept(f"{pre}.{k}")}
+        if "waypoints" in given and given & {"q0", "qT"}:
+            raise SpecError(src, pre, "give q0 and qT, or waypoints, not both")
+        if "waypoints" not in given and given != {"q0", "qT"}:
+            missing = "qT" if "q0" in given else "q0"
+            raise SpecError(src, f"{pre}.{missing}", "missing: give q0 and qT, or waypoints")
+    if kind == "simulate":
+        if "torque" in opts and "controller" in opts:
+            raise SpecError(src, pre, "give torque or controller, not both")
+        if "reference" in opts and "controller" not in opts and not is_swept(f"{pre}.controller"):
+            raise SpecError(
+                src,
+                f"{pre}.reference",
+                "a reference needs a controller to follow it: add [task.simulate.controller]",
+            )
     # defaults
     for k, chk in SCHEMA["task"][kind].items():
         if isinstance(chk, _Check) and chk.default is not None and k not in opts:
@@ -537,12 +1007,24 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
     outs = out.setdefault("outputs", {})
     for k, chk in SCHEMA["outputs"].items():
         outs.setdefault(k, copy.deepcopy(chk.default))
+    explicit = (
+        raw.get("outputs", {}).get("plots", []) if isinstance(raw.get("outputs"), dict) else []
+    )
+    if "terms" in explicit and not is_swept(f"{pre}.feedforward"):
+        if not (kind == "feedforward" or (kind == "solve" and opts.get("feedforward"))):
+            raise SpecError(
+                src,
+                "outputs.plots",
+                f'"terms" (the torque-term breakdown) needs a feedforward table: '
+                f'task.kind = "feedforward", or task.solve.feedforward = true; '
+                f"the task is {_toml(kind)}" + (" without feedforward" if kind == "solve" else ""),
+            )
     out.setdefault("seed", 0)
-    spec = Spec(out, source, base_dir)
-    _check_against_models(spec)
-    return spec
+    out["model"] = model
+    return out
 
 
+# ---------------------------------------------------------------------- against the model
 #: Per-joint fields of each task: (dotted path below task.<kind>, a scalar broadcasts).
 _JOINT_FIELDS = {
     "solve": [("q0", False), ("qT", False), ("qd0", True), ("qdT", True)]
@@ -554,53 +1036,231 @@ _JOINT_FIELDS = {
     + [("reference.qT", False)]
     + [(f"reference.{k}", True) for k in ("v_max", "a_max", "j_max")],
 }
+_FRICTION_KEYS = ("viscous", "coulomb", "armature")
 
 
-def _check_against_models(spec: Spec) -> None:
-    """Build each case's robot (no dynamics) and check the per-joint fields' lengths, so
-    that a spec whose vectors do not fit its model is a spec error (exit 2), not a failed
-    case."""
+def _model_error_key(model: dict, msg: str) -> str:
+    """The key path a model-building error is about (its message names the field)."""
+    if "builtin" in model:
+        params = model.get("params") or {}
+        m = re.match(r"\w+: (\w+)", msg)  # catalogue style: "planar_nr: masses must ..."
+        if m and m.group(1) in params:
+            return f"model.params.{m.group(1)}"
+        for name in params:
+            if re.search(rf"\b{re.escape(name)}\b", msg):
+                return f"model.params.{toml_key(name)}"
+        return "model.params" if params else "model.builtin"
+    m = re.search(r"locked(?: joint '|\[')([^']*)'", msg)
+    if m and m.group(1) in (model.get("locked") or {}):
+        return f"model.locked.{toml_key(m.group(1))}"
+    if "tip" in model and re.search(r"\btip\b", msg):
+        return "model.tip"
+    if "base" in model and re.search(r"\bbase\b", msg):
+        return "model.base"
+    return "model.urdf"
+
+
+def _spec_syntax(msg: str) -> str:
+    """Python-API hints in a library message, in spec (TOML) syntax."""
+    return re.sub(r"locked=\{'([^']*)': value\}", r"locked = { \1 = VALUE }", msg)
+
+
+def _robot_of(src: str, model: dict, cache: dict):
     from ocp.experiments import build_robot
 
-    robots: dict[str, Any] = {}
-    for overrides, resolved in spec.cases():
-        where = f" (sweep case {overrides})" if overrides else ""
-        model = resolved["model"]
-        mkey = repr(sorted((k, repr(v)) for k, v in model.items() if k != "payload_mass"))
-        if mkey not in robots:
-            try:
-                robots[mkey] = build_robot(model)
-            except (ValueError, FileNotFoundError, TypeError) as e:
-                raise SpecError(spec.source, "model", f"{e}{where}") from None
-        robot = robots[mkey]
-        n, names = robot.n_dof, robot.joint_names
-        kind = resolved["task"]["kind"]
-        opts = resolved["task"][kind]
-        for dotted, scalar_ok in _JOINT_FIELDS[kind]:
-            v = get_dotted(opts, dotted)
-            if v is None or (scalar_ok and not isinstance(v, list)):
-                continue
-            if not isinstance(v, list) or len(v) != n:
+    core = {k: v for k, v in model.items() if k not in ("payload_mass", "compile")}
+    key = json.dumps(core, sort_keys=True)
+    if key in cache:
+        return cache[key]
+    bare = {k: v for k, v in core.items() if k not in _FRICTION_KEYS}
+    try:
+        robot = build_robot(bare)
+    except (ValueError, FileNotFoundError, TypeError) as e:
+        raise SpecError(src, _model_error_key(bare, str(e)), _spec_syntax(str(e))) from None
+    for fk in _FRICTION_KEYS:
+        for j in model.get(fk) if isinstance(model.get(fk), dict) else ():
+            if j not in robot.joint_names:
                 raise SpecError(
-                    spec.source,
-                    f"task.{kind}.{dotted}",
-                    f"expected {n} values, one per joint of {robot.name} {names}"
-                    f"{' (or one number for all)' if scalar_ok else ''}, got {v!r}{where}",
+                    src,
+                    f"model.{fk}.{toml_key(j)}",
+                    f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
                 )
+    try:
+        robot = build_robot(core)
+    except (ValueError, TypeError) as e:
+        raise SpecError(src, "model", _spec_syntax(str(e))) from None
+    cache[key] = robot
+    return robot
+
+
+def check_model(
+    model: dict, source: str = "<spec>", base_dir: str | os.PathLike = "."
+) -> tuple[dict, Any]:
+    """Validate a spec's ``[model]`` table alone and build its robot: returns the
+    normalised table and the models.Robot, or raises :class:`SpecError` naming the key."""
+    spec = {"model": model, "task": {"kind": "simulate", "simulate": {"q0": [0.0], "duration": 1}}}
+    out = _resolve(source, Path(base_dir), spec, frozenset())
+    return out["model"], _robot_of(source, out["model"], {})
+
+
+def _values(n: int) -> str:
+    return "1 value" if n == 1 else f"{n} values"
+
+
+def _per_joint(v, n: int):
+    import numpy as np
+
+    a = np.array([np.nan if x is None else x for x in v] if isinstance(v, list) else v, float)
+    return np.broadcast_to(a, (n,))
+
+
+def _min_duration(points, v_max, a_max, j_max) -> float:
+    """A lower bound [s] of a rest-to-rest motion through ``points`` (k, n) within the
+    velocity, acceleration and jerk limits: per joint, distance D needs D/v, 2√(D/a) and
+    ∛(32 D/j) (the most a profile from rest to rest covers in time T is vT, aT²/4, jT³/32)."""
+    import numpy as np
+
+    P = np.asarray(points, dtype=float)
+    n = P.shape[1]
+    D = np.abs(np.diff(P, axis=0)).sum(axis=0)
+    v, a, j = (_per_joint(x, n) for x in (v_max, a_max, j_max))
+    return float(np.max(np.maximum.reduce([D / v, 2 * np.sqrt(D / a), np.cbrt(32 * D / j)])))
+
+
+def _check_samples(src: str, key: str, rate: float, duration: float, what: str) -> None:
+    n = int(round(duration * rate)) + 1
+    if n > MAX_SAMPLES:
+        raise SpecError(
+            src,
+            key,
+            f"{what} at {_fmt(rate)} Hz gives {n} samples or more; at most {MAX_SAMPLES} "
+            "(lower the rate or shorten the motion)",
+        )
+
+
+def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
+    """Build the case's robot (no dynamics) and check the task against it: per-joint
+    lengths, limits, passive joints and the work size, so that a spec that cannot run is
+    a spec error (exit 2), not a failed case."""
+    import numpy as np
+
+    model = resolved["model"]
+    robot = _robot_of(src, model, robots)
+    n, names = robot.n_dof, robot.joint_names
+    kind = resolved["task"]["kind"]
+    opts = resolved["task"][kind]
+    pre = f"task.{kind}"
+    for dotted, scalar_ok in _JOINT_FIELDS[kind]:
+        v = get_dotted(opts, dotted)
+        if v is None or (scalar_ok and not isinstance(v, list)):
+            continue
+        if not isinstance(v, list) or len(v) != n:
+            raise SpecError(
+                src,
+                f"{pre}.{dotted}",
+                f"expected {_values(n)}, one per joint of {robot.name} {_toml(names)}"
+                f"{' (or one number for all)' if scalar_ok else ''}, {_got(v)}",
+            )
+    for i, w in enumerate(opts.get("waypoints") or []):
+        if len(w) != n:
+            raise SpecError(
+                src,
+                f"{pre}.waypoints[{i}]",
+                f"expected {_values(n)}, one per joint of {robot.name} {_toml(names)}, {_got(w)}",
+            )
+
+    def within(field: str, q, lo, hi, source: str) -> None:
+        q = _per_joint(q, n)
+        for i in range(n):
+            if not np.isnan(q[i]) and (q[i] < lo[i] - 1e-9 or q[i] > hi[i] + 1e-9):
+                raise SpecError(
+                    src,
+                    field,
+                    f"joint {_toml(names[i])} value {_fmt(q[i])} is outside its limits "
+                    f"[{_fmt(lo[i])}, {_fmt(hi[i])}] ({source})",
+                )
+
+    if kind == "solve":
+        lim = opts.get("limits", {})
+        lo = _per_joint(lim["q_lower"], n) if "q_lower" in lim else robot.q_lower
+        hi = _per_joint(lim["q_upper"], n) if "q_upper" in lim else robot.q_upper
+        for i in np.flatnonzero(lo > hi):
+            key = f"{pre}.limits.{'q_lower' if 'q_lower' in lim else 'q_upper'}"
+            raise SpecError(
+                src,
+                key,
+                f"joint {_toml(names[i])} has q_lower {_fmt(lo[i])} > q_upper {_fmt(hi[i])}",
+            )
+        origin = (
+            f"{pre}.limits" if {"q_lower", "q_upper"} & set(lim) else f"the limits of {robot.name}"
+        )
+        for f in ("q0", "qT"):
+            within(f"{pre}.{f}", opts[f], lo, hi, origin)
+        vel = _per_joint(lim["velocity"], n) if "velocity" in lim else robot.velocity_limit
+        vorigin = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
+        for f in ("qd0", "qdT"):
+            within(f"{pre}.{f}", opts[f], -vel, vel, vorigin)
+        if opts.get("feedforward"):
+            T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
+            _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
+    elif kind == "feedforward":
+        origin = f"the limits of {robot.name}"
+        points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
+        for f in ("q0", "qT"):
+            if f in opts:
+                within(f"{pre}.{f}", opts[f], robot.q_lower, robot.q_upper, origin)
         for i, w in enumerate(opts.get("waypoints") or []):
-            if len(w) != n:
-                raise SpecError(
-                    spec.source,
-                    f"task.{kind}.waypoints[{i}]",
-                    f"expected {n} values, one per joint of {robot.name} {names}, got {w!r}{where}",
-                )
-        track = opts.get("track") if kind == "feedforward" else None
+            within(f"{pre}.waypoints[{i}]", w, robot.q_lower, robot.q_upper, origin)
+        T_min = _min_duration(points, opts["v_max"], opts["a_max"], opts["j_max"])
+        _check_samples(
+            src, f"{pre}.rate", opts["rate"], T_min, f"a motion of {T_min:.3g} s or more"
+        )
+        track = opts.get("track")
         if track and track.get("payload_error") and "payload_mass" not in model:
             raise SpecError(
-                spec.source,
-                "task.feedforward.track.payload_error",
+                src,
+                f"{pre}.track.payload_error",
                 "needs model.payload_mass (the payload the controller's model assumes)",
             )
+    else:
+        n_steps = int(round(opts["duration"] * opts["rate"]))
+        if n_steps < 1:
+            raise SpecError(
+                src,
+                f"{pre}.rate",
+                f"{_fmt(opts['duration'])} s at {_fmt(opts['rate'])} Hz is not one time step "
+                "(duration × rate must be >= 1)",
+            )
+        _check_samples(
+            src, f"{pre}.rate", opts["rate"], opts["duration"], f"{_fmt(opts['duration'])} s"
+        )
+        if "torque" in opts:
+            tau = opts["torque"]
+            for i in np.flatnonzero(~robot.actuated):
+                value = tau[i] if isinstance(tau, list) else tau
+                if value != 0:
+                    hint = (
+                        ""
+                        if isinstance(tau, list)
+                        else " (one number applies to every joint; give one per joint, 0 for passive ones)"
+                    )
+                    raise SpecError(
+                        src,
+                        f"{pre}.torque",
+                        f"joint {_toml(names[i])} is passive (no actuator): its torque must be 0, "
+                        f"got {_fmt(value)}{hint}",
+                    )
+        if "controller" in opts:  # the controller follows a ruckig reference within the limits
+            origin = f"the limits of {robot.name}"
+            within(f"{pre}.q0", opts["q0"], robot.q_lower, robot.q_upper, origin)
+            if "qT" in opts.get("reference", {}):
+                within(
+                    f"{pre}.reference.qT",
+                    opts["reference"]["qT"],
+                    robot.q_lower,
+                    robot.q_upper,
+                    origin,
+                )
 
 
 def load_spec(path: str | os.PathLike) -> Spec:
@@ -608,10 +1268,18 @@ def load_spec(path: str | os.PathLike) -> Spec:
     path = Path(path)
     src = str(path)
     if not path.is_file():
-        raise SpecError(src, "", "spec file not found")
+        raise SpecError(
+            src, "", "spec file not found" + (" (it is a folder)" if path.is_dir() else "")
+        )
     try:
         with path.open("rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as e:
         raise SpecError(src, "", f"not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise SpecError(
+            src, "", f"not a UTF-8 text file (byte {e.start}: {e.reason}); a spec is TOML text"
+        ) from None
+    except OSError as e:
+        raise SpecError(src, "", f"cannot read the spec file ({e.strerror or e})") from None
     return validate(data, src, path.parent)
