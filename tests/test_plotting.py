@@ -1,0 +1,483 @@
+"""ocp.plotting: figures inspected through their artists (legend texts, labels, line data)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.colors import to_rgba
+from matplotlib.transforms import Bbox
+
+import models
+import ocp
+from ocp import plotting
+from ocp.spec import SCHEMA, _Check
+from tests.robots import panda, ur5
+
+
+# ---------------------------------------------------------------------------- helpers
+def _traj(robot, n_samples=60, amplitude=1.0, duration=1.5):
+    """A smooth motion of every joint (no solve needed), with τ and the terms."""
+    n = robot.n_dof
+    t = np.linspace(0.0, duration, n_samples)
+    phase = np.linspace(0.0, 1.0, n)
+    q = amplitude * np.sin(2 * np.pi * (t[:, None] / duration + phase))
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    tau = 3.0 * q
+    extra = {"tau_inertial": 2.0 * q, "tau_gravity": q}
+    return ocp.Trajectory(
+        t,
+        q,
+        qd,
+        qdd,
+        tau,
+        joint_names=robot.joint_names,
+        joint_units=ocp.trajectory.joint_units_of(robot),
+        extra=extra,
+        meta={"model": robot.name, "source": "test"},
+    )
+
+
+def _legend_texts(fig):
+    return [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+
+
+def _dashed(ax):
+    """(y, rgba) of the horizontal dashed limit lines of ``ax``."""
+    out = []
+    for ln in ax.get_lines():
+        if ln.get_linestyle() not in ("-", "None", "") and len(ln.get_ydata()) == 2:
+            y0, y1 = ln.get_ydata()
+            if y0 == y1:
+                out.append((float(y0), to_rgba(ln.get_color())))
+    return out
+
+
+def _data_axes(fig):
+    return [ax for ax in fig.axes if ax.get_visible()]
+
+
+def _assert_legend_outside_data(fig):
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    assert fig.legends, "the figure has no legend"
+    for leg in fig.legends:
+        lb = leg.get_window_extent(r)
+        assert lb.x0 >= -1 and lb.y0 >= -1, "legend leaves the figure"
+        assert lb.x1 <= fig.bbox.x1 + 1 and lb.y1 <= fig.bbox.y1 + 1, "legend leaves the figure"
+        for ax in _data_axes(fig):
+            ab = ax.get_window_extent(r)
+            inter = Bbox.intersection(lb, ab)
+            assert inter is None or inter.width * inter.height < 1.0, "legend covers an axes"
+    # titles and axis labels stay inside the figure and off the legend
+    texts = [t for t in fig.texts if t.get_text()]
+    if fig._suptitle is not None:
+        texts.append(fig._suptitle)
+    for ax in _data_axes(fig):
+        texts += [ax.xaxis.label, ax.yaxis.label, ax.title]
+    for t in texts:
+        if not t.get_text():
+            continue
+        b = t.get_window_extent(r)
+        assert b.x0 >= -1 and b.x1 <= fig.bbox.x1 + 1, f"{t.get_text()!r} leaves the figure"
+        assert b.y0 >= -1 and b.y1 <= fig.bbox.y1 + 1, f"{t.get_text()!r} leaves the figure"
+        for leg in fig.legends:
+            inter = Bbox.intersection(b, leg.get_window_extent(r))
+            assert inter is None or inter.width * inter.height < 1.0, (
+                f"{t.get_text()!r} overlaps the legend"
+            )
+
+
+@pytest.fixture(scope="module")
+def arm2r():
+    return models.derive(models.planar_2r())
+
+
+@pytest.fixture(scope="module")
+def panda_robot():
+    return panda()[0]
+
+
+@pytest.fixture(scope="module")
+def ur5_robot():
+    return ur5()[0]
+
+
+# ---------------------------------------------------------------------------- 1. sweeps
+def _objective_rows():
+    rows = []
+    for obj, scale in (("torque", 10.0), ("acceleration", 3.0)):
+        for T in (2.0, 1.0, 1.5):
+            rows.append(
+                {"task.solve.objective": obj, "task.solve.T": T, "status": "ok", "cost": scale / T}
+            )
+    return rows
+
+
+def test_sweep_string_parameter_groups_lines_over_the_numeric_one():
+    fig = plotting.plot_sweep(_objective_rows(), ["task.solve.objective", "task.solve.T"])
+    ax = fig.axes[0]
+    lines = [ln for ln in ax.get_lines() if len(ln.get_xdata())]
+    assert len(lines) == 2  # one line per objective, not one zig-zag through both
+    for ln, scale in zip(lines, (10.0, 3.0)):
+        np.testing.assert_allclose(ln.get_xdata(), [1.0, 1.5, 2.0])
+        np.testing.assert_allclose(ln.get_ydata(), scale / np.array([1.0, 1.5, 2.0]))
+    assert ax.get_xlabel() == "task.solve.T [s]"
+    assert _legend_texts(fig) == [
+        "task.solve.objective = torque",
+        "task.solve.objective = acceleration",
+    ]
+
+
+def test_sweep_numeric_groups_in_numeric_order_with_units():
+    rows = [
+        {"model.payload_mass": m, "task.solve.T": T, "status": "ok", "cost": m + T}
+        for T in (2.0, 10.0, 1.0)
+        for m in (0.0, 1.0)
+    ]
+    fig = plotting.plot_sweep(rows, ["model.payload_mass", "task.solve.T"])
+    assert _legend_texts(fig) == [
+        "task.solve.T = 1.0 s",
+        "task.solve.T = 2.0 s",
+        "task.solve.T = 10.0 s",
+    ]
+    assert fig.axes[0].get_xlabel() == "model.payload_mass [kg]"
+
+
+def test_sweep_vector_parameter_is_categorical_text():
+    qTs = [[0.0, 0.0], [0.0, 0.5], [-0.0, 1.0], [0.3, 1.0]]
+    rows = [{"task.solve.qT": q, "status": "ok", "cost": float(i)} for i, q in enumerate(qTs)]
+    fig = plotting.plot_sweep(rows, "task.solve.qT", joint_units=["rad", "rad"])
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == [
+        "[0.0, 0.0]",
+        "[0.0, 0.5]",
+        "[0.0, 1.0]",
+        "[0.3, 1.0]",
+    ]
+    (ln,) = [ln for ln in ax.get_lines() if len(ln.get_xdata())]
+    np.testing.assert_allclose(ln.get_xdata(), [0, 1, 2, 3])
+    np.testing.assert_allclose(ln.get_ydata(), [0, 1, 2, 3])
+    assert ax.get_xlabel() == "task.solve.qT [rad]"
+
+
+def test_sweep_of_cases_with_three_keys_has_one_tick_per_case():
+    rows = [
+        {"task.solve.N": 10, "task.solve.T": 1.5, "task.solve.method": "radau", "cost": 4.0},
+        {"task.solve.N": 12, "task.solve.T": 1.5, "task.solve.method": "radau", "cost": 3.0},
+        {"task.solve.N": 10, "task.solve.T": 2.0, "task.solve.method": "trapezoidal", "cost": 2.0},
+    ]
+    for r in rows:
+        r["status"] = "ok"
+    fig = plotting.plot_sweep(rows, ["task.solve.N", "task.solve.T", "task.solve.method"])
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == [
+        "10\n1.5 s\nradau",
+        "12\n1.5 s\nradau",
+        "10\n2.0 s\ntrapezoidal",
+    ]
+    assert "task.solve.N, task.solve.T, task.solve.method" in ax.get_xlabel()
+
+
+def test_sweep_two_categorical_parameters_dodge_groups():
+    rows = [
+        {"task.solve.method": m, "task.solve.objective": o, "status": "ok", "cost": 1.0}
+        for m in ("trapezoidal", "radau")
+        for o in ("torque", "acceleration")
+    ]
+    ax = plotting.plot_sweep(rows, ["task.solve.method", "task.solve.objective"]).axes[0]
+    xs = [tuple(ln.get_xdata()) for ln in ax.get_lines() if len(ln.get_xdata())]
+    assert len(xs) == 2 and xs[0] != xs[1]  # the groups do not hide each other
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["trapezoidal", "radau"]
+
+
+def test_sweep_y_label_is_generic_when_the_value_means_different_things():
+    rows = _objective_rows()
+    for r in rows:
+        r["value_label"] = f"cost of {r['task.solve.objective']}"
+    fig = plotting.plot_sweep(
+        rows, ["task.solve.objective", "task.solve.T"], value_label="cost ∫ τᵀWτ dt"
+    )
+    assert fig.axes[0].get_ylabel() == "cost"
+    assert _legend_texts(fig)[0] == "task.solve.objective = torque\n(cost of torque)"
+    for r in rows:
+        r["value_label"] = "cost [J]"
+    assert plotting.plot_sweep(rows, "task.solve.T").axes[0].get_ylabel() == "cost [J]"
+
+
+# ---------------------------------------------------------------------------- 2. failed cases
+def test_sweep_failed_cases_sit_on_the_axes_bottom():
+    rows = [{"task.solve.T": T, "status": "ok", "cost": 1.0 / T} for T in (1.0, 2.0, 4.0)]
+    rows.append({"task.solve.T": 0.5, "status": "failed", "cost": None})
+    rows.append({"task.solve.T": 0.7, "status": "failed", "cost": 1e6})  # a last iterate
+    fig = plotting.plot_sweep(rows, "task.solve.T")
+    ax = fig.axes[0]
+    (fail,) = [ln for ln in ax.get_lines() if ln.get_marker() == "x" and len(ln.get_xdata())]
+    np.testing.assert_allclose(sorted(fail.get_xdata()), [0.5, 0.7])
+    # y in axes coordinates (a blended transform): at the bottom, whatever the cost was
+    x0, y0 = fail.get_xdata()[0], fail.get_ydata()[0]
+    for ylim in (ax.get_ylim(), (-100.0, 100.0)):  # stays at the bottom whatever the y range
+        ax.set_ylim(*ylim)
+        y_px = fail.get_transform().transform([[x0, y0]])[0, 1]
+        assert y_px == pytest.approx(ax.transAxes.transform((0.0, y0))[1])
+        assert y0 < 0.1
+    ax.set_ylim(*ax.dataLim.intervaly)
+    assert ax.get_ylim()[1] < 10.0  # the 1e6 of the failed case does not stretch the axis
+    (ok,) = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    np.testing.assert_allclose(ok.get_xdata(), [1.0, 2.0, 4.0])
+    assert "failed (2)" in _legend_texts(fig)
+
+
+def test_sweep_where_every_case_failed_still_draws():
+    rows = [{"task.solve.T": T, "status": "failed", "cost": None} for T in (0.1, 0.2)]
+    fig = plotting.plot_sweep(rows, "task.solve.T")
+    assert _legend_texts(fig) == ["failed (2)"]
+    assert "every case failed" in [t.get_text() for t in fig.axes[0].texts]
+
+
+# ---------------------------------------------------------------------------- 3. units
+COUNTS = {"seed", "N", "degree", "max_iter"}  # dimensionless integers
+
+
+def _numeric_leaves(node, path=()):
+    for k, v in node.items():
+        if isinstance(v, dict):
+            yield from _numeric_leaves(v, (*path, k))
+        elif isinstance(v, _Check) and ("number" in v.expected or "integer" in v.expected):
+            yield ".".join((*path, k))
+
+
+def test_every_numeric_spec_field_has_an_si_unit():
+    leaves = list(_numeric_leaves(SCHEMA))
+    assert "task.feedforward.v_max" in leaves and "task.simulate.controller.Kp" in leaves
+    for dotted in leaves:
+        if dotted.rsplit(".", 1)[-1] in COUNTS:
+            assert plotting.parameter_unit(dotted) is None, dotted
+        else:
+            assert plotting.parameter_unit(dotted), f"{dotted} has no unit"
+
+
+@pytest.mark.parametrize(
+    "dotted, kw, unit",
+    [
+        ("task.feedforward.v_max", {"joint_units": ["rad"] * 6}, "rad/s"),
+        ("task.simulate.reference.v_max", {"joint_units": ["m"]}, "m/s"),
+        ("task.feedforward.a_max", {"joint_units": ["m", "rad"]}, "rad/s² or m/s²"),
+        ("task.feedforward.j_max", {"joint_units": ["rad"]}, "rad/s³"),
+        ("task.solve.limits.effort", {"joint_units": ["rad"]}, "N·m"),
+        ("task.solve.qd0", {}, "rad/s or m/s"),
+        ("task.simulate.duration", {}, "s"),
+        ("task.solve.rate", {}, "Hz"),
+        ("model.viscous", {"joint_units": ["rad"]}, "N·m·s/rad"),
+        ("model.armature", {"joint_units": ["m"]}, "kg"),
+        ("model.params.l1", {}, "m"),
+        ("model.params.m_pole", {}, "kg"),
+        ("model.params.n", {}, None),
+        ("model.locked.panda_finger_joint1", {}, "rad or m"),
+        ("task.feedforward.track.Kp", {}, "1/s²"),
+        ("task.feedforward.track.Kd", {}, "1/s"),
+        ("task.feedforward.track.payload_error", {}, "kg"),
+        ("task.simulate.controller.Kp", {"joint_units": ["rad"], "spec": {}}, None),
+        (
+            "task.simulate.controller.Kp",
+            {
+                "joint_units": ["rad"],
+                "spec": {"task": {"simulate": {"controller": {"type": "pd"}}}},
+            },
+            "N·m/rad",
+        ),
+        (
+            "task.simulate.controller.Kd",
+            {"spec": {"task": {"simulate": {"controller": {"type": "computed_torque"}}}}},
+            "1/s",
+        ),
+        ("task.solve.N", {}, None),
+        ("task.solve.method", {}, None),
+    ],
+)
+def test_parameter_units(dotted, kw, unit):
+    got = plotting.parameter_unit(dotted, **kw)
+    if dotted == "task.simulate.controller.Kp" and unit is None:  # law unknown: both
+        assert got == "N·m/rad (PD) or 1/s² (computed torque)"
+    else:
+        assert got == unit
+    label = plotting.parameter_label(dotted, **kw)
+    assert label == (f"{dotted} [{got}]" if got else dotted)
+
+
+def test_case_title_names_values_with_units():
+    title = plotting.case_title(
+        {"task.solve.T": 1.0, "model.payload_mass": 2, "task.solve.objective": "torque"}
+    )
+    assert title == "task.solve.T = 1.0 s, model.payload_mass = 2 kg, task.solve.objective = torque"
+    assert plotting.format_value([0.0, -0.0, 0.5], "rad") == "[0.0, 0.0, 0.5] rad"
+    assert plotting.format_value(True) == "true"
+    assert plotting.format_value({"torque": 1.0}) == "{torque: 1.0}"
+
+
+# ---------------------------------------------------------------------------- 4. limits
+def test_limits_are_dashed_lines_in_each_joints_colour_for_7_joints(panda_robot):
+    robot = panda_robot
+    traj = _traj(robot, amplitude=1.5)
+    fig = plotting.plot_trajectory(traj, robot=robot)
+    q_ax = fig.axes[0]
+    assert not q_ax.patches and not q_ax.collections  # no stacked translucent bands
+    drawn = _dashed(q_ax)
+    lo, hi = q_ax.get_ylim()
+    for j in range(robot.n_dof):
+        color = to_rgba(f"C{j}")
+        for v in (robot.q_lower[j], robot.q_upper[j]):
+            assert any(abs(y - v) < 1e-12 and c == color for y, c in drawn), (j, v)
+            assert lo < v < hi
+    assert len(drawn) == 2 * robot.n_dof
+    # joints sharing a limit alternate their colours along the line (dash offsets differ)
+    shared = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] == robot.q_upper[0]]
+    assert len(shared) == 4 and len({ln._unscaled_dash_pattern[0] for ln in shared}) == 4
+    # nearly equal limits (joint 4's upper -0.07, joint 6's lower -0.02 rad) alternate too
+    near = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] in (-0.0698, -0.0175)]
+    assert len(near) == 2 and len({ln._unscaled_dash_pattern[0] for ln in near}) == 2
+    assert plotting.LIMIT_LABEL in _legend_texts(fig)
+
+
+def test_limit_legend_entry_when_joint_0_has_no_visible_limit(ur5_robot):
+    traj = _traj(ur5_robot, amplitude=2.0)  # ±2π of shoulder_pan is off the axis, ±π not
+    fig = plotting.plot_trajectory(traj, robot=ur5_robot, fields=("q",))
+    drawn = _dashed(fig.axes[0])
+    assert drawn and all(c != to_rgba("C0") for _, c in drawn)
+    assert plotting.LIMIT_LABEL in _legend_texts(fig)
+    # no limits at all: no legend entry
+    free = models.planar_2r()
+    fig = plotting.plot_trajectory(_traj(free), robot=free)
+    assert plotting.LIMIT_LABEL not in _legend_texts(fig)
+    assert not any(_dashed(ax) for ax in fig.axes)
+
+
+# ---------------------------------------------------------------------------- 8. own limits
+def test_partial_limits_merge_with_the_robots(panda_robot):
+    robot = panda_robot
+    traj = _traj(robot, amplitude=1.5)
+    fig = plotting.plot_trajectory(traj, robot=robot, limits={"tau": ([-4.0] * 7, [4.0] * 7)})
+    q_ax, qd_ax, tau_ax = fig.axes
+    assert {y for y, _ in _dashed(tau_ax)} == {-4.0, 4.0}
+    assert {y for y, _ in _dashed(q_ax)} == set(robot.q_lower) | set(robot.q_upper)
+    # the keys of Problem limits: scalars broadcast, one side replaces one side
+    fig = plotting.plot_trajectory(
+        traj, robot=robot, limits={"effort": 5.0, "q_upper": 2.0, "velocity": np.full(7, 9.0)}
+    )
+    q_ax, qd_ax, tau_ax = fig.axes
+    assert {y for y, _ in _dashed(tau_ax)} == {-5.0, 5.0}
+    assert {y for y, _ in _dashed(qd_ax)} == {-9.0, 9.0}
+    assert {y for y, _ in _dashed(q_ax)} == set(robot.q_lower) | {2.0}
+    # a Problem's own (complete) limits dict works as is
+    mid = (robot.q_lower + robot.q_upper) / 2
+    problem = ocp.Problem(models.derive(robot), T=1.0, q0=mid, qT=mid, limits={"effort": 6.0})
+    fig = plotting.plot_trajectory(traj, robot=robot, limits=problem.limits)
+    assert {y for y, _ in _dashed(fig.axes[2])} == {-6.0, 6.0}
+    # without a robot, the given limits alone
+    fig = plotting.plot_trajectory(traj, limits={"tau": (None, 3.0)})
+    assert {y for y, _ in _dashed(fig.axes[2])} == {3.0}
+    assert not _dashed(fig.axes[0])
+
+
+def test_bad_limits_name_the_key(arm2r):
+    traj = _traj(arm2r.robot)
+    with pytest.raises(ValueError, match=r"unknown limits key 'torque'"):
+        plotting.plot_trajectory(traj, limits={"torque": 1.0})
+    with pytest.raises(ValueError, match=r"limits\['effort'\] must have shape \(2,\)"):
+        plotting.plot_trajectory(traj, limits={"effort": [1.0, 2.0, 3.0]})
+    with pytest.raises(ValueError, match=r"limits\['q'\] must be a pair"):
+        plotting.plot_trajectory(traj, limits={"q": 1.0})
+
+
+# ---------------------------------------------------------------------------- 5. legends
+def test_legends_are_outside_the_data(arm2r, panda_robot, ur5_robot):
+    for robot in (arm2r.robot, panda_robot, ur5_robot):
+        traj = _traj(robot)
+        _assert_legend_outside_data(plotting.plot_trajectory(traj, robot=robot))
+        _assert_legend_outside_data(plotting.plot_torque_terms(traj, subtitle="case x = 1"))
+    _assert_legend_outside_data(plotting.plot_arm(arm2r, _traj(arm2r.robot)))
+    _assert_legend_outside_data(plotting.plot_sweep(_objective_rows(), ["task.solve.T"]))
+    rows = [{"task.solve.qT": [0.1 * i, -0.35 * i], "status": "ok", "cost": i} for i in range(12)]
+    _assert_legend_outside_data(plotting.plot_sweep(rows, "task.solve.qT"))  # rotated ticks
+
+
+def test_torque_terms_have_one_legend_for_all_joints(panda_robot):
+    fig = plotting.plot_torque_terms(_traj(panda_robot))
+    assert not any(ax.get_legend() for ax in fig.axes)
+    assert _legend_texts(fig) == ["inertial M q̈", "gravity g(q)", "total τ"]
+    visible = _data_axes(fig)
+    assert len(visible) == 7
+    assert all(ax.get_ylabel() == "torque [N*m]" for ax in visible)
+    assert sum(ax.get_xlabel() == "time [s]" for ax in visible) == 2
+
+
+# ---------------------------------------------------------------------------- 6. tool path
+def test_arm_tool_path_goes_through_every_sample_in_one_batched_call(arm2r, monkeypatch):
+    traj = _traj(arm2r.robot, n_samples=301)
+    calls = []
+    evaluate = arm2r.evaluate
+    monkeypatch.setattr(
+        arm2r, "evaluate", lambda name, *a, **k: calls.append(name) or evaluate(name, *a, **k)
+    )
+    fig = plotting.plot_arm(arm2r, traj, n_frames=12)
+    assert len(calls) <= 3  # batched: independent of the number of samples
+    ax = fig.axes[0]
+    assert ax.name != "3d"
+    (path,) = [
+        ln for ln in ax.get_lines() if ln.get_label().startswith("_") and ln.get_ls() == "--"
+    ]
+    expected = arm2r.tool_pose(traj.q)[:, :3, 3]
+    np.testing.assert_allclose(path.get_xdata(), expected[:, 0])
+    np.testing.assert_allclose(path.get_ydata(), expected[:, 1])
+    assert "tool path (301 samples)" in _legend_texts(fig)
+
+
+def test_arm_of_a_spatial_robot_is_3d(ur5_robot):
+    dyn = models.derive(ur5_robot)
+    traj = _traj(ur5_robot, n_samples=40, amplitude=0.5)
+    fig = plotting.plot_arm(dyn, traj, n_frames=4)
+    ax = fig.axes[0]
+    assert ax.name == "3d"
+    assert ax.get_xlabel() == "x [m]" and ax.get_zlabel() == "z [m]"
+    path = [ln for ln in ax.get_lines() if ln.get_ls() == "--"]
+    assert len(path) == 1 and len(path[0].get_data_3d()[2]) == 40
+    _assert_legend_outside_data(fig)
+
+
+# ---------------------------------------------------------------------------- 7. titles
+def test_subtitles_name_the_case(arm2r):
+    traj = _traj(arm2r.robot)
+    sub = plotting.case_title({"task.solve.T": 1.5, "model.payload_mass": 0.5})
+    for fig in (
+        plotting.plot_trajectory(traj, subtitle=sub),
+        plotting.plot_torque_terms(traj, subtitle=sub),
+        plotting.plot_arm(arm2r, traj, subtitle=sub),
+    ):
+        assert sub in [t.get_text() for t in fig.texts]
+        assert fig._suptitle.get_text()  # the default title stays
+    fig = plotting.plot_trajectory(traj, title="mine")
+    assert fig._suptitle.get_text() == "mine"
+    with pytest.raises(ValueError, match=r"plot_arm: subtitle must be a string or None"):
+        plotting.plot_arm(arm2r, traj, subtitle=3)
+
+
+def test_long_subtitles_wrap_inside_the_figure(panda_robot):
+    params = {f"model.params.m{i}": float(i) for i in range(12)}
+    fig = plotting.plot_trajectory(_traj(panda_robot), subtitle=plotting.case_title(params))
+    (sub,) = [t for t in fig.texts if t.get_text().startswith("model.params.m0")]
+    assert "\n" in sub.get_text()
+    _assert_legend_outside_data(fig)
+
+
+# ---------------------------------------------------------------------------- axes labels
+def test_trajectory_axes_carry_si_units():
+    robot = models.cart_pole()
+    fig = plotting.plot_trajectory(_traj(robot), robot=robot, fields=("q", "qd", "qdd", "tau"))
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels == [
+        "position [m, rad]",
+        "velocity [m/s, rad/s]",
+        "acceleration [m/s^2, rad/s^2]",
+        "torque / force [N, N*m]",
+    ]
+    assert fig.axes[-1].get_xlabel() == "time [s]"
