@@ -1200,9 +1200,12 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
         vorigin = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
         for f in ("qd0", "qdT"):
             within(f"{pre}.{f}", opts[f], -vel, vel, vorigin)
+        T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
         if opts.get("feedforward"):
-            T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
             _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
+        if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
+            rate = min(opts["rate"], 200.0)
+            _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
     elif kind == "feedforward":
         origin = f"the limits of {robot.name}"
         points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
