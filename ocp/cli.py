@@ -1,12 +1,13 @@
 """The ``ocp`` command.
 
     ocp run [SPEC.toml] [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume/--no-resume]
+            [--retry-failed]
     ocp models
     ocp show MODEL_OR_URDF [--equations] [--latex]
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed),
-2 for a bad spec or bad arguments.
+2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C; a rerun resumes).
 """
 
 from __future__ import annotations
@@ -14,13 +15,21 @@ from __future__ import annotations
 import argparse
 import gc
 import inspect
-import json
+import os
+import re
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
+import tomllib
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
+
+
+class UsageError(ValueError):
+    """Bad arguments (exit code 2)."""
 
 
 def _floats(text: str) -> list[float]:
@@ -28,7 +37,7 @@ def _floats(text: str) -> list[float]:
         vals = [float(x) for x in text.replace(",", " ").split()]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected numbers separated by commas, got {text!r}"
+            f"expected numbers separated by commas, e.g. 0.5,-1.2, got {text!r}"
         ) from None
     if not vals:
         raise argparse.ArgumentTypeError("expected at least one number")
@@ -39,16 +48,22 @@ def _one_or_many(v: list[float]):
     return v[0] if len(v) == 1 else v
 
 
-def _kv(text: str) -> tuple[str, int | float | str]:
+def _kv(text: str) -> tuple[str, object]:
+    """NAME=VALUE; VALUE is read as a TOML value (1, 2.5, true, [1, 2], "text"), and a
+    bare word that is no TOML value is a string."""
     if "=" not in text:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    k, v = text.split("=", 1)
-    for conv in (int, float):
-        try:
-            return k.strip(), conv(v)
-        except ValueError:
-            pass
-    return k.strip(), v.strip()
+    k, v = (x.strip() for x in text.split("=", 1))
+    if not k:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r} (no NAME)")
+    try:
+        return k, tomllib.loads(f"v = {v}")["v"]
+    except tomllib.TOMLDecodeError:
+        pass
+    try:
+        return k, float(v)  # e.g. .5, which TOML does not read
+    except ValueError:
+        return k, v
 
 
 def _model_section(args) -> dict:
@@ -60,12 +75,12 @@ def _model_section(args) -> dict:
         model["builtin"] = target
         for flag in ("base", "tip", "lock"):
             if getattr(args, flag, None):
-                raise ValueError(f"--{flag} applies to URDF models, not to the built-in '{target}'")
+                raise UsageError(f"--{flag} applies to URDF models, not to the built-in '{target}'")
         if args.param:
             model["params"] = dict(args.param)
     elif target.endswith(".urdf") or Path(target).is_file():
         if args.param:
-            raise ValueError(
+            raise UsageError(
                 "--param sets built-in constructor arguments; for a URDF use --base, --tip, --lock"
             )
         model["urdf"] = str(Path(target).resolve())
@@ -74,12 +89,13 @@ def _model_section(args) -> dict:
                 model[k] = getattr(args, k)
         if getattr(args, "lock", None):
             for k, v in args.lock:
-                if isinstance(v, str):
-                    raise ValueError(f"--lock {k}={v}: the value must be a number [rad or m]")
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise UsageError(f"--lock {k}={v}: the value must be a number [rad or m]")
             model["locked"] = {k: float(v) for k, v in args.lock}
     else:
-        raise ValueError(
-            f"model: unknown model '{target}' (built-ins: {', '.join(sorted(CATALOGUE))}; or give a .urdf path)"
+        raise UsageError(
+            f"model: unknown model '{target}' (built-ins: {', '.join(sorted(CATALOGUE))}; "
+            "or give a .urdf path)"
         )
     if getattr(args, "payload", None) is not None:
         model["payload_mass"] = args.payload
@@ -114,7 +130,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         "--workers",
         type=int,
         default=None,
-        help="local worker processes (default: number of cores)",
+        help="local worker processes (default: the cores this process may use)",
     )
     p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
     p.add_argument(
@@ -122,6 +138,11 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=True,
         help="skip cases already done in the output folder (default: on)",
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="with --resume, rerun the cases recorded as failed (the ok ones are kept)",
     )
     p.add_argument(
         "--progress",
@@ -137,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ocp",
         description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
-        epilog="Exit codes: 0 success, 1 some case failed, 2 bad spec or arguments.",
+        epilog="Exit codes: 0 success, 1 some case failed, 2 bad spec or arguments, "
+        "130 interrupted. Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -160,13 +182,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--latex", action="store_true", help="print the equations as LaTeX")
 
+    vector = "comma-separated, one per joint"
     p = sub.add_parser("solve", help="one optimal-control solve")
     _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help="start configuration, e.g. 0,0")
+    p.add_argument("--q0", type=_floats, required=True, help=f"start configuration ({vector})")
     p.add_argument("--qT", type=_floats, required=True, help="goal configuration")
     p.add_argument(
         "--T", type=_floats, required=True, help="horizon [s], or T_min,T_max for a free horizon"
     )
+    p.add_argument("--qd0", type=_floats, help="start velocities, one or per joint (default 0)")
+    p.add_argument("--qdT", type=_floats, help="goal velocities, one or per joint (default 0)")
     p.add_argument(
         "--objective", default="torque", help="torque, time, power, abs_power, acceleration or jerk"
     )
@@ -176,26 +201,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--N", type=int, default=25, help="number of mesh intervals (default 25)")
     p.add_argument("--degree", type=int, default=3, help="Radau degree, 1-9 (default 3)")
     p.add_argument("--formulation", default="inverse", choices=["inverse", "forward"])
+    p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
+    p.add_argument("--max-iter", type=int, default=1000, help="solver iterations (default 1000)")
     p.add_argument("--effort", type=_floats, help="torque limits [N*m or N], one or per joint")
+    p.add_argument(
+        "--velocity", type=_floats, help="velocity limits [rad/s or m/s], one or per joint"
+    )
+    p.add_argument("--q-lower", type=_floats, help="lower position limits, one or per joint")
+    p.add_argument("--q-upper", type=_floats, help="upper position limits, one or per joint")
     p.add_argument("--payload", type=float, help="payload mass [kg] at the tool")
     p.add_argument("--feedforward", action="store_true", help="also write the feedforward table")
+    p.add_argument("--rate", type=float, default=1000.0, help="feedforward table rate [Hz]")
     _add_run_args(p)
 
     p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")
     _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help="start configuration, e.g. 0,0")
+    p.add_argument("--q0", type=_floats, required=True, help=f"start configuration ({vector})")
     p.add_argument("--qT", type=_floats, required=True, help="goal configuration")
     p.add_argument("--v-max", type=_floats, required=True, help="velocity limits, one or per joint")
     p.add_argument("--a-max", type=_floats, required=True, help="acceleration limits")
     p.add_argument("--j-max", type=_floats, required=True, help="jerk limits")
     p.add_argument("--rate", type=float, default=1000.0, help="table rate [Hz]")
-    p.add_argument("--fit", action="store_true", help="stretch time to fit the effort limits")
+    p.add_argument(
+        "--fit",
+        "--fit-to-limits",
+        action="store_true",
+        help="stretch time to fit the effort limits",
+    )
     p.add_argument("--payload", type=float, help="payload mass [kg] at the tool")
     _add_run_args(p)
 
     p = sub.add_parser("simulate", help="simulate the robot under a constant torque")
     _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help="initial configuration, e.g. 0,0")
+    p.add_argument("--q0", type=_floats, required=True, help=f"initial configuration ({vector})")
     p.add_argument(
         "--qd0",
         type=_floats,
@@ -215,23 +253,85 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """The option strings (of every sub-command) that take a value."""
+    out: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for p in action.choices.values():
+                out |= _value_options(p)
+        elif action.option_strings and action.nargs != 0:
+            out.update(action.option_strings)
+    return out
+
+
+_NEGATIVE = re.compile(r"-(\d|\.\d|inf\b|nan\b)", re.IGNORECASE)
+
+
+def _join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--q0 -1.57,0`` -> ``--q0=-1.57,0``: argparse would take a value that starts with
+    '-' (and is not one plain number) for an option."""
+    takes_value = _value_options(parser)
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--":
+            out += argv[i:]
+            break
+        if a in takes_value and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+_SENTENCE_END = re.compile(
+    r"(?<!\b[A-Z])(?<!\bpp)(?<!\bProc)(?<!\bvs)(?<!e\.g)(?<!i\.e)[.!?](?=\s|$)"
+)
+
+
+def first_sentence(doc: str) -> str:
+    """The first sentence of a docstring (paragraphs joined until one ends)."""
+    text = ""
+    for para in re.split(r"\n\s*\n", inspect.cleandoc(doc or "")):
+        text = f"{text} {' '.join(para.split())}".strip()
+        m = _SENTENCE_END.search(text)
+        if m:
+            text = text[: m.end()]
+            break
+    return text.replace("``", "")
+
+
 def _print_models() -> None:
     from models.catalogue import CATALOGUE
+    from ocp.spec import builtin_parameters
 
+    print(
+        "Built-in models: a spec's model.builtin, with params = { NAME = VALUE, ... }"
+        " (on the command line: --param NAME=VALUE)"
+    )
     for name, fn in sorted(CATALOGUE.items()):
-        sig = inspect.signature(fn)
-        params = ", ".join(
-            f"{k}={v.default!r}" if v.default is not inspect.Parameter.empty else k
-            for k, v in sig.parameters.items()
-        )
-        doc = (fn.__doc__ or "").strip().splitlines()[0] if fn.__doc__ else ""
-        print(f"{name}({params})\n    {doc}")
+        params = builtin_parameters(name)
+        print(name)
+        for line in textwrap.wrap(first_sentence(fn.__doc__), 88):
+            print(f"    {line}")
+        line = "    params:"
+        for i, item in enumerate(params or ["none"]):  # wrap between parameters only
+            item += "," if i < len(params) - 1 else ""
+            if len(line) + 1 + len(item) > 92 and line.strip() != "params:":
+                print(line)
+                line = "     "
+            line += " " + item
+        print(line)
 
 
 def _show(args) -> None:
-    from ocp.experiments import build_robot
+    from ocp.spec import check_model
 
-    robot = build_robot(_model_section(args))
+    _, robot = check_model(_model_section(args), "ocp show")
     if args.equations or args.latex:
         import models
 
@@ -280,11 +380,22 @@ def _shortcut_spec(args) -> dict:
             "N": args.N,
             "degree": args.degree,
             "formulation": args.formulation,
+            "solver": args.solver,
+            "max_iter": args.max_iter,
             "feedforward": bool(args.feedforward),
+            "rate": args.rate,
             "verify": True,
         }
-        if args.effort:
-            o["limits"] = {"effort": _one_or_many(args.effort)}
+        for k in ("qd0", "qdT"):
+            if getattr(args, k) is not None:
+                o[k] = _one_or_many(getattr(args, k))
+        limits = {
+            k: _one_or_many(getattr(args, k))
+            for k in ("effort", "velocity", "q_lower", "q_upper")
+            if getattr(args, k) is not None
+        }
+        if limits:
+            o["limits"] = limits
     elif cmd == "feedforward":
         o = {
             "q0": args.q0,
@@ -305,7 +416,7 @@ def _shortcut_spec(args) -> dict:
         }
         if args.torque:
             o["torque"] = _one_or_many(args.torque)
-    name = f"{cmd}_{Path(args.model).stem}"
+    name = re.sub(r"[^\w.+-]", "_", f"{cmd}_{Path(args.model).stem}")
     plots = ["trajectory", "arm"] + (
         ["terms"] if cmd == "feedforward" or getattr(args, "feedforward", False) else []
     )
@@ -318,22 +429,92 @@ def _shortcut_spec(args) -> dict:
     }
 
 
-def _report(result) -> int:
-    print(
-        f"{len(result.rows)} case(s): {result.n_ok} ok, {result.n_failed} failed, "
-        f"{result.n_skipped} skipped (already done)  ->  {result.out_dir}"
-    )
-    for r in result.rows:
+def _flag_of(key: str) -> str | None:
+    """The command-line flag that sets spec field ``key`` in the one-off commands."""
+    parts = key.split(".")
+    if parts[:2] == ["model", "params"] and len(parts) > 2:
+        return f"--param {parts[2]}=VALUE"
+    if parts[:2] == ["model", "locked"] and len(parts) > 2:
+        return f"--lock {parts[2]}=VALUE"
+    if key in ("model.base", "model.tip"):
+        return "--" + parts[1]
+    if key == "model.payload_mass":
+        return "--payload"
+    if key.startswith("model"):
+        return "MODEL"
+    if parts[0] == "task" and len(parts) >= 3:
+        return "--" + parts[-1].replace("_", "-")
+    return None
+
+
+def _usage_message(e: Exception, shortcut: bool) -> str:
+    from ocp.spec import SpecError
+
+    msg = str(e)
+    if shortcut and isinstance(e, SpecError):
+        msg = re.sub(r"locked = \{ (\S+) = VALUE \}", r"--lock \1=VALUE", msg)
+        flag = _flag_of(e.key)
+        if flag and not e.detail.startswith("unknown"):
+            msg += f" (set with {flag})"
+    return msg
+
+
+def _available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _out_dir(args, spec) -> Path:
+    """The output folder, created now so that a bad one is an argument error (exit 2)."""
+    out = Path(args.out) if args.out else Path("out") / spec.name
+    what = f"--out {args.out}" if args.out else f"output folder {out} (choose one with --out)"
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{what}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{what}: cannot create the folder ({e.strerror or e})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"{what}: the folder is not writable")
+    return out
+
+
+def _wrap(text: str, indent: str) -> list[str]:
+    lines = []
+    for para in str(text).splitlines() or [""]:
+        lines += textwrap.wrap(para, 100, initial_indent=indent, subsequent_indent=indent) or []
+    return lines
+
+
+def _report(result, retry_failed: bool = False) -> int:
+    from ocp.spec import case_label
+
+    rows = result.rows
+    n_new = len(rows) - result.n_skipped
+    head = f"{len(rows)} case(s): {result.n_ok} ok, {result.n_failed} failed"
+    if result.n_skipped:
+        head += f" ({n_new} run now, {result.n_skipped} skipped: already done in an earlier run)"
+    print(f"{head}  ->  {result.out_dir}")
+    for r in rows:
         cost = r.get("cost")  # a failed solve's last iterate has a cost that means nothing
         ok = r.get("status") == "ok"
         cost_s = f"{cost:.6g}" if ok and isinstance(cost, (int, float)) else "-"
-        params = json.dumps(r.get("parameters") or {})
-        print(
-            f"  {r.get('case_id')}  {r.get('status'):<7} cost {cost_s:<12} {params}  {r.get('message', '')[:160]}"
-        )
+        params = case_label(r.get("parameters") or {})
+        line = f"  {r.get('case_id')}  {r.get('status', '?'):<7} cost {cost_s:<12} {params}"
+        message = str(r.get("message") or "")
+        if message and len(line) + 2 + len(message) <= 100 and "\n" not in message:
+            print(f"{line}  {message}")
+        else:
+            print(line.rstrip())
+            for text in _wrap(message, "      ") if message else []:
+                print(text)
     if result.n_failed:
+        # with --retry-failed nothing failed was skipped; else some failures may be old ones
+        hint = "; --retry-failed reruns them" if result.n_skipped and not retry_failed else ""
         print(
-            f"error: {result.n_failed} case(s) failed (see {result.out_dir / 'summary.csv'})",
+            f"error: {result.n_failed} case(s) failed (see {result.out_dir / 'summary.csv'}){hint}",
             file=sys.stderr,
         )
         return EXIT_FAILED
@@ -342,11 +523,13 @@ def _report(result) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``ocp`` command with ``argv`` (default ``sys.argv[1:]``); returns the exit
-    code (0 ok, 1 some case failed, 2 bad spec or arguments)."""
+    code (0 ok, 1 some case failed, 2 bad spec or arguments, 130 interrupted)."""
     parser = build_parser()
-    args = parser.parse_args(argv)  # exits 2 on bad arguments
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_negative_values(parser, argv))  # exits 2 on bad arguments
     from ocp.spec import SpecError, load_spec, validate
 
+    shortcut = args.command in ("show", "solve", "feedforward", "simulate")
     try:
         if args.command == "models":
             _print_models()
@@ -354,31 +537,44 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "show":
             _show(args)
             return EXIT_OK
+        if args.workers is not None and args.workers < 1:
+            raise UsageError(f"--workers must be >= 1, got {args.workers}")
+        if args.retry_failed and not args.resume:
+            raise UsageError("--retry-failed needs --resume (--no-resume reruns every case)")
         if args.command == "run":
-            spec = load_spec(args.spec) if args.spec else None
+            if args.spec:
+                spec = load_spec(args.spec)
+            else:
+                from ocp.experiments import default_spec
+
+                spec = default_spec()
         else:
             spec = validate(_shortcut_spec(args), f"ocp {args.command}")
-        if args.workers is not None and args.workers < 1:
-            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        out = _out_dir(args, spec)
     except (SpecError, ValueError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
 
     from ocp.experiments import run_experiment
 
+    kw = {"retry_failed": True} if args.retry_failed else {}
     try:
         result = run_experiment(
             spec,
-            args.out,
-            workers=args.workers,
+            out,
+            workers=args.workers if args.workers is not None else _available_cores(),
             scheduler=args.scheduler,
             resume=args.resume,
             progress=args.progress,
+            **kw,
         )
-    except (SpecError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (SpecError, ValueError, OSError) as e:
+        print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
-    return _report(result)
+    return _report(result, args.retry_failed)
 
 
 def _entry() -> int:
@@ -389,9 +585,10 @@ def _entry() -> int:
         # matplotlib objects that the OS reclaims anyway.
         gc.freeze()
         return code
+    except KeyboardInterrupt:  # outside a run (e.g. while importing or validating)
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. `ocp show ... | head`
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
 

@@ -49,33 +49,33 @@ def test_good_spec_defaults(tmp_path):
 @pytest.mark.parametrize(
     "text, key, words",
     [
-        (GOOD.replace("builtin =", "bultin ="), "model.bultin", ["did you mean 'builtin'"]),
+        (GOOD.replace("builtin =", "bultin ="), "model.bultin", ['did you mean "builtin"']),
         (
             GOOD.replace("T = 1.0", 'T = "long"'),
             "task.solve.T",
-            ["expected a number > 0", "'long'"],
+            ["expected a number > 0", '"long"'],
         ),
         (GOOD.replace("T = 1.0", "T = -1.0"), "task.solve.T", ["expected a number > 0", "-1.0"]),
         (GOOD.replace("N =", "N =") + "N = 2.5\n", "task.solve.N", ["expected an integer"]),
         (
             GOOD.replace('kind = "solve"', 'kind = "slove"'),
             "task.kind",
-            ["expected one of", "'slove'"],
+            ["expected one of", '"slove"'],
         ),
         (
             GOOD + '[sweep]\ngrid = { "task.solve.TT" = [1.0] }\n',
             "task.solve.TT",
-            ["did you mean 'T'"],
+            ['did you mean "T"'],
         ),
         (
             GOOD + '[sweep]\ngrid = { "task.solve.T" = [1.0, "x"] }\n',
             "task.solve.T",
-            ["expected a number > 0", "'x'"],
+            ["expected a number > 0", '"x"'],
         ),
         (
             GOOD + '[sweep]\ngrid = { "modle.payload_mass" = [1.0] }\n',
             "modle",
-            ["did you mean 'model'"],
+            ['did you mean "model"'],
         ),
         (
             GOOD.replace('builtin = "planar_2r"', 'urdf = "missing.urdf"'),
@@ -85,7 +85,7 @@ def test_good_spec_defaults(tmp_path):
         (
             GOOD.replace('builtin = "planar_2r"', 'builtin = "planar_2r"\nparams = { m3 = 1.0 }'),
             "model.params.m3",
-            ["did you mean 'm2'"],
+            ['did you mean "m2"'],
         ),
         (GOOD.replace("q0 = [0.0, 0.0]", ""), "task.solve.q0", ["missing required field"]),
         (GOOD + '[outputs]\nplots = ["pie"]\n', "outputs.plots", ["expected a list of strings"]),
@@ -162,7 +162,7 @@ def test_cli_help_everywhere():
 
 def test_cli_models_and_show():
     r = run_cli("models")
-    assert r.returncode == 0 and "planar_2r(m1=1.0" in r.stdout and "cart_pole" in r.stdout
+    assert r.returncode == 0 and "params: m1 = 1.0, m2 = 1.0" in r.stdout and "cart_pole" in r.stdout
     r = run_cli("show", "cart_pole")
     assert r.returncode == 0
     assert "dof: 2" in r.stdout and "(passive)" in r.stdout and "mass 0.3 kg" in r.stdout
