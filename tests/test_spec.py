@@ -162,7 +162,9 @@ def test_cli_help_everywhere():
 
 def test_cli_models_and_show():
     r = run_cli("models")
-    assert r.returncode == 0 and "params: m1 = 1.0, m2 = 1.0" in r.stdout and "cart_pole" in r.stdout
+    assert (
+        r.returncode == 0 and "params: m1 = 1.0, m2 = 1.0" in r.stdout and "cart_pole" in r.stdout
+    )
     r = run_cli("show", "cart_pole")
     assert r.returncode == 0
     assert "dof: 2" in r.stdout and "(passive)" in r.stdout and "mass 0.3 kg" in r.stdout
