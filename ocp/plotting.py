@@ -647,9 +647,12 @@ _JOINT_FIELDS = {
 _GAIN = {"Kp": ("stiffness", "1/s²"), "Kd": ("damping_gain", "1/s")}
 
 
-def _joint_unit(quantity: str, joint_units: Sequence[str] | None) -> str:
+def _joint_unit(quantity: str, joint_units: Sequence[str] | None, joint: int | None = None) -> str:
     rad, m = _JOINT_QUANTITY[quantity]
-    kinds = set(joint_units or ())
+    if joint is not None and joint_units is not None and 0 <= joint < len(joint_units):
+        kinds = {joint_units[joint]}
+    else:
+        kinds = set(joint_units or ())
     if kinds == {"rad"}:
         return rad
     if kinds == {"m"}:
@@ -664,36 +667,48 @@ def parameter_unit(
     spec: Mapping | None = None,
 ) -> str | None:
     """SI unit of the spec field ``dotted`` (e.g. ``"task.feedforward.v_max"`` -> ``"rad/s"``),
-    or None for counts, names and flags.
+    or None for counts, names, flags and objective weights.
 
-    ``joint_units`` ('rad'/'m' per joint, :func:`ocp.trajectory.joint_units_of`) resolves
-    per-joint fields to one unit (else "rad/s or m/s"); ``spec`` (a resolved spec dict)
+    Entries of a field have its unit: ``"task.solve.qT.1"`` (joint 1 of qT),
+    ``"model.viscous.joint1"``, ``"model.params.masses.0"``. ``joint_units`` ('rad'/'m'
+    per joint, :func:`ocp.trajectory.joint_units_of`) resolves per-joint fields to one unit
+    (that of joint i for an entry i; else "rad/s or m/s"); ``spec`` (a resolved spec dict)
     tells which controller law a gain belongs to.
     """
     parts = dotted.split(".")
-    last = parts[-1]
     if parts[:2] == ["model", "locked"]:  # locked joints: their type is not in the chain
         return "rad or m"
-    if parts[:2] == ["model", "params"]:
-        return SPEC_UNITS.get(last)
-    if last in _GAIN:
-        stiff, ct = _GAIN[last]
+    if parts[:2] == ["model", "params"]:  # constructor arguments (and their list entries)
+        return SPEC_UNITS.get(parts[2]) if len(parts) > 2 else None
+    if parts[0] == "model" and len(parts) > 1 and parts[1] in ("viscous", "coulomb", "armature"):
+        return _joint_unit(_JOINT_FIELDS[parts[1]], joint_units)  # entries are joint names
+    if "objective" in parts:
+        return None  # an objective name or weights
+    n_idx = 0  # trailing list indices: entries of the leaf
+    while n_idx < len(parts) - 1 and parts[-1 - n_idx].isdigit():
+        n_idx += 1
+    leaf_at = len(parts) - 1 - n_idx
+    leaf, idx = parts[leaf_at], [int(i) for i in parts[leaf_at + 1 :]]
+    # the joint an entry names: waypoints.<k>.<joint>, otherwise <field>.<joint>
+    joint = (idx[1] if len(idx) == 2 else None) if leaf == "waypoints" else (idx or [None])[0]
+    if leaf in _GAIN:
+        stiff, ct = _GAIN[leaf]
         law = None
         if "track" in parts:
             law = "computed_torque"  # the feedforward tracking check uses computed torque
         elif spec is not None:
             node: Any = spec
-            for k in parts[:-1]:
+            for k in parts[:leaf_at]:
                 node = node.get(k, {}) if isinstance(node, Mapping) else {}
             law = node.get("type") if isinstance(node, Mapping) else None
         if law == "computed_torque":
             return ct
         if law in ("pd", "gravity_pd"):
-            return _joint_unit(stiff, joint_units)
-        return f"{_joint_unit(stiff, joint_units)} (PD) or {ct} (computed torque)"
-    if last in _JOINT_FIELDS:
-        return _joint_unit(_JOINT_FIELDS[last], joint_units)
-    return SPEC_UNITS.get(last)
+            return _joint_unit(stiff, joint_units, joint)
+        return f"{_joint_unit(stiff, joint_units, joint)} (PD) or {ct} (computed torque)"
+    if leaf in _JOINT_FIELDS:
+        return _joint_unit(_JOINT_FIELDS[leaf], joint_units, joint)
+    return SPEC_UNITS.get(leaf)
 
 
 def parameter_label(

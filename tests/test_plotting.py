@@ -293,6 +293,23 @@ def test_every_numeric_spec_field_has_an_si_unit():
         ),
         ("task.solve.N", {}, None),
         ("task.solve.method", {}, None),
+        # entries of a field: list elements and table entries
+        ("task.solve.qT.1", {"joint_units": ["m", "rad"]}, "rad"),
+        ("task.solve.qT.0", {"joint_units": ["m", "rad"]}, "m"),
+        ("task.feedforward.waypoints.0.1", {"joint_units": ["m", "rad"]}, "rad"),
+        ("task.feedforward.waypoints.1", {"joint_units": ["m", "rad"]}, "rad or m"),
+        ("task.feedforward.v_max.0", {"joint_units": ["rad"] * 6}, "rad/s"),
+        ("model.viscous.joint1", {"joint_units": ["rad", "rad"]}, "N·m·s/rad"),
+        ("model.params.masses.0", {}, "kg"),
+        ("task.solve.objective.torque", {}, None),
+        (
+            "task.simulate.controller.Kd.1",
+            {
+                "joint_units": ["m", "rad"],
+                "spec": {"task": {"simulate": {"controller": {"type": "pd"}}}},
+            },
+            "N·m·s/rad",
+        ),
     ],
 )
 def test_parameter_units(dotted, kw, unit):
