@@ -208,15 +208,31 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _plots(dyn, traj, plots, files: dict, prefix: str = "") -> None:
+def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None:
+    """The case's figures (``plots`` names), named by ``subtitle`` (the case's sweep values);
+    ``limits`` (the problem's own, if any) are drawn on the trajectory plot."""
     from ocp import plotting
 
+    kw = {"subtitle": subtitle or None}
     if "trajectory" in plots:
-        files[f"{prefix}trajectory.png"] = _png(plotting.plot_trajectory(traj, robot=dyn.robot))
+        files["trajectory.png"] = _png(
+            plotting.plot_trajectory(traj, robot=dyn.robot, limits=limits, **kw)
+        )
     if "arm" in plots and traj.q is not None:
-        files[f"{prefix}arm.png"] = _png(plotting.plot_arm(dyn, traj))
+        files["arm.png"] = _png(plotting.plot_arm(dyn, traj, **kw))
     if "terms" in plots and any(k in traj.extra for k in plotting.TERMS):
-        files[f"{prefix}terms.png"] = _png(plotting.plot_torque_terms(traj))
+        files["terms.png"] = _png(plotting.plot_torque_terms(traj, **kw))
+
+
+def _subtitle(task: CaseTask, dyn) -> str | None:
+    if not task.overrides:
+        return None
+    from ocp import plotting
+    from ocp.trajectory import joint_units_of
+
+    return plotting.case_title(
+        task.overrides, joint_units=joint_units_of(dyn.robot), spec=task.resolved
+    )
 
 
 def _table_files(table, formats, files: dict) -> None:
@@ -246,7 +262,9 @@ def _solve_structure_key(model: dict, o: dict) -> str:
     return _canonical(s)
 
 
-def _run_solve(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict) -> None:
+def _run_solve(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
     import ocp
 
     methods = {
@@ -308,8 +326,17 @@ def _run_solve(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: d
     files.update(
         _trajectory_files(traj.replace(interpolation="hermite"), "trajectory", outputs["formats"])
     )
-    plot_traj = traj.resample(min(o["rate"], 200.0)) if traj.duration > 0 else traj
-    _plots(dyn, plot_traj, [p for p in outputs["plots"] if p != "terms"], files)
+    # At most 200 Hz and 2000 samples: enough for a figure, whatever the horizon.
+    plot_rate = min(o["rate"], 200.0, 2000.0 / traj.duration) if traj.duration > 0 else 0
+    plot_traj = traj.resample(plot_rate) if traj.duration > 0 else traj
+    _plots(
+        dyn,
+        plot_traj,
+        [p for p in outputs["plots"] if p != "terms"],
+        files,
+        subtitle=subtitle,
+        limits=sol.problem.limits if o.get("limits") else None,
+    )
     if o.get("feedforward"):
         table = (
             ocp.feedforward(dyn, traj.resample(o["rate"]), p=p)
@@ -318,7 +345,7 @@ def _run_solve(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: d
         )
         _table_files(table, outputs["formats"], files)
         if "terms" in outputs["plots"]:
-            _plots(dyn, table.trajectory, ["terms"], files)
+            _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
         summary["feedforward"] = _verdict(table)
 
 
@@ -344,7 +371,9 @@ def _json_safe(obj):
     )
 
 
-def _run_feedforward(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict) -> None:
+def _run_feedforward(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
     import ocp
 
     p = _p_of(dyn, model)
@@ -384,7 +413,7 @@ def _run_feedforward(dyn, model: dict, o: dict, outputs: dict, summary: dict, fi
         feedforward=verdict,
     )
     _table_files(table, outputs["formats"], files)
-    _plots(dyn, tt[:: max(1, tt.n_samples // 400)], outputs["plots"], files)
+    _plots(dyn, tt[:: max(1, tt.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
 
 
 def _track(dyn, model: dict, o: dict, reference) -> dict:
@@ -439,7 +468,9 @@ def _held(reference, t: np.ndarray):
     )
 
 
-def _run_simulate(dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict) -> None:
+def _run_simulate(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
     import ocp
 
     p = _p_of(dyn, model)
@@ -492,7 +523,7 @@ def _run_simulate(dyn, model: dict, o: dict, outputs: dict, summary: dict, files
         float(np.trapezoid(np.sum(sim.tau**2, axis=1), sim.t)) if sim.tau is not None else None
     )
     files.update(_trajectory_files(sim, "trajectory", outputs["formats"]))
-    _plots(dyn, sim[:: max(1, sim.n_samples // 400)], outputs["plots"], files)
+    _plots(dyn, sim[:: max(1, sim.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
 
 
 _RUNNERS = {"solve": _run_solve, "feedforward": _run_feedforward, "simulate": _run_simulate}
@@ -538,7 +569,13 @@ def run_case(task: CaseTask) -> CaseOutcome:
     try:
         dyn = build_dynamics(resolved["model"])
         _RUNNERS[kind](
-            dyn, resolved["model"], resolved["task"][kind], resolved["outputs"], summary, files
+            dyn,
+            resolved["model"],
+            resolved["task"][kind],
+            resolved["outputs"],
+            summary,
+            files,
+            subtitle=_subtitle(task, dyn),
         )
     except Exception as e:  # recorded, the sweep carries on
         summary["status"] = "error"
@@ -1015,30 +1052,50 @@ def _write_summary_csv(path: Path, rows: list, spec: Spec) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def _cost_label(spec: Spec) -> str:
-    """What the ``cost`` column means for the spec's task, with units."""
-    task = spec.data["task"]
+def _cost_label(task: dict) -> str:
+    """What the ``cost`` column means for a task section (a spec's or a case's), with units."""
     kind = task["kind"]
     objective = task.get(kind, {}).get("objective", "torque")
     if kind != "solve":  # feedforward and simulate cases report ∫ τᵀτ dt
         return "cost ∫ τᵀτ dt [(N·m)²·s]"
-    if objective == "torque":
-        return "cost ∫ τᵀWτ dt [(N·m)²·s]"
-    if objective == "time":
-        return "cost: final time T [s]"
-    return f"cost ({objective if isinstance(objective, str) else 'weighted sum'})"
+    labels = {
+        "torque": "cost ∫ τᵀWτ dt [(N·m)²·s]",
+        "time": "cost: final time T [s]",
+        "acceleration": "cost ∫ q̈ᵀWq̈ dt [(rad/s²)²·s]",
+        "jerk": "cost ∫ |d q̈/dt|² dt [(rad/s³)²·s]",
+        "power": "cost ∫ (τᵀq̇)² dt [W²·s]",
+        "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
+    }
+    if isinstance(objective, str):
+        return labels.get(objective, f"cost ({objective})")
+    return f"cost (weighted sum of {', '.join(objective)})"
 
 
 def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> bool:
+    """Draw ``sweep.png`` (cost against the swept keys); False if there is nothing to draw."""
     from ocp import plotting
+    from ocp.trajectory import joint_units_of
 
     flat = []
     for r in rows:
-        d = {k: r.get("parameters", {}).get(k) for k in keys}
-        d.update(status=r.get("status"), cost=r.get("cost"))
+        case_spec = r.get("spec") or {}
+        d = {k: r.get("parameters", {}).get(k, get_dotted(case_spec, k)) for k in keys}
+        d.update(
+            status=r.get("status"),
+            cost=r.get("cost"),
+            value_label=_cost_label(case_spec.get("task") or spec.data["task"]),
+        )
         flat.append(d)
-    numeric = [k for k in keys if all(isinstance(f[k], (int, float)) for f in flat)]
-    if not numeric:
-        return False
-    plotting.plot_sweep(flat, numeric[:2], out / "sweep.png", value_label=_cost_label(spec))
+    try:
+        units = joint_units_of(build_robot(rows[0]["spec"]["model"]))
+    except Exception:  # a model that no longer builds (an error case): units unknown
+        units = None
+    plotting.plot_sweep(
+        flat,
+        keys,
+        out / "sweep.png",
+        value_label=_cost_label(spec.data["task"]),
+        joint_units=units,
+        spec=rows[0].get("spec"),
+    )
     return True

@@ -221,10 +221,13 @@ def test_example_payload_sweep_reduced(tmp_path):
 def test_example_horizon_sweep_reduced(tmp_path):
     spec = _reduced(
         EXAMPLES / "horizon_sweep_2r.toml",
-        **{"sweep.grid": {"task.solve.T": [1.5, 3.0]}, "task.solve.N": 15},
+        **{"sweep.grid": {"task.solve.T": [0.8, 1.5, 2.2, 3.0]}, "task.solve.N": 30},
     )
-    res = run_experiment(spec, tmp_path / "out", workers=1, progress=False)
-    assert res.n_ok == 2
+    res = run_experiment(spec, tmp_path / "out", workers=2, progress=False)
+    assert res.n_ok == 4
+    # The arm may wait hanging down at no cost, so more time never costs more.
+    cost = [r["cost"] for r in sorted(res.rows, key=lambda r: r["parameters"]["task.solve.T"])]
+    assert all(a > b for a, b in zip(cost, cost[1:])), cost
 
 
 @pytest.mark.slow

@@ -151,7 +151,6 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="needs the CLI's KeyboardInterrupt handling (in progress)", strict=True)
 def test_ctrl_c_keeps_finished_cases_and_writes_the_summary(tmp_path):
     out = tmp_path / "out"
     proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)

@@ -243,7 +243,7 @@ def test_spec_bad_model_parameter_is_a_spec_error():
     from ocp.spec import SpecError, validate
 
     spec = _spec("solve", {"T": 1.0, "q0": [0, 0], "qT": [1, 1]}, params={"m1": -1.0})
-    with pytest.raises(SpecError, match=r"model: planar_2r: m1 must be > 0, got -1"):
+    with pytest.raises(SpecError, match=r"model.params.m1: planar_2r: m1 must be > 0, got -1"):
         validate(spec)
 
 
