@@ -328,15 +328,7 @@ def objective(v):
 
 
 def scalar_or_joint_table(v):
-    if isinstance(v, dict):
-        out = {}
-        for k, x in v.items():
-            try:
-                out[k] = NONNEG(x)
-            except _Bad:
-                raise _Bad(sub=k, check=NONNEG) from None
-        return out
-    return NONNEG(v)
+    return table_of(NONNEG)(v) if isinstance(v, dict) else NONNEG(v)
 
 
 def builtin_params(v):
