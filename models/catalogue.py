@@ -217,7 +217,11 @@ def random_chain(
         raise ValueError(
             f"random_chain: prismatic_fraction must lie in [0, 1], got {prismatic_fraction}"
         )
-    rng = np.random.default_rng(seed)
+    seeds = np.random.SeedSequence(seed)
+    rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
+    # Friction and armature come from their own stream, so that turning them on changes
+    # nothing else: the same seed gives the same links and joints with or without them.
+    extra = np.random.default_rng(seeds.spawn(1)[0])
     n_pris = int(round(prismatic_fraction * n))
     if prismatic_fraction > 0:
         n_pris = max(1, n_pris)
@@ -237,9 +241,9 @@ def random_chain(
                 xyz,
                 rpy,
                 limits=Limits(-np.pi, np.pi, 3.0, 100.0),
-                viscous=float(rng.uniform(0.0, 0.5)) if friction else 0.0,
-                coulomb=float(rng.uniform(0.0, 0.3)) if friction else 0.0,
-                armature=float(rng.uniform(0.0, 0.2)) if armature else 0.0,
+                viscous=float(extra.uniform(0.0, 0.5)) if friction else 0.0,
+                coulomb=float(extra.uniform(0.0, 0.3)) if friction else 0.0,
+                armature=float(extra.uniform(0.0, 0.2)) if armature else 0.0,
             )
         )
         # principal moments satisfying the triangle inequality, then a random rotation

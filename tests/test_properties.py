@@ -46,6 +46,22 @@ def test_random_chain_mixes_joint_types():
     assert ROBOTS["cart_pole"].joints[0].type == "prismatic"
 
 
+def test_random_chain_friction_changes_only_friction():
+    """Turning friction or armature on keeps the seed's links and joints (review: masses
+    changed, so a sweep over `friction` compared two different robots)."""
+    plain = models.random_chain(4, seed=2, prismatic_fraction=0.5)
+    rich = models.random_chain(4, seed=2, prismatic_fraction=0.5, friction=True, armature=True)
+    for a, b in zip(plain.links, rich.links):
+        assert a.mass == b.mass and np.array_equal(a.com, b.com)
+        assert np.array_equal(a.inertia, b.inertia)
+    for a, b in zip(plain.joints, rich.joints):
+        assert a.type == b.type and np.array_equal(a.axis, b.axis)
+        assert np.array_equal(a.origin_xyz, b.origin_xyz)
+        assert np.array_equal(a.origin_rpy, b.origin_rpy)
+        assert a.viscous == 0 and b.viscous > 0 and b.armature > 0
+    assert np.array_equal(plain.tool_xyz, rich.tool_xyz)
+
+
 def states(n, seed=0, count=N):
     rng = np.random.default_rng(seed)
     q = rng.uniform(-np.pi, np.pi, (count, n))
