@@ -48,6 +48,18 @@ _DPI = 100
 _PAD = 0.1  # figure edge padding [in]
 
 
+#: ASCII unit spellings of CSV headers (ocp.trajectory) -> their display form in figures.
+_DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"))
+
+
+def display_unit(unit: str) -> str:
+    """``unit`` as figures show it: ``"N*m"`` -> ``"N·m"``, ``"rad/s^2"`` -> ``"rad/s²"`` (the
+    ASCII forms stay in CSV headers)."""
+    for ascii_, shown in _DISPLAY:
+        unit = unit.replace(ascii_, shown)
+    return unit
+
+
 def _new_figure(w: float, h: float, layout: str | None = "constrained") -> Figure:
     fig = Figure(figsize=(w, h), dpi=_DPI, layout=layout)
     FigureCanvasAgg(fig)
@@ -384,7 +396,7 @@ def plot_trajectory(
             # colours repeat after 10 joints: the next 10 are dashed
             ls = "-" if (j // 10) % 2 == 0 else "--"
             ax.plot(traj.t, a[:, j], color=colors[j], ls=ls, lw=1.5, label=traj.joint_names[j])
-        units = sorted({_UNIT[u][f] for u in traj.joint_units})
+        units = sorted({display_unit(_UNIT[u][f]) for u in traj.joint_units})
         ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
         if f in lim:
             lo, up = lim[f]
@@ -458,7 +470,7 @@ def plot_torque_terms(
         ax.plot(traj.t, total, color="k", lw=1.2, label="total τ")
         unit = _UNIT[traj.joint_units[j]]["tau"]
         ax.set_title(traj.joint_names[j], fontsize="medium")
-        ax.set_ylabel(f"{'torque' if unit == 'N*m' else 'force'} [{unit}]")
+        ax.set_ylabel(f"{'torque' if unit == 'N*m' else 'force'} [{display_unit(unit)}]")
         ax.grid(True, alpha=0.3)
         if traj.duration > 0:
             ax.set_xlim(traj.t[0], traj.t[-1])

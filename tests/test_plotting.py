@@ -424,7 +424,7 @@ def test_torque_terms_have_one_legend_for_all_joints(panda_robot):
     assert _legend_texts(fig) == ["inertial M q̈", "gravity g(q)", "total τ"]
     visible = _data_axes(fig)
     assert len(visible) == 7
-    assert all(ax.get_ylabel() == "torque [N*m]" for ax in visible)
+    assert all(ax.get_ylabel() == "torque [N·m]" for ax in visible)
     assert sum(ax.get_xlabel() == "time [s]" for ax in visible) == 2
 
 
@@ -494,7 +494,26 @@ def test_trajectory_axes_carry_si_units():
     assert labels == [
         "position [m, rad]",
         "velocity [m/s, rad/s]",
-        "acceleration [m/s^2, rad/s^2]",
-        "torque / force [N, N*m]",
+        "acceleration [m/s², rad/s²]",
+        "torque / force [N, N·m]",
     ]
     assert fig.axes[-1].get_xlabel() == "time [s]"
+
+
+def test_figures_show_units_with_a_middle_dot_while_csv_headers_stay_ascii(tmp_path):
+    robot = models.cart_pole()
+    traj = _traj(robot)
+    shown = [
+        ax.get_ylabel()
+        for fig in (
+            plotting.plot_trajectory(traj, fields=("qdd", "tau")),
+            plotting.plot_torque_terms(traj),
+        )
+        for ax in _data_axes(fig)
+    ]
+    assert "torque / force [N, N·m]" in shown and "torque [N·m]" in shown
+    assert not any("*" in t or "^" in t for t in shown), shown
+    traj.to_csv(tmp_path / "t.csv")
+    header = (tmp_path / "t.csv").read_text().splitlines()[1]
+    assert "tau[pole] [N*m]" in header and "·" not in header
+    assert plotting.display_unit("N*m*s/rad") == "N·m·s/rad"
