@@ -7,7 +7,8 @@
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed),
-2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C; a rerun resumes).
+2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
+(SIGTERM); a rerun resumes.
 """
 
 from __future__ import annotations
@@ -22,10 +23,26 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
-import tomllib
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, a batch scheduler, ``kill``): stops a run the way Ctrl-C does."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
 
 
 class UsageError(ValueError):
@@ -159,7 +176,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ocp",
         description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
         epilog="Exit codes: 0 success, 1 some case failed, 2 bad spec or arguments, "
-        "130 interrupted. Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
+        "130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -568,9 +585,9 @@ def main(argv: list[str] | None = None) -> int:
             progress=args.progress,
             **kw,
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print(INTERRUPTED, file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(e)
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
@@ -578,6 +595,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _entry() -> int:
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         code = main()
         # Everything is written and closed. Exempt the live objects from the collections
@@ -585,9 +605,9 @@ def _entry() -> int:
         # matplotlib objects that the OS reclaims anyway.
         gc.freeze()
         return code
-    except KeyboardInterrupt:  # outside a run (e.g. while importing or validating)
+    except KeyboardInterrupt as e:  # outside a run (e.g. while importing or validating)
         print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(e)
     except BrokenPipeError:  # e.g. `ocp show ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK

@@ -546,6 +546,7 @@ def _outcome(task: CaseTask, summary: dict, files: dict, elapsed: float) -> Case
     summary["elapsed"] = elapsed
     summary["finished"] = datetime.now(timezone.utc).isoformat()
     summary["spec"] = task.resolved
+    summary["files"] = sorted(files)  # what a complete case folder holds (resume checks)
     files["summary.json"] = json.dumps(
         _json_safe(summary), indent=2, default=_json_default
     ).encode()
@@ -651,6 +652,7 @@ def _init_worker(markers: str | None, parent: int) -> None:
     global _MARKERS
     _MARKERS = Path(markers) if markers else None
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the `ocp` command's handler
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -889,7 +891,7 @@ def run_experiment(
         if cid in seen:
             continue
         seen.add(cid)
-        all_cases.append(CaseTask(cid, overrides, resolved))
+        all_cases.append(CaseTask(cid, _as_written(overrides), resolved))
     todo = [c for c in all_cases if not (resume and _done(cases_dir, c.case_id, retry_failed))]
     n_skipped = len(all_cases) - len(todo)
 
@@ -927,6 +929,15 @@ def run_experiment(
     return result
 
 
+def _as_written(v):
+    """Sweep values as a spec writes them, for labels: a free value is "free", not null."""
+    if isinstance(v, dict):
+        return {k: _as_written(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_as_written(x) for x in v]
+    return "free" if v is None else v
+
+
 def _available_cores() -> int:
     try:
         return len(os.sched_getaffinity(0)) or 1
@@ -934,17 +945,22 @@ def _available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
-    """Is case ``cid`` recorded (and, with ``retry_failed``, recorded as ok)?"""
-    path = cases_dir / cid / "summary.json"
-    if not path.is_file():
-        return False
-    if not retry_failed:
-        return True
+def _read_summary(path: Path) -> dict | None:
     try:
-        return json.loads(path.read_text()).get("status") == STATUS_OK
+        summary = json.loads(path.read_text())
     except (OSError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) else None
+
+
+def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
+    """Is case ``cid`` recorded, whole (a readable summary and every file it lists), and,
+    with ``retry_failed``, recorded as ok? A damaged case folder is run again."""
+    folder = cases_dir / cid
+    summary = _read_summary(folder / "summary.json")
+    if summary is None or not all((folder / f).is_file() for f in summary.get("files", [])):
         return False
+    return summary.get("status") == STATUS_OK or not retry_failed
 
 
 def _finish(
@@ -960,9 +976,8 @@ def _finish(
     cases_dir = out / "cases"
     rows = []
     for c in all_cases:
-        path = cases_dir / c.case_id / "summary.json"
-        if path.is_file():
-            row = json.loads(path.read_text())
+        row = _read_summary(cases_dir / c.case_id / "summary.json")
+        if row is not None:
             # Label the case by this spec's sweep: another spec sharing the folder may
             # have recorded the same case under its own parameters.
             row["parameters"] = c.overrides

@@ -296,3 +296,42 @@ def test_unreachable_scheduler_is_a_value_error(tmp_path, monkeypatch):
     spec = sweep_spec([1.0, 1.5])
     with pytest.raises(ValueError, match="tcp://127.0.0.1:1: cannot connect to a Dask scheduler"):
         run_experiment(spec, tmp_path / "o", scheduler="tcp://127.0.0.1:1", progress=False)
+
+
+def test_free_sweep_values_are_labelled_free(tmp_path):
+    spec = sweep_spec([1.5])
+    spec["sweep"] = {"grid": {"task.solve.qT.1": ["free", 0.3]}}
+    res = run_experiment(spec, tmp_path / "o", workers=1, progress=False)
+    assert sorted(str(r["parameters"]["task.solve.qT.1"]) for r in res.rows) == ["0.3", "free"]
+    rows = list(csv.DictReader(open(tmp_path / "o" / "summary.csv")))
+    assert sorted(r["task.solve.qT.1"] for r in rows) == ["0.3", "free"]
+    free = next(r for r in res.rows if r["parameters"]["task.solve.qT.1"] == "free")
+    assert free["spec"]["task"]["solve"]["qT"][1] is None  # the case itself is free
+
+
+def test_a_damaged_case_folder_is_run_again(tmp_path):
+    spec = sweep_spec([1.0, 1.5, 2.0])
+    spec["outputs"]["plots"] = ["trajectory"]
+    run_experiment(spec, tmp_path / "o", workers=1, progress=False)
+    a, b, c = case_dirs(tmp_path / "o")
+    (a / "summary.json").write_text("{bad")
+    (b / "trajectory.png").unlink()
+    res = run_experiment(spec, tmp_path / "o", workers=1, progress=False)
+    assert res.n_skipped == 1 and res.n_ok == 3
+    assert (b / "trajectory.png").is_file() and json.loads((a / "summary.json").read_text())
+    assert "trajectory.npz" in json.loads((c / "summary.json").read_text())["files"]
+
+
+@pytest.mark.slow
+def test_sigterm_stops_like_ctrl_c(tmp_path):
+    out = tmp_path / "out"
+    proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
+    _wait_for_cases(out, 2, proc)
+    workers = _children(proc.pid)
+    proc.terminate()
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stdout + stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    assert len(list(csv.DictReader(open(out / "summary.csv")))) == len(case_dirs(out)) >= 2
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers)
