@@ -672,11 +672,65 @@ def _joint_unit(quantity: str, joint_units: Sequence[str] | None, joint: int | N
     return f"{rad} or {m}"
 
 
+_JOINT_TYPES: dict[tuple, dict[str, str]] = {}  # model key -> {joint name: type}
+
+
+def joint_types_of(model: Mapping | None) -> dict[str, str]:
+    """Joint name -> ``"revolute"`` or ``"prismatic"`` for the moving joints of a (resolved)
+    model spec section, locked ones included; {} when it cannot be told.
+
+    For a URDF model these are all the file's revolute/continuous/prismatic joints (only
+    their ``type`` attributes are read; cached per file, refreshed when it changes); a
+    built-in one is built from its parameters (cached).
+    """
+    if not isinstance(model, Mapping):
+        return {}
+    try:
+        if "urdf" in model:
+            path = os.path.abspath(os.fspath(model["urdf"]))
+            st = os.stat(path)
+            key: tuple = ("urdf", path, st.st_mtime_ns, st.st_size)
+        elif "builtin" in model:
+            key = ("builtin", model["builtin"], repr(sorted((model.get("params") or {}).items())))
+        else:
+            return {}
+    except (OSError, TypeError, ValueError):
+        return {}
+    types = _JOINT_TYPES.get(key)
+    if types is None:
+        try:
+            if key[0] == "urdf":
+                import defusedxml.ElementTree as DET
+
+                root = DET.parse(key[1], forbid_entities=True, forbid_external=True).getroot()
+                kinds = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+                types = {
+                    j.get("name"): kinds[j.get("type")]
+                    for j in root.iter("joint")
+                    if j.get("type") in kinds
+                }
+            else:
+                from models.catalogue import CATALOGUE
+
+                robot = CATALOGUE[model["builtin"]](**dict(model.get("params") or {}))
+                types = {j.name: j.type for j in robot.joints}
+        except Exception:  # a model that does not build or parse (an error case): unknown
+            types = {}
+        _JOINT_TYPES[key] = types
+    return types
+
+
+def _typed_unit(quantity: str, joint_type: str | None) -> str:
+    rad, m = _JOINT_QUANTITY[quantity]
+    return {"revolute": rad, "prismatic": m}.get(joint_type, f"{rad} or {m}")
+
+
 def parameter_unit(
     dotted: str,
     *,
     joint_units: Sequence[str] | None = None,
     spec: Mapping | None = None,
+    joint_types: Mapping[str, str] | None = None,
 ) -> str | None:
     """SI unit of the spec field ``dotted`` (e.g. ``"task.feedforward.v_max"`` -> ``"rad/s"``),
     or None for counts, names, flags and objective weights.
@@ -685,15 +739,30 @@ def parameter_unit(
     ``"model.viscous.joint1"``, ``"model.params.masses.0"``. ``joint_units`` ('rad'/'m'
     per joint, :func:`ocp.trajectory.joint_units_of`) resolves per-joint fields to one unit
     (that of joint i for an entry i; else "rad/s or m/s"); ``spec`` (a resolved spec dict)
-    tells which controller law a gain belongs to.
+    tells which controller law a gain belongs to. Entries named by joint
+    (``"model.locked.elbow_joint"``, ``"model.viscous.joint1"``) take the joint's type from
+    ``joint_types`` (joint name -> "revolute"/"prismatic"), else from ``spec``'s model
+    (:func:`joint_types_of`): locked joints are not in the reduced robot's ``joint_units``.
     """
     parts = dotted.split(".")
+
+    def type_of(name: str) -> str | None:
+        types = (
+            joint_types if joint_types is not None else joint_types_of((spec or {}).get("model"))
+        )
+        return types.get(name)
+
     if parts[:2] == ["model", "locked"]:  # locked joints: their type is not in the chain
-        return "rad or m"
+        return _typed_unit("position", type_of(".".join(parts[2:])) if len(parts) > 2 else None)
     if parts[:2] == ["model", "params"]:  # constructor arguments (and their list entries)
         return SPEC_UNITS.get(parts[2]) if len(parts) > 2 else None
     if parts[0] == "model" and len(parts) > 1 and parts[1] in ("viscous", "coulomb", "armature"):
-        return _joint_unit(_JOINT_FIELDS[parts[1]], joint_units)  # entries are joint names
+        quantity = _JOINT_FIELDS[parts[1]]
+        if len(parts) > 2:  # an entry: a joint name
+            t = type_of(".".join(parts[2:]))
+            if t is not None:
+                return _typed_unit(quantity, t)
+        return _joint_unit(quantity, joint_units)
     if "objective" in parts:
         return None  # an objective name or weights
     n_idx = 0  # trailing list indices: entries of the leaf
@@ -724,10 +793,14 @@ def parameter_unit(
 
 
 def parameter_label(
-    dotted: str, *, joint_units: Sequence[str] | None = None, spec: Mapping | None = None
+    dotted: str,
+    *,
+    joint_units: Sequence[str] | None = None,
+    spec: Mapping | None = None,
+    joint_types: Mapping[str, str] | None = None,
 ) -> str:
     """Axis label of a swept spec field: ``"task.solve.T"`` -> ``"task.solve.T [s]"``."""
-    unit = parameter_unit(dotted, joint_units=joint_units, spec=spec)
+    unit = parameter_unit(dotted, joint_units=joint_units, spec=spec, joint_types=joint_types)
     return f"{dotted} [{unit}]" if unit else dotted
 
 
@@ -769,12 +842,13 @@ def case_title(
     *,
     joint_units: Sequence[str] | None = None,
     spec: Mapping | None = None,
+    joint_types: Mapping[str, str] | None = None,
 ) -> str:
     """One line naming a sweep case, e.g. ``"task.solve.T = 1.5 s, model.payload_mass = 2.0 kg"``
-    (for the ``subtitle=`` of the per-case plots)."""
+    (for the ``subtitle=`` of the per-case plots); units as :func:`parameter_unit`."""
+    kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
     return ", ".join(
-        f"{k} = {format_value(v, parameter_unit(k, joint_units=joint_units, spec=spec))}"
-        for k, v in parameters.items()
+        f"{k} = {format_value(v, parameter_unit(k, **kw))}" for k, v in parameters.items()
     )
 
 
@@ -803,6 +877,7 @@ def plot_sweep(
     title: str | None = None,
     joint_units: Sequence[str] | None = None,
     spec: Mapping | None = None,
+    joint_types: Mapping[str, str] | None = None,
 ) -> Figure:
     """Cost (or another ``value`` column) against the swept parameter(s).
 
@@ -818,8 +893,8 @@ def plot_sweep(
     * Three or more: one categorical x tick per case, labelled with all its values.
 
     Failed cases (status not "ok", or no finite value) are × at the bottom of the axes,
-    at their x, labelled "failed". ``joint_units`` and ``spec`` refine units
-    (:func:`parameter_unit`).
+    at their x, labelled "failed". ``joint_units``, ``spec`` and ``joint_types`` refine
+    units (:func:`parameter_unit`).
     """
     params = [parameter] if isinstance(parameter, str) else list(parameter)
     if not params or not all(isinstance(p, str) for p in params):
@@ -830,7 +905,9 @@ def plot_sweep(
         raise ValueError("plot_sweep: rows is empty (no case summaries to plot)")
     if not all(isinstance(r, Mapping) for r in rows):
         raise ValueError("plot_sweep: rows must be dicts (case summaries)")
-    unit_kw = dict(joint_units=joint_units, spec=spec)
+    if joint_types is None:
+        joint_types = joint_types_of((spec or {}).get("model"))
+    unit_kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
 
     def y_of(r) -> float:
         v = r.get(value)

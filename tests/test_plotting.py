@@ -322,6 +322,50 @@ def test_parameter_units(dotted, kw, unit):
     assert label == (f"{dotted} [{got}]" if got else dotted)
 
 
+def test_locked_joint_units_follow_the_joints_type_in_the_urdf(tmp_path, monkeypatch):
+    from tests.robots import urdf_path
+
+    ur5_spec = {"model": {"urdf": str(urdf_path("ur5")), "tip": "tool0", "locked": {}}}
+    panda_spec = {"model": {"urdf": str(urdf_path("panda")), "tip": "panda_hand_tcp"}}
+    unit = plotting.parameter_unit
+    assert unit("model.locked.elbow_joint", spec=ur5_spec) == "rad"  # revolute
+    assert unit("model.locked.panda_finger_joint1", spec=panda_spec) == "m"  # prismatic, off-chain
+    assert unit("model.locked.panda_joint7", joint_types={"panda_joint7": "revolute"}) == "rad"
+    assert unit("model.locked.nope", spec=ur5_spec) == "rad or m"  # unknown joint: both
+    # per-joint tables of a mixed robot take the named joint's type, not all the units
+    cart = {"model": {"builtin": "cart_pole"}}
+    assert unit("model.viscous.cart", spec=cart, joint_units=["m", "rad"]) == "N·s/m"
+    assert unit("model.armature.pole", spec=cart, joint_units=["m", "rad"]) == "kg·m²"
+    # the sweep plot and the case titles of a lock sweep (the reduced robot's joint_units)
+    rows = [
+        {"model.locked.elbow_joint": v, "status": "ok", "cost": 1.0 + v} for v in (-0.5, 0.0, 0.5)
+    ]
+    fig = plotting.plot_sweep(
+        rows, "model.locked.elbow_joint", spec=ur5_spec, joint_units=["rad"] * 5
+    )
+    assert fig.axes[0].get_xlabel() == "model.locked.elbow_joint [rad]"
+    title = plotting.case_title({"model.locked.elbow_joint": 0.5}, spec=ur5_spec)
+    assert title == "model.locked.elbow_joint = 0.5 rad"
+    # parsed once per file (cached), again when the file changes
+    copy = tmp_path / "ur5.urdf"
+    copy.write_text(urdf_path("ur5").read_text())
+    spec = {"model": {"urdf": str(copy)}}
+    import defusedxml.ElementTree as DET
+
+    calls = []
+    parse = DET.parse
+    monkeypatch.setattr(DET, "parse", lambda *a, **k: calls.append(a) or parse(*a, **k))
+    for _ in range(3):
+        assert unit("model.locked.elbow_joint", spec=spec) == "rad"
+    assert len(calls) == 1
+    copy.write_text(
+        copy.read_text().replace(
+            'name="elbow_joint" type="revolute"', 'name="elbow_joint" type="prismatic"'
+        )
+    )
+    assert unit("model.locked.elbow_joint", spec=spec) == "m" and len(calls) == 2
+
+
 def test_case_title_names_values_with_units():
     title = plotting.case_title(
         {"task.solve.T": 1.0, "model.payload_mass": 2, "task.solve.objective": "torque"}
