@@ -15,8 +15,12 @@ Layout (see ``examples/*.toml``)::
     [outputs]          # plots = [...], formats = [...]
 
 A sweep names spec fields by dotted path: ``task.solve.T``, an entry of a list
-(``task.solve.qT.1``, the second joint) or of a table (``model.params.m2``,
-``model.viscous.joint1``, ``model.locked.elbow_joint``). Validation normalises the spec:
+(``task.solve.qT.1``, the second joint; ``model.params.masses.0`` of a built-in's list
+parameter) or of a table (``model.params.m2``, ``model.viscous.joint1``,
+``model.locked.elbow_joint``); nested TOML tables in a grid or a case are dotted paths
+too. Two swept paths of one grid or case may not overlap (``task.solve.qT`` and
+``task.solve.qT.1``), a grid may not list a value twice and no two cases may resolve to
+the same case. Validation normalises the spec:
 numbers in real-valued fields become floats (``T = 2`` and ``T = 2.0`` are the same case)
 and ``outputs.plots``/``outputs.formats`` are sorted sets.
 """
@@ -525,8 +529,8 @@ def _param_check(name: str, p: inspect.Parameter) -> _Check:
         return string()
     if isinstance(default, float):  # e.g. masses=1.0: one number, or one per joint
         return vec(allow_scalar=True)
-    if isinstance(default, (tuple, list)):
-        return vec()
+    if isinstance(default, (tuple, list)):  # a sweep of an entry starts from the default
+        return vec(default=list(default))
 
     def anything(v):
         if isinstance(v, dict):
@@ -537,7 +541,12 @@ def _param_check(name: str, p: inspect.Parameter) -> _Check:
             return _number()(v) if isinstance(v, float) else v
         return v
 
-    return _Check("a number, a list of numbers, a string or true/false", anything)
+    return _Check(
+        "a number, a list of numbers, a string or true/false",
+        anything,
+        item=num(),
+        entries="list",
+    )
 
 
 def _builtin_signature(builtin: str) -> dict[str, inspect.Parameter]:
@@ -653,11 +662,63 @@ class _PathError(Exception):
     pass
 
 
-def _field_at(dotted: str) -> _Check:
+#: What an entry of a built-in parameter is when the built-in is not known yet (it is
+#: swept): the case's own check (against the built-in it names) decides.
+_ANY_PARAM = _Check("the built-in's parameter", lambda v: v, entries="any")
+_ANY_PARAM.item = _ANY_PARAM
+
+
+def _builtin_of(raw: dict, overrides: dict | None = None) -> str | None:
+    """The built-in a (raw) spec, with ``overrides`` applied, names, if it names one."""
+    model = raw.get("model") if isinstance(raw, dict) else None
+    b = model.get("builtin") if isinstance(model, dict) else None
+    if overrides and "model.builtin" in overrides:
+        b = overrides["model.builtin"]
+    if overrides and "model.urdf" in overrides:
+        return None
+    return b if isinstance(b, str) and b in CATALOGUE else None
+
+
+def _entry_check(chk: _Check, part: str, builtin: str | None, strict: bool) -> _Check:
+    """The check of entry ``part`` of a value checked by ``chk`` (a built-in parameter's
+    from the built-in's signature). ``strict``: an unknown parameter is a _PathError."""
+    if chk is PARAMS:
+        if builtin is None:
+            return _ANY_PARAM
+        sig = _builtin_signature(builtin)
+        if part in sig:
+            return _param_check(part, sig[part])
+        if strict:
+            raise _PathError(
+                f"model.params.{toml_key(part)}: unknown parameter of {builtin}"
+                f"{_suggest(part, sig)}"
+            )
+        return _ANY_PARAM
+    return chk.item
+
+
+def _bracket_hint(dotted: str) -> str | None:
+    """'a.b[1]' or 'a["k"]' written as a dotted path ('a.b.1', 'a.k'), if it has brackets."""
+    if "[" not in dotted and "]" not in dotted:
+        return None
+    fixed = re.sub(r"\[\s*(-?\d+)\s*\]", r".\1", dotted)
+    fixed = re.sub(r"""\[\s*["']([^"'\]]*)["']\s*\]""", r".\1", fixed)
+    return fixed if fixed != dotted else None
+
+
+def _field_at(dotted: str, builtin: str | None = None) -> _Check:
     """The check of what a sweep path names: a schema leaf, or an entry of a leaf's value
-    (a list element or a table entry). Raises _PathError saying why the path names nothing."""
+    (a list element or a table entry; a built-in parameter as ``builtin`` takes it, or
+    any value when the built-in is not known). Raises _PathError saying why the path
+    names nothing."""
     if dotted in _NOT_SWEEPABLE:
         raise _PathError(f"{dotted} cannot be swept: {_NOT_SWEEPABLE[dotted]}")
+    hint = _bracket_hint(dotted)
+    if hint is not None:
+        raise _PathError(
+            f"{dotted} is not a dotted path: entries are written with dots, "
+            f"not brackets (did you mean {_toml(hint)}?)"
+        )
     parts = dotted.split(".")
     if not all(parts):
         raise _PathError(f"{json.dumps(dotted)} is not a dotted path (an empty part)")
@@ -675,17 +736,26 @@ def _field_at(dotted: str) -> _Check:
         # below a leaf: entries of its value
         leaf_path = ".".join(parts[:i])
         chk = node
+        if chk.entries == "any":
+            continue
         if chk.entries is None:
             raise _PathError(
                 f"{dotted} names nothing: {leaf_path} is a single value ({chk.expected}), "
                 "without entries; sweep the whole field"
             )
-        if chk.entries == "list" and not p.isdigit():
-            raise _PathError(
-                f"{dotted} names nothing: {leaf_path} is a list ({chk.expected}); its "
-                "entries are numbered 0, 1, ..."
-            )
-        node = chk.item if chk.item is not None else _Check("any value", lambda v: v)
+        if chk.entries == "list":
+            if not p.isdigit():
+                raise _PathError(
+                    f"{dotted} names nothing: {leaf_path} is a list ({chk.expected}); its "
+                    "entries are numbered 0, 1, ..."
+                )
+            if str(int(p)) != p:
+                fixed = ".".join([*parts[:i], str(int(p)), *parts[i + 1 :]])
+                raise _PathError(
+                    f"{dotted}: write list entries without leading zeros "
+                    f"(did you mean {_toml(fixed)}?)"
+                )
+        node = _entry_check(chk, p, builtin, strict=True)
     if isinstance(node, dict):
         raise _PathError(f"{dotted} is a table: sweep its fields, e.g. {dotted}.<key>")
     return node
@@ -701,9 +771,10 @@ def _leaf_depth(dotted: str) -> int:
     return len(dotted.split("."))
 
 
-def _apply(raw: dict, dotted: str, value) -> None:
-    """Set the (raw, unvalidated) spec's field ``dotted`` to ``value``; raises _PathError
-    when the spec has no such entry."""
+def _apply(raw: dict, dotted: str, value, builtin: str | None = None) -> None:
+    """Set the (raw, unvalidated) spec's field ``dotted`` to ``value`` (entries of
+    model.params as ``builtin`` takes them); raises _PathError when the spec has no such
+    entry."""
     parts = dotted.split(".")
     depth = _leaf_depth(dotted)
     node = raw
@@ -723,6 +794,8 @@ def _apply(raw: dict, dotted: str, value) -> None:
         here = ".".join(parts[: depth + j])
         missing = isinstance(container, dict) and key not in container
         cur = None if missing else container[key]
+        if missing and chk.entries == "list" and isinstance(chk.default, list):
+            missing, cur = False, container.setdefault(key, copy.deepcopy(chk.default))
         if missing:
             if chk.entries != "table":
                 raise _PathError(
@@ -730,14 +803,16 @@ def _apply(raw: dict, dotted: str, value) -> None:
                     "in full, then sweep its entries"
                 )
             cur = container[key] = {}
-        if isinstance(cur, list) and chk.entries == "list":
+        if isinstance(cur, list) and chk.entries in ("list", "any"):
+            if not p.isdigit():
+                raise _PathError(f"{here} is a list: its entries are numbered 0, 1, ... ({dotted})")
             i = int(p)
             if i >= len(cur):
                 raise _PathError(
                     f"{here} has {len(cur)} entries (0 to {len(cur) - 1}): {dotted} is out of range"
                 )
             container, key = cur, i
-        elif isinstance(cur, dict) and chk.entries == "table":
+        elif isinstance(cur, dict) and chk.entries in ("table", "any"):
             container, key = cur, p
         else:
             hint = " (give it as a table { name = value } to set entries one by one)"
@@ -745,13 +820,14 @@ def _apply(raw: dict, dotted: str, value) -> None:
                 f"{here} is {toml_value(cur)}, a single value: {dotted} names nothing"
                 + (hint if chk.entries == "table" else "")
             )
-        chk = chk.item
+        chk = _entry_check(chk, p, builtin, strict=False)
     container[key] = value
 
 
-def _check_sweep_value(dotted: str, value):
-    """Check one swept value against its field (or entry) where the schema knows it."""
-    chk = _field_at(dotted)
+def _check_sweep_value(dotted: str, value, builtin: str | None = None):
+    """One swept value checked against its field (or entry) where the schema knows it:
+    the normalised value (raises _PathError)."""
+    chk = _field_at(dotted, builtin)
     try:
         return chk(value)
     except (_Bad, TypeError, ValueError) as e:
@@ -759,41 +835,74 @@ def _check_sweep_value(dotted: str, value):
         raise _PathError(f"{err.key}: {err.detail}") from None
 
 
-def _flatten_grid(grid: dict, prefix: str = "") -> dict:
+class _Twice(Exception):
+    """A dotted path given twice in one table (as nested tables and as a quoted key)."""
+
+
+def _flatten_grid(grid: dict, prefix: str = "", out: dict | None = None) -> dict:
     """[sweep.grid] with TOML dotted keys (nested tables) -> {"a.b.c": [values]}."""
-    out = {}
+    out = {} if out is None else out
     for k, v in grid.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict):
-            out.update(_flatten_grid(v, key + "."))
+            _flatten_grid(v, key + ".", out)
+        elif key in out:
+            raise _Twice(key)
         else:
             out[key] = v
     return out
 
 
-def _flatten_case(d: dict, base: dict, prefix: str = "") -> dict:
-    """A case table, nested (TOML dotted keys) or with quoted dotted keys -> {"a.b.c": v}.
-    A table value of a field whose spec value is a table sets its entries (merges);
-    otherwise it replaces the field."""
-    out = {}
+def _flatten_case(
+    d: dict, base: dict, builtin: str | None, prefix: str = "", out: dict | None = None
+) -> dict:
+    """A case table, nested (TOML dotted keys) or with quoted dotted keys -> {"a.b.c": v},
+    as the grid flattens: a table below a spec table, a list field or a table field the
+    spec leaves unset or sets to a table names entries. A table for a field the spec
+    sets to a single value replaces it (``model.viscous = { joint1 = 0.1 }`` over 0.1)."""
+    out = {} if out is None else out
     for k, v in d.items():
         key = f"{prefix}{k}"
-        if isinstance(v, dict):
+        if isinstance(v, dict) and v:
             node = _schema_at(key.split("."))
+            if not isinstance(node, dict):
+                try:
+                    node = _field_at(key, builtin)
+                except _PathError:
+                    node = None
             if isinstance(node, dict) or (
                 isinstance(node, _Check)
-                and node.entries == "table"
-                and isinstance(get_dotted(base, key), dict)
+                and (
+                    node.entries in ("list", "any")
+                    or (node.entries == "table" and isinstance(get_dotted(base, key, {}), dict))
+                )
             ):
-                out.update(_flatten_case(v, base, key + "."))
+                _flatten_case(v, base, builtin, key + ".", out)
                 continue
+        if key in out:
+            raise _Twice(key)
         out[key] = v
     return out
 
 
+def _overlap(keys) -> tuple[str, str] | None:
+    """Two swept paths of which one is part of the other ("a.b" and "a.b.1"), if any."""
+    for a in keys:
+        for b in keys:
+            if b.startswith(a + "."):
+                return a, b
+    return None
+
+
+def _same(v) -> str:
+    """A normalised value as a comparable text."""
+    return json.dumps(v, sort_keys=True, default=str)
+
+
 def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[dict], list]:
     """(keys, combos, places) of a [sweep] table: combos are {dotted: raw value}, places
-    say per combo where it comes from ({dotted: key path}, label)."""
+    say per combo where it comes from ({dotted: key path}, label). Overlapping paths,
+    repeated grid values and empty cases are errors."""
     if not isinstance(sweep, dict):
         raise SpecError(src, "sweep", f"expected a table with grid or cases, {_got(sweep)}")
     for k in sweep:
@@ -807,6 +916,22 @@ def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[d
         raise SpecError(
             src, "sweep", 'empty: give grid = { "dotted.path" = [values] } or cases = [{ ... }]'
         )
+
+    def twice(where: str, dotted: str) -> SpecError:
+        return SpecError(
+            src,
+            f"{where}.{json.dumps(dotted)}",
+            "given twice (as nested tables and as a quoted dotted key): give it once",
+        )
+
+    def overlap(where: str, a: str, b: str) -> SpecError:
+        return SpecError(
+            src,
+            f"{where}.{json.dumps(b)}",
+            f"overlaps {where}.{json.dumps(a)}: {b} is part of {a}, so the two would "
+            "set the same value; sweep one of them",
+        )
+
     if "grid" in sweep:
         where: dict[str, str] = {}
         grid = sweep["grid"]
@@ -814,19 +939,35 @@ def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[d
             raise SpecError(
                 src, "sweep.grid", f'expected a table {{ "dotted.path" = [values] }}, {_got(grid)}'
             )
-        grid = _flatten_grid(grid)
+        try:
+            grid = _flatten_grid(grid)
+        except _Twice as e:
+            raise twice("sweep.grid", e.args[0]) from None
+        builtin = None if {"model.builtin", "model.urdf"} & set(grid) else _builtin_of(base)
         n = 1
         for dotted, values in grid.items():
             key = f"sweep.grid.{json.dumps(dotted)}"
             where[dotted] = key
             if not isinstance(values, list) or not values:
                 raise SpecError(src, key, f"expected a non-empty list of values, {_got(values)}")
-            for v in values:
+            seen: dict[str, int] = {}
+            for i, v in enumerate(values):
                 try:
-                    _check_sweep_value(dotted, v)
+                    norm = _check_sweep_value(dotted, v, builtin)
                 except _PathError as e:
                     raise SpecError(src, key, str(e)) from None
+                if _same(norm) in seen:
+                    raise SpecError(
+                        src,
+                        key,
+                        f"{toml_value(norm)} is listed twice (values {seen[_same(norm)]} and "
+                        f"{i} of {toml_value(values)}): each value gives one case, give it once",
+                    )
+                seen[_same(norm)] = i
             n *= len(values)
+        pair = _overlap(grid)
+        if pair:
+            raise overlap("sweep.grid", *pair)
         if n > MAX_CASES:
             raise SpecError(
                 src, "sweep.grid", f"{n} cases; at most {MAX_CASES} (split the sweep into specs)"
@@ -842,18 +983,26 @@ def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[d
     combos, keys, places = [], [], []
     for i, c in enumerate(cases):
         where = {}
-        flat = _flatten_case(c, base)
+        try:  # the case's built-in (it may set model.builtin itself) decides model.params
+            flat = _flatten_case(c, base, _builtin_of(base))
+            builtin = _builtin_of(base, flat)
+            flat = _flatten_case(c, base, builtin)
+        except _Twice as e:
+            raise twice(f"sweep.cases[{i}]", e.args[0]) from None
         if not flat:
             raise SpecError(src, f"sweep.cases[{i}]", "empty: a case sets at least one field")
         for dotted, v in flat.items():
             key = f"sweep.cases[{i}].{json.dumps(dotted)}"
             where[dotted] = key
             try:
-                _check_sweep_value(dotted, v)
+                _check_sweep_value(dotted, v, builtin)
             except _PathError as e:
                 raise SpecError(src, key, str(e)) from None
             if dotted not in keys:
                 keys.append(dotted)
+        pair = _overlap(flat)
+        if pair:
+            raise overlap(f"sweep.cases[{i}]", *pair)
         combos.append(flat)
         places.append((where, f"sweep.cases[{i}]:"))
     return keys, combos, places
@@ -873,15 +1022,18 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
         keys, combos, places = _validate_sweep(source, data["sweep"], raw)
     swept = frozenset(keys)
     base = _resolve(source, base_dir, raw, swept)
+    from ocp.experiments import case_id
+
     robots: dict[str, Any] = {}
-    cases = []
+    cases: list = []
+    ids: dict[str, int] = {}  # case id -> index: a case given twice is an error
     for combo, (where, name) in zip(combos, places):
         label = f" (in {name} {case_label(combo)})" if combo else ""
         if combo:
             case_raw = copy.deepcopy(raw)
             for dotted, value in combo.items():
                 try:
-                    _apply(case_raw, dotted, copy.deepcopy(value))
+                    _apply(case_raw, dotted, copy.deepcopy(value), _builtin_of(raw, combo))
                 except _PathError as e:
                     raise SpecError(source, where[dotted], str(e)) from None
         try:
@@ -890,6 +1042,24 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
         except SpecError as e:
             raise SpecError(e.source, e.key, e.detail + label) from None
         overrides = {d: get_dotted(resolved, d) for d in combo}
+        if combo:
+            cid = case_id(resolved)
+            if cid in ids:
+                j = ids[cid]
+                if "cases" in data["sweep"]:
+                    raise SpecError(
+                        source,
+                        f"sweep.cases[{len(cases)}]",
+                        f"{case_label(combo)} repeats sweep.cases[{j}] ({case_label(combos[j])}): "
+                        "both resolve to the same case; give each case once",
+                    )
+                raise SpecError(
+                    source,
+                    "sweep.grid",
+                    f"the cases {case_label(combos[j])} and {case_label(combo)} resolve to the "
+                    "same case; give each value once",
+                )
+            ids[cid] = len(cases)
         cases.append((overrides, copy.deepcopy(resolved)))
     if keys:
         if "grid" in data["sweep"]:
@@ -1069,14 +1239,24 @@ def _robot_of(src: str, model: dict, cache: dict):
         robot = build_robot(bare)
     except (ValueError, FileNotFoundError, TypeError) as e:
         raise SpecError(src, _model_error_key(bare, str(e)), _spec_syntax(str(e))) from None
+    locked = model.get("locked") if isinstance(model.get("locked"), dict) else {}
     for fk in _FRICTION_KEYS:
         for j in model.get(fk) if isinstance(model.get(fk), dict) else ():
-            if j not in robot.joint_names:
+            if j in robot.joint_names:
+                continue
+            if j in locked:
                 raise SpecError(
                     src,
                     f"model.{fk}.{toml_key(j)}",
-                    f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
+                    f"joint {_toml(j)} is locked (model.locked.{toml_key(j)} = "
+                    f"{toml_value(locked[j])}): it does not move, so it has no {fk} "
+                    f"value; drop model.{fk}.{toml_key(j)} or unlock the joint",
                 )
+            raise SpecError(
+                src,
+                f"model.{fk}.{toml_key(j)}",
+                f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
+            )
     try:
         robot = build_robot(core)
     except (ValueError, TypeError) as e:
