@@ -657,3 +657,196 @@ def test_spec_error_attributes():
     with pytest.raises(SpecError) as e:
         validate({"model": {"builtin": "planar_2r"}, "task": {"kind": "solve", "solve": {}}})
     assert e.value.key == "task.solve.T" and e.value.detail == "missing required field"
+
+
+# ---------------------------------------------------------------------- review 3: sweeps
+NR2 = SOLVE.replace(
+    'builtin = "planar_2r"', 'builtin = "planar_nr"\nparams = { n = 2, masses = [1.0, 1.0] }'
+)
+
+
+def test_overlapping_or_repeated_sweep_paths_exit_2(tmp_path, capsys):
+    grid = '[sweep]\ngrid = { "task.solve.qT" = [[0.0, 0.0], [0.0, 1.0]], "task.solve.qT.1" = [0.5] }\n'
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + grid,
+        'sweep.grid."task.solve.qT.1": overlaps sweep.grid."task.solve.qT"',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[[sweep.cases]]\n"task.solve.qT" = [0.1, 0.1]\ntask.solve.qT.1 = 0.3\n',
+        'sweep.cases[0]."task.solve.qT.1": overlaps sweep.cases[0]."task.solve.qT"',
+    )
+    refused(  # the same path as a quoted key and as nested tables
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "task.solve.T" = [1.0], task.solve.T = [2.0] }\n',
+        'sweep.grid."task.solve.T": given twice',
+    )
+    # different cases may set a field and an entry of it
+    text = (
+        SOLVE
+        + '[[sweep.cases]]\n"task.solve.qT" = [0.1, 0.1]\n[[sweep.cases]]\ntask.solve.qT.1 = 0.3\n'
+    )
+    assert len(load_spec(write(tmp_path, text)).cases()) == 2
+
+
+def test_repeated_grid_values_and_cases_exit_2(tmp_path, capsys):
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "task.solve.T" = [1.0, 2.0, 1] }\n',
+        'sweep.grid."task.solve.T": 1.0 is listed twice (values 0 and 2',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "task.solve.qT.1" = ["free", "nan"] }\n',
+        'sweep.grid."task.solve.qT.1": "free" is listed twice',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + "[[sweep.cases]]\ntask.solve.T = 2\n[[sweep.cases]]\ntask.solve.T = 3\n"
+        '[[sweep.cases]]\n"task.solve.T" = 2.0\n',
+        "sweep.cases[2]: task.solve.T = 2.0 repeats sweep.cases[0] (task.solve.T = 2)",
+    )
+
+
+def test_cases_with_dotted_keys_into_list_entries(tmp_path):
+    text = SOLVE + (
+        "[[sweep.cases]]\nmodel.params.m1 = 2.0\n[[sweep.cases]]\ntask.solve.qT.1 = 0.1\n"
+        "[[sweep.cases]]\ntask.solve.objective.torque = 1.0\ntask.solve.objective.jerk = 0.1\n"
+    )
+    cases = load_spec(write(tmp_path, text)).cases()
+    assert [o for o, _ in cases] == [
+        {"model.params.m1": 2.0},
+        {"task.solve.qT.1": 0.1},
+        {"task.solve.objective.torque": 1.0, "task.solve.objective.jerk": 0.1},
+    ]
+    assert cases[1][1]["task"]["solve"]["qT"] == [0.5, 0.1]
+    assert cases[2][1]["task"]["solve"]["objective"] == {"torque": 1.0, "jerk": 0.1}
+    ff = """
+[model]
+builtin = "planar_2r"
+[task]
+kind = "feedforward"
+[task.feedforward]
+waypoints = [[0.0, 0.0], [0.5, 0.5]]
+v_max = 1
+a_max = 1
+j_max = 1
+[[sweep.cases]]
+task.feedforward.waypoints.1.0 = 0.3
+"""
+    ((o, r),) = load_spec(write(tmp_path, ff)).cases()
+    assert o == {"task.feedforward.waypoints.1.0": 0.3}
+    assert r["task"]["feedforward"]["waypoints"] == [[0.0, 0.0], [0.3, 0.5]]
+
+
+def test_cases_dotted_key_into_a_list_names_the_entry(tmp_path, capsys):
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + "[[sweep.cases]]\ntask.solve.qT.x = 0.3\n",
+        'sweep.cases[0]."task.solve.qT.x"',
+        "entries are numbered 0, 1, ...",
+    )
+
+
+def test_sweep_entries_of_builtin_list_params(tmp_path, capsys):
+    spec = load_spec(
+        write(tmp_path, NR2 + '[sweep]\ngrid = { "model.params.masses.0" = [1.5, 2] }\n')
+    )
+    assert [(o, r["model"]["params"]["masses"]) for o, r in spec.cases()] == [
+        ({"model.params.masses.0": 1.5}, [1.5, 1.0]),
+        ({"model.params.masses.0": 2.0}, [2.0, 1.0]),
+    ]
+    cases = NR2 + "[[sweep.cases]]\nmodel.params.masses.1 = 3.0\n"
+    ((o, r),) = load_spec(write(tmp_path, cases)).cases()
+    assert o == {"model.params.masses.1": 3.0} and r["model"]["params"]["masses"] == [1.0, 3.0]
+    # a list default (random_chain's gravity) is swept entry by entry from the default
+    chain = SIMULATE.replace('builtin = "pendulum"', 'builtin = "random_chain"\nparams = { n = 1 }')
+    spec = load_spec(
+        write(tmp_path, chain + '[sweep]\ngrid = { "model.params.gravity.2" = [-1.62] }\n')
+    )
+    assert spec.cases()[0][1]["model"]["params"]["gravity"] == [0.0, 0.0, -1.62]
+    refused(
+        tmp_path,
+        capsys,
+        NR2 + '[sweep]\ngrid = { "model.params.masses.2" = [1.0] }\n',
+        'sweep.grid."model.params.masses.2": model.params.masses has 2 entries (0 to 1)',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        NR2 + '[sweep]\ngrid = { "model.params.masses.0" = [-1.0] }\n',
+        "model.params.masses: planar_nr: masses[0] must be > 0",
+    )
+
+
+def test_builtin_param_messages_say_what_the_param_takes(tmp_path, capsys):
+    err = refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "model.params.m2.0" = [1.0] }\n',
+        'sweep.grid."model.params.m2.0"',
+        "model.params.m2 is a single value (a number)",
+    )
+    assert "any value" not in err
+    err = refused(
+        tmp_path,
+        capsys,
+        NR2.replace("masses = [1.0, 1.0]", "masses = 1.0")
+        + '[sweep]\ngrid = { "model.params.masses.0" = [2.0] }\n',
+        "model.params.masses is 1.0, a single value",
+    )
+    assert "any value" not in err
+
+
+def test_friction_of_a_locked_joint_says_it_is_locked(tmp_path, capsys):
+    text = f"""
+[model]
+urdf = "{UR5}"
+tip = "tool0"
+locked = {{ elbow_joint = 0.5 }}
+[task]
+kind = "solve"
+[task.solve]
+T = 1.0
+q0 = [0.0, 0.0, 0.0, 0.0, 0.0]
+qT = [0.1, 0.0, 0.0, 0.0, 0.0]
+[sweep]
+grid = {{ "model.viscous.elbow_joint" = [1.0] }}
+"""
+    err = refused(
+        tmp_path,
+        capsys,
+        text,
+        'model.viscous.elbow_joint: joint "elbow_joint" is locked (model.locked.elbow_joint = 0.5)',
+    )
+    assert "unknown joint" not in err and "did you mean" not in err
+
+
+def test_bracketed_sweep_path_suggests_the_dotted_one(tmp_path, capsys):
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "task.solve.qT[1]" = [0.1] }\n',
+        'sweep.grid."task.solve.qT[1]"',
+        'did you mean "task.solve.qT.1"?',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + "[sweep]\ngrid = { 'model.viscous[\"joint1\"]' = [0.1] }\n",
+        'did you mean "model.viscous.joint1"?',
+    )
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[sweep]\ngrid = { "task.solve.qT.01" = [0.1] }\n',
+        'did you mean "task.solve.qT.1"?',
+    )
