@@ -161,22 +161,159 @@ def test_sweep_vector_parameter_is_categorical_text():
     assert ax.get_xlabel() == "task.solve.qT [rad]"
 
 
-def test_sweep_of_cases_with_three_keys_has_one_tick_per_case():
-    rows = [
+def _grid_rows(**values):
+    """One ok row per combination of ``values`` (key -> list), cost a product of them."""
+    import itertools
+
+    keys = list(values)
+    rows = []
+    for combo in itertools.product(*values.values()):
+        d = dict(zip(keys, combo))
+        cost = 1.0 + sum(
+            i * (v if isinstance(v, (int, float)) else 0.5) for i, v in enumerate(combo)
+        )
+        rows.append({**d, "status": "ok", "cost": cost})
+    return rows
+
+
+def _lines(ax):
+    return [ln for ln in ax.get_lines() if len(ln.get_xdata()) and ln.get_marker() != "x"]
+
+
+def test_sweep_of_three_keys_has_one_line_per_combination_of_the_others():
+    rows = _grid_rows(
+        **{
+            "task.solve.qT.1": [0.0, 0.5, 1.0],
+            "model.params.m2": [1, 1.5, 2.5],
+            "task.solve.T": [1.5, 2.0, 2.5],
+        }
+    )
+    fig = plotting.plot_sweep(
+        rows, ["task.solve.qT.1", "model.params.m2", "task.solve.T"], joint_units=["rad", "rad"]
+    )
+    (ax,) = _data_axes(fig)
+    assert ax.get_xlabel() == "task.solve.qT.1 [rad]"
+    lines = _lines(ax)
+    assert len(lines) == 9
+    for ln in lines:
+        np.testing.assert_allclose(ln.get_xdata(), [0.0, 0.5, 1.0])
+    texts = _legend_texts(fig)
+    assert len(texts) == 9
+    assert texts[0] == "model.params.m2 = 1 kg, task.solve.T = 1.5 s"
+    assert texts[4] == "model.params.m2 = 1.5 kg, task.solve.T = 2.0 s"
+    assert texts[8] == "model.params.m2 = 2.5 kg, task.solve.T = 2.5 s"
+    assert not [t for t in ax.get_xticklabels() if "\n" in t.get_text()]  # no per-case ticks
+    _assert_legend_outside_data(fig)
+    # a list of cases: x is the first numeric key, the groups the others' combinations
+    cases = [
         {"task.solve.N": 10, "task.solve.T": 1.5, "task.solve.method": "radau", "cost": 4.0},
         {"task.solve.N": 12, "task.solve.T": 1.5, "task.solve.method": "radau", "cost": 3.0},
         {"task.solve.N": 10, "task.solve.T": 2.0, "task.solve.method": "trapezoidal", "cost": 2.0},
     ]
-    for r in rows:
+    for r in cases:
         r["status"] = "ok"
-    fig = plotting.plot_sweep(rows, ["task.solve.N", "task.solve.T", "task.solve.method"])
-    ax = fig.axes[0]
-    assert [t.get_text() for t in ax.get_xticklabels()] == [
-        "10\n1.5 s\nradau",
-        "12\n1.5 s\nradau",
-        "10\n2.0 s\ntrapezoidal",
+    fig = plotting.plot_sweep(cases, ["task.solve.N", "task.solve.T", "task.solve.method"])
+    assert fig.axes[0].get_xlabel() == "task.solve.N"
+    assert _legend_texts(fig) == [
+        "task.solve.T = 1.5 s, task.solve.method = radau",
+        "task.solve.T = 2.0 s, task.solve.method = trapezoidal",
     ]
-    assert "task.solve.N, task.solve.T, task.solve.method" in ax.get_xlabel()
+    assert [list(ln.get_xdata()) for ln in _lines(fig.axes[0])] == [[10, 12], [10]]
+
+
+def test_sweep_legend_entries_wrap_one_key_a_line_outside_the_data():
+    rows = _grid_rows(
+        **{
+            "model.locked.elbow_joint": [-0.5, 0.5],
+            "model.viscous.wrist_1_joint": [0.0, 1.0],
+            "task.feedforward.qT.0": [-0.5, 0.5],
+        }
+    )
+    fig = plotting.plot_sweep(rows, list(rows[0])[:3], joint_units=["rad"] * 5)
+    texts = _legend_texts(fig)
+    assert (
+        texts[0] == "model.viscous.wrist_1_joint = 0.0 N·m·s/rad\ntask.feedforward.qT.0 = -0.5 rad"
+    )
+    assert all(t.count("\n") == 1 for t in texts)  # all alike: one key a line
+    fig.canvas.draw()
+    (leg,) = fig.legends
+    assert leg.get_window_extent().width / fig.dpi < 4.0
+    _assert_legend_outside_data(fig)
+
+
+def test_sweep_with_many_groups_draws_one_panel_per_value_of_a_key():
+    keys = {
+        "task.solve.qT.1": [0.0, 0.5, 1.0],
+        "model.params.m2": [1, 1.5, 2.5],
+        "task.solve.T": [1.5, 2.0, 2.5, 3.0],
+        "task.solve.method": ["radau", "trapezoidal"],
+    }
+    rows = _grid_rows(**keys)
+    rows[0].update(status="failed", cost=None)
+    fig = plotting.plot_sweep(rows, list(keys), joint_units=["rad", "rad"])
+    panels = _data_axes(fig)
+    assert [ax.get_title() for ax in panels] == [
+        f"task.solve.T = {T} s" for T in keys["task.solve.T"]
+    ]
+    assert all(len(_lines(ax)) == 6 for ax in panels)  # m2 × method, at most MAX_LINES a panel
+    assert len({ax.get_ylim() for ax in panels}) == 1  # shared y: panels compare
+    texts = _legend_texts(fig)
+    assert texts[:2] == [
+        "model.params.m2 = 1 kg\ntask.solve.method = radau",
+        "model.params.m2 = 1 kg\ntask.solve.method = trapezoidal",
+    ]
+    assert len(texts) == 7 and texts[-1] == "failed (1)"
+    assert {ax.get_xlabel() for ax in panels} <= {"task.solve.qT.1 [rad]", ""}
+    _assert_legend_outside_data(fig)
+    # two numeric keys: the one with more values goes on x when that leaves few lines
+    rows = _grid_rows(**{"task.solve.T": [1.0, 2.0, 3.0], "model.params.l1": list(range(15))})
+    fig = plotting.plot_sweep(rows, ["task.solve.T", "model.params.l1"])
+    (ax,) = _data_axes(fig)
+    assert ax.get_xlabel() == "model.params.l1 [m]" and len(_lines(ax)) == 3
+
+
+def _assert_ticks_apart(fig):
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for ax in _data_axes(fig):
+        boxes = sorted(
+            (t.get_window_extent(r) for t in ax.get_xticklabels() if t.get_text()),
+            key=lambda b: b.x0,
+        )
+        assert boxes, "no tick labels"
+        for a, b in zip(boxes, boxes[1:]):
+            assert a.x1 <= b.x0, "x tick labels overlap"
+        for b in boxes:
+            assert b.x0 >= 0 and b.x1 <= fig.bbox.x1 and b.y0 >= 0, "a tick label leaves the figure"
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        [[0.1 * i, -0.35 * i, 0.123 * i] for i in range(12)],  # vectors: would rotate 30°
+        [f"variant_{i}_with_a_long_name" for i in range(5)],  # wraps
+        [{"torque": 1.0 * i, "acceleration": 0.5, "jerk": 0.01 * i} for i in range(60)],
+        ["torque", "acceleration", "jerk"],
+    ],
+)
+def test_categorical_sweep_tick_labels_never_overlap(values):
+    rows = [
+        {"task.solve.objective": v, "status": "ok", "cost": float(i)} for i, v in enumerate(values)
+    ]
+    fig = plotting.plot_sweep(rows, "task.solve.objective")
+    _assert_ticks_apart(fig)
+    labelled = [t.get_text() for t in fig.axes[0].get_xticklabels() if t.get_text()]
+    assert len(labelled) >= min(len(values), 10)
+    # categorical keys only: x is the first, the others' combinations dodge side by side
+    rows = [
+        {"a.method": v, "a.objective": o, "a.grid": g, "status": "ok", "cost": 1.0}
+        for v in values[:8]
+        for o in ("torque", "jerk")
+        for g in ("fine", "coarse")
+    ]
+    fig = plotting.plot_sweep(rows, ["a.method", "a.objective", "a.grid"])
+    _assert_ticks_apart(fig)
+    assert len(_lines(fig.axes[0])) == 4
 
 
 def test_sweep_two_categorical_parameters_dodge_groups():
