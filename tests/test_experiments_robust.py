@@ -151,14 +151,15 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_finished_cases_and_writes_the_summary(tmp_path):
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_keeps_finished_cases_and_writes_the_summary(tmp_path, sig, code):
     out = tmp_path / "out"
     proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
     _wait_for_cases(out, 2, proc)
     workers = _children(proc.pid)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stdout + stderr
+    assert proc.returncode == code, stdout + stderr
     assert "Traceback" not in stderr and "interrupted" in stderr
     rows = list(csv.DictReader(open(out / "summary.csv")))
     assert len(rows) == len(case_dirs(out)) >= 2
@@ -320,18 +321,3 @@ def test_a_damaged_case_folder_is_run_again(tmp_path):
     assert res.n_skipped == 1 and res.n_ok == 3
     assert (b / "trajectory.png").is_file() and json.loads((a / "summary.json").read_text())
     assert "trajectory.npz" in json.loads((c / "summary.json").read_text())["files"]
-
-
-@pytest.mark.slow
-def test_sigterm_stops_like_ctrl_c(tmp_path):
-    out = tmp_path / "out"
-    proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
-    _wait_for_cases(out, 2, proc)
-    workers = _children(proc.pid)
-    proc.terminate()
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 143, stdout + stderr
-    assert "Traceback" not in stderr and "interrupted" in stderr
-    assert len(list(csv.DictReader(open(out / "summary.csv")))) == len(case_dirs(out)) >= 2
-    time.sleep(0.5)
-    assert not any(_alive(w) for w in workers)
