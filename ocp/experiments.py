@@ -450,10 +450,9 @@ def _held(reference, t: np.ndarray):
     inside = t <= reference.t[-1]
     s = reference.sample(t[inside]) if inside.any() else None
     n_hold = int((~inside).sum())
-    end = reference.sample(reference.t[-1:])
 
     def stack(name: str, zero: bool) -> np.ndarray:
-        last = np.zeros_like(getattr(end, name)) if zero else getattr(end, name)
+        last = np.zeros((1, reference.n_dof)) if zero else reference.q[-1:]
         parts = ([getattr(s, name)] if s is not None else []) + [np.repeat(last, n_hold, 0)]
         return np.concatenate(parts)
 
@@ -945,19 +944,20 @@ def _available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def _read_summary(path: Path) -> dict | None:
+def _read_json(path: Path) -> dict | None:
+    """The JSON object in ``path``, or None if it is missing or damaged."""
     try:
-        summary = json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return summary if isinstance(summary, dict) else None
+    return data if isinstance(data, dict) else None
 
 
 def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
     """Is case ``cid`` recorded, whole (a readable summary and every file it lists), and,
     with ``retry_failed``, recorded as ok? A damaged case folder is run again."""
     folder = cases_dir / cid
-    summary = _read_summary(folder / "summary.json")
+    summary = _read_json(folder / "summary.json")
     if summary is None or not all((folder / f).is_file() for f in summary.get("files", [])):
         return False
     return summary.get("status") == STATUS_OK or not retry_failed
@@ -976,7 +976,7 @@ def _finish(
     cases_dir = out / "cases"
     rows = []
     for c in all_cases:
-        row = _read_summary(cases_dir / c.case_id / "summary.json")
+        row = _read_json(cases_dir / c.case_id / "summary.json")
         if row is not None:
             # Label the case by this spec's sweep: another spec sharing the folder may
             # have recorded the same case under its own parameters.
@@ -986,19 +986,11 @@ def _finish(
     n_ok = sum(r.get("status") == STATUS_OK for r in rows)
     n_failed = len(rows) - n_ok
     sweep_keys = _sweep_keys(spec)
-    sweep_png = out / "sweep.png"
-    drawn = False
     if sweep_keys and "sweep" in spec.data.get("outputs", {}).get("plots", []) and len(rows) > 1:
-        drawn = _sweep_plot(out, rows, sweep_keys, spec)
-    if not drawn and sweep_png.exists():  # an earlier run's plot would now mislead
-        sweep_png.unlink()
-    first_started = started
-    try:
-        first_started = json.loads((out / "manifest.json").read_text()).get(
-            "first_started", started
-        )
-    except (OSError, ValueError):
-        pass
+        _sweep_plot(out, rows, sweep_keys, spec)
+    else:  # an earlier run's plot would now mislead
+        (out / "sweep.png").unlink(missing_ok=True)
+    first_started = (_read_json(out / "manifest.json") or {}).get("first_started", started)
     manifest = {
         "spec": spec.data,
         "source": spec.source,
@@ -1086,8 +1078,8 @@ def _cost_label(task: dict) -> str:
     return f"cost (weighted sum of {', '.join(objective)})"
 
 
-def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> bool:
-    """Draw ``sweep.png`` (cost against the swept keys); False if there is nothing to draw."""
+def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
+    """Draw ``sweep.png``: the cost against the swept keys."""
     from ocp import plotting
     from ocp.trajectory import joint_units_of
 
@@ -1113,4 +1105,3 @@ def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> bool:
         joint_units=units,
         spec=rows[0].get("spec"),
     )
-    return True
