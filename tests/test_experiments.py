@@ -36,6 +36,31 @@ def sweep_spec(Ts, *, N=10, effort=None, name="sweep"):
     }
 
 
+def spec_file(tmp_path: Path, Ts, N=30, plots=("trajectory",), formats=("npz",)) -> Path:
+    """A TOML spec (2R swing, verified, a sweep over T) written to ``tmp_path/s.toml``."""
+    grid = ", ".join(str(t) for t in Ts)
+    path = tmp_path / "s.toml"
+    path.write_text(f"""
+name = "sweep"
+[model]
+builtin = "planar_2r"
+[task]
+kind = "solve"
+[task.solve]
+T = 1.0
+q0 = [-1.5707963267948966, 0.0]
+qT = [0.0, 0.5]
+N = {N}
+verify = true
+[sweep]
+grid = {{ "task.solve.T" = [{grid}] }}
+[outputs]
+plots = {json.dumps(list(plots))}
+formats = {json.dumps(list(formats))}
+""")
+    return path
+
+
 def case_dirs(out):
     return sorted(p for p in (Path(out) / "cases").iterdir() if not p.name.startswith("."))
 
@@ -114,26 +139,7 @@ grid = { "task.solve.T" = [0.05, 1.5] }
 @pytest.mark.slow
 def test_sigkill_then_resume(tmp_path):
     Ts = [1.0 + 0.1 * i for i in range(8)]
-    spec_path = tmp_path / "s.toml"
-    grid = ", ".join(str(t) for t in Ts)
-    spec_path.write_text(f"""
-name = "kill"
-[model]
-builtin = "planar_2r"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [-1.5707963267948966, 0.0]
-qT = [0.0, 0.5]
-N = 30
-verify = true
-[sweep]
-grid = {{ "task.solve.T" = [{grid}] }}
-[outputs]
-plots = ["trajectory", "arm"]
-formats = ["npz", "csv"]
-""")
+    spec_path = spec_file(tmp_path, Ts, plots=("trajectory", "arm"), formats=("npz", "csv"))
     out = tmp_path / "out"
     cmd = [
         sys.executable,

@@ -16,7 +16,7 @@ import ocp.experiments as ex
 from ocp.experiments import case_id, run_experiment
 from ocp.spec import validate
 
-from .test_experiments import case_dirs, sweep_spec
+from .test_experiments import case_dirs, spec_file, sweep_spec
 
 ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
 
@@ -92,30 +92,6 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _spec_file(tmp_path: Path, Ts, N=30) -> Path:
-    grid = ", ".join(str(t) for t in Ts)
-    path = tmp_path / "s.toml"
-    path.write_text(f"""
-name = "robust"
-[model]
-builtin = "planar_2r"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [-1.5707963267948966, 0.0]
-qT = [0.0, 0.5]
-N = {N}
-verify = true
-[sweep]
-grid = {{ "task.solve.T" = [{grid}] }}
-[outputs]
-plots = ["trajectory"]
-formats = ["npz"]
-""")
-    return path
-
-
 def _start(spec: Path, out: Path, workers: int) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "ocp.cli", "run", str(spec), "--out", str(out)]
     return subprocess.Popen(
@@ -138,7 +114,7 @@ def _wait_for_cases(out: Path, n: int, proc, timeout=240) -> None:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_workers_die_with_a_killed_parent(tmp_path):
     out = tmp_path / "out"
-    proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
+    proc = _start(spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
     _wait_for_cases(out, 1, proc)
     workers = _children(proc.pid)
     assert len(workers) >= 2
@@ -154,7 +130,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_or_sigterm_keeps_finished_cases_and_writes_the_summary(tmp_path, sig, code):
     out = tmp_path / "out"
-    proc = _start(_spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
+    proc = _start(spec_file(tmp_path, [1.0 + 0.1 * i for i in range(12)]), out, 2)
     _wait_for_cases(out, 2, proc)
     workers = _children(proc.pid)
     proc.send_signal(sig)
