@@ -123,7 +123,12 @@ def _wrap(fig, text: str, width_in: float, size: str, renderer) -> str:
     t.remove()
     if w <= width_in:
         return text
-    chars = max(20, int(len(text) * width_in / w))
+    return _wrap_items(text, max(20, int(len(text) * width_in / w)))
+
+
+def _wrap_items(text: str, chars: int) -> str:
+    """``text`` in lines of at most ``chars`` characters, broken between its ", "-separated
+    items (an item longer than a line between words)."""
     lines: list[str] = []
     for item in text.split(", "):
         if lines and len(lines[-1]) + 2 + len(item) <= chars:
@@ -908,16 +913,10 @@ def _fit_xticks(ax, texts: list[str], width_in: float, renderer) -> None:
     w = widths(texts)
     if max(w) + gap <= slot:
         return
-    wrapped = []
-    for t, wt in zip(texts, w):
-        chars = max(6, int(len(t) * (slot - gap) / wt)) if wt + gap > slot else len(t)
-        lines: list[str] = []
-        for item in t.split(", "):
-            if lines and len(lines[-1]) + 2 + len(item) <= chars:
-                lines[-1] += ", " + item
-            else:
-                lines += textwrap.wrap(item, chars, break_on_hyphens=False) or [""]
-        wrapped.append("\n".join(lines))
+    wrapped = [
+        _wrap_items(t, max(6, int(len(t) * (slot - gap) / wt)) if wt + gap > slot else len(t))
+        for t, wt in zip(texts, w)
+    ]
     if max(t.count("\n") for t in wrapped) < 3 and max(widths(wrapped)) + gap <= slot:
         return
     ax.set_xticklabels(texts, rotation=90, ha="center", va="top")
