@@ -46,9 +46,7 @@ def main(out: str | Path = "out/cart_pole") -> dict:
         )
 
     traj = sol.trajectory.resample(100.0)
-    plot_trajectory(
-        traj, out / "cart_pole_trajectory.png", robot=dyn.robot, limits=problem_limits(problem)
-    )
+    plot_trajectory(traj, out / "cart_pole_trajectory.png", robot=dyn.robot, limits=problem.limits)
     plot_arm(dyn, traj, out / "cart_pole_strobe.png")
     sol.trajectory.save(out / "cart_pole_solution.npz")
     print(f"wrote {out}/cart_pole_trajectory.png, cart_pole_strobe.png, cart_pole_solution.npz")
@@ -58,11 +56,6 @@ def main(out: str | Path = "out/cart_pole") -> dict:
         "deviation": check.max_deviation,
         "costs": costs,
     }
-
-
-def problem_limits(problem) -> dict:
-    lim = problem.limits
-    return {"tau": (-lim["effort"], lim["effort"]), "q": (lim["q_lower"], lim["q_upper"])}
 
 
 if __name__ == "__main__":
