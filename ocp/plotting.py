@@ -631,13 +631,19 @@ SPEC_UNITS = {
     "gravity": "m/s²",
     "damping": "N·m·s/rad",
 }
-# quantity -> (unit on a revolute joint, unit on a prismatic joint)
+# quantity -> (unit on a revolute joint, unit on a prismatic joint); the trajectory
+# fields' units are those of ocp.trajectory
 _JOINT_QUANTITY = {
-    "position": ("rad", "m"),
-    "velocity": ("rad/s", "m/s"),
-    "acceleration": ("rad/s²", "m/s²"),
-    "jerk": ("rad/s³", "m/s³"),
-    "effort": ("N·m", "N"),
+    **{
+        quantity: (display_unit(_UNIT["rad"][f]), display_unit(_UNIT["m"][f]))
+        for quantity, f in (
+            ("position", "q"),
+            ("velocity", "qd"),
+            ("acceleration", "qdd"),
+            ("jerk", "jerk"),
+            ("effort", "tau"),
+        )
+    },
     "viscous": ("N·m·s/rad", "N·s/m"),
     "armature": ("kg·m²", "kg"),
     "stiffness": ("N·m/rad", "N/m"),
