@@ -713,9 +713,9 @@ def joint_types_of(model: Mapping | None) -> dict[str, str]:
     if types is None:
         try:
             if key[0] == "urdf":
-                import defusedxml.ElementTree as DET
+                from models.urdf import _parse_safely, _read_source
 
-                root = DET.parse(key[1], forbid_entities=True, forbid_external=True).getroot()
+                root = _parse_safely(*_read_source(key[1]))
                 kinds = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
                 types = {
                     j.get("name"): kinds[j.get("type")]

@@ -490,8 +490,8 @@ def test_locked_joint_units_follow_the_joints_type_in_the_urdf(tmp_path, monkeyp
     import defusedxml.ElementTree as DET
 
     calls = []
-    parse = DET.parse
-    monkeypatch.setattr(DET, "parse", lambda *a, **k: calls.append(a) or parse(*a, **k))
+    parse = DET.fromstring
+    monkeypatch.setattr(DET, "fromstring", lambda *a, **k: calls.append(a) or parse(*a, **k))
     for _ in range(3):
         assert unit("model.locked.elbow_joint", spec=spec) == "rad"
     assert len(calls) == 1
