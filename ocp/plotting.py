@@ -152,14 +152,15 @@ def _arrange(
     legend_ncol: int = 4,
     legend_cell: tuple[int, int] | None = None,
 ) -> None:
-    """Size ``fig`` and place the axes of ``grid`` (rows of axes, None for an empty cell)
-    with room for every label, the titles and the legend (outside the data).
+    """Size ``fig`` and place the axes of ``grid`` (rows of axes; None or a hidden axes for
+    an empty cell) with room for every label, the titles and the legend (outside the data).
 
     Either ``axes_w`` (each axes' width [in]) or ``fig_w`` (the figure's width [in]) is
     given. ``legend_at`` is "top" (under the titles), "right" or "cell" (in the empty cell
     ``legend_cell`` = (row, col) of the grid).
     """
     r = fig.canvas.get_renderer()
+    grid = [[ax if ax is not None and ax.get_visible() else None for ax in row] for row in grid]
     nrow, ncol = len(grid), len(grid[0])
     need = [[_needs(ax, r) if ax is not None else None for ax in row] for row in grid]
     col_left = [
@@ -492,7 +493,7 @@ def plot_torque_terms(
     default = "torque breakdown" + (f" — {traj.meta['model']}" if "model" in traj.meta else "")
     _arrange(
         fig,
-        [[ax if ax.get_visible() else None for ax in row] for row in grid],
+        grid,
         fig_w=5.5 * ncol,
         axes_h=1.9,
         title=_titles(title, default),
@@ -1129,7 +1130,7 @@ def plot_sweep(
         default += f", one panel per {panel_key}"
     _arrange(
         fig,
-        [[ax if ax.get_visible() else None for ax in row] for row in grid],
+        grid,
         axes_w=axes_w,
         axes_h=axes_h,
         title=_titles(title, default),
