@@ -85,11 +85,6 @@ class Method:
         s = np.asarray(s, dtype=float).reshape(-1)
         return np.stack([P.polyval(s, c) for c in self._basis[0]], axis=1)
 
-    def basis_derivative(self, s) -> np.ndarray:
-        """dℓ_i/ds at s: (len(s), m)."""
-        s = np.asarray(s, dtype=float).reshape(-1)
-        return np.stack([P.polyval(s, P.polyder(c)) for c in self._basis[0]], axis=1)
-
     def integrated_basis(self, s) -> np.ndarray:
         """L̃_i(s) = ∫_0^s ℓ_i: (len(s), m)."""
         s = np.asarray(s, dtype=float).reshape(-1)
