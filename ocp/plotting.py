@@ -256,6 +256,16 @@ def _legend(fig: Figure, handles: list, labels: list, ncols: int):
     )
 
 
+def _x_axis_below(panels: Sequence, ncol: int, xlabel: str) -> list:
+    """The lowest of ``panels`` (filling a grid of ``ncol`` columns row by row) in each
+    column, which show the (shared) x axis: tick labels and ``xlabel``."""
+    lowest = list(panels[max(0, len(panels) - ncol) :])
+    for ax in lowest:
+        ax.xaxis.set_tick_params(labelbottom=True)
+        ax.set_xlabel(xlabel)
+    return lowest
+
+
 def _titles(title: str | None, default: str | None) -> str | None:
     return title if title is not None else default
 
@@ -486,9 +496,7 @@ def plot_torque_terms(
     for ax in axes[n:]:
         ax.set_visible(False)
         cell = (nrow - 1, ncol - 1)
-    for j in range(max(0, n - ncol), n):  # the lowest panel of each column shows the time axis
-        axes[j].xaxis.set_tick_params(labelbottom=True)
-        axes[j].set_xlabel("time [s]")
+    _x_axis_below(axes[:n], ncol, "time [s]")
     handles, labels = axes[0].get_legend_handles_labels()
     default = "torque breakdown" + (f" — {traj.meta['model']}" if "model" in traj.meta else "")
     _arrange(
@@ -1101,18 +1109,13 @@ def plot_sweep(
     else:
         ylabel = value_label or value
     xlabel = parameter_label(xkey, **unit_kw)
-    # the lowest panel of each column shows the x axis, the first column the y label
-    lowest = {}
     for pi, ax in enumerate(panels):
-        lowest[pi % ncol] = ax
         ax.grid(True, alpha=0.3)
         if panel_key:
             ax.set_title(f"{panel_key} = {shown[panel_key][pi]}", fontsize="medium")
-        if pi % ncol == 0:
+        if pi % ncol == 0:  # the first column shows the y label
             ax.set_ylabel(ylabel)
-    for ax in lowest.values():
-        ax.xaxis.set_tick_params(labelbottom=True)
-        ax.set_xlabel(xlabel)
+    for ax in _x_axis_below(panels, ncol, xlabel):
         if cats is not None:
             _fit_xticks(ax, cats, axes_w, r)
     first = panels[0]
