@@ -28,6 +28,7 @@ milliseconds and evaluation runs at SX speed.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -239,6 +240,7 @@ class Transcription:
         def cost_at(pt, wr):
             return fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if run_terms else 0
 
+        @functools.cache  # one Function per kind of interval, shared by all of that kind
         def interval_function(node_dyn: bool, jerk_node: bool):
             xk, xn = cs.SX.sym("x", nxk), cs.SX.sym("x_next", nxk)
             uk = cs.SX.sym("u", nu)
@@ -314,11 +316,6 @@ class Transcription:
                 return (b[0] if k < N else 0.0) + (b[m - 1] if k > 0 else 0.0)
             return b[m - 1] if k > 0 else 0.0
 
-        kinds = {}
-        for k in range(N):
-            key = (lob or k > 0, (not lob) and k > 0)
-            if key not in kinds:
-                kinds[key] = interval_function(*key)
         f_end, spec_end = terminal_function()
 
         # ---- variables in stage order x_0, u_0, x_1, ..., x_N (fatrop's layout)
@@ -394,7 +391,7 @@ class Transcription:
         for k in range(N + 1):
             Tk = X[k][iT] if free_T else P[self._p_T]
             if k < N:
-                f, spec = kinds[(lob or k > 0, (not lob) and k > 0)]
+                f, spec = interval_function(lob or k > 0, (not lob) and k > 0)
                 g_k, l_k = f(X[k], U[k], X[k + 1], Tk, p_model, run_w, jerk_w, node_weight(k))
             else:
                 f, spec = f_end, spec_end
