@@ -476,13 +476,6 @@ def _usage_message(e: Exception, shortcut: bool) -> str:
     return msg
 
 
-def _available_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
 def _out_dir(args, spec) -> Path:
     """The output folder, created now so that a bad one is an argument error (exit 2)."""
     out = Path(args.out) if args.out else Path("out") / spec.name
@@ -572,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
 
-    from ocp.experiments import run_experiment
+    from ocp.experiments import _available_cores, run_experiment
 
     kw = {"retry_failed": True} if args.retry_failed else {}
     try:
