@@ -86,11 +86,11 @@ _CHECKED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
 def _check_finite(field: str, a: np.ndarray, names=None) -> None:
-    """first_nonfinite, skipped for a frozen array that passed before (and is still frozen:
-    an array made writable again is scanned again)."""
+    """first_nonfinite of ``a`` (N, ...) as (N, -1), skipped for a frozen array that passed
+    before (and is still frozen: an array made writable again is scanned again)."""
     if _CHECKED.get(id(a)) is a and _frozen(a):
         return
-    first_nonfinite(field, a, names)
+    first_nonfinite(field, a.reshape(a.shape[0], -1), names)
     if _frozen(a):
         _CHECKED[id(a)] = a
 
@@ -216,11 +216,8 @@ class Trajectory:
                 raise ValueError(
                     f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}"
                 )
-            if _CHECKED.get(id(a)) is not a or not _frozen(a):
-                first_nonfinite(f"Trajectory: extra '{k}'", a.reshape(N, -1))
             a.setflags(write=False)
-            if _frozen(a):
-                _CHECKED[id(a)] = a
+            _check_finite(f"Trajectory: extra '{k}'", a)
             self.extra[k] = a
         self.meta = dict(meta or {})
 
