@@ -267,6 +267,8 @@ class Problem:
             raise ValueError(
                 f"Problem: constraints must be a list, got {type(constraints).__name__}"
             ) from None
+        tool = any(isinstance(c, (ToolPosition, ToolBox)) for c in constraints)
+        fixed_axes = tool_axes(dyn)[1] if tool else None  # once, not per constraint
         resolved = []
         for i, c in enumerate(constraints):
             if not isinstance(c, CONSTRAINTS):
@@ -274,12 +276,12 @@ class Problem:
                     f"Problem: constraints[{i}] must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox, "
                     f"got {type(c).__name__}"
                 )
-            resolved.append(self._resolve(i, c))
+            resolved.append(self._resolve(i, c, fixed_axes))
         self.constraints = tuple(constraints)
         self._resolved = tuple(resolved)
 
     # ------------------------------------------------------------------ helpers
-    def _resolve(self, i: int, c):
+    def _resolve(self, i: int, c, fixed_axes):
         what = f"constraints[{i}] ({type(c).__name__})"
         if c.t is not None:
             if self.free_T:
@@ -327,9 +329,8 @@ class Problem:
                 [names[j] for j in sel],
             )
         elif isinstance(c, (ToolPosition, ToolBox)):
-            _, fixed = tool_axes(self.dyn)
-            for axis in np.flatnonzero(~np.isnan(fixed)):
-                v = fixed[axis]
+            for axis in np.flatnonzero(~np.isnan(fixed_axes)):
+                v = fixed_axes[axis]
                 lo, up = (
                     (c.target[axis], c.target[axis])
                     if isinstance(c, ToolPosition)
