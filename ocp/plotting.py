@@ -60,8 +60,10 @@ def display_unit(unit: str) -> str:
     return unit
 
 
-def _new_figure(w: float, h: float, layout: str | None = "constrained") -> Figure:
-    fig = Figure(figsize=(w, h), dpi=_DPI, layout=layout)
+def _new_figure(w: float, h: float) -> Figure:
+    """A ``w`` x ``h`` [in] figure on the Agg canvas, without a layout engine (see
+    :func:`_arrange`)."""
+    fig = Figure(figsize=(w, h), dpi=_DPI)
     FigureCanvasAgg(fig)
     return fig
 
@@ -403,7 +405,7 @@ def plot_trajectory(
             f"plot_trajectory: trajectory has {traj.n_dof} joints, robot {robot.name} {robot.n_dof}"
         )
     lim = _limits_from(robot, limits, traj.n_dof, traj.joint_names)
-    fig = _new_figure(8, 2.2 * len(fields), layout=None)
+    fig = _new_figure(8, 2.2 * len(fields))
     axes = fig.subplots(len(fields), 1, sharex=True, squeeze=False)[:, 0]
     names = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "torque / force"}
     colors = [f"C{i % 10}" for i in range(traj.n_dof)]
@@ -469,7 +471,7 @@ def plot_torque_terms(
     n = traj.n_dof
     ncol = 2 if n > 1 else 1
     nrow = int(np.ceil(n / ncol))
-    fig = _new_figure(5.5 * ncol, 2.4 * nrow, layout=None)
+    fig = _new_figure(5.5 * ncol, 2.4 * nrow)
     grid = fig.subplots(nrow, ncol, sharex=True, squeeze=False)
     axes = grid.ravel()
     colors = [f"C{TERMS.index(k)}" for k in terms]
@@ -564,7 +566,7 @@ def plot_arm(
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)
     sliding = [j.type == "prismatic" for j in dyn.robot.joints] + [False]
     dims = slice(0, 2) if planar else slice(0, 3)
-    fig = _new_figure(6, 6, layout=None)
+    fig = _new_figure(6, 6)
     ax = fig.add_subplot(1, 1, 1, **({} if planar else {"projection": "3d"}))
     handles, labels = [], []
     for k, a in enumerate(shades):
@@ -1040,7 +1042,7 @@ def plot_sweep(
     ncol = min(math.ceil(math.sqrt(n_panels)), 4)
     nrow = math.ceil(n_panels / ncol)
     axes_w, axes_h = (5.5, 3.6) if n_panels == 1 else (3.3, 2.3)
-    fig = _new_figure(7, 4.5, layout=None)
+    fig = _new_figure(7, 4.5)
     grid = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
     panels = list(grid.ravel()[:n_panels])
     for ax in grid.ravel()[n_panels:]:
