@@ -620,41 +620,13 @@ class Spec:
         return [(dict(o), copy.deepcopy(r)) for o, r in self._cases]
 
 
-def _index(part: str, node: list):
-    if part.isdigit() and int(part) < len(node):
-        return int(part)
-    return None
-
-
-def set_dotted(d: dict, dotted: str, value) -> None:
-    """Set ``d[a][b][c] = value`` for "a.b.c"; a numeric part indexes an existing list."""
-    parts = dotted.split(".")
-    node: Any = d
-    for p in parts[:-1]:
-        if isinstance(node, list):
-            i = _index(p, node)
-            if i is None:
-                raise KeyError(dotted)
-            node = node[i]
-        else:
-            node = node.setdefault(p, {})
-    last = parts[-1]
-    if isinstance(node, list):
-        i = _index(last, node)
-        if i is None:
-            raise KeyError(dotted)
-        node[i] = value
-    else:
-        node[last] = value
-
-
 def get_dotted(d: dict, dotted: str, default=None):
     """``d[a][b][c]`` for "a.b.c" (a numeric part indexes a list), or ``default``."""
     node: Any = d
     for p in dotted.split("."):
         if isinstance(node, dict) and p in node:
             node = node[p]
-        elif isinstance(node, list) and _index(p, node) is not None:
+        elif isinstance(node, list) and p.isdigit() and int(p) < len(node):
             node = node[int(p)]
         else:
             return default
