@@ -108,14 +108,10 @@ def _batch(dyn: Dynamics):
     return batch
 
 
-def _evaluate(dyn: Dynamics, q, qd, qdd, pv, compile: bool | None) -> list[np.ndarray]:
-    """[τ, *TERMS, power], each (N, n), for (N, n) float arrays; see :func:`evaluate_terms`."""
-    return _evaluate_scanned(dyn, q, qd, qdd, pv, compile)[0]
-
-
-def _evaluate_scanned(dyn: Dynamics, q, qd, qdd, pv, compile) -> tuple[list[np.ndarray], bool]:
-    """(:func:`_evaluate`'s arrays, whether they are known to be finite): the compiled loop
-    scans its outputs for NaN and inf as it goes; the VM's are not scanned (False)."""
+def _evaluate(dyn: Dynamics, q, qd, qdd, pv, compile: bool | None) -> tuple[list[np.ndarray], bool]:
+    """([τ, *TERMS, power], each (N, n), for (N, n) float arrays; whether they are known to
+    be finite): the compiled loop scans its outputs for NaN and inf as it goes; the VM's
+    are not scanned (False). See :func:`evaluate_terms`."""
     N = q.shape[0]
     pv = [pv] if dyn.n_p else []
     batch = _batch(dyn) if (compile is None or compile) else None
@@ -144,7 +140,7 @@ def evaluate_terms(
     """
     q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
     pv = dyn.parameter_vector(p) if dyn.n_p else None
-    tau, *terms, _ = _evaluate(dyn, q, qd, qdd, pv, compile)
+    tau, *terms, _ = _evaluate(dyn, q, qd, qdd, pv, compile)[0]
     return tau, dict(zip(TERMS, terms))
 
 
@@ -161,7 +157,7 @@ class TableInterpolant:
     def __call__(self, t) -> dict[str, np.ndarray]:
         vals = dict(self.source(t))
         q, qd, qdd = (np.atleast_2d(np.asarray(vals[k], dtype=float)) for k in ("q", "qd", "qdd"))
-        tau, *terms, power = _evaluate(self.dyn, q, qd, qdd, self.p, self.compile)
+        tau, *terms, power = _evaluate(self.dyn, q, qd, qdd, self.p, self.compile)[0]
         return {**vals, "tau": tau, **dict(zip(TERMS, terms)), "power": power}
 
 
@@ -229,7 +225,7 @@ def feedforward(
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:
         raise ValueError(f"feedforward: model '{dyn.name}' has no parameters, but p was given")
-    outs, finite = _evaluate_scanned(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
+    outs, finite = _evaluate(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
     for a in outs:  # ours alone: the Trajectory shares them, no copies
         freeze(a)
     if finite:  # scanned by the compiled loop: the Trajectory need not scan them again
