@@ -273,7 +273,7 @@ def _titles(title: str | None, default: str | None) -> str | None:
 
 
 # ---------------------------------------------------------------------------- limits
-def _limits_from(robot, limits: Mapping | None, n: int | None = None, names=None) -> dict:
+def _limits_from(robot, limits: Mapping | None, n: int, names: Sequence[str]) -> dict:
     """Per-field (lower, upper) arrays (n,): the robot's limits, overridden by ``limits``.
 
     ``limits`` keys are trajectory fields (``"q"``, ``"qd"``, ``"tau"``, ...) mapped to
@@ -288,7 +288,6 @@ def _limits_from(robot, limits: Mapping | None, n: int | None = None, names=None
             "qd": (-robot.velocity_limit, robot.velocity_limit),
             "tau": (-robot.effort_limit, robot.effort_limit),
         }
-        n = robot.n_dof if n is None else n
     if not limits:
         return out
     if not isinstance(limits, Mapping):
