@@ -1232,10 +1232,11 @@ def _robot_of(src: str, model: dict, cache: dict):
                 f"model.{fk}.{toml_key(j)}",
                 f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
             )
-    try:
-        robot = build_robot(core)
-    except (ValueError, TypeError) as e:
-        raise SpecError(src, "model", _spec_syntax(str(e))) from None
+    if core != bare:  # the friction tables, on a robot built again with them
+        try:
+            robot = build_robot(core)
+        except (ValueError, TypeError) as e:
+            raise SpecError(src, "model", _spec_syntax(str(e))) from None
     cache[key] = robot
     return robot
 
