@@ -196,21 +196,25 @@ class RuckigProfiles:
         np.clip(E[:, 3:10], E[:, 2:3], after, out=E[:, 3:10])
         return E
 
+    def _segments(self, t: np.ndarray):
+        """(s, r0, r1, tl) for each segment s holding samples of the sorted times ``t``:
+        rows r0:r1 (ends[s-1] <= t < ends[s], the last segment the rest) and their local
+        times ``tl`` (exact for the first segment)."""
+        rows = np.concatenate([[0], np.searchsorted(t, self.ends[:-1], side="left"), [t.size]])
+        for s in range(len(self.ends)):
+            r0, r1 = int(rows[s]), int(rows[s + 1])
+            if r1 > r0:
+                yield s, r0, r1, (t[r0:r1] - self.starts[s] if s else t[r0:r1])
+
     def _runs(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pieces of :meth:`_tables` as runs of the sorted times ``t`` (M,), for the C
         kernel: (R, 3) int64 rows (first sample, end sample, joint) and (R, 7) coefficients
         (segment start, offset₁, offset₂, p, v, a, j); local time
         x = ((t − start) − offset₁) − offset₂, the numpy path's subtractions."""
-        M, n = t.size, self.n_dof
+        n = self.n_dof
         C = self._tables()
-        S = len(self.ends)
-        rows = np.concatenate([[0], np.searchsorted(t, self.ends[:-1], side="left"), [M]])
         idx, coef = [], []
-        for s in range(S):
-            r0, r1 = int(rows[s]), int(rows[s + 1])
-            if r1 <= r0:
-                continue
-            tl = t[r0:r1] - self.starts[s] if s else t[r0:r1]
+        for s, r0, _, tl in self._segments(t):
             E = self._edges(s, tl) + r0  # (n, 12) global rows where each piece begins
             run = np.empty((n, 11, 3), dtype=np.int64)
             run[..., 0], run[..., 1] = E[:, :-1], E[:, 1:]
@@ -265,35 +269,25 @@ class RuckigProfiles:
 
     def _evaluate_numpy(self, t: np.ndarray, block: np.ndarray) -> None:
         """:meth:`evaluate` at sorted times ``t`` into ``block`` (4, n, M), in numpy."""
-        M = t.size
         C = self._tables()
-        # segment s holds the samples with ends[s-1] <= t < ends[s] (the last one the rest)
-        S = len(self.ends)
-        rows = np.concatenate([[0], np.searchsorted(t, self.ends[:-1], side="left"), [M]])
-        jobs = []
-        for s in range(S):
-            r0, r1 = int(rows[s]), int(rows[s + 1])
-            if r1 > r0:
-                tl = t[r0:r1] - self.starts[s] if s else t[r0:r1]
-                counts = np.diff(self._edges(s, tl), axis=1)  # (n, 11) run lengths
-                jobs.append((s, tl, counts, r0, r1))
-        for job in jobs:  # (numpy on two threads by joint groups was slower: the GIL)
-            self._segment(C, block, *job, slice(None))
+        for s, r0, r1, tl in self._segments(t):
+            counts = np.diff(self._edges(s, tl), axis=1)  # (n, 11) run lengths
+            self._segment(C, block, s, tl, counts, r0, r1)
 
     @staticmethod
-    def _segment(C, block, s: int, tl, counts, r0: int, r1: int, joints: slice) -> None:
-        """Write q, q̇, q̈, q⃛ of segment ``s`` for ``joints`` at its sorted local times
-        ``tl`` (m,) into ``block[:, joints, r0:r1]``; ``counts`` (n, 11) are the run
-        lengths of the pieces of :meth:`_tables`."""
-        q, qd, qdd, jerk = block[:, joints, r0:r1]
-        c = counts[joints].ravel()
-        ng = q.shape[0]
+    def _segment(C, block, s: int, tl, counts, r0: int, r1: int) -> None:
+        """Write q, q̇, q̈, q⃛ of segment ``s`` at its sorted local times ``tl`` (m,) into
+        ``block[:, :, r0:r1]``; ``counts`` (n, 11) are the run lengths of the pieces of
+        :meth:`_tables`."""
+        q, qd, qdd, jerk = block[:, :, r0:r1]
+        c = counts.ravel()
+        n = q.shape[0]
 
         def rep(k):
-            return np.repeat(C[k, s, joints].ravel(), c).reshape(ng, -1)
+            return np.repeat(C[k, s].ravel(), c).reshape(n, -1)
 
         # few (n, m) temporaries alive at once: fresh memory costs page faults
-        if np.any(C[0, s, joints, 2:10] > 0):  # a brake: (t - brake duration) - phase start
+        if np.any(C[0, s, :, 2:10] > 0):  # a brake: (t - brake duration) - phase start
             x = rep(0)
             np.subtract(tl, x, out=x)
             x -= rep(1)
