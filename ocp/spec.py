@@ -160,7 +160,7 @@ class _Bad(Exception):
 def _fail(src: str, key: str, chk: _Check, v, e: Exception):
     """The SpecError for value ``v`` at ``key`` failing ``chk`` (raised as ``e``)."""
     if isinstance(e, _Bad) and e.sub is not None:
-        entry = get_dotted({"v": v}, f"v.{e.sub}") if isinstance(v, dict) else None
+        entry = v.get(e.sub) if isinstance(v, dict) else None
         return _fail(src, f"{key}.{toml_key(e.sub)}", e.check, entry, _Bad())
     why = f" ({e.args[0]})" if isinstance(e, _Bad) and e.args else ""
     return SpecError(src, key, f"expected {chk.expected}, {_got(v)}{why}")

@@ -571,6 +571,12 @@ def test_messages_use_toml_syntax(tmp_path, capsys):
     assert "got int" not in err
 
 
+def test_bad_table_entry_with_a_dot_in_its_key_shows_its_value():
+    with pytest.raises(SpecError) as e:
+        validate({"model": {"builtin": "planar_2r", "viscous": {"a.b": "x"}}})
+    assert e.value.key == 'model.viscous."a.b"' and e.value.detail.endswith('got "x"')
+
+
 def test_non_utf8_spec_names_the_file(tmp_path, capsys):
     path = tmp_path / "binary.toml"
     path.write_bytes(b"\xff\xfe name = 1")
