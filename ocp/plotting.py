@@ -258,6 +258,12 @@ def _legend(fig: Figure, handles: list, labels: list, ncols: int):
     )
 
 
+def _style(i: int) -> tuple[str, str]:
+    """Colour and line style of line ``i`` of a panel: the 10 colours of the cycle solid,
+    then the same colours dashed, and so on."""
+    return f"C{i % 10}", "-" if (i // 10) % 2 == 0 else "--"
+
+
 def _x_axis_below(panels: Sequence, ncol: int, xlabel: str) -> list:
     """The lowest of ``panels`` (filling a grid of ``ncol`` columns row by row) in each
     column, which show the (shared) x axis: tick labels and ``xlabel``."""
@@ -407,14 +413,13 @@ def plot_trajectory(
     fig = _new_figure(8, 2.2 * len(fields))
     axes = fig.subplots(len(fields), 1, sharex=True, squeeze=False)[:, 0]
     names = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "torque / force"}
-    colors = [f"C{i % 10}" for i in range(traj.n_dof)]
+    styles = [_style(j) for j in range(traj.n_dof)]
+    colors = [c for c, _ in styles]
     any_limit = False
     for ax, f in zip(axes, fields):
         a = getattr(traj, f)
-        for j in range(traj.n_dof):
-            # colours repeat after 10 joints: the next 10 are dashed
-            ls = "-" if (j // 10) % 2 == 0 else "--"
-            ax.plot(traj.t, a[:, j], color=colors[j], ls=ls, lw=1.5, label=traj.joint_names[j])
+        for j, (color, ls) in enumerate(styles):
+            ax.plot(traj.t, a[:, j], color=color, ls=ls, lw=1.5, label=traj.joint_names[j])
         units = sorted({display_unit(_UNIT[u][f]) for u in traj.joint_units})
         ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
         if f in lim:
@@ -1051,8 +1056,7 @@ def plot_sweep(
     dodge = 0.0 if numeric_x or L == 1 else min(0.15, 0.6 / L)
     handles, labels = [], []
     for li, combo in enumerate(lines):
-        color = f"C{li % 10}"
-        ls = "-" if (li // 10) % 2 == 0 else "--"  # colours repeat after 10 lines: dashed
+        color, ls = _style(li)
         ms = 5.0 if L == 1 else 8.0 - 4.0 * li / (L - 1)  # lines that coincide stay visible
         mark = None
         for pi, ax in enumerate(panels):
