@@ -41,6 +41,22 @@ rate = 100.0
 """
 
 
+def ur5_solve(dof: int, model: str = "") -> str:
+    """A solve spec of the UR5 up to tool0 with ``dof`` joints; ``model`` adds [model] lines."""
+    rest = ", 0.0" * (dof - 1)
+    return f"""
+[model]
+urdf = "{UR5}"
+tip = "tool0"
+{model}[task]
+kind = "solve"
+[task.solve]
+T = 1.0
+q0 = [0.0{rest}]
+qT = [0.1{rest}]
+"""
+
+
 @pytest.fixture(autouse=True)
 def no_work(monkeypatch):
     """No test here runs an experiment unless it says so: validation must stop first."""
@@ -139,19 +155,7 @@ def test_sweep_list_elements_and_table_entries_resolve(tmp_path):
 
 
 def test_sweep_locked_joint_of_a_urdf(tmp_path):
-    text = f"""
-[model]
-urdf = "{UR5}"
-tip = "tool0"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [0.0, 0.0, 0.0, 0.0, 0.0]
-qT = [0.1, 0.0, 0.0, 0.0, 0.0]
-[sweep]
-grid = {{ "model.locked.elbow_joint" = [0.0, 0.5] }}
-"""
+    text = ur5_solve(5) + '[sweep]\ngrid = { "model.locked.elbow_joint" = [0.0, 0.5] }\n'
     cases = load_spec(write(tmp_path, text)).cases()
     assert [r["model"]["locked"] for _, r in cases] == [
         {"elbow_joint": 0.0},
@@ -264,19 +268,7 @@ def test_swept_urdf_is_relative_to_the_spec_folder(tmp_path, monkeypatch):
     (tmp_path / "specs").mkdir()
     (tmp_path / "elsewhere").mkdir()
     monkeypatch.chdir(tmp_path / "elsewhere")
-    text = f"""
-[model]
-urdf = "{UR5}"
-tip = "tool0"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-qT = [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
-[sweep]
-grid = {{ "model.urdf" = ["../robots/ur5.urdf"] }}
-"""
+    text = ur5_solve(6) + '[sweep]\ngrid = { "model.urdf" = ["../robots/ur5.urdf"] }\n'
     ((overrides, resolved),) = load_spec(write(tmp_path / "specs", text)).cases()
     want = str((tmp_path / "robots" / "ur5.urdf").resolve())
     assert resolved["model"]["urdf"] == want and overrides == {"model.urdf": want}
@@ -813,20 +805,8 @@ def test_builtin_param_messages_say_what_the_param_takes(tmp_path, capsys):
 
 
 def test_friction_of_a_locked_joint_says_it_is_locked(tmp_path, capsys):
-    text = f"""
-[model]
-urdf = "{UR5}"
-tip = "tool0"
-locked = {{ elbow_joint = 0.5 }}
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [0.0, 0.0, 0.0, 0.0, 0.0]
-qT = [0.1, 0.0, 0.0, 0.0, 0.0]
-[sweep]
-grid = {{ "model.viscous.elbow_joint" = [1.0] }}
-"""
+    text = ur5_solve(5, "locked = { elbow_joint = 0.5 }\n")
+    text += '[sweep]\ngrid = { "model.viscous.elbow_joint" = [1.0] }\n'
     err = refused(
         tmp_path,
         capsys,
