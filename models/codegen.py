@@ -808,7 +808,6 @@ class BatchFunction:
         self.name = f.name()
         self.sizes = [f.nnz_in(i) for i in range(f.n_in())]
         self.out_sizes = [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())]
-        self.nnz_out = self.out_sizes[0]
         self.parallel = bool(parallel)
         #: instructions per sample (decides when a thread pays for itself)
         self.cost = max(1, int(cost if cost is not None else f.n_instructions()))
