@@ -286,9 +286,7 @@ class Dynamics:
         Raises ValueError for bad shapes, NaN/inf inputs (naming the sample and joint) and
         for a result that is not finite (e.g. a singular mass matrix in forward dynamics).
         """
-        if name not in _LAYOUT:
-            raise ValueError(f"unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})")
-        f = self.numeric(name)
+        f = self.numeric(name)  # raises for an unknown name
         n_in = f.n_in() - (1 if self.n_p else 0)
         if len(args) != n_in:
             raise ValueError(f"{name} takes {n_in} array arguments, got {len(args)}")
@@ -332,7 +330,7 @@ class Dynamics:
         elif p is not None:
             raise ValueError(f"{name}: this model has no symbolic parameters, but p was given")
 
-        layout = _LAYOUT.get(name, "matrix")
+        layout = _LAYOUT[name]
         rows, cols = f.size1_out(0), f.size2_out(0)
         if N is None:
             out = np.asarray(f(*arrays)).reshape(rows, cols, order="F")
