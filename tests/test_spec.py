@@ -56,7 +56,7 @@ def test_good_spec_defaults(tmp_path):
             ["expected a number > 0", '"long"'],
         ),
         (GOOD.replace("T = 1.0", "T = -1.0"), "task.solve.T", ["expected a number > 0", "-1.0"]),
-        (GOOD.replace("N =", "N =") + "N = 2.5\n", "task.solve.N", ["expected an integer"]),
+        (GOOD + "N = 2.5\n", "task.solve.N", ["expected an integer"]),
         (
             GOOD.replace('kind = "solve"', 'kind = "slove"'),
             "task.kind",
