@@ -39,8 +39,8 @@ import numpy as np
 
 from models.dynamics import Dynamics
 from models.validation import positive
-from ocp.reference import RuckigProfiles, freeze, model_digest, package_version, stretched
-from ocp.trajectory import Trajectory, certify_finite
+from ocp.reference import RuckigProfiles, model_digest, package_version, stretched
+from ocp.trajectory import Trajectory, certify_finite, freeze
 
 TERMS = ("tau_inertial", "tau_coriolis", "tau_gravity", "tau_friction", "tau_armature")
 UNITS = {"power": "W"}

@@ -32,6 +32,7 @@ import numpy as np
 import ruckig
 
 from models.validation import joint_batch, joint_vector, positive, within_limits
+from ocp.trajectory import freeze
 
 SYNC = {
     "time": ruckig.Synchronization.Time,
@@ -49,18 +50,6 @@ def package_version() -> str:
         return importlib.metadata.version("robot-ocp")
     except importlib.metadata.PackageNotFoundError:  # pragma: no cover - always installed
         return "unknown"
-
-
-def freeze(a: np.ndarray) -> np.ndarray:
-    """Make ``a`` and every array it is a view of read-only (a Trajectory then shares it
-    instead of copying it); returns ``a``."""
-    chain = []
-    while isinstance(a, np.ndarray):
-        chain.append(a)
-        a = a.base
-    for x in reversed(chain):
-        x.setflags(write=False)
-    return chain[0]
 
 
 _DIGESTS: dict[int, tuple[Any, str]] = {}

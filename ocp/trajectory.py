@@ -80,6 +80,18 @@ def _frozen(value) -> bool:
     return base is None  # a view of another buffer (bytes, mmap) is copied
 
 
+def freeze(a: np.ndarray) -> np.ndarray:
+    """Make ``a`` and every array it is a view of read-only (see :func:`_frozen`: a
+    Trajectory then shares it instead of copying it); returns ``a``."""
+    chain = []
+    while isinstance(a, np.ndarray):
+        chain.append(a)
+        a = a.base
+    for x in reversed(chain):
+        x.setflags(write=False)
+    return chain[0]
+
+
 # Frozen arrays (see _frozen) already found finite: a Trajectory that shares another's
 # arrays does not scan them again. Keyed by id, holding the array weakly.
 _CHECKED: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
