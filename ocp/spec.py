@@ -1005,10 +1005,10 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
     for combo, (where, name) in zip(combos, places):
         label = f" (in {name} {case_label(combo)})" if combo else ""
         if combo:
-            case_raw = copy.deepcopy(raw)
+            case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
             for dotted, value in combo.items():
                 try:
-                    _apply(case_raw, dotted, copy.deepcopy(value), _builtin_of(raw, combo))
+                    _apply(case_raw, dotted, copy.deepcopy(value), builtin)
                 except _PathError as e:
                     raise SpecError(source, where[dotted], str(e)) from None
         try:
