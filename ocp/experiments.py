@@ -202,12 +202,6 @@ def _trajectory_files(traj, name: str, formats) -> dict:
     return _written(write)
 
 
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
-
-
 def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None:
     """The case's figures (``plots`` names), named by ``subtitle`` (the case's sweep values);
     ``limits`` (the problem's own, if any) are drawn on the trajectory plot."""
@@ -215,13 +209,13 @@ def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None
 
     kw = {"subtitle": subtitle or None}
     if "trajectory" in plots:
-        files["trajectory.png"] = _png(
+        files["trajectory.png"] = plotting.png_bytes(
             plotting.plot_trajectory(traj, robot=dyn.robot, limits=limits, **kw)
         )
     if "arm" in plots and traj.q is not None:
-        files["arm.png"] = _png(plotting.plot_arm(dyn, traj, **kw))
+        files["arm.png"] = plotting.png_bytes(plotting.plot_arm(dyn, traj, **kw))
     if "terms" in plots and any(k in traj.extra for k in plotting.TERMS):
-        files["terms.png"] = _png(plotting.plot_torque_terms(traj, **kw))
+        files["terms.png"] = plotting.png_bytes(plotting.plot_torque_terms(traj, **kw))
 
 
 def _subtitle(task: CaseTask, dyn) -> str | None:
@@ -633,11 +627,11 @@ class ExperimentResult:
 
 def _warm_plotting() -> None:
     """Load matplotlib's fonts once (forked workers then share them)."""
-    from ocp.plotting import _new_figure
+    from ocp.plotting import _new_figure, png_bytes
 
     fig = _new_figure(1, 1)
     fig.add_subplot(1, 1, 1).set_title("warm-up")
-    _png(fig)
+    png_bytes(fig)
 
 
 # ---------------------------------------------------------------------- local workers

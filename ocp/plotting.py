@@ -68,14 +68,19 @@ def _new_figure(w: float, h: float) -> Figure:
     return fig
 
 
-def save_figure(fig: Figure, path: str | os.PathLike) -> Path:
-    """Write ``fig`` as PNG atomically."""
+def png_bytes(fig: Figure) -> bytes:
+    """``fig`` rendered as PNG."""
     import io
 
-    path = Path(path)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def save_figure(fig: Figure, path: str | os.PathLike) -> Path:
+    """Write ``fig`` as PNG atomically."""
+    path = Path(path)
+    atomic_write_bytes(path, png_bytes(fig))
     return path
 
 
