@@ -1,0 +1,47 @@
+"""The one exception base of the toolkit and its input-error type.
+
+Every exception that :mod:`models` and :mod:`ocp` define derives from :class:`RobotOcpError`.
+Errors about bad input are :class:`InputError`, a ``ValueError`` that carries the
+``field`` it is about, the offending ``value`` and the ``rule`` that value breaks, so that a
+caller (the spec adapter, a GUI) can point at the input without parsing the message.
+Runtime failures (a compiler missing, an unsafe cache, an integrator giving up) keep their
+own subclasses.
+
+Examples
+--------
+>>> from models.errors import InputError
+>>> e = InputError("link 'upper_arm': inertia not positive definite",
+...                field="link 'upper_arm': inertia", value=None, rule="positive definite")
+>>> isinstance(e, ValueError), e.field
+(True, "link 'upper_arm': inertia")
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["RobotOcpError", "InputError"]
+
+
+class RobotOcpError(Exception):
+    """Base of every exception raised on purpose by :mod:`models` and :mod:`ocp`."""
+
+
+class InputError(RobotOcpError, ValueError):
+    """Bad input to a public entry point.
+
+    Parameters
+    ----------
+    message : the full message, as printed (e.g. ``"Problem: T must be > 0, got -1"``).
+    field : what the input is (``"Problem: T"``, ``"joint 'j1': limit velocity"``).
+    value : the value given (or the offending entry of it).
+    rule : the rule it breaks, in words (``"must be > 0"``).
+    """
+
+    def __init__(
+        self, message: str, *, field: str | None = None, value: Any = None, rule: str | None = None
+    ):
+        super().__init__(message)
+        self.field = field
+        self.value = value
+        self.rule = rule
