@@ -77,7 +77,7 @@ def main(argv=None) -> int:
 
     robot, _ = robots.panda(friction=False)  # Pinocchio's RNEA has no friction
     dyn = models.derive(robot)
-    v_max = robot.velocity_limit
+    v_max = robot.limits.velocity
     kw = dict(a_max=A_MAX, j_max=J_MAX, robot=robot, minimum_duration=DURATION, rate=RATE)
 
     # one-off costs: code generation + compilation (cached per user), first batch

@@ -58,11 +58,11 @@ def baseline(urdf: Path, robot, N: int, q0, qT) -> dict:
         opti.subject_to(Q[:, k + 1] == Q[:, k] + h / 2 * (QD[:, k] + QD[:, k + 1]))
         opti.subject_to(QD[:, k + 1] == QD[:, k] + h / 2 * (QDD[:, k] + QDD[:, k + 1]))
         J += h / 2 * (cs.sumsqr(tau[k]) + cs.sumsqr(tau[k + 1]))
-    eff, vel = robot.effort_limit, robot.velocity_limit
+    eff, vel = robot.limits.effort, robot.limits.velocity
     for k in range(N + 1):
         opti.subject_to(opti.bounded(-eff, tau[k], eff))
         opti.subject_to(opti.bounded(-vel, QD[:, k], vel))
-        opti.subject_to(opti.bounded(robot.q_lower, Q[:, k], robot.q_upper))
+        opti.subject_to(opti.bounded(robot.limits.q_lower, Q[:, k], robot.limits.q_upper))
     opti.subject_to(Q[:, 0] == q0)
     opti.subject_to(Q[:, N] == qT)
     opti.subject_to(QD[:, 0] == 0)

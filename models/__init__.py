@@ -10,9 +10,10 @@ from models.catalogue import (
     scaled,
     slider,
 )
-from models.description import Joint, Limits, Link, Robot
+from models.description import Joint, JointLimits, Limits, Link, Robot
 from models.dh import from_dh
 from models.dynamics import Dynamics
+from models.errors import InputError, RobotOcpError
 from models.lagrange import derive
 
 _LAZY = {
@@ -38,8 +39,11 @@ __all__ = [
     "equations",
     "from_urdf",
     "Dynamics",
+    "InputError",
     "Joint",
+    "JointLimits",
     "Limits",
+    "RobotOcpError",
     "Link",
     "Robot",
     "cart_pole",

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from models.description import Joint, Limits, Link, Robot
+from models.description import Joint, JointLimits, Link, Robot
 from models.dh import DHRow, from_dh
 from models.spatial import matrix_to_rpy
 from models.validation import joint_vector, positive
@@ -187,7 +187,7 @@ def _puma560_rows() -> list[DHRow]:
         dh.append(
             DHRow(
                 **r,
-                limits=Limits(qlim[i, 0], qlim[i, 1]),
+                limits=JointLimits(qlim[i, 0], qlim[i, 1]),
                 armature=float(Jm[i] * G[i] ** 2),
                 viscous=float(B[i] * G[i] ** 2),
                 coulomb=float(abs(Tc[i] * G[i])),
@@ -240,7 +240,7 @@ def random_chain(
                 axis,
                 xyz,
                 rpy,
-                limits=Limits(-np.pi, np.pi, 3.0, 100.0),
+                limits=JointLimits(-np.pi, np.pi, 3.0, 100.0),
                 viscous=float(extra.uniform(0.0, 0.5)) if friction else 0.0,
                 coulomb=float(extra.uniform(0.0, 0.3)) if friction else 0.0,
                 armature=float(extra.uniform(0.0, 0.2)) if armature else 0.0,
@@ -294,7 +294,7 @@ def scaled(robot: Robot, *, length: float = 1.0, mass: float = 1.0, time: float 
             replace(
                 j,
                 origin_xyz=j.origin_xyz * lam,
-                limits=Limits(
+                limits=JointLimits(
                     lim(L.lower, kq), lim(L.upper, kq), lim(L.velocity, kv), lim(L.effort, kf)
                 ),
                 viscous=j.viscous * kb,

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
+
 JOINT_TYPES = ("revolute", "prismatic")
 _TOL = 1e-9  # relative tolerance of the inertia checks
 _AXIS_TOL = 1e-3  # |‖axis‖ − 1| accepted (and normalised away)
@@ -65,18 +67,24 @@ def _replace(obj, what: str, changes: dict):
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Joint limits. Position [rad or m], velocity [rad/s or m/s], effort [N·m or N].
+class JointLimits:
+    """What one joint's description says of its limits (a URDF ``<limit>``).
 
-    ``None`` means unlimited. ``velocity`` and ``effort`` are symmetric bounds (|x| <= value).
+    Position [rad or m], velocity [rad/s or m/s], effort [N·m or N], and optionally
+    acceleration [rad/s² or m/s²] and jerk [rad/s³ or m/s³]. ``None`` means unlimited.
+    ``velocity``, ``effort``, ``acceleration`` and ``jerk`` are symmetric bounds
+    (|x| <= value). Code that checks or enforces limits uses the robot-wide
+    :class:`Limits` (``robot.limits``), built from these.
     """
 
     lower: float | None = None
     upper: float | None = None
     velocity: float | None = None
     effort: float | None = None
+    acceleration: float | None = None
+    jerk: float | None = None
 
-    def validated(self, what: str) -> Limits:
+    def validated(self, what: str) -> JointLimits:
         """Return a checked copy; raise ValueError naming ``what`` and the field otherwise.
 
         An infinite bound that means "unlimited" (``lower=-inf``, ``upper=+inf``,
@@ -106,13 +114,255 @@ class Limits:
                     )
                 vals[f.name] = None
                 continue
-            if f.name in ("velocity", "effort") and not v > 0:
+            if f.name not in ("lower", "upper") and not v > 0:
                 raise ValueError(f"{what}: limit {f.name} must be > 0, got {v}")
             vals[f.name] = v
         lo, up = vals["lower"], vals["upper"]
         if lo is not None and up is not None and lo > up:
             raise ValueError(f"{what}: limits lower > upper ({lo} > {up})")
-        return Limits(**vals)
+        return JointLimits(**vals)
+
+
+#: Fields of :class:`Limits`: name -> (JointLimits field, unit kind, meaning).
+LIMIT_FIELDS = {
+    "q_lower": ("lower", "position", "lower position bound"),
+    "q_upper": ("upper", "position", "upper position bound"),
+    "velocity": ("velocity", "velocity", "|q̇| bound"),
+    "effort": ("effort", "effort", "|τ| bound"),
+    "acceleration": ("acceleration", "acceleration", "|q̈| bound"),
+    "jerk": ("jerk", "jerk", "|d³q/dt³| bound"),
+}
+
+
+class Limits:
+    """Per-joint limits of a robot, the one value that problems, references, tables,
+    simulation reports, plots and specs take and store.
+
+    Every field is a read-only (n,) float array, ``±inf`` where unlimited:
+    ``q_lower``, ``q_upper`` [rad or m]; ``velocity`` [rad/s or m/s], ``effort`` [N·m or N],
+    ``acceleration`` [rad/s² or m/s²] and ``jerk`` [rad/s³ or m/s³], symmetric bounds
+    (|x| <= value, > 0). A robot's come from its joints (``robot.limits``); override them with
+    :meth:`replace`, which broadcasts a number to every joint.
+
+    Parameters
+    ----------
+    joint_names : the n joint names (they size the arrays and name joints in errors).
+    q_lower, q_upper, velocity, effort, acceleration, jerk : a number or (n,) each; None,
+        or an infinity of the unlimited sign, means unlimited.
+
+    Examples
+    --------
+    >>> lim = models.planar_2r().limits.replace(velocity=2.0, effort=[30.0, 10.0])
+    >>> lim.velocity
+    array([2., 2.])
+    """
+
+    __slots__ = ("joint_names", *LIMIT_FIELDS)
+
+    def __init__(self, joint_names, **values: Any):
+        names = tuple(joint_names)
+        if not names or not all(isinstance(x, str) for x in names):
+            raise InputError(
+                f"Limits: joint_names must be a non-empty sequence of names, got {joint_names!r}",
+                field="Limits: joint_names",
+                value=joint_names,
+                rule="a non-empty sequence of names",
+            )
+        object.__setattr__(self, "joint_names", names)
+        self._set("Limits", {k: None for k in LIMIT_FIELDS} | values)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def of_joints(cls, joints) -> Limits:
+        """The limits that a sequence of :class:`Joint` describes."""
+        vals = {
+            key: [
+                np.nan if getattr(j.limits, jf) is None else getattr(j.limits, jf) for j in joints
+            ]
+            for key, (jf, _, _) in LIMIT_FIELDS.items()
+        }
+        out = cls.__new__(cls)
+        object.__setattr__(out, "joint_names", tuple(j.name for j in joints))
+        for key, v in vals.items():  # already validated per joint: NaN marks "none"
+            a = np.array(v, dtype=float)
+            a[np.isnan(a)] = -np.inf if key == "q_lower" else np.inf
+            a.setflags(write=False)
+            object.__setattr__(out, key, a)
+        return out
+
+    def replace(self, **changes: Any) -> Limits:
+        """A copy with some fields changed (a number broadcasts to every joint)."""
+        return self._replaced("Limits", changes)
+
+    def _replaced(self, what: str, changes: Any) -> Limits:
+        """:meth:`replace` with errors naming ``what['key']`` (e.g. ``Problem: limits``)."""
+        if isinstance(changes, Limits):
+            changes = changes.as_dict()
+        if not isinstance(changes, dict):
+            raise InputError(
+                f"{what} must be a dict or a models.Limits, got {type(changes).__name__}",
+                field=what,
+                value=changes,
+                rule="a dict or a models.Limits",
+            )
+        for k in changes:
+            if k not in LIMIT_FIELDS:
+                raise InputError(
+                    f"{what}: unknown limits key '{k}' (known: {list(LIMIT_FIELDS)})",
+                    field=f"{what}['{k}']",
+                    value=k,
+                    rule=f"one of {list(LIMIT_FIELDS)}",
+                )
+        out = Limits.__new__(Limits)
+        object.__setattr__(out, "joint_names", self.joint_names)
+        out._set(what, {k: getattr(self, k) for k in LIMIT_FIELDS} | changes)
+        return out
+
+    def _set(self, what: str, values: dict) -> None:
+        names = self.joint_names
+        n = len(names)
+        for key in LIMIT_FIELDS:
+            v = values.get(key)
+            field_ = f"{what}['{key}']"
+            none = -np.inf if key == "q_lower" else np.inf
+            if v is None:
+                a = np.full(n, none)
+            else:
+                if isinstance(v, (str, bytes, bool)):
+                    raise InputError(
+                        f"{field_} must be numeric, got {v!r}",
+                        field=field_,
+                        value=v,
+                        rule="numeric",
+                    )
+                try:
+                    a = np.array(
+                        [none if x is None else x for x in v]
+                        if isinstance(v, (list, tuple))
+                        else v,
+                        dtype=float,
+                    )
+                except (TypeError, ValueError):
+                    raise InputError(
+                        f"{field_} must be numeric, got {v!r}",
+                        field=field_,
+                        value=v,
+                        rule="numeric",
+                    ) from None
+                if a.ndim == 0:
+                    a = np.full(n, float(a))
+                if a.shape != (n,):
+                    raise InputError(
+                        f"{field_} must have shape ({n},), got shape {a.shape}",
+                        field=field_,
+                        value=v,
+                        rule=f"a number or shape ({n},)",
+                    )
+            _check_limit_array(field_, key, a, names)
+            a = a.copy()
+            a.setflags(write=False)
+            object.__setattr__(self, key, a)
+        bad = self.q_lower > self.q_upper
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"{what.split(':')[0]}: joint '{names[i]}' has q_lower {self.q_lower[i]}"
+                f" > q_upper {self.q_upper[i]}",
+                field=f"{what}['q_lower']",
+                value=float(self.q_lower[i]),
+                rule="q_lower <= q_upper",
+            )
+
+    # ------------------------------------------------------------------ access
+    def __setattr__(self, name, value):
+        raise AttributeError("Limits is immutable; use .replace(...)")
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.joint_names)
+
+    def bounds(self, key: str) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) (n,) arrays of a quantity: ``"q"`` (position) or a field name
+        (a symmetric bound b gives (−b, b))."""
+        if key in ("q", "q_lower", "q_upper"):
+            return self.q_lower, self.q_upper
+        b = getattr(self, key)
+        return -b, b
+
+    def limited(self, key: str) -> np.ndarray:
+        """(n,) bool mask of joints with a finite bound of field ``key``."""
+        return np.isfinite(getattr(self, key))
+
+    def subset(self, index) -> Limits:
+        """The limits of some joints (an index array or a boolean mask)."""
+        idx = np.flatnonzero(np.asarray(index)) if np.asarray(index).dtype == bool else index
+        idx = np.asarray(idx, dtype=int)
+        out = Limits.__new__(Limits)
+        object.__setattr__(out, "joint_names", tuple(self.joint_names[i] for i in idx))
+        for key in LIMIT_FIELDS:
+            a = getattr(self, key)[idx].copy()
+            a.setflags(write=False)
+            object.__setattr__(out, key, a)
+        return out
+
+    def as_dict(self) -> dict[str, list]:
+        """``{field: list}`` (JSON-ready: unlimited entries are None)."""
+        return {
+            k: [None if not np.isfinite(x) else float(x) for x in getattr(self, k)]
+            for k in LIMIT_FIELDS
+        }
+
+    @classmethod
+    def from_dict(cls, joint_names, data: dict) -> Limits:
+        """The inverse of :meth:`as_dict` (missing fields are unlimited)."""
+        return cls(joint_names, **{k: data.get(k) for k in LIMIT_FIELDS if k in data})
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Limits):
+            return NotImplemented
+        return self.joint_names == other.joint_names and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in LIMIT_FIELDS
+        )
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        parts = []
+        for k in LIMIT_FIELDS:
+            a = getattr(self, k)
+            if np.isfinite(a).any():
+                parts.append(f"{k}={np.array2string(a, precision=4, separator=', ')}")
+        return f"Limits({list(self.joint_names)}{', ' if parts else ''}{', '.join(parts)})"
+
+
+def _check_limit_array(field_: str, key: str, a: np.ndarray, names) -> None:
+    if np.isnan(a).any():
+        i = int(np.flatnonzero(np.isnan(a))[0])
+        raise InputError(
+            f"{field_} is NaN at joint '{names[i]}'",
+            field=field_,
+            value=float(a[i]),
+            rule="not NaN",
+        )
+    wrong_inf = np.isposinf(a) if key == "q_lower" else np.isneginf(a)
+    if wrong_inf.any():
+        i = int(np.flatnonzero(wrong_inf)[0])
+        none = "-inf" if key == "q_lower" else "inf"
+        raise InputError(
+            f"{field_} is {a[i]} at joint '{names[i]}', which no joint value can satisfy"
+            f" (use {none} for no limit)",
+            field=field_,
+            value=float(a[i]),
+            rule=f"finite, or {none} for no limit",
+        )
+    if key not in ("q_lower", "q_upper") and np.any(a <= 0):
+        i = int(np.flatnonzero(a <= 0)[0])
+        raise InputError(
+            f"{field_} must be > 0 (inf for none), got {a[i]} at joint '{names[i]}'",
+            field=field_,
+            value=float(a[i]),
+            rule="> 0 (inf for none)",
+        )
 
 
 @dataclass(frozen=True)
@@ -131,7 +381,7 @@ class Joint:
     axis: Any = (0.0, 0.0, 1.0)
     origin_xyz: Any = (0.0, 0.0, 0.0)
     origin_rpy: Any = (0.0, 0.0, 0.0)
-    limits: Limits = field(default_factory=Limits)
+    limits: JointLimits = field(default_factory=JointLimits)
     viscous: float = 0.0
     coulomb: float = 0.0
     armature: float = 0.0
@@ -156,9 +406,9 @@ class Joint:
         object.__setattr__(self, "axis", _frozen(axis / norm))
         object.__setattr__(self, "origin_xyz", _vector(what, "origin_xyz", self.origin_xyz, 3))
         object.__setattr__(self, "origin_rpy", _vector(what, "origin_rpy", self.origin_rpy, 3))
-        if not isinstance(self.limits, Limits):
+        if not isinstance(self.limits, JointLimits):
             raise ValueError(
-                f"{what}: limits must be a models.Limits, got {type(self.limits).__name__}"
+                f"{what}: limits must be a models.JointLimits, got {type(self.limits).__name__}"
             )
         object.__setattr__(self, "limits", self.limits.validated(what))
         for k in ("viscous", "coulomb", "armature"):
@@ -281,33 +531,10 @@ class Robot:
         """(n,) bool mask of actuated joints."""
         return np.array([j.actuated for j in self.joints], dtype=bool)
 
-    def _limit(self, key: str, default: float) -> np.ndarray:
-        return np.array(
-            [
-                default if getattr(j.limits, key) is None else getattr(j.limits, key)
-                for j in self.joints
-            ]
-        )
-
     @property
-    def q_lower(self) -> np.ndarray:
-        """(n,) lower position limits, -inf where unlimited."""
-        return self._limit("lower", -np.inf)
-
-    @property
-    def q_upper(self) -> np.ndarray:
-        """(n,) upper position limits, +inf where unlimited."""
-        return self._limit("upper", np.inf)
-
-    @property
-    def velocity_limit(self) -> np.ndarray:
-        """(n,) |q̇| bounds, +inf where unlimited."""
-        return self._limit("velocity", np.inf)
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """(n,) |τ| bounds, +inf where unlimited (0 for passive joints is *not* implied here)."""
-        return self._limit("effort", np.inf)
+    def limits(self) -> Limits:
+        """The robot's :class:`Limits`: (n,) arrays from each joint's :class:`JointLimits`."""
+        return Limits.of_joints(self.joints)
 
     @property
     def total_mass(self) -> float:
@@ -341,13 +568,17 @@ class Robot:
 
     # ------------------------------------------------------------------ identity
     def to_dict(self) -> dict:
-        """JSON-serialisable description (arrays as lists, Limits as dicts; no ``source``)."""
+        """JSON-serialisable description (arrays as lists, JointLimits as dicts; no ``source``)."""
 
         def conv(v):
             if isinstance(v, np.ndarray):
                 return v.tolist()
-            if isinstance(v, Limits):
-                return {f.name: getattr(v, f.name) for f in fields(v)}
+            if isinstance(v, JointLimits):  # acceleration/jerk only when set (stable digests)
+                return {
+                    f.name: getattr(v, f.name)
+                    for f in fields(v)
+                    if f.name not in ("acceleration", "jerk") or getattr(v, f.name) is not None
+                }
             return v
 
         out = {}

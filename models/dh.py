@@ -7,7 +7,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from models.description import Joint, Limits, Link, Robot
+from models.description import Joint, JointLimits, Link, Robot
 from models.spatial import homogeneous, matrix_to_rpy, rot_x, rot_z
 
 
@@ -25,7 +25,7 @@ class DHRow:
     mass: float = 0.0
     com: Sequence[float] = (0.0, 0.0, 0.0)
     inertia: Sequence = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    limits: Limits = Limits()
+    limits: JointLimits = JointLimits()
     viscous: float = 0.0
     coulomb: float = 0.0
     armature: float = 0.0

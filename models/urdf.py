@@ -14,7 +14,7 @@ an XML bomb fails at its first declaration) and handed as an element tree to the
 * fixed joints between two moving joints fold into the next joint's origin; the links before
   the first moving joint are the fixed base (their mass does not matter);
 * continuous joints become revolute joints without position limits; ``<limit>`` fills
-  :class:`~models.Limits` and ``<dynamics damping friction>`` fills ``viscous``/``coulomb``;
+  :class:`~models.JointLimits` and ``<dynamics damping friction>`` fills ``viscous``/``coulomb``;
 * the tool frame is the ``tip`` link frame (it may be a fixed child such as ``tool0``).
 """
 
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from models.description import Joint, Limits, Link, Robot
+from models.description import Joint, JointLimits, Link, Robot
 from models.spatial import axis_angle, homogeneous, matrix_to_rpy, rpy_to_matrix, transform
 
 _MOVING = ("revolute", "continuous", "prismatic")
@@ -182,10 +182,10 @@ def _axis(j) -> np.ndarray:
     return a / norm
 
 
-def _limits(j, raw_joint) -> Limits:
+def _limits(j, raw_joint) -> JointLimits:
     lim = j.limit
     if lim is None:
-        return Limits()
+        return JointLimits()
     lower = upper = None
     if j.type != "continuous":
         attrs = raw_joint.find("limit").attrib if raw_joint is not None else {}
@@ -202,7 +202,9 @@ def _limits(j, raw_joint) -> Limits:
         return v if v > 0 else None  # 0 means "not given" in many hand-written URDFs
 
     try:
-        return Limits(lower, upper, rate("velocity"), rate("effort")).validated(f"joint '{j.name}'")
+        return JointLimits(lower, upper, rate("velocity"), rate("effort")).validated(
+            f"joint '{j.name}'"
+        )
     except ValueError as e:
         raise ValueError(f"from_urdf: {e}") from None
 

@@ -244,8 +244,8 @@ def feedforward(
         "rate": rate,
         "package_version": package_version(),
         "limits": {
-            "effort": _limit_list(robot.effort_limit),
-            "velocity": _limit_list(robot.velocity_limit),
+            "effort": _limit_list(robot.limits.effort),
+            "velocity": _limit_list(robot.limits.velocity),
             "reference": traj.meta.get("limits"),
         },
         "actuated": robot.actuated.tolist(),

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
+from models.description import Limits
 from models.validation import joint_vector
 from ocp.trajectory import _UNIT, FIELDS, Trajectory, atomic_write_bytes
 
@@ -284,9 +285,10 @@ def _titles(title: str | None, default: str | None) -> str | None:
 
 
 # ---------------------------------------------------------------------------- limits
-def _limits_from(robot, limits: Mapping | None, n: int, names: Sequence[str]) -> dict:
+def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence[str]) -> dict:
     """Per-field (lower, upper) arrays (n,): the robot's limits, overridden by ``limits``.
 
+    ``limits`` is a :class:`models.Limits` (e.g. ``solution.problem.limits``), or a dict:
     ``limits`` keys are trajectory fields (``"q"``, ``"qd"``, ``"tau"``, ...) mapped to
     (lower, upper) -- each side an (n,) array, a scalar, or None to keep the robot's -- or
     the keys of :class:`ocp.Problem` limits: ``q_lower``, ``q_upper``, ``velocity`` and
@@ -295,10 +297,12 @@ def _limits_from(robot, limits: Mapping | None, n: int, names: Sequence[str]) ->
     out: dict = {}
     if robot is not None:
         out = {
-            "q": (robot.q_lower, robot.q_upper),
-            "qd": (-robot.velocity_limit, robot.velocity_limit),
-            "tau": (-robot.effort_limit, robot.effort_limit),
+            "q": (robot.limits.q_lower, robot.limits.q_upper),
+            "qd": (-robot.limits.velocity, robot.limits.velocity),
+            "tau": (-robot.limits.effort, robot.limits.effort),
         }
+    if isinstance(limits, Limits):
+        limits = {k: getattr(limits, k) for k in ("q_lower", "q_upper", "velocity", "effort")}
     if not limits:
         return out
     if not isinstance(limits, Mapping):

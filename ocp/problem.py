@@ -14,8 +14,9 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from models.description import Limits
 from models.dynamics import Dynamics
-from models.validation import joint_vector, positive, within_limits
+from models.validation import positive, within_limits
 from ocp.constraints import CONSTRAINTS, ToolBox, ToolPosition, Waypoint
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
@@ -28,7 +29,6 @@ OBJECTIVE_TERMS = {
     "jerk": "Σ over consecutive collocation points of |Δq̈|²/Δt ≈ ∫ |d q̈/dt|² dt (W as above)",
 }
 PER_JOINT_TERMS = ("torque", "acceleration", "jerk")
-LIMIT_KEYS = ("q_lower", "q_upper", "velocity", "effort")
 #: Smoothing of |τ_i q̇_i| in the "abs_power" term [W]. Sharper values make the NLP nearly
 #: non-smooth and IPOPT slow to converge; pair the term with a small "torque" weight.
 ABS_POWER_EPS = 1.0
@@ -70,23 +70,6 @@ def _boundary(field: str, value: Any, n: int, names) -> np.ndarray:
     return a
 
 
-def _limit_vector(key: str, value: Any, n: int, names) -> np.ndarray:
-    a = joint_vector(f"Problem: limits['{key}']", value, n, names=names, allow_inf=True)
-    wrong_inf = np.isposinf(a) if key == "q_lower" else np.isneginf(a)
-    if wrong_inf.any():
-        i = int(np.flatnonzero(wrong_inf)[0])
-        raise ValueError(
-            f"Problem: limits['{key}'] is {a[i]} at joint '{names[i]}', which no joint value "
-            f"can satisfy (use {'-inf' if key == 'q_lower' else 'inf'} for no limit)"
-        )
-    if key in ("velocity", "effort") and np.any(a <= 0):
-        i = int(np.flatnonzero(a <= 0)[0])
-        raise ValueError(
-            f"Problem: limits['{key}'] must be > 0 (inf for none), got {a[i]} at joint '{names[i]}'"
-        )
-    return a
-
-
 def _weight(term: str, w: Any, n: int):
     per_joint = term in PER_JOINT_TERMS
     try:
@@ -124,7 +107,8 @@ class Problem:
         broadcasts; None/NaN entries are free.
     objective : a term name or a dict ``{term: weight}`` of weighted terms, see
         :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk).
-    limits : dict overriding the robot's limits, keys ``q_lower``, ``q_upper`` [rad or m],
+    limits : a :class:`models.Limits` (e.g. ``dyn.robot.limits.replace(velocity=2.0)``), or a
+        dict of its fields overriding the robot's limits, keys ``q_lower``, ``q_upper`` [rad or m],
         ``velocity`` [rad/s or m/s] and ``effort`` [N·m or N], each a number or (n,)
         (inf for none). Position and velocity limits hold at every collocation point;
         effort limits bound the actuated torques. Passive joints (``Joint.actuated=False``)
@@ -145,7 +129,7 @@ class Problem:
         qd0=0.0,
         qdT=0.0,
         objective: str | dict = "torque",
-        limits: dict | None = None,
+        limits: Limits | dict | None = None,
         constraints=(),
         p=None,
     ):
@@ -187,29 +171,7 @@ class Problem:
             self.T_bounds = (self.T, self.T)
 
         # ---- limits
-        lim = {
-            "q_lower": robot.q_lower.astype(float),
-            "q_upper": robot.q_upper.astype(float),
-            "velocity": robot.velocity_limit.astype(float),
-            "effort": robot.effort_limit.astype(float),
-        }
-        if limits is not None:
-            if not isinstance(limits, dict):
-                raise ValueError(f"Problem: limits must be a dict, got {type(limits).__name__}")
-            for k, v in limits.items():
-                if k not in LIMIT_KEYS:
-                    raise ValueError(
-                        f"Problem: unknown limits key '{k}' (known: {list(LIMIT_KEYS)})"
-                    )
-                lim[k] = _limit_vector(k, v, n, names)
-        bad = lim["q_lower"] > lim["q_upper"]
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(
-                f"Problem: joint '{names[i]}' has q_lower {lim['q_lower'][i]} > q_upper {lim['q_upper'][i]}"
-            )
-        for a in lim.values():
-            a.setflags(write=False)
+        lim = robot.limits if limits is None else robot.limits._replaced("Problem: limits", limits)
         self.limits = lim
 
         # ---- boundary states
@@ -219,11 +181,11 @@ class Problem:
         self.qdT = _boundary("qdT", qdT, n, names)
         for field in ("q0", "qT"):  # free (NaN) entries are skipped
             within_limits(
-                f"Problem: {field}", getattr(self, field), lim["q_lower"], lim["q_upper"], names
+                f"Problem: {field}", getattr(self, field), lim.q_lower, lim.q_upper, names
             )
         for field in ("qd0", "qdT"):
             within_limits(
-                f"Problem: {field}", getattr(self, field), -lim["velocity"], lim["velocity"], names
+                f"Problem: {field}", getattr(self, field), -lim.velocity, lim.velocity, names
             )
 
         # ---- objective
@@ -324,8 +286,8 @@ class Problem:
             within_limits(
                 f"Problem: {what}",
                 c.q,
-                self.limits["q_lower"][sel],
-                self.limits["q_upper"][sel],
+                self.limits.q_lower[sel],
+                self.limits.q_upper[sel],
                 [names[j] for j in sel],
             )
         elif isinstance(c, (ToolPosition, ToolBox)):
@@ -392,4 +354,4 @@ class Problem:
         )
 
 
-__all__ = ["ABS_POWER_EPS", "LIMIT_KEYS", "OBJECTIVE_TERMS", "Problem", "tool_axes"]
+__all__ = ["ABS_POWER_EPS", "OBJECTIVE_TERMS", "Problem", "tool_axes"]

@@ -405,7 +405,7 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
     for field, value in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):
         if value is None:
             if field == "v_max" and robot is not None:
-                value = robot.velocity_limit
+                value = robot.limits.velocity
                 bad = ~np.isfinite(value)
                 if bad.any():
                     i = int(np.flatnonzero(bad)[0])
@@ -531,7 +531,7 @@ def _solve(
 def _check_extrema(fn, names, trs, starts, robot):
     if robot is None:
         return
-    lo, up = robot.q_lower, robot.q_upper
+    lo, up = robot.limits.q_lower, robot.limits.q_upper
     for tr, t0 in zip(trs, starts):
         for i, e in enumerate(tr.position_extrema):
             if e.min < lo[i] - 1e-9:
@@ -657,8 +657,8 @@ def reference(
     )
     qd0, qdT, qdd0, qddT = _boundary_rates(fn, names, n, vmax, amax, qd0, qdT, qdd0, qddT)
     if robot is not None:
-        within_limits(f"{fn}: q0", q0, robot.q_lower, robot.q_upper, names)
-        within_limits(f"{fn}: qT", qT, robot.q_lower, robot.q_upper, names)
+        within_limits(f"{fn}: q0", q0, robot.limits.q_lower, robot.limits.q_upper, names)
+        within_limits(f"{fn}: qT", qT, robot.limits.q_lower, robot.limits.q_upper, names)
     tr = _solve(
         fn,
         names,
@@ -773,7 +773,9 @@ def reference_through(
     qd0, qdT, qdd0, qddT = _boundary_rates(fn, names, n, vmax, amax, qd0, qdT, qdd0, qddT)
     if robot is not None:
         for k, w in enumerate(W):
-            within_limits(f"{fn}: waypoints[{k}]", w, robot.q_lower, robot.q_upper, names)
+            within_limits(
+                f"{fn}: waypoints[{k}]", w, robot.limits.q_lower, robot.limits.q_upper, names
+            )
     K = W.shape[0]
     zero = np.zeros(n)
     V = np.zeros((K, n))

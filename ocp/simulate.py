@@ -517,10 +517,10 @@ def limit_violations(
     """
     out = []
     checks = [
-        ("position_lower", q, robot.q_lower, -1.0),
-        ("position_upper", q, robot.q_upper, 1.0),
-        ("velocity", qd, robot.velocity_limit, 0.0),
-        ("effort", tau, robot.effort_limit, 0.0),
+        ("position_lower", q, robot.limits.q_lower, -1.0),
+        ("position_upper", q, robot.limits.q_upper, 1.0),
+        ("velocity", qd, robot.limits.velocity, 0.0),
+        ("effort", tau, robot.limits.effort, 0.0),
     ]
     act = robot.actuated
     for kind, data, lim, side in checks:

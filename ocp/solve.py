@@ -263,7 +263,7 @@ def _option_error(solver: str, options: dict, error: RuntimeError) -> ValueError
 def _fill_free(problem: Problem):
     """Boundary positions with free entries filled for the initial guess."""
     lim = problem.limits
-    lo, up = lim["q_lower"], lim["q_upper"]
+    lo, up = lim.q_lower, lim.q_upper
     both = np.isfinite(lo) & np.isfinite(up)
     mid = np.clip(0.0, lo, up)
     mid[both] = 0.5 * (lo[both] + up[both])
@@ -402,19 +402,19 @@ def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
     if not problem.free_T:
         q0, qT = problem.q0, problem.qT
         d = np.abs(qT - q0)
-        for i in np.flatnonzero(np.isfinite(d) & (d > lim["velocity"] * problem.T)):
+        for i in np.flatnonzero(np.isfinite(d) & (d > lim.velocity * problem.T)):
             definite.append(
                 f"joint '{names[i]}' must move {d[i]:.4g} in T = {problem.T:.4g} s, more than its "
-                f"velocity limit {lim['velocity'][i]:.4g} allows"
+                f"velocity limit {lim.velocity[i]:.4g} allows"
             )
     for label, q in (("q0", problem.q0), ("qT", problem.qT)):
         if np.isnan(q).any():
             continue
         g = dyn.gravity(q, **pkw)
-        for i in np.flatnonzero(act & (np.abs(g) > lim["effort"])):
+        for i in np.flatnonzero(act & (np.abs(g) > lim.effort)):
             u = _unit(robot, i)
             notes.append(
-                f"joint '{names[i]}' torque limit {lim['effort'][i]:.4g} {u} is below the gravity "
+                f"joint '{names[i]}' torque limit {lim.effort[i]:.4g} {u} is below the gravity "
                 f"torque at {label} ({abs(g[i]):.4g} {u}): the arm can pass {label} at rest but "
                 "not stay there"
             )

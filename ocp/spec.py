@@ -1330,8 +1330,8 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
 
     if kind == "solve":
         lim = opts.get("limits", {})
-        lo = _per_joint(lim["q_lower"], n) if "q_lower" in lim else robot.q_lower
-        hi = _per_joint(lim["q_upper"], n) if "q_upper" in lim else robot.q_upper
+        lo = _per_joint(lim["q_lower"], n) if "q_lower" in lim else robot.limits.q_lower
+        hi = _per_joint(lim["q_upper"], n) if "q_upper" in lim else robot.limits.q_upper
         for i in np.flatnonzero(lo > hi):
             key = f"{pre}.limits.{'q_lower' if 'q_lower' in lim else 'q_upper'}"
             raise SpecError(
@@ -1344,7 +1344,7 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
         )
         for f in ("q0", "qT"):
             within(f"{pre}.{f}", opts[f], lo, hi, origin)
-        vel = _per_joint(lim["velocity"], n) if "velocity" in lim else robot.velocity_limit
+        vel = _per_joint(lim["velocity"], n) if "velocity" in lim else robot.limits.velocity
         vorigin = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
         for f in ("qd0", "qdT"):
             within(f"{pre}.{f}", opts[f], -vel, vel, vorigin)
@@ -1359,9 +1359,9 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
         points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
         for f in ("q0", "qT"):
             if f in opts:
-                within(f"{pre}.{f}", opts[f], robot.q_lower, robot.q_upper, origin)
+                within(f"{pre}.{f}", opts[f], robot.limits.q_lower, robot.limits.q_upper, origin)
         for i, w in enumerate(opts.get("waypoints") or []):
-            within(f"{pre}.waypoints[{i}]", w, robot.q_lower, robot.q_upper, origin)
+            within(f"{pre}.waypoints[{i}]", w, robot.limits.q_lower, robot.limits.q_upper, origin)
         T_min = _min_duration(points, opts["v_max"], opts["a_max"], opts["j_max"])
         _check_samples(
             src, f"{pre}.rate", opts["rate"], T_min, f"a motion of {T_min:.3g} s or more"
@@ -1403,13 +1403,13 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
                     )
         if "controller" in opts:  # the controller follows a ruckig reference within the limits
             origin = f"the limits of {robot.name}"
-            within(f"{pre}.q0", opts["q0"], robot.q_lower, robot.q_upper, origin)
+            within(f"{pre}.q0", opts["q0"], robot.limits.q_lower, robot.limits.q_upper, origin)
             if "qT" in opts.get("reference", {}):
                 within(
                     f"{pre}.reference.qT",
                     opts["reference"]["qT"],
-                    robot.q_lower,
-                    robot.q_upper,
+                    robot.limits.q_lower,
+                    robot.limits.q_upper,
                     origin,
                 )
 

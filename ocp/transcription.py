@@ -442,14 +442,14 @@ class Transcription:
         """(lbx, ubx, lbg, ubg) of ``problem`` (same structure as the built one)."""
         lay = self.layout
         lim = problem.limits
-        eff = lim["effort"][self.act]
+        eff = lim.effort[self.act]
         lbx = np.full(lay.nx, -np.inf)
         ubx = np.full(lay.nx, np.inf)
         for group in (lay.node, lay.inner):
-            lbx[group["q"]] = lim["q_lower"]
-            ubx[group["q"]] = lim["q_upper"]
-            lbx[group["qd"]] = -lim["velocity"]
-            ubx[group["qd"]] = lim["velocity"]
+            lbx[group["q"]] = lim.q_lower
+            ubx[group["q"]] = lim.q_upper
+            lbx[group["qd"]] = -lim.velocity
+            ubx[group["qd"]] = lim.velocity
             lbx[group["tau"]] = -eff
             ubx[group["tau"]] = eff
         if lay.end:

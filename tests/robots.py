@@ -73,8 +73,8 @@ def pin_model(name: str, armature=None):
 def random_states(robot: models.Robot, n: int, seed: int = 0):
     """(q, qd, qdd) each (n, n_dof): q within limits (±π where unlimited), qd, qdd ~ U(-2, 2)."""
     rng = np.random.default_rng(seed)
-    lo = np.maximum(robot.q_lower, -np.pi)
-    up = np.minimum(robot.q_upper, np.pi)
+    lo = np.maximum(robot.limits.q_lower, -np.pi)
+    up = np.minimum(robot.limits.q_upper, np.pi)
     q = rng.uniform(lo, up, size=(n, robot.n_dof))
     qd = rng.uniform(-2, 2, size=(n, robot.n_dof))
     qdd = rng.uniform(-2, 2, size=(n, robot.n_dof))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import models
-from models import Joint, Limits, Link, Robot
+from models import Joint, JointLimits, Link, Robot
 from models.dh import DHRow
 
 NAN, INF = float("nan"), float("inf")
@@ -87,40 +87,40 @@ CASES = {
         ["joint 'elbow'", "origin_xyz", r"\(3, 1\)"],
     ),
     "limits lower > upper": (
-        lambda: Joint("elbow", limits=Limits(1.0, -1.0)),
+        lambda: Joint("elbow", limits=JointLimits(1.0, -1.0)),
         ["joint 'elbow'", "lower > upper", "1.0", "-1.0"],
     ),
     "nan limit": (
-        lambda: Joint("elbow", limits=Limits(upper=NAN)),
+        lambda: Joint("elbow", limits=JointLimits(upper=NAN)),
         ["joint 'elbow'", "upper", "NaN"],
     ),
     "+inf lower limit": (
-        lambda: Joint("elbow", limits=Limits(lower=INF)),
+        lambda: Joint("elbow", limits=JointLimits(lower=INF)),
         ["joint 'elbow'", "lower", "inf"],
     ),
     "-inf upper limit": (
-        lambda: Joint("elbow", limits=Limits(upper=-INF)),
+        lambda: Joint("elbow", limits=JointLimits(upper=-INF)),
         ["joint 'elbow'", "upper", "-inf"],
     ),
     "-inf velocity limit": (
-        lambda: Joint("elbow", limits=Limits(velocity=-INF)),
+        lambda: Joint("elbow", limits=JointLimits(velocity=-INF)),
         ["joint 'elbow'", "velocity", "-inf"],
     ),
     "zero velocity limit": (
-        lambda: Joint("elbow", limits=Limits(velocity=0.0)),
+        lambda: Joint("elbow", limits=JointLimits(velocity=0.0)),
         ["joint 'elbow'", "velocity", "> 0"],
     ),
     "negative effort limit": (
-        lambda: Joint("elbow", limits=Limits(effort=-5.0)),
+        lambda: Joint("elbow", limits=JointLimits(effort=-5.0)),
         ["joint 'elbow'", "effort", "-5"],
     ),
     "text limit": (
-        lambda: Joint("elbow", limits=Limits(lower="low")),
+        lambda: Joint("elbow", limits=JointLimits(lower="low")),
         ["joint 'elbow'", "lower", "low"],
     ),
-    "limits not Limits": (
+    "limits not JointLimits": (
         lambda: Joint("elbow", limits=(0, 1)),
-        ["joint 'elbow'", "limits", "Limits"],
+        ["joint 'elbow'", "limits", "JointLimits"],
     ),
     "negative viscous": (
         lambda: Joint("elbow", viscous=-0.1),
@@ -252,7 +252,7 @@ CASES = {
     ),
     "dh negative mass": (lambda: models.from_dh([dict(mass=-3.0)]), ["link 'link1'", "mass", "-3"]),
     "dh bad limits": (
-        lambda: models.from_dh([dict(), dict(limits=Limits(2.0, 1.0))]),
+        lambda: models.from_dh([dict(), dict(limits=JointLimits(2.0, 1.0))]),
         ["joint 'joint2'", "lower > upper"],
     ),
     "dh nan gravity": (
@@ -283,11 +283,11 @@ def test_valid_edge_cases_are_accepted():
     j = Joint("rounded", axis=(0.0, 0.7071, 0.7071))  # rounded URDF axis, normalised
     np.testing.assert_allclose(np.linalg.norm(j.axis), 1.0, rtol=1e-15)
     # infinite bounds mean "unlimited" and are stored as None
-    j = Joint("free", limits=Limits(-INF, INF, INF, INF))
-    assert j.limits == Limits()
-    assert Joint("a", limits=Limits(-INF)).limits.lower is None
+    j = Joint("free", limits=JointLimits(-INF, INF, INF, INF))
+    assert j.limits == JointLimits()
+    assert Joint("a", limits=JointLimits(-INF)).limits.lower is None
     r = models.planar_2r()
-    assert np.all(np.isinf(r.q_lower)) and np.all(np.isinf(r.velocity_limit))
+    assert np.all(np.isinf(r.limits.q_lower)) and np.all(np.isinf(r.limits.velocity))
 
 
 def test_descriptions_are_immutable():

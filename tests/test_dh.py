@@ -222,7 +222,7 @@ def test_puma560_gravity_matches_published_values(q, expect, atol):
 def test_puma560_sanity():
     robot = models.puma560()
     assert robot.n_dof == 6 and robot.total_mass == pytest.approx(17.4 + 4.8 + 0.82 + 0.34 + 0.09)
-    np.testing.assert_allclose(np.rad2deg(robot.q_upper), [160, 225, 45, 170, 100, 266])
+    np.testing.assert_allclose(np.rad2deg(robot.limits.q_upper), [160, 225, 45, 170, 100, 266])
     dyn = models.derive(robot)
     # arm straight up (qr): the gravity load on joints 2, 3 is almost gone
     qr = np.array([0, np.pi / 2, -np.pi / 2, 0, 0, 0])

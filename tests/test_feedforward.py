@@ -27,7 +27,7 @@ def _limits(robot, name, **changes):
     j = robot.joints[robot.joint_names.index(name)]
     lim = {f: getattr(j.limits, f) for f in ("lower", "upper", "velocity", "effort")}
     lim.update(changes)
-    return robot.replace_joint(name, limits=models.Limits(**lim))
+    return robot.replace_joint(name, limits=models.JointLimits(**lim))
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +125,7 @@ def test_peaks_margins_and_check(panda_table, panda_model):
     assert pk["t_torque"][j] == tr.t[i]
     assert pk["power"][j] == pytest.approx(np.abs(tr.tau[:, j] * tr.qd[:, j]).max())
     m = table.margins
-    assert np.allclose(m["effort"], robot.effort_limit - pk["torque"])
+    assert np.allclose(m["effort"], robot.limits.effort - pk["torque"])
     c = table.check()
     assert c.ok and bool(c) and all(v.ok for v in c.joints)
     assert "within their limits" in str(c)
@@ -135,7 +135,7 @@ def test_check_reports_which_limit_by_how_much_and_when():
     robot, _ = panda(friction=False)
     robot = _limits(robot, "panda_joint1", effort=15.0)
     dyn = models.derive(robot)
-    v = 1.2 * robot.velocity_limit  # above the robot's own velocity limits
+    v = 1.2 * robot.limits.velocity  # above the robot's own velocity limits
     ref = ocp.reference(Q0, QT, v_max=v, a_max=15.0, j_max=100.0, robot=robot)
     table = ocp.feedforward(dyn, ref)
     c = table.check()
@@ -149,7 +149,7 @@ def test_check_reports_which_limit_by_how_much_and_when():
     assert eff["t_worst"] == tr.t[i]
     assert eff["t_first"] <= eff["t_worst"] <= eff["t_last"]
     vel = by[("panda_joint7", "velocity")]  # the joint that limits the motion's duration
-    assert vel["excess"] == pytest.approx(v[6] - robot.velocity_limit[6], rel=1e-6)
+    assert vel["excess"] == pytest.approx(v[6] - robot.limits.velocity[6], rel=1e-6)
     text = str(c)
     assert "panda_joint1: effort limit 15 exceeded by" in text and "at t =" in text
     assert c.joints[2].ok
@@ -201,7 +201,7 @@ def test_fit_to_limits_velocity_and_already_feasible(panda_table):
     for name in robot.joint_names:
         robot = _limits(robot, name, effort=1e4)
     dyn = models.derive(robot)
-    v = 1.5 * robot.velocity_limit
+    v = 1.5 * robot.limits.velocity
     ref = ocp.reference(Q0, QT, v_max=v, a_max=15.0, j_max=100.0, robot=robot)
     t = ocp.feedforward(dyn, ref)
     res = t.fit_to_limits()
@@ -212,7 +212,9 @@ def test_fit_to_limits_velocity_and_already_feasible(panda_table):
 
 def test_fit_to_limits_with_coulomb_friction():
     robot = models.planar_2r().with_joint_values(
-        coulomb=0.8, viscous=0.3, limits=models.Limits(lower=-3, upper=3, velocity=3.0, effort=40.0)
+        coulomb=0.8,
+        viscous=0.3,
+        limits=models.JointLimits(lower=-3, upper=3, velocity=3.0, effort=40.0),
     )
     dyn = models.derive(robot)
     W = [[0.0, 0.0], [1.5, -1.0], [-0.5, 1.0]]
@@ -225,7 +227,9 @@ def test_fit_to_limits_with_coulomb_friction():
 
 
 def test_fit_to_limits_non_ruckig_trajectory():
-    robot = models.pendulum().with_joint_values(limits=models.Limits(velocity=10.0, effort=12.0))
+    robot = models.pendulum().with_joint_values(
+        limits=models.JointLimits(velocity=10.0, effort=12.0)
+    )
     dyn = models.derive(robot)
     t = np.linspace(0, 1, 1001)
     q = 0.5 * np.sin(2 * np.pi * t)[:, None]
@@ -345,7 +349,9 @@ def test_c_header_compiles_and_holds_the_table(tmp_path, panda_table):
 
 # ---------------------------------------------------------------------------- tracking
 def test_track_reports_the_payload_error():
-    robot = models.planar_2r().with_joint_values(limits=models.Limits(velocity=3.0, effort=50.0))
+    robot = models.planar_2r().with_joint_values(
+        limits=models.JointLimits(velocity=3.0, effort=50.0)
+    )
     nominal = models.derive(robot)
     heavy = models.derive(robot.replace_link(robot.links[-1].name, mass=robot.links[-1].mass + 1.0))
     ref = ocp.reference([0.0, 0.0], [1.0, -1.0], a_max=4.0, j_max=20.0, robot=robot)
@@ -393,7 +399,7 @@ def test_bad_inputs():
 
 def test_rate_follows_the_samples_through_the_stretch():
     robot = models.planar_2r().with_joint_values(
-        limits=models.Limits(lower=-3, upper=3, velocity=3.0, effort=40.0)
+        limits=models.JointLimits(lower=-3, upper=3, velocity=3.0, effort=40.0)
     )
     dyn = models.derive(robot)
     ref = ocp.reference([0.0, 0.0], [1.5, -1.0], a_max=30.0, j_max=300.0, robot=robot)

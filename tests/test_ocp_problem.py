@@ -33,7 +33,7 @@ def test_defaults_and_free_entries(dyn):
     assert free.free_T and free.T_bounds == (0.5, 2.0)
     # limits override the robot's (which has none)
     lim = make(dyn, limits={"effort": 30.0, "q_lower": -3.0}).limits
-    assert lim["effort"].tolist() == [30.0, 30.0] and lim["q_upper"].tolist() == [np.inf, np.inf]
+    assert lim.effort.tolist() == [30.0, 30.0] and lim.q_upper.tolist() == [np.inf, np.inf]
 
 
 def test_structure_ignores_values_but_not_shape(dyn):

@@ -33,9 +33,11 @@ def test_rest_to_rest_with_urdf_limits(name):
     tr = sol.trajectory
     np.testing.assert_allclose(tr.q[[0, -1]], [q0, qT], atol=1e-8)
     np.testing.assert_allclose(tr.qd[[0, -1]], 0.0, atol=1e-8)
-    assert np.all(tr.q >= robot.q_lower - 1e-7) and np.all(tr.q <= robot.q_upper + 1e-7)
-    assert np.all(np.abs(tr.qd) <= robot.velocity_limit + 1e-7)
-    assert np.all(np.abs(tr.tau) <= robot.effort_limit + 1e-6)
+    assert np.all(tr.q >= robot.limits.q_lower - 1e-7) and np.all(
+        tr.q <= robot.limits.q_upper + 1e-7
+    )
+    assert np.all(np.abs(tr.qd) <= robot.limits.velocity + 1e-7)
+    assert np.all(np.abs(tr.tau) <= robot.limits.effort + 1e-6)
     # the optimal torques are the model's inverse dynamics at the nodes
     np.testing.assert_allclose(dyn.inverse_dynamics(tr.q, tr.qd, tr.qdd), tr.tau, atol=1e-6)
     # a second solve from new boundary states reuses the NLP

@@ -524,12 +524,12 @@ def test_limits_are_dashed_lines_in_each_joints_colour_for_7_joints(panda_robot)
     lo, hi = q_ax.get_ylim()
     for j in range(robot.n_dof):
         color = to_rgba(f"C{j}")
-        for v in (robot.q_lower[j], robot.q_upper[j]):
+        for v in (robot.limits.q_lower[j], robot.limits.q_upper[j]):
             assert any(abs(y - v) < 1e-12 and c == color for y, c in drawn), (j, v)
             assert lo < v < hi
     assert len(drawn) == 2 * robot.n_dof
     # joints sharing a limit alternate their colours along the line (dash offsets differ)
-    shared = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] == robot.q_upper[0]]
+    shared = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] == robot.limits.q_upper[0]]
     assert len(shared) == 4 and len({ln._unscaled_dash_pattern[0] for ln in shared}) == 4
     # nearly equal limits (joint 4's upper -0.07, joint 6's lower -0.02 rad) alternate too
     near = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] in (-0.0698, -0.0175)]
@@ -557,7 +557,7 @@ def test_partial_limits_merge_with_the_robots(panda_robot):
     fig = plotting.plot_trajectory(traj, robot=robot, limits={"tau": ([-4.0] * 7, [4.0] * 7)})
     q_ax, qd_ax, tau_ax = fig.axes
     assert {y for y, _ in _dashed(tau_ax)} == {-4.0, 4.0}
-    assert {y for y, _ in _dashed(q_ax)} == set(robot.q_lower) | set(robot.q_upper)
+    assert {y for y, _ in _dashed(q_ax)} == set(robot.limits.q_lower) | set(robot.limits.q_upper)
     # the keys of Problem limits: scalars broadcast, one side replaces one side
     fig = plotting.plot_trajectory(
         traj, robot=robot, limits={"effort": 5.0, "q_upper": 2.0, "velocity": np.full(7, 9.0)}
@@ -565,9 +565,9 @@ def test_partial_limits_merge_with_the_robots(panda_robot):
     q_ax, qd_ax, tau_ax = fig.axes
     assert {y for y, _ in _dashed(tau_ax)} == {-5.0, 5.0}
     assert {y for y, _ in _dashed(qd_ax)} == {-9.0, 9.0}
-    assert {y for y, _ in _dashed(q_ax)} == set(robot.q_lower) | {2.0}
+    assert {y for y, _ in _dashed(q_ax)} == set(robot.limits.q_lower) | {2.0}
     # a Problem's own (complete) limits dict works as is
-    mid = (robot.q_lower + robot.q_upper) / 2
+    mid = (robot.limits.q_lower + robot.limits.q_upper) / 2
     problem = ocp.Problem(models.derive(robot), T=1.0, q0=mid, qT=mid, limits={"effort": 6.0})
     fig = plotting.plot_trajectory(traj, robot=robot, limits=problem.limits)
     assert {y for y, _ in _dashed(fig.axes[2])} == {-6.0, 6.0}

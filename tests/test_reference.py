@@ -243,7 +243,7 @@ def test_sync_modes():
 def test_robot_defaults_names_units_and_limits():
     robot = models.slider() if hasattr(models, "slider") else None
     r2 = models.planar_2r().with_joint_values(
-        limits=models.Limits(lower=-2.0, upper=2.0, velocity=1.5)
+        limits=models.JointLimits(lower=-2.0, upper=2.0, velocity=1.5)
     )
     tr = ocp.reference([-1.9, 0.0], [1.9, -1.0], a_max=3, j_max=10, robot=r2)
     assert tr.joint_names == r2.joint_names

@@ -13,7 +13,7 @@ import pytest
 
 import models
 import ocp
-from models import Limits
+from models import JointLimits
 from ocp import PD, ComputedTorque, GravityCompensatedPD, SimulationError, Trajectory, simulate
 
 
@@ -406,7 +406,7 @@ def test_divergence_of_a_callable_torque_run():
 
 # ---------------------------------------------------------------------- reports
 def test_limit_violations_are_reported(pendulum):
-    robot = models.pendulum(l=0.7).replace_joint("pivot", limits=Limits(-0.2, 0.3, 1.0, 1.5))
+    robot = models.pendulum(l=0.7).replace_joint("pivot", limits=JointLimits(-0.2, 0.3, 1.0, 1.5))
     dyn = models.derive(robot)
     t = np.linspace(0.0, 2.0, 201)
     tr = simulate(dyn, [0.0], [0.0], t, torque=[2.0])

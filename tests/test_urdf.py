@@ -52,7 +52,7 @@ def test_string_and_file_give_the_same_robot(tmp_path):
     a, b = models.from_urdf(text), models.from_urdf(f)
     assert a.digest() == b.digest()
     assert a.joint_names == ["j1", "j2"]
-    assert a.q_lower.tolist() == [-1, -1] and a.velocity_limit.tolist() == [2, 2]
+    assert a.limits.q_lower.tolist() == [-1, -1] and a.limits.velocity.tolist() == [2, 2]
     assert b.source == str(f.resolve())
 
 
@@ -156,7 +156,7 @@ def test_panda_keeps_hand_and_finger_masses_and_reads_limits():
         masses["panda_link7"] + masses["panda_hand"] + 2 * masses["panda_leftfinger"]
     )
     assert r.joints[0].limits.upper == 2.8973 and r.joints[3].limits.upper == -0.0698
-    assert r.effort_limit[0] == 87.0 and r.velocity_limit[6] == 2.61
+    assert r.limits.effort[0] == 87.0 and r.limits.velocity[6] == 2.61
     assert r.joints[0].viscous == 0.003
     np.testing.assert_allclose(r.tool_xyz, [0, 0, 0.107 + 0.1034])
 
