@@ -36,7 +36,7 @@ import ruckig  # noqa: E402
 import models  # noqa: E402
 import ocp  # noqa: E402
 from models import codegen  # noqa: E402
-from ocp.feedforward import TERMS, evaluate_terms  # noqa: E402
+from ocp.tables.torque_table import TERMS, evaluate_terms  # noqa: E402
 from tests import robots  # noqa: E402
 
 N = 10_000

@@ -83,7 +83,7 @@ def baseline(urdf: Path, robot, N: int, q0, qT) -> dict:
 
 def ours(urdf: Path, N: int, q0, qT, formulation="inverse") -> tuple[dict, ocp.Solution]:
     """URDF → model → Problem → solve, all timed (nothing cached from earlier runs)."""
-    importlib.import_module("ocp.solve").clear_cache()
+    importlib.import_module("ocp.collocation.solving").clear_cache()
     t0 = time.perf_counter()
     dyn = models.derive(models.from_urdf(urdf, tip=TOOL_FRAME["ur5"]))
     pr = ocp.Problem(dyn, T=T, q0=q0, qT=qT, objective="torque")

@@ -1,40 +1,43 @@
 """Optimal control, simulation, references and feedforward built on :mod:`models`.
 
-Public names are imported lazily from the module that holds them.
+Public names are imported lazily from the module that holds them; the subpackages are
+``collocation``, ``simulation``, ``references``, ``tables``, ``experiments`` and
+``plotting``, with ``trajectory`` (the one time-series type) and ``limit_checks`` below them.
 """
 
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 
 _EXPORTS = {
-    # trajectory
+    # the shared values
+    "Limits": "models.description",
+    "InputError": "models.errors",
+    "RobotOcpError": "models.errors",
     "Trajectory": "ocp.trajectory",
     # simulation
-    "simulate": "ocp.simulate",
-    "SimulationError": "ocp.simulate",
-    "PD": "ocp.controllers",
-    "GravityCompensatedPD": "ocp.controllers",
-    "ComputedTorque": "ocp.controllers",
+    "simulate": "ocp.simulation.integrators",
+    "SimulationError": "ocp.simulation.integrators",
+    "PD": "ocp.simulation.controllers",
+    "GravityCompensatedPD": "ocp.simulation.controllers",
+    "ComputedTorque": "ocp.simulation.controllers",
     # optimal control
-    "Problem": "ocp.problem",
-    "Trapezoidal": "ocp.methods",
-    "HermiteSimpson": "ocp.methods",
-    "Radau": "ocp.methods",
-    "solve": "ocp.solve",
-    "Solution": "ocp.solve",
-    "Verification": "ocp.solve",
-    "Waypoint": "ocp.constraints",
-    "ToolPosition": "ocp.constraints",
-    "ToolBox": "ocp.constraints",
+    "Problem": "ocp.collocation.problem",
+    "Trapezoidal": "ocp.collocation.methods",
+    "HermiteSimpson": "ocp.collocation.methods",
+    "Radau": "ocp.collocation.methods",
+    "solve": "ocp.collocation.solving",
+    "Solution": "ocp.collocation.solving",
+    "Verification": "ocp.collocation.solving",
+    "Waypoint": "ocp.collocation.constraints",
+    "ToolPosition": "ocp.collocation.constraints",
+    "ToolBox": "ocp.collocation.constraints",
     # references and feedforward
-    "reference": "ocp.reference",
-    "reference_through": "ocp.reference",
-    "feedforward": "ocp.feedforward",
-    "TorqueTable": "ocp.feedforward",
-    "track": "ocp.feedforward",
+    "reference": "ocp.references.ruckig_profiles",
+    "reference_through": "ocp.references.ruckig_profiles",
+    "feedforward": "ocp.tables.torque_table",
+    "TorqueTable": "ocp.tables.torque_table",
+    "track": "ocp.tables.torque_table",
     # experiments
     "run_experiment": "ocp.experiments",
     "load_spec": "ocp.spec",
@@ -54,23 +57,3 @@ def __getattr__(name: str):
 
 def __dir__():
     return __all__
-
-
-class _Namespace(types.ModuleType):
-    """Keeps ``ocp.reference``, ``ocp.feedforward``, ``ocp.simulate`` the functions.
-
-    The import system binds every imported submodule as an attribute of its package, which
-    would shadow a public function named like its module once the module is imported.
-    """
-
-    def __setattr__(self, name, value):
-        if (
-            isinstance(value, types.ModuleType)
-            and _EXPORTS.get(name) == value.__name__
-            and hasattr(value, name)
-        ):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Namespace

@@ -720,10 +720,10 @@ def _fork_context(tasks):
     import importlib
 
     for mod in (
-        "ocp.solve",
-        "ocp.transcription",
-        "ocp.feedforward",
-        "ocp.simulate",
+        "ocp.collocation.solving",
+        "ocp.collocation.transcription",
+        "ocp.tables.torque_table",
+        "ocp.simulation.integrators",
         "ocp.plotting",
     ):
         importlib.import_module(mod)

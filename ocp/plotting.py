@@ -25,8 +25,9 @@ from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
 from models.description import Limits
+from models.units import JOINT_UNITS as _UNIT
 from models.validation import joint_vector
-from ocp.trajectory import _UNIT, FIELDS, Trajectory, atomic_write_bytes
+from ocp.trajectory import FIELDS, Trajectory, atomic_write_bytes
 
 if TYPE_CHECKING:
     from models.description import Robot

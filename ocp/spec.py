@@ -46,7 +46,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from models.catalogue import CATALOGUE
-from ocp.problem import OBJECTIVE_TERMS
+from ocp.collocation.problem import OBJECTIVE_TERMS
 
 #: Work-size bounds (a spec beyond them is an error, not an hour of swapping).
 MAX_SAMPLES = 1_000_000  # samples of one trajectory or table (rate × duration)

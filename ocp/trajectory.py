@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from models.units import JOINT_UNITS, joint_units_of_types
 from models.validation import first_nonfinite, positive
 
 if TYPE_CHECKING:
@@ -26,10 +27,6 @@ if TYPE_CHECKING:
 
 FIELDS = ("q", "qd", "qdd", "tau")
 INTERPOLATIONS = ("linear", "hermite", "zoh")
-_UNIT = {
-    "rad": {"q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "tau": "N*m", "jerk": "rad/s^3"},
-    "m": {"q": "m", "qd": "m/s", "qdd": "m/s^2", "tau": "N", "jerk": "m/s^3"},
-}
 
 
 def _read_umask() -> int:
@@ -200,7 +197,7 @@ class Trajectory:
             dup = next(x for x in names if list(map(str, names)).count(str(x)) > 1)
             raise ValueError(f"Trajectory: joint_names must be unique, '{dup}' appears twice")
         units = list(joint_units) if joint_units is not None else ["rad"] * n
-        if len(units) != n or any(u not in _UNIT for u in units):
+        if len(units) != n or any(u not in JOINT_UNITS for u in units):
             raise ValueError(
                 f"Trajectory: joint_units must be {n} entries of 'rad' or 'm', got {units}"
             )
@@ -477,7 +474,8 @@ class Trajectory:
             if a is None:
                 continue
             names += [
-                f"{k}[{j}] [{_UNIT[u][k]}]" for j, u in zip(self.joint_names, self.joint_units)
+                f"{k}[{j}] [{JOINT_UNITS[u][k]}]"
+                for j, u in zip(self.joint_names, self.joint_units)
             ]
             cols.append(a)
         meta_units = self.meta.get("units") if isinstance(self.meta.get("units"), dict) else {}
@@ -487,7 +485,7 @@ class Trajectory:
                 # per joint: tau_gravity of a prismatic joint is in N, of a revolute one N*m
                 kind = k.split("_")[0]
                 for j, u in zip(self.joint_names, self.joint_units):
-                    unit = _UNIT[u].get(kind, meta_units.get(k, ""))
+                    unit = JOINT_UNITS[u].get(kind, meta_units.get(k, ""))
                     names.append(f"{k}[{j}]" + (f" [{unit}]" if unit else ""))
             else:
                 names += [f"{k}[{c}]" for c in range(v2.shape[1])]
@@ -521,4 +519,4 @@ def _json_default(o):
 
 def joint_units_of(robot: Robot) -> list[str]:
     """Position units ('rad' or 'm') of a models.Robot's joints."""
-    return ["m" if j.type == "prismatic" else "rad" for j in robot.joints]
+    return joint_units_of_types([j.type for j in robot.joints])

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ocp.feedforward import TERMS, TorqueTable
+from ocp.tables.torque_table import TERMS, TorqueTable
 
 ROOT = Path(__file__).resolve().parents[1]
 

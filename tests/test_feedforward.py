@@ -13,8 +13,8 @@ import pytest
 
 import models
 import ocp
-from ocp.feedforward import TERMS, TorqueTable, evaluate_terms
-from ocp.reference import stretched
+from ocp.references.ruckig_profiles import stretched
+from ocp.tables.torque_table import TERMS, TorqueTable, evaluate_terms
 from tests.robots import panda, pin_model
 
 pin = pytest.importorskip("pinocchio")

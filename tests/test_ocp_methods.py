@@ -5,7 +5,7 @@ import pytest
 
 import models
 import ocp
-from ocp.methods import CollocationPolynomial, integrate
+from ocp.collocation.methods import CollocationPolynomial, integrate
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 import models
 import ocp
 
-solve_module = importlib.import_module("ocp.solve")
+solve_module = importlib.import_module("ocp.collocation.solving")
 PI = np.pi
 
 

@@ -11,7 +11,7 @@ import ruckig
 
 import models
 import ocp
-from ocp.reference import RuckigProfiles, pass_velocities, sample_times, stretched
+from ocp.references.ruckig_profiles import RuckigProfiles, pass_velocities, sample_times, stretched
 from ocp.trajectory import Trajectory
 
 SYNCS = [
@@ -117,7 +117,7 @@ def test_vectorised_profiles_match_at_time():
 def test_compiled_and_numpy_profiles_agree_to_the_bit():
     """The C kernel (used when a compiler is there) and the numpy path (without one) make
     the same bits, brakes and chained segments included, for unsorted times too."""
-    reference_module = importlib.import_module("ocp.reference")
+    reference_module = importlib.import_module("ocp.references.ruckig_profiles")
 
     rng = np.random.default_rng(11)
     assert reference_module._kernel() is not None  # the CI machine has a compiler
@@ -398,7 +398,7 @@ def test_sampling_is_order_free_and_arrays_are_shared_read_only():
 def test_unsafe_cache_falls_back_to_numpy_with_a_warning(monkeypatch):
     from models import codegen
 
-    reference_module = importlib.import_module("ocp.reference")
+    reference_module = importlib.import_module("ocp.references.ruckig_profiles")
     want = ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0, rate=100.0)
 
     def unsafe(*a, **k):

@@ -638,7 +638,7 @@ def test_rk4_chunks_are_seamless(two_r, monkeypatch):
     """Long rk4 runs go in chunks of mapaccum calls (last one padded with h = 0 steps)."""
     import importlib
 
-    sim_mod = importlib.import_module("ocp.simulate")
+    sim_mod = importlib.import_module("ocp.simulation.integrators")
     t = np.linspace(0.0, 2.5, 2501)
     torque = Trajectory(t, tau=np.sin(t)[:, None] * [1.0, 2.0])
     chunked = simulate(two_r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)

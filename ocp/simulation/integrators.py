@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 from models.description import Robot
 from models.dynamics import Dynamics, NonFiniteResult
 from models.validation import joint_vector, positive
-from ocp.controllers import Controller
+from ocp.simulation.controllers import Controller
 from ocp.trajectory import Trajectory, joint_units_of
 
 METHODS = ("cvodes", "idas", "rk", "collocation", "rk4")

@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 import casadi as cs
 import numpy as np
 
-from ocp.constraints import ToolPosition, Waypoint
-from ocp.methods import Method, integrate
-from ocp.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, tool_axes
+from ocp.collocation.constraints import ToolPosition, Waypoint
+from ocp.collocation.methods import Method, integrate
+from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, tool_axes
 
 FORMULATIONS = ("inverse", "forward")
 SOLVERS = ("ipopt", "fatrop")

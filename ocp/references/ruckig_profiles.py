@@ -645,7 +645,7 @@ def reference(
     ``interpolation`` (a :class:`RuckigProfiles`); ``meta["duration"]`` is ruckig's.
     Raises ValueError naming the joint and the limit for invalid or unreachable input.
     """
-    fn = "ocp.reference"
+    fn = "ocp.references.ruckig_profiles"
     robot = _robot_of(robot, dyn)
     q0 = np.array(q0, dtype=float, ndmin=1) if np.ndim(q0) == 0 else q0
     n = int(np.size(q0)) if robot is None else robot.n_dof

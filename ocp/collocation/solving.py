@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from ocp.methods import CollocationPolynomial, HermiteSimpson, Method
-from ocp.problem import Problem
+from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
+from ocp.collocation.problem import Problem
+from ocp.collocation.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
 from ocp.trajectory import Trajectory, joint_units_of
-from ocp.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
 
 _CACHE: OrderedDict = OrderedDict()
 CACHE_SIZE = 16
@@ -89,7 +89,7 @@ class Solution:
         n_variables, n_constraints, and the solver's own t_wall_* timings.
     trajectory : :class:`~ocp.Trajectory` at the collocation points (t, q, q̇, q̈, τ;
         τ = 0 on passive joints) whose ``sample`` uses the method's polynomials
-        (:class:`ocp.methods.CollocationPolynomial`); meta has model, method, cost,
+        (:class:`ocp.collocation.methods.CollocationPolynomial`); meta has model, method, cost,
         model_digest, source="ocp". Radau does not collocate t = 0: q̈ and τ there are the first
         interval's polynomials extrapolated (they may exceed the limits when the torque
         jumps, e.g. bang-bang). Also set for a failed solve (the last iterate), or None if
@@ -177,7 +177,7 @@ class Solution:
     def verify(self, *, method: str = "cvodes", points_per_interval: int = 50) -> Verification:
         """Re-simulate the optimal torques open loop (:func:`ocp.simulate`) and measure the
         dynamics residual between the nodes; see :class:`Verification`."""
-        from ocp.simulate import SimulationError, simulate
+        from ocp.simulation.integrators import SimulationError, simulate
 
         if self.trajectory is None:
             raise ValueError("Solution.verify: this solution has no trajectory to verify")

@@ -39,7 +39,7 @@ import numpy as np
 
 from models.dynamics import Dynamics
 from models.validation import positive
-from ocp.reference import RuckigProfiles, model_digest, package_version, stretched
+from ocp.references.ruckig_profiles import RuckigProfiles, model_digest, package_version, stretched
 from ocp.trajectory import Trajectory, certify_finite, freeze
 
 TERMS = ("tau_inertial", "tau_coriolis", "tau_gravity", "tau_friction", "tau_armature")
@@ -699,7 +699,7 @@ class TorqueTable:
         velocity limits; returns a :class:`TimeStretch` that unpacks as (reference, table).
 
         k comes from :meth:`stretch_factor` with the limits reduced by ``margin``; the
-        reference is re-made with ruckig at v/k, a/k², j/k³ (:func:`ocp.reference.stretched`;
+        reference is re-made with ruckig at v/k, a/k², j/k³ (:func:`ocp.references.ruckig_profiles.stretched`;
         a non-ruckig trajectory is scaled in time and resampled). The re-made table is
         sampled at other phases than the original, so it is checked and, while it exceeds a
         limit or its binding peak lies more than ``tolerance`` below the limit, k is refined
@@ -822,8 +822,8 @@ class TorqueTable:
     ):
         """C header with ``static const`` arrays (t, q, qd, qdd, tau; the terms if ``terms``)
         plus the rate, dof, sample count, joint names, limits and metadata; see
-        :func:`ocp.export.write_c_header`."""
-        from ocp.export import write_c_header
+        :func:`ocp.tables.export.write_c_header`."""
+        from ocp.tables.export import write_c_header
 
         return write_c_header(self, path, name, terms=terms, dtype=dtype)
 
@@ -890,8 +890,8 @@ def track(
 
     Returns a :class:`Tracking` with RMS and max tracking error per joint.
     """
-    from ocp.controllers import PD, ComputedTorque, GravityCompensatedPD
-    from ocp.simulate import simulate
+    from ocp.simulation.controllers import PD, ComputedTorque, GravityCompensatedPD
+    from ocp.simulation.integrators import simulate
 
     if not isinstance(table, TorqueTable):
         raise ValueError(f"track: table must be an ocp.TorqueTable, got {type(table).__name__}")

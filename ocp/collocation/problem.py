@@ -17,7 +17,7 @@ import numpy as np
 from models.description import Limits
 from models.dynamics import Dynamics
 from models.validation import positive, within_limits
-from ocp.constraints import CONSTRAINTS, ToolBox, ToolPosition, Waypoint
+from ocp.collocation.constraints import CONSTRAINTS, ToolBox, ToolPosition, Waypoint
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
 OBJECTIVE_TERMS = {

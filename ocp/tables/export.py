@@ -77,7 +77,7 @@ def write_c_header(
     terms: bool = False,
     dtype: str = "double",
 ) -> Path:
-    """Write ``table`` (a :class:`~ocp.feedforward.TorqueTable`) as a C header (atomically).
+    """Write ``table`` (a :class:`~ocp.tables.TorqueTable`) as a C header (atomically).
 
     name : C identifier prefix of every symbol (and of the include guard).
     terms : also write the ``tau_*`` breakdown arrays.
@@ -128,9 +128,7 @@ def write_c_header(
     ]
     fields = [("q", tr.q), ("qd", tr.qd), ("qdd", tr.qdd), ("tau", tr.tau)]
     if terms:
-        from ocp.feedforward import TERMS
-
-        fields += [(k, tr.extra[k]) for k in TERMS]
+        fields += list(table.terms.items())
     for key, a in fields:
         body.append(f"/* {key} */")
         body.append(_array(dtype, f"{name}_{key}", f"[{up}_N_SAMPLES][{up}_DOF]", a, suffix))

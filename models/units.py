@@ -1,0 +1,122 @@
+"""The one unit table: SI units of joint quantities and of model and spec parameters.
+
+Units are SI and radians everywhere. A joint's quantities take their unit from the joint's
+unit of position: ``"rad"`` for a revolute joint, ``"m"`` for a prismatic one. The ASCII
+forms (``"N*m"``, ``"rad/s^2"``) go into CSV headers and file metadata;
+:func:`display_unit` gives the form figures and terminals show (``"N·m"``, ``"rad/s²"``).
+
+Examples
+--------
+>>> from models.units import joint_unit, display_unit
+>>> joint_unit("tau", "rad"), display_unit(joint_unit("qdd", "m"))
+('N*m', 'm/s²')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = [
+    "JOINT_UNITS",
+    "PARAMETER_UNITS",
+    "POSITION_UNIT",
+    "display_unit",
+    "joint_unit",
+    "joint_units_of_types",
+    "quantity_unit",
+]
+
+#: Joint type -> unit of its position.
+POSITION_UNIT = {"revolute": "rad", "prismatic": "m"}
+
+#: Unit of position ("rad" or "m") -> quantity -> ASCII unit. The trajectory fields are
+#: q, qd, qdd, jerk and tau; the rest are joint parameters and gains.
+JOINT_UNITS = {
+    "rad": {
+        "q": "rad",
+        "qd": "rad/s",
+        "qdd": "rad/s^2",
+        "jerk": "rad/s^3",
+        "tau": "N*m",
+        "viscous": "N*m*s/rad",
+        "coulomb": "N*m",
+        "armature": "kg*m^2",
+        "stiffness": "N*m/rad",
+        "damping_gain": "N*m*s/rad",
+        "power": "W",
+    },
+    "m": {
+        "q": "m",
+        "qd": "m/s",
+        "qdd": "m/s^2",
+        "jerk": "m/s^3",
+        "tau": "N",
+        "viscous": "N*s/m",
+        "coulomb": "N",
+        "armature": "kg",
+        "stiffness": "N/m",
+        "damping_gain": "N*s/m",
+        "power": "W",
+    },
+}
+
+#: Limit, boundary and reference names -> the joint quantity whose unit they carry.
+QUANTITY_OF = {
+    "position": "q",
+    "velocity": "qd",
+    "acceleration": "qdd",
+    "jerk": "jerk",
+    "effort": "tau",
+    "q_lower": "q",
+    "q_upper": "q",
+}
+
+#: Units of model and spec parameters that do not depend on a joint type (by name).
+PARAMETER_UNITS = {
+    "T": "s",
+    "duration": "s",
+    "rate": "Hz",
+    "payload_mass": "kg",
+    "payload_error": "kg",
+    "m": "kg",
+    "m1": "kg",
+    "m2": "kg",
+    "m_cart": "kg",
+    "m_pole": "kg",
+    "masses": "kg",
+    "l": "m",
+    "l1": "m",
+    "l2": "m",
+    "lengths": "m",
+    "g": "m/s^2",
+    "gravity": "m/s^2",
+    "damping": "N*m*s/rad",
+}
+
+_DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"))
+
+
+def display_unit(unit: str) -> str:
+    """``unit`` as figures and terminals show it: ``"N*m"`` -> ``"N·m"``, ``"rad/s^2"`` ->
+    ``"rad/s²"`` (the ASCII forms stay in CSV headers)."""
+    for ascii_, shown in _DISPLAY:
+        unit = unit.replace(ascii_, shown)
+    return unit
+
+
+def joint_unit(quantity: str, position_unit: str) -> str:
+    """ASCII unit of ``quantity`` (a key of :data:`JOINT_UNITS` or :data:`QUANTITY_OF`) on
+    a joint whose position is in ``position_unit`` (``"rad"`` or ``"m"``)."""
+    return JOINT_UNITS[position_unit][QUANTITY_OF.get(quantity, quantity)]
+
+
+def quantity_unit(quantity: str, position_units: Sequence[str]) -> str:
+    """ASCII unit of ``quantity`` over several joints: one unit when they agree, else
+    ``"<rad unit> or <m unit>"`` (e.g. ``"N*m or N"``)."""
+    kinds = sorted(set(position_units), reverse=True)  # "rad" before "m"
+    return " or ".join(joint_unit(quantity, k) for k in kinds)
+
+
+def joint_units_of_types(types: Sequence[str]) -> list[str]:
+    """Units of position (``"rad"``/``"m"``) of joints of the given types."""
+    return [POSITION_UNIT[t] for t in types]

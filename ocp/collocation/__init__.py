@@ -1,0 +1,28 @@
+"""Direct collocation: the :class:`Problem`, its constraints, the methods, the transcription
+into one NLP and :func:`solve` with its :class:`Solution`.
+
+Examples
+--------
+>>> problem = ocp.Problem(dyn, T=2.0, q0=[0, 0], qT=[1, 0.5])
+>>> sol = ocp.solve(problem, method=ocp.HermiteSimpson(N=40))
+>>> sol.success, sol.cost
+"""
+
+from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
+from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
+from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
+from ocp.collocation.solving import Solution, Verification, solve
+
+__all__ = [
+    "OBJECTIVE_TERMS",
+    "HermiteSimpson",
+    "Problem",
+    "Radau",
+    "Solution",
+    "ToolBox",
+    "ToolPosition",
+    "Trapezoidal",
+    "Verification",
+    "Waypoint",
+    "solve",
+]
