@@ -1,0 +1,3 @@
+
+#define sin(x) rocp_ssin(x)
+#define cos(x) rocp_scos(x)
