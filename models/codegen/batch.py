@@ -10,6 +10,8 @@ from pathlib import Path
 import casadi as cs
 import numpy as np
 
+from models.errors import InputError
+
 from .sources import _PREFIX
 
 #: Environment variable that sets the thread count of batch loops (1 = serial).
@@ -32,17 +34,19 @@ def default_threads() -> int:
 
     Raises
     ------
-    ValueError
+    InputError
         ``$ROBOT_OCP_THREADS`` is set but not a positive integer.
     """
     env = os.environ.get(THREADS_ENV, "").strip()
     if env:
+        message = f"{THREADS_ENV} must be a positive integer, got {env!r}"
+        rule = "a positive integer"
         try:
             value = int(env)
         except ValueError:
-            raise ValueError(f"{THREADS_ENV} must be a positive integer, got {env!r}") from None
+            raise InputError(message, field=THREADS_ENV, value=env, rule=rule) from None
         if value < 1:
-            raise ValueError(f"{THREADS_ENV} must be a positive integer, got {env!r}")
+            raise InputError(message, field=THREADS_ENV, value=env, rule=rule)
         return value
     try:
         return max(1, len(os.sched_getaffinity(0)))
@@ -135,7 +139,12 @@ class BatchFunction:
             return 1
         want = default_threads() if threads is None else int(threads)
         if want < 1:
-            raise ValueError(f"{self.name}: threads must be >= 1, got {threads}")
+            raise InputError(
+                f"{self.name}: threads must be >= 1, got {threads}",
+                field=f"{self.name}: threads",
+                value=threads,
+                rule="must be >= 1",
+            )
         # the package's value, so that setting models.codegen.MIN_THREAD_WORK takes effect
         min_work = sys.modules[__package__].MIN_THREAD_WORK
         return max(1, min(want, N, (N * self.cost) // min_work))
@@ -189,14 +198,19 @@ class BatchFunction:
 
         Raises
         ------
-        ValueError
+        InputError
             The wrong number of inputs, an input of the wrong shape, or a bad ``order``.
         RuntimeError
             The compiled loop failed (out of memory, or the Function returned an error).
         """
         ct = self._ctypes
         if len(arrays) != len(self.sizes):
-            raise ValueError(f"{self.name}: expected {len(self.sizes)} inputs, got {len(arrays)}")
+            raise InputError(
+                f"{self.name}: expected {len(self.sizes)} inputs, got {len(arrays)}",
+                field=f"{self.name}: inputs",
+                value=len(arrays),
+                rule=f"{len(self.sizes)} inputs",
+            )
         keep, strides, steps = [], [], []
         for k, (a, size) in enumerate(zip(arrays, self.sizes)):
             a = np.asarray(a, dtype=float)
@@ -210,10 +224,20 @@ class BatchFunction:
                 strides.append(a.strides[0] // 8)  # any layout: (N, n) Fortran order too
                 steps.append(a.strides[1] // 8 if size > 1 else 1)
             else:
-                raise ValueError(f"{self.name}: input {k} must be ({size},) or ({N}, {size})")
+                raise InputError(
+                    f"{self.name}: input {k} must be ({size},) or ({N}, {size})",
+                    field=f"{self.name}: input {k}",
+                    value=a.shape,
+                    rule=f"shape ({size},) or ({N}, {size})",
+                )
             keep.append(a)
         if order not in ("C", "F"):
-            raise ValueError(f"{self.name}: order must be 'C' or 'F', got {order!r}")
+            raise InputError(
+                f"{self.name}: order must be 'C' or 'F', got {order!r}",
+                field=f"{self.name}: order",
+                value=order,
+                rule="'C' or 'F'",
+            )
         # one allocation for all outputs (fewer fresh pages to fault in), carved into views
         flat = np.empty(N * sum(self.out_sizes))
         outs, off = [], 0

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from models.errors import InputError, RobotOcpError
+
 from .batch import BatchFunction
 from .compiler import DEFAULT_FLAGS, LINK_FLAGS, CompilerUnavailable, _compiler, _compiler_identity
 from .sources import _PREFIX, VECTOR_LANES, generate
@@ -29,7 +31,7 @@ if TYPE_CHECKING:
     import ctypes
 
 
-class UnsafeCacheError(PermissionError):
+class UnsafeCacheError(RobotOcpError, PermissionError):
     """The cache directory or a cached library could be modified by someone else."""
 
 
@@ -148,13 +150,18 @@ def library_path(
         No working compiler.
     UnsafeCacheError
         An unsafe cache directory or library.
-    ValueError
+    InputError
         A flag that is not a string, or a Function that cannot be generated.
     """
     flags = tuple(DEFAULT_FLAGS if flags is None else flags)
     for fl in flags:
         if not isinstance(fl, str):
-            raise ValueError(f"compile: flags must be strings, got {fl!r}")
+            raise InputError(
+                f"compile: flags must be strings, got {fl!r}",
+                field="compile: flags",
+                value=fl,
+                rule="strings",
+            )
     for lanes in dict.fromkeys((VECTOR_LANES, 0)):  # vector code needs GCC/Clang extensions
         try:
             return _cached_library(generate(functions, lanes=lanes), cache_dir, flags)
@@ -224,7 +231,7 @@ def compile_functions(
     ------
     UnsafeCacheError
         An unsafe cache directory or library.
-    ValueError
+    InputError
         A bad flag or Function name.
     """
     if not functions:

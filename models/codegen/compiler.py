@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 
+from models.errors import RobotOcpError
+
 #: Compiler flags used unless ``flags=`` is given (:data:`LINK_FLAGS` are always added).
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
 #: Flags always added when building a library (part of the cache key). No fused
@@ -22,7 +24,7 @@ DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
 LINK_FLAGS: tuple[str, ...] = ("-fPIC", "-shared", "-pthread", "-ffp-contract=off")
 
 
-class CompilerUnavailable(RuntimeError):
+class CompilerUnavailable(RobotOcpError, RuntimeError):
     """No working C compiler (the caller falls back to the CasADi VM)."""
 
 

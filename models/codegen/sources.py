@@ -18,6 +18,8 @@ from importlib import resources
 
 import casadi as cs
 
+from models.errors import InputError
+
 from .vectorise import _lane_helpers, _lane_macros, _vectorised
 
 #: Samples evaluated together by the vectorised copy of a Function (0: no vector code): one
@@ -128,7 +130,7 @@ def generate(functions: Mapping[str, cs.Function], *, lanes: int | None = None) 
 
     Raises
     ------
-    ValueError
+    InputError
         A Function whose name is not an identifier, or without outputs.
     """
     main = cs.CodeGenerator(_PREFIX, {"with_header": False})
@@ -136,8 +138,11 @@ def generate(functions: Mapping[str, cs.Function], *, lanes: int | None = None) 
     dense = {}
     for f in functions.values():
         if not f.name().isidentifier() or f.n_out() < 1:
-            raise ValueError(
-                f"compile: Function '{f.name()}' needs an identifier name and an output"
+            raise InputError(
+                f"compile: Function '{f.name()}' needs an identifier name and an output",
+                field="compile: Function name",
+                value=f.name(),
+                rule="a C identifier, with at least one output",
             )
         d = _dense(f)
         dense[f.name()] = d
