@@ -7,6 +7,8 @@ Arrays are (N, n): N samples, n joints. Time is in seconds; q in rad (revolute) 
 
 from __future__ import annotations
 
+import functools
+import importlib.metadata
 import json
 import os
 import tempfile
@@ -400,11 +402,8 @@ class Trajectory:
     def resample(self, rate: float) -> Trajectory:
         """Uniform samples at ``rate`` [Hz] from t[0] to t[-1] (the end point included)."""
         rate = positive("Trajectory.resample: rate", rate)
-        n = int(np.floor(self.duration * rate + 1e-9)) + 1
-        t_new = self.t[0] + np.arange(n) / rate
-        if t_new[-1] < self.t[-1] - 1e-12:
-            t_new = np.append(t_new, self.t[-1])
-        return self.sample(t_new)
+        t_new = uniform_times(self.duration, rate, start=float(self.t[0]))
+        return self.sample(np.minimum(t_new, self.t[-1]))  # t0 + duration may round past
 
     # ------------------------------------------------------------------ I/O
     def save(self, path: str | os.PathLike) -> Path:
@@ -515,6 +514,93 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+#: Two grid times closer than this [s] are one (the end of a uniform grid is not repeated).
+GRID_TOLERANCE = 1e-9
+
+
+def uniform_times(duration: float, rate: float, *, start: float = 0.0) -> np.ndarray:
+    """The one uniform grid rule: t_k = start + k/rate while t_k < start + duration (to
+    :data:`GRID_TOLERANCE`), then the end itself, so the last sample is the final state.
+
+    Parameters
+    ----------
+    duration : span [s], >= 0.
+    rate : samples per second [Hz], > 0.
+    start : first time [s].
+
+    Returns
+    -------
+    (K,) float array [s], K = floor(duration · rate) + 1, plus 1 when the end is off-grid.
+
+    Examples
+    --------
+    >>> uniform_times(0.0025, 1000.0)
+    array([0.    , 0.001 , 0.002 , 0.0025])
+    """
+    K = int(np.floor(duration * rate + GRID_TOLERANCE))
+    t = start + np.arange(K + 1) / rate
+    if start + duration - t[-1] > GRID_TOLERANCE:
+        t = np.append(t, start + duration)
+    return t
+
+
+#: What made a trajectory: ``meta["source"]``, one spelling each (see :func:`provenance`).
+SOURCES = {
+    "ocp": "a collocation solution (ocp.solve)",
+    "ruckig": "a jerk-limited reference (ocp.reference, ocp.reference_through)",
+    "feedforward": "a feedforward torque table (ocp.feedforward)",
+    "simulate": "a simulation (ocp.simulate)",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def package_version() -> str:
+    """Version of the installed ``robot-ocp`` distribution ("unknown" if not installed)."""
+    try:
+        return importlib.metadata.version("robot-ocp")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - always installed
+        return "unknown"
+
+
+_DIGESTS: dict[int, tuple[Any, str]] = {}
+
+
+def model_digest(robot) -> str:
+    """``robot.digest()``, remembered per (immutable) Robot object."""
+    hit = _DIGESTS.get(id(robot))
+    if hit is not None and hit[0]() is robot:
+        return hit[1]
+    digest = robot.digest()
+    if len(_DIGESTS) > 64:
+        _DIGESTS.clear()
+    try:
+        _DIGESTS[id(robot)] = (weakref.ref(robot), digest)
+    except TypeError:  # pragma: no cover - not weak-referenceable
+        pass
+    return digest
+
+
+def provenance(source: str, robot=None, **details: Any) -> dict:
+    """The meta a producer stamps on a new trajectory: ``source`` (a key of
+    :data:`SOURCES`), the model's ``model`` name and ``model_digest`` when ``robot`` is
+    given, the ``package_version``, then ``details``.
+
+    Examples
+    --------
+    >>> provenance("simulate", robot, method="rk4")["source"]
+    'simulate'
+    """
+    if source not in SOURCES:
+        raise ValueError(f"provenance: source must be one of {list(SOURCES)}, got {source!r}")
+    meta: dict[str, Any] = {"source": source}
+    if robot is not None:
+        meta["model"] = robot.name
+        meta["model_digest"] = model_digest(robot)
+    meta["package_version"] = package_version()
+    meta.update(details)
+    return meta
 
 
 def joint_units_of(robot: Robot) -> list[str]:

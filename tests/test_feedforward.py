@@ -184,7 +184,8 @@ def test_fit_to_limits_effort():
     # a true ruckig trajectory at the scaled limits, as long as the stretch says
     assert new_ref.meta["source"].startswith("ruckig")
     assert np.allclose(
-        new_ref.meta["limits"]["a_max"], np.array(ref.meta["limits"]["a_max"]) / res.k**2
+        new_ref.meta["limits"]["acceleration"],
+        np.array(ref.meta["limits"]["acceleration"]) / res.k**2,
     )
     assert new_ref.meta["duration"] == pytest.approx(res.k * ref.meta["duration"], rel=1e-9)
     # smallest: 1 % less stretch breaks the limit again
@@ -268,7 +269,7 @@ def test_csv_and_npz_exports_carry_metadata(tmp_path, panda_table):
     meta = json.loads(lines[0][2:])
     assert meta["model"] == "panda" and len(meta["model_digest"]) == 16
     assert meta["rate"] == 1000.0 and meta["package_version"]
-    assert meta["limits"]["effort"][0] == 87.0 and "reference" in meta["limits"]
+    assert meta["limits"]["effort"][0] == 87.0 and "velocity" in meta["reference_limits"]
     header = lines[1].split(",")
     assert header[0] == "t [s]"
     assert "q[panda_joint1] [rad]" in header and "tau[panda_joint7] [N*m]" in header

@@ -11,8 +11,8 @@ import ruckig
 
 import models
 import ocp
-from ocp.references.ruckig_profiles import RuckigProfiles, pass_velocities, sample_times, stretched
-from ocp.trajectory import Trajectory
+from ocp.references.ruckig_profiles import RuckigProfiles, pass_velocities, stretched
+from ocp.trajectory import Trajectory, uniform_times
 
 SYNCS = [
     ruckig.Synchronization.Time,
@@ -53,7 +53,7 @@ def test_sampling_rate_and_discrete_grid():
     assert d.meta["duration"] >= tr.meta["duration"]
     assert d.meta["duration"] - tr.meta["duration"] < 1 / 250.0
     assert d.q[-1, 0] == pytest.approx(1.0, abs=1e-12)
-    assert sample_times(1.0, 10.0).size == 11
+    assert uniform_times(1.0, 10.0).size == 11
 
 
 # ---------------------------------------------------------------------------- evaluation
@@ -249,7 +249,7 @@ def test_robot_defaults_names_units_and_limits():
     assert tr.joint_names == r2.joint_names
     assert np.abs(tr.qd).max() == pytest.approx(1.5, rel=1e-9)
     assert tr.meta["model"] == r2.name and tr.meta["model_digest"] == r2.digest()
-    assert tr.meta["limits"]["v_max"] == [1.5, 1.5]
+    assert tr.meta["limits"]["velocity"] == [1.5, 1.5]
     with pytest.raises(ValueError, match="outside its limits"):
         ocp.reference([0.0, 0.0], [3.0, 0.0], a_max=3, j_max=10, robot=r2)
     with pytest.raises(

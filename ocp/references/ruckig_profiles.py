@@ -23,16 +23,15 @@ controller wants; costs at most one sample of time).
 from __future__ import annotations
 
 import functools
-import importlib.metadata
 import re
-import weakref
 from typing import Any
 
 import numpy as np
 import ruckig
 
+from models.description import Limits
 from models.validation import joint_batch, joint_vector, positive, within_limits
-from ocp.trajectory import freeze
+from ocp.trajectory import freeze, provenance, uniform_times
 
 SYNC = {
     "time": ruckig.Synchronization.Time,
@@ -41,33 +40,6 @@ SYNC = {
     "none": ruckig.Synchronization.No,
 }
 MODES = ("stop", "pass")
-
-
-@functools.lru_cache(maxsize=1)
-def package_version() -> str:
-    """Version of the installed ``robot-ocp`` distribution ("unknown" if not installed)."""
-    try:
-        return importlib.metadata.version("robot-ocp")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - always installed
-        return "unknown"
-
-
-_DIGESTS: dict[int, tuple[Any, str]] = {}
-
-
-def model_digest(robot) -> str:
-    """``robot.digest()``, remembered per (immutable) Robot object."""
-    hit = _DIGESTS.get(id(robot))
-    if hit is not None and hit[0]() is robot:
-        return hit[1]
-    digest = robot.digest()
-    if len(_DIGESTS) > 64:
-        _DIGESTS.clear()
-    try:
-        _DIGESTS[id(robot)] = (weakref.ref(robot), digest)
-    except TypeError:  # pragma: no cover - not weak-referenceable
-        pass
-    return digest
 
 
 # ---------------------------------------------------------------------------- evaluation
@@ -81,6 +53,13 @@ class RuckigProfiles:
     branch (brake, phases found by upper bound on the cumulative phase times, constant
     acceleration after a joint's own profile ends, constant acceleration after the end).
     """
+
+    #: How the reference was made (the call and its arguments), replayed by
+    #: :func:`stretched`; None for profiles made outside :func:`reference` and
+    #: :func:`reference_through`.
+    recipe: dict | None = None
+    #: The kinematic :class:`models.Limits` (velocity, acceleration, jerk) ruckig met.
+    limits: Limits | None = None
 
     def __init__(self, trajectories: list, starts=None):
         if not trajectories:
@@ -374,15 +353,6 @@ def _kernel():
     return fn
 
 
-def sample_times(duration: float, rate: float) -> np.ndarray:
-    """t_k = k/rate while t_k < duration (to 1e-9 s), then ``duration`` itself."""
-    K = int(np.floor(duration * rate + 1e-9))
-    t = np.arange(K + 1) / rate
-    if duration - t[-1] > 1e-9:
-        t = np.append(t, duration)
-    return t
-
-
 # ---------------------------------------------------------------------------- inputs
 def _robot_of(robot, dyn=None):
     if robot is not None and dyn is not None:
@@ -557,26 +527,35 @@ def _common(fn, n, robot, v_max, a_max, j_max, sync, rate, minimum_duration):
     return names, vmax, amax, jmax, _sync(fn, sync), rate, minimum_duration
 
 
-def _build(fn, trs, names, robot, rate, meta) -> Any:
+def _kinematic(names, robot, vmax, amax, jmax) -> Limits:
+    """The Limits a ruckig reference meets: the robot's position bounds (if any) and the
+    velocity, acceleration and jerk it was made with."""
+    base = robot.limits if robot is not None else Limits(names)
+    return base.replace(velocity=vmax, acceleration=amax, jerk=jmax, effort=None)
+
+
+def _build(fn, trs, names, robot, rate, meta, recipe, limits) -> Any:
     from ocp.trajectory import Trajectory, certify_finite, joint_units_of
 
     prof = RuckigProfiles(trs)
-    t = sample_times(prof.duration, rate)
+    prof.recipe = recipe
+    prof.limits = limits
+    t = uniform_times(prof.duration, rate)
     q, qd, qdd, jerk = prof.evaluate(t)
     for a in (t, q, qd, qdd, jerk):  # ours alone: the Trajectory shares them, no copies
         freeze(a)
     if prof.bounded(t):  # finite coefficients and times: the polynomials are finite
         certify_finite(q, qd, qdd, jerk)
-    meta = {
-        "source": f"ruckig ({fn})",
-        "duration": prof.duration,
-        "segment_durations": prof.durations.tolist(),
-        "rate": rate,
-        "package_version": package_version(),
+    meta = provenance(
+        "ruckig",
+        robot,
+        function=recipe["function"],
+        duration=prof.duration,
+        segment_durations=prof.durations.tolist(),
+        rate=rate,
+        limits=limits.as_dict(),
         **meta,
-    }
-    if robot is not None:
-        meta = {"model": robot.name, "model_digest": model_digest(robot), **meta}
+    )
     units = joint_units_of(robot) if robot is not None else None
     return Trajectory(
         t,
@@ -645,7 +624,7 @@ def reference(
     ``interpolation`` (a :class:`RuckigProfiles`); ``meta["duration"]`` is ruckig's.
     Raises ValueError naming the joint and the limit for invalid or unreachable input.
     """
-    fn = "ocp.references.ruckig_profiles"
+    fn = "ocp.reference"
     robot = _robot_of(robot, dyn)
     q0 = np.array(q0, dtype=float, ndmin=1) if np.ndim(q0) == 0 else q0
     n = int(np.size(q0)) if robot is None else robot.n_dof
@@ -689,9 +668,15 @@ def reference(
         "minimum_duration": minimum_duration,
         "discrete": bool(discrete),
     }
-    limits = {"v_max": vmax.tolist(), "a_max": amax.tolist(), "j_max": jmax.tolist()}
     return _build(
-        fn, [tr], names, robot, rate, {"limits": limits, "sync": sync, "reference": recipe}
+        fn,
+        [tr],
+        names,
+        robot,
+        rate,
+        {"sync": sync},
+        recipe,
+        _kinematic(names, robot, vmax, amax, jmax),
     )
 
 
@@ -839,36 +824,37 @@ def reference_through(
         "sync": sync,
         "discrete": bool(discrete),
     }
-    limits = {"v_max": vmax.tolist(), "a_max": amax.tolist(), "j_max": jmax.tolist()}
     return _build(
         fn,
         trs,
         names,
         robot,
         rate,
-        {"limits": limits, "sync": sync, "reference": recipe, "waypoint_velocities": V.tolist()},
+        {"sync": sync, "waypoint_velocities": V.tolist()},
+        recipe,
+        _kinematic(names, robot, vmax, amax, jmax),
     )
 
 
 def stretched(traj, k: float, robot=None, rate: float | None = None):
     """Re-make a ruckig reference for a uniform time stretch t -> k t (k > 0).
 
-    The recipe in ``traj.meta["reference"]`` is replayed with limits v/k, a/k², j/k³,
+    The recipe on the reference's profiles (``traj.interpolation.recipe``) is replayed with limits v/k, a/k², j/k³,
     boundary velocities /k, accelerations /k² and minimum duration ·k, so the result is a
     true ruckig trajectory (time-optimal under the scaled limits), not resampled time.
     It is sampled at ``rate`` (default: the rate the reference was made with).
     """
-    recipe = traj.meta.get("reference") if hasattr(traj, "meta") else None
-    if not isinstance(recipe, dict) or "function" not in recipe:
+    prof = getattr(traj, "interpolation", None)
+    if not isinstance(prof, RuckigProfiles) or prof.recipe is None:
         raise ValueError(
             "stretched: the trajectory was not made by ocp.reference/reference_through"
         )
+    recipe, lim = prof.recipe, prof.limits
     k = positive("stretched: k", k)
-    lim = traj.meta["limits"]
     common = dict(
-        v_max=np.asarray(lim["v_max"]) / k,
-        a_max=np.asarray(lim["a_max"]) / k**2,
-        j_max=np.asarray(lim["j_max"]) / k**3,
+        v_max=lim.velocity / k,
+        a_max=lim.acceleration / k**2,
+        j_max=lim.jerk / k**3,
         qd0=np.asarray(recipe["qd0"]) / k,
         qdT=np.asarray(recipe["qdT"]) / k,
         qdd0=np.asarray(recipe["qdd0"]) / k**2,
@@ -901,6 +887,5 @@ __all__ = [
     "pass_velocities",
     "reference",
     "reference_through",
-    "sample_times",
     "stretched",
 ]

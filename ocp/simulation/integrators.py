@@ -44,8 +44,9 @@ from numpy.typing import ArrayLike
 from models.description import Robot
 from models.dynamics import Dynamics, NonFiniteResult
 from models.validation import joint_vector, positive
+from ocp.limit_checks import violations
 from ocp.simulation.controllers import Controller
-from ocp.trajectory import Trajectory, joint_units_of
+from ocp.trajectory import Trajectory, joint_units_of, provenance
 
 METHODS = ("cvodes", "idas", "rk", "collocation", "rk4")
 PLUGINS = ("cvodes", "idas", "rk", "collocation")
@@ -509,49 +510,11 @@ def _call_torque(f, t, q, qd, n):
 def limit_violations(
     robot: Robot, t: np.ndarray, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
 ) -> list[dict]:
-    """One entry per (joint, kind) with samples beyond the robot's limits.
-
-    kind is ``position_lower``, ``position_upper``, ``velocity`` (|q̇|) or ``effort`` (|τ|,
-    actuated joints). Each entry: joint, kind, limit, t_first, t_last, t_worst [s], worst
-    (the value), excess (how far beyond the limit at worst, > 0) and n_samples.
-    """
-    out = []
-    checks = [
-        ("position_lower", q, robot.limits.q_lower, -1.0),
-        ("position_upper", q, robot.limits.q_upper, 1.0),
-        ("velocity", qd, robot.limits.velocity, 0.0),
-        ("effort", tau, robot.limits.effort, 0.0),
-    ]
-    act = robot.actuated
-    for kind, data, lim, side in checks:
-        if data is None:
-            continue
-        for j, name in enumerate(robot.joint_names):
-            if not np.isfinite(lim[j]) or (kind == "effort" and not act[j]):
-                continue
-            if side == 0.0:
-                excess = np.abs(data[:, j]) - lim[j]
-            else:
-                excess = side * (data[:, j] - lim[j])
-            bad = excess > 1e-9 * max(1.0, abs(lim[j]))
-            if not bad.any():
-                continue
-            ib = np.flatnonzero(bad)
-            iw = int(np.argmax(excess))
-            out.append(
-                {
-                    "joint": name,
-                    "kind": kind,
-                    "limit": float(lim[j]),
-                    "t_first": float(t[ib[0]]),
-                    "t_last": float(t[ib[-1]]),
-                    "t_worst": float(t[iw]),
-                    "worst": float(data[iw, j]),
-                    "excess": float(excess[iw]),
-                    "n_samples": int(ib.size),
-                }
-            )
-    return out
+    """The robot's limits checked on the samples (:func:`ocp.limit_checks.violations`):
+    one JSON-ready record per (kind, joint), kind ``position_lower``, ``position_upper``,
+    ``effort`` (|τ|, actuated joints) or ``velocity`` (|q̇|)."""
+    found = violations(robot.limits, t, q=q, qd=qd, tau=tau, actuated=robot.actuated)
+    return [v.as_dict() for v in found]
 
 
 def tracking_report(t, error: np.ndarray, joint_names) -> dict:
@@ -779,22 +742,21 @@ def simulate(
     except NonFiniteResult as e:
         raise _diverged(method, t, Xs, e.sample, n, "the acceleration became non-finite") from None
 
-    meta = {
-        "source": "simulate",
-        "model": dyn.name,
-        "model_digest": robot.digest(),
-        "method": method,
-        "rtol": rtol if method in ("cvodes", "idas") else None,
-        "atol": atol if method in ("cvodes", "idas") else None,
-        "max_step": max_step,
-        "n_steps": int(M - 1),
-        "compiled": meta_compiled,
-        "torque": "controller" if st.controller is not None else st.kind,
-        "hold": hold if st.kind == "trajectory" else None,
-        "controller": st.controller.describe() if st.controller is not None else None,
-        "p": pv.tolist(),
-        "parameter_names": list(dyn.parameter_names),
-    }
+    meta = provenance(
+        "simulate",
+        robot,
+        method=method,
+        rtol=rtol if method in ("cvodes", "idas") else None,
+        atol=atol if method in ("cvodes", "idas") else None,
+        max_step=max_step,
+        n_steps=int(M - 1),
+        compiled=meta_compiled,
+        torque="controller" if st.controller is not None else st.kind,
+        hold=hold if st.kind == "trajectory" else None,
+        controller=st.controller.describe() if st.controller is not None else None,
+        p=pv.tolist(),
+        parameter_names=list(dyn.parameter_names),
+    )
     if not robot.actuated.all():
         meta["passive_torque_dropped"] = float(
             np.abs(tau_raw[:, ~robot.actuated.astype(bool)]).max()

@@ -121,8 +121,8 @@ def write_c_header(
         "",
     ]
     body = [
-        _array("double", f"{name}_effort_limit", f"[{up}_DOF]", table.effort_limit, ""),
-        _array("double", f"{name}_velocity_limit", f"[{up}_DOF]", table.velocity_limit, ""),
+        _array("double", f"{name}_effort_limit", f"[{up}_DOF]", table.limits.effort, ""),
+        _array("double", f"{name}_velocity_limit", f"[{up}_DOF]", table.limits.velocity, ""),
         "/* time [s] */",
         _array(dtype, f"{name}_t", f"[{up}_N_SAMPLES]", tr.t, suffix),
     ]

@@ -37,10 +37,12 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from models.description import Limits
 from models.dynamics import Dynamics
 from models.validation import positive
-from ocp.references.ruckig_profiles import RuckigProfiles, model_digest, package_version, stretched
-from ocp.trajectory import Trajectory, certify_finite, freeze
+from ocp.limit_checks import violations
+from ocp.references.ruckig_profiles import RuckigProfiles, stretched
+from ocp.trajectory import Trajectory, certify_finite, freeze, provenance
 
 TERMS = ("tau_inertial", "tau_coriolis", "tau_gravity", "tau_friction", "tau_armature")
 UNITS = {"power": "W"}
@@ -161,16 +163,6 @@ class TableInterpolant:
         return {**vals, "tau": tau, **dict(zip(TERMS, terms)), "power": power}
 
 
-def _limit_list(a: np.ndarray) -> list:
-    return [None if not np.isfinite(x) else float(x) for x in a]
-
-
-def _limit_array(v, n: int) -> np.ndarray:
-    if v is None:
-        return np.full(n, np.inf)
-    return np.array([np.inf if x is None else float(x) for x in v], dtype=float)
-
-
 def feedforward(
     dyn: Dynamics,
     traj: Trajectory,
@@ -237,21 +229,17 @@ def feedforward(
     extra["power"] = power
     meta = {
         **traj.meta,
-        "source": "feedforward",
-        "reference_source": traj.meta.get("source", ""),
-        "model": robot.name,
-        "model_digest": model_digest(robot),
-        "rate": rate,
-        "package_version": package_version(),
-        "limits": {
-            "effort": _limit_list(robot.limits.effort),
-            "velocity": _limit_list(robot.limits.velocity),
-            "reference": traj.meta.get("limits"),
-        },
-        "actuated": robot.actuated.tolist(),
-        "units": UNITS,
+        **provenance(
+            "feedforward",
+            robot,
+            reference_source=traj.meta.get("source", ""),
+            rate=rate,
+            limits=robot.limits.as_dict(),
+            reference_limits=traj.meta.get("limits"),
+            actuated=robot.actuated.tolist(),
+            units=UNITS,
+        ),
     }
-    meta.pop("reference", None)  # the ruckig recipe stays with the reference
     if dyn.n_p:
         meta["parameters"] = dict(zip(dyn.parameter_names, pv.tolist()))
     interp = traj.interpolation
@@ -282,9 +270,8 @@ def feedforward(
 # ---------------------------------------------------------------------------- verdicts
 @dataclass(frozen=True)
 class JointVerdict:
-    """Limit verdict of one joint. ``violations``: dicts with kind ("effort", "velocity" or
-    "passive"), limit, worst (signed value), excess (|worst| − limit), excess_ratio
-    (excess / limit), t_first, t_last, t_worst [s] and n_samples."""
+    """Limit verdict of one joint. ``violations``: :class:`ocp.limit_checks.Violation`
+    records of kind "effort", "velocity" or "passive"."""
 
     joint: str
     ok: bool
@@ -302,15 +289,15 @@ class JointVerdict:
             )
         parts = []
         for v in self.violations:
-            if v["kind"] == "passive":
+            if v.kind == "passive":
                 parts.append(
-                    f"passive joint needs |τ| up to {abs(v['worst']):.4g} at t = {v['t_worst']:.4g} s"
+                    f"passive joint needs |τ| up to {abs(v.worst):.4g} at t = {v.t_worst:.4g} s"
                 )
                 continue
             parts.append(
-                f"{v['kind']} limit {v['limit']:.4g} exceeded by {v['excess']:.4g} "
-                f"({100 * v['excess_ratio']:.2f} %) at t = {v['t_worst']:.4g} s "
-                f"(beyond it from {v['t_first']:.4g} to {v['t_last']:.4g} s, {v['n_samples']} samples)"
+                f"{v.kind} limit {v.limit:.4g} exceeded by {v.excess:.4g} "
+                f"({100 * v.excess_ratio:.2f} %) at t = {v.t_worst:.4g} s "
+                f"(beyond it from {v.t_first:.4g} to {v.t_last:.4g} s, {v.n_samples} samples)"
             )
         return f"{self.joint}: " + "; ".join(parts)
 
@@ -324,7 +311,7 @@ class LimitCheck:
 
     @property
     def violations(self) -> list[dict]:
-        return [{"joint": j.joint, **v} for j in self.joints for v in j.violations]
+        return [v.as_dict() for j in self.joints for v in j.violations]
 
     def __bool__(self) -> bool:
         return self.ok
@@ -366,33 +353,6 @@ class TimeStretch:
         return iter((self.reference, self.table))
 
 
-def _violations(kind, data, limit, t):
-    out = {}
-    for j in range(data.shape[1]):
-        if not np.isfinite(limit[j]):
-            continue
-        excess = np.abs(data[:, j]) - limit[j]
-        bad = excess > 1e-9 * max(1.0, limit[j])
-        if not bad.any():
-            continue
-        ib = np.flatnonzero(bad)
-        iw = int(np.argmax(excess))
-        out.setdefault(j, []).append(
-            {
-                "kind": kind,
-                "limit": float(limit[j]),
-                "worst": float(data[iw, j]),
-                "excess": float(excess[iw]),
-                "excess_ratio": float(excess[iw] / limit[j]) if limit[j] > 0 else np.inf,
-                "t_first": float(t[ib[0]]),
-                "t_last": float(t[ib[-1]]),
-                "t_worst": float(t[iw]),
-                "n_samples": int(ib.size),
-            }
-        )
-    return out
-
-
 # ---------------------------------------------------------------------------- the table
 class TorqueTable:
     """A feedforward torque table: one :class:`Trajectory` (``table.trajectory``) with q, q̇,
@@ -425,9 +385,9 @@ class TorqueTable:
         self.reference = reference
         self.compile = compile
         n = trajectory.n_dof
-        lim = trajectory.meta.get("limits", {}) or {}
-        self.effort_limit = _limit_array(lim.get("effort"), n)
-        self.velocity_limit = _limit_array(lim.get("velocity"), n)
+        lim = trajectory.meta.get("limits")
+        #: The :class:`models.Limits` the table is judged against.
+        self.limits = Limits.from_dict(trajectory.joint_names, lim if isinstance(lim, dict) else {})
         self.actuated = np.array(trajectory.meta.get("actuated", [True] * n), dtype=bool)
         self._peaks = None
 
@@ -490,13 +450,15 @@ class TorqueTable:
         pk = self.peaks
         with np.errstate(invalid="ignore", divide="ignore"):
             return {
-                "effort": self.effort_limit - pk["torque"],
+                "effort": self.limits.effort - pk["torque"],
                 "effort_ratio": np.where(
-                    np.isfinite(self.effort_limit), 1 - pk["torque"] / self.effort_limit, 1.0
+                    np.isfinite(self.limits.effort), 1 - pk["torque"] / self.limits.effort, 1.0
                 ),
-                "velocity": self.velocity_limit - pk["velocity"],
+                "velocity": self.limits.velocity - pk["velocity"],
                 "velocity_ratio": np.where(
-                    np.isfinite(self.velocity_limit), 1 - pk["velocity"] / self.velocity_limit, 1.0
+                    np.isfinite(self.limits.velocity),
+                    1 - pk["velocity"] / self.limits.velocity,
+                    1.0,
                 ),
             }
 
@@ -505,23 +467,21 @@ class TorqueTable:
         that would need torque) is exceeded, by how much and when."""
         tr = self.trajectory
         names = self.joint_names
-        eff = np.where(self.actuated, self.effort_limit, np.inf)
-        found = _violations("effort", tr.tau, eff, tr.t)
-        for j, vs in _violations("velocity", tr.qd, self.velocity_limit, tr.t).items():
-            found.setdefault(j, []).extend(vs)
-        passive = np.where(~self.actuated, 1e-9 * max(1.0, float(np.abs(tr.tau).max())), np.inf)
-        for j, vs in _violations("passive", tr.tau, passive, tr.t).items():
-            found.setdefault(j, []).extend(vs)
+        found: dict[str, list] = {}
+        for v in violations(
+            self.limits, tr.t, qd=tr.qd, tau=tr.tau, actuated=self.actuated, passive=True
+        ):
+            found.setdefault(v.joint, []).append(v)
         pk = self.peaks
         joints = tuple(
             JointVerdict(
                 joint=name,
-                ok=j not in found,
+                ok=name not in found,
                 peak_torque=float(pk["torque"][j]),
-                effort_limit=float(self.effort_limit[j]),
+                effort_limit=float(self.limits.effort[j]),
                 peak_velocity=float(pk["velocity"][j]),
-                velocity_limit=float(self.velocity_limit[j]),
-                violations=tuple(found.get(j, ())),
+                velocity_limit=float(self.limits.velocity[j]),
+                violations=tuple(found.get(name, ())),
             )
             for j, name in enumerate(names)
         )
@@ -532,8 +492,8 @@ class TorqueTable:
         pk = self.peaks
         best = {"ratio": -np.inf}
         for kind, peak, lim in (
-            ("effort", pk["torque"], np.where(self.actuated, self.effort_limit, np.inf)),
-            ("velocity", pk["velocity"], self.velocity_limit),
+            ("effort", pk["torque"], np.where(self.actuated, self.limits.effort, np.inf)),
+            ("velocity", pk["velocity"], self.limits.velocity),
         ):
             with np.errstate(divide="ignore", invalid="ignore"):
                 r = np.where(np.isfinite(lim), peak / lim, -np.inf)
@@ -565,7 +525,7 @@ class TorqueTable:
     def gravity_check(self, effort: np.ndarray | None = None) -> dict | None:
         """Where gravity alone needs more than the effort limit (the worst sample), else None."""
         tr = self.trajectory
-        lim = np.where(self.actuated, self.effort_limit if effort is None else effort, np.inf)
+        lim = np.where(self.actuated, self.limits.effort if effort is None else effort, np.inf)
         over = np.abs(tr.extra["tau_gravity"]) - lim
         if not np.any(over > 0):
             return None
@@ -577,7 +537,7 @@ class TorqueTable:
             "t_first": float(tr.t[bad[0]]),
             "t_last": float(tr.t[bad[-1]]),
             "gravity_torque": float(tr.extra["tau_gravity"][i, j]),
-            "limit": float(self.effort_limit[j]),
+            "limit": float(self.limits.effort[j]),
             "q": tr.q[i].tolist(),
         }
 
@@ -609,12 +569,12 @@ class TorqueTable:
             t = np.union1d(tr.t, switches())
             tr = tr.sample(t[(t >= tr.t[0]) & (t <= tr.t[-1])])
         u_star = u_max
-        vel_lim = self.velocity_limit * (1 - margin)
+        vel_lim = self.limits.velocity * (1 - margin)
         peak_v = np.abs(tr.qd).max(axis=0)
         with np.errstate(divide="ignore"):
             uv = np.where(peak_v > 0, vel_lim / peak_v, np.inf)
         u_star = min(u_star, float(uv.min()))
-        L = np.where(self.actuated, self.effort_limit, np.inf) * (1 - margin)
+        L = np.where(self.actuated, self.limits.effort, np.inf) * (1 - margin)
         G = tr.extra["tau_gravity"]
         if np.any(np.abs(G) >= L):
             return np.inf
@@ -671,7 +631,7 @@ class TorqueTable:
 
     def _remade(self, k: float):
         ref = self.reference if self.reference is not None else self.trajectory
-        if isinstance(ref.meta.get("reference"), dict):
+        if isinstance(ref.interpolation, RuckigProfiles) and ref.interpolation.recipe:
             new = stretched(ref, k, robot=self.dyn.robot, rate=self.rate)
         else:  # not a ruckig reference: scale time itself, then resample at the same rate
             jerk = ref.extra.get("jerk")
@@ -746,7 +706,7 @@ class TorqueTable:
             )
         k = self.stretch_factor(margin=margin)
         if not np.isfinite(k):
-            g = self.gravity_check(self.effort_limit * (1 - margin))
+            g = self.gravity_check(self.limits.effort * (1 - margin))
             return TimeStretch(
                 "gravity_infeasible",
                 np.inf,

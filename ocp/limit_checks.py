@@ -1,0 +1,136 @@
+"""The one check of sampled motion against a :class:`models.Limits`, with one record type.
+
+Simulation reports, torque tables and (through them) experiments all find violations
+here. A sample violates a bound when it is beyond it by more than ``1e-9 · max(1, |bound|)``
+(float noise is not a violation).
+
+Examples
+--------
+>>> from ocp.limit_checks import violations
+>>> found = violations(robot.limits, traj.t, q=traj.q, qd=traj.qd, tau=traj.tau)
+>>> [(v.joint, v.kind, v.excess) for v in found]
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from models.description import Limits
+
+__all__ = ["KINDS", "Violation", "violations"]
+
+#: Kinds of violation, in the order they are reported: the quantity and its bound.
+KINDS = {
+    "position_lower": "q below q_lower",
+    "position_upper": "q above q_upper",
+    "effort": "|τ| above effort (actuated joints)",
+    "velocity": "|q̇| above velocity",
+    "acceleration": "|q̈| above acceleration",
+    "jerk": "|d³q/dt³| above jerk",
+    "passive": "a passive joint that would need torque",
+}
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The samples of one joint beyond one bound.
+
+    ``kind`` is a key of :data:`KINDS`; ``limit`` the bound [SI]; ``worst`` the (signed)
+    value at the worst sample; ``excess`` how far beyond the bound it is there (> 0) and
+    ``excess_ratio`` = excess / |limit| (inf for a zero bound); ``t_first``, ``t_last`` and
+    ``t_worst`` [s] the first, last and worst offending sample times; ``n_samples`` how many
+    samples offend.
+    """
+
+    joint: str
+    kind: str
+    limit: float
+    worst: float
+    excess: float
+    excess_ratio: float
+    t_first: float
+    t_last: float
+    t_worst: float
+    n_samples: int
+
+    def as_dict(self) -> dict:
+        """The record as a JSON-ready dict."""
+        return asdict(self)
+
+
+def _scan(kind: str, data: np.ndarray, bound: np.ndarray, side: float, t, names) -> list:
+    """Violations of one kind: side 0 checks |data| <= bound, ±1 checks side·data <= side·bound."""
+    out = []
+    for j in np.flatnonzero(np.isfinite(bound)):
+        b = bound[j]
+        excess = np.abs(data[:, j]) - b if side == 0.0 else side * (data[:, j] - b)
+        bad = excess > 1e-9 * max(1.0, abs(b))
+        if not bad.any():
+            continue
+        ib = np.flatnonzero(bad)
+        iw = int(np.argmax(excess))
+        e = float(excess[iw])
+        out.append(
+            Violation(
+                joint=names[j],
+                kind=kind,
+                limit=float(b),
+                worst=float(data[iw, j]),
+                excess=e,
+                excess_ratio=e / abs(b) if b != 0 else float("inf"),
+                t_first=float(t[ib[0]]),
+                t_last=float(t[ib[-1]]),
+                t_worst=float(t[iw]),
+                n_samples=int(ib.size),
+            )
+        )
+    return out
+
+
+def violations(
+    limits: Limits,
+    t: np.ndarray,
+    *,
+    q: np.ndarray | None = None,
+    qd: np.ndarray | None = None,
+    qdd: np.ndarray | None = None,
+    jerk: np.ndarray | None = None,
+    tau: np.ndarray | None = None,
+    actuated: np.ndarray | None = None,
+    passive: bool = False,
+) -> list[Violation]:
+    """Every bound of ``limits`` that the samples break, one :class:`Violation` per
+    (kind, joint), in the order of :data:`KINDS` and then of the joints.
+
+    Parameters
+    ----------
+    limits : the bounds (n joints).
+    t : (N,) sample times [s].
+    q, qd, qdd, jerk, tau : (N, n) samples [SI]; a quantity left None is not checked.
+    actuated : (n,) bool; effort bounds apply to actuated joints only (default: all).
+    passive : also report passive joints (``~actuated``) whose τ is not zero (beyond
+        ``1e-9 · max(1, max |τ|)``), as kind ``"passive"``.
+    """
+    if not isinstance(limits, Limits):
+        raise TypeError(f"violations: limits must be a models.Limits, got {type(limits).__name__}")
+    names = limits.joint_names
+    n = limits.n_dof
+    act = np.ones(n, dtype=bool) if actuated is None else np.asarray(actuated, dtype=bool)
+    checks = [
+        ("position_lower", q, limits.q_lower, -1.0),
+        ("position_upper", q, limits.q_upper, 1.0),
+        ("effort", tau, np.where(act, limits.effort, np.inf), 0.0),
+        ("velocity", qd, limits.velocity, 0.0),
+        ("acceleration", qdd, limits.acceleration, 0.0),
+        ("jerk", jerk, limits.jerk, 0.0),
+    ]
+    if passive and tau is not None and not act.all():
+        floor = 1e-9 * max(1.0, float(np.abs(tau).max()))
+        checks.append(("passive", tau, np.where(act, np.inf, floor), 0.0))
+    out: list[Violation] = []
+    for kind, data, bound, side in checks:
+        if data is not None:
+            out += _scan(kind, np.asarray(data, dtype=float), bound, side, t, names)
+    return out
