@@ -22,8 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Robot
-from models.lagrange import check_parameter
-from models.validation import first_nonfinite
+from models.validation import check_parameter, first_nonfinite
 
 # Output layout of each Function for the numpy front: "vector" (n,), "matrix" (r, c),
 # "scalar" or "frames" (4, 4*k) -> (k, 4, 4).

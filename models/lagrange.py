@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
 
 import casadi as cs
 import numpy as np
 
 from models.description import Robot
+from models.dynamics import Dynamics
 from models.kinematics import (
     LinkState,
     _cross_const,
@@ -46,10 +46,7 @@ from models.kinematics import (
     link_kinetic_energy,
     world_frames,
 )
-from models.validation import positive
-
-if TYPE_CHECKING:
-    from models.dynamics import Dynamics
+from models.validation import PARAMETERS, check_parameter, positive
 
 
 class LazyMap(Mapping):
@@ -77,31 +74,6 @@ class LazyMap(Mapping):
 
     def __len__(self):
         return sum(1 for _ in self)
-
-
-#: Model parameters that ``derive`` can keep symbolic (name -> meaning).
-PARAMETERS = {
-    "payload_mass": "mass [kg] of a point payload at the tool frame origin",
-}
-#: Smallest physical value of each parameter (checked for defaults and for every value
-#: passed to a numeric call, see :meth:`models.Dynamics.parameter_vector`).
-PARAMETER_MINIMUM = {"payload_mass": 0.0}
-
-
-def check_parameter(field: str, name: str, value: Any) -> float:
-    """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
-    if isinstance(value, (str, bytes, bool)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{field} must be finite, got {v}")
-    lo = PARAMETER_MINIMUM.get(name)
-    if lo is not None and v < lo:
-        raise ValueError(f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}")
-    return v
 
 
 def _cholesky_solve(M: cs.SX, b: cs.SX) -> cs.SX:
@@ -309,14 +281,12 @@ def derive(
     fewer instructions) uses the Lagrangian K(q, q̇, v₀) of the arm on a base accelerating
     at −g (the equivalence principle, see the module docstring).
 
-    ``parameters`` keeps model parameters symbolic (see :data:`PARAMETERS`), mapping each
+    ``parameters`` keeps model parameters symbolic (see :data:`models.validation.PARAMETERS`), mapping each
     name to its default value, e.g. ``{"payload_mass": 0.0}``. Every Function then takes the
     parameter vector ``p`` as its last input.
 
     Returns a :class:`models.Dynamics`.
     """
-    from models.dynamics import Dynamics
-
     if not isinstance(robot, Robot):
         raise ValueError(f"derive: robot must be a models.Robot, got {type(robot).__name__}")
     if parameters is not None and not isinstance(parameters, Mapping):
@@ -412,10 +382,7 @@ def derive(
 
 
 __all__ = [
-    "PARAMETERS",
-    "PARAMETER_MINIMUM",
     "LazyMap",
-    "check_parameter",
     "derive",
     "energies",
     "euler_lagrange",

@@ -105,3 +105,28 @@ def within_limits(
             raise ValueError(
                 f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]"
             )
+
+
+#: Model parameters that ``derive`` can keep symbolic (name -> meaning).
+PARAMETERS = {
+    "payload_mass": "mass [kg] of a point payload at the tool frame origin",
+}
+#: Smallest physical value of each parameter (checked for defaults and for every value
+#: passed to a numeric call, see :meth:`models.Dynamics.parameter_vector`).
+PARAMETER_MINIMUM = {"payload_mass": 0.0}
+
+
+def check_parameter(field: str, name: str, value: Any) -> float:
+    """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
+    if isinstance(value, (str, bytes, bool)):
+        raise ValueError(f"{field} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field} must be a number, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{field} must be finite, got {v}")
+    lo = PARAMETER_MINIMUM.get(name)
+    if lo is not None and v < lo:
+        raise ValueError(f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}")
+    return v
