@@ -18,8 +18,8 @@ from models.lagrange import derive
 
 _LAZY = {
     "from_urdf": "models.urdf",
-    "equations": "models.equations",
-    "Equations": "models.equations",
+    "equations": "models.closed_form",
+    "Equations": "models.closed_form",
 }
 
 

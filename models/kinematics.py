@@ -25,7 +25,7 @@ from models.spatial import axis_angle, rpy_to_matrix
 def _is(r, value: float) -> bool:
     """True if ``r`` is exactly the number ``value``.
 
-    Description fields are numbers, except when :mod:`models.equations` keeps physical
+    Description fields are numbers, except when :mod:`models.closed_form` keeps physical
     parameters symbolic: then an entry may be an SX scalar, which is never "known" to be
     0 or 1 unless it is a numeric constant.
     """

@@ -162,7 +162,7 @@ def energies(robot: Robot, q, qd, *, payload_mass=None) -> tuple[cs.SX, cs.SX]:
 
     Sums the links, an optional point payload of mass ``payload_mass`` (number or SX) at
     the tool frame origin, and the armature's rotor energy ½·I_a·q̇². ``robot`` may be a
-    description whose physical fields hold SX entries (see :mod:`models.equations`).
+    description whose physical fields hold SX entries (see :mod:`models.symbolic_parameters`).
     """
     states = body_velocities(robot, q, qd)
     K = 0

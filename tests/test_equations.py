@@ -1,4 +1,4 @@
-"""Closed-form equations of motion (models.equations) against the lecture and the numbers."""
+"""Closed-form equations of motion (models.closed_form) against the lecture and the numbers."""
 
 import re
 
@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 
 import models
-from models.equations import default_symbols, main
+from models.closed_form import default_symbols, main
 
 # The README's example: the lecture's planar 2R arm with symbolic m1, m2, L1, L2, g.
 PLANAR_2R_TEXT = """\

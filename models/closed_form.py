@@ -27,11 +27,8 @@ numeric; so do axes and origin_rpy.
 
 from __future__ import annotations
 
-import math
 import re
-import sys
 import time
-import types
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -43,6 +40,12 @@ from models.description import Robot
 from models.eom_printing import LatexStyle, Layout, TextStyle, to_sympy
 from models.lagrange import energies, joint_friction, motion_expressions
 from models.sx_to_sympy import UnsupportedOperation, walk
+from models.symbolic_parameters import (
+    default_symbols,
+    joint_symbols,
+    normalise_symbols,
+    symbolic_chain,
+)
 from models.trig_poly import TooLarge, TrigPolyAlgebra
 
 #: Largest chain considered at all.
@@ -77,275 +80,6 @@ _POLY_OPS = {
     cs.OP_TWICE,
     cs.OP_SQ,
 }
-_UNITS = {"mass": "kg", "com": "m", "origin_xyz": "m", "inertia": "kg·m²", "gravity": "m/s²"}
-
-
-# ---------------------------------------------------------------------- symbol mapping
-@dataclass(frozen=True)
-class _Ref:
-    kind: str  # "link", "joint" or "gravity"
-    index: int | None  # link/joint index
-    field: str  # mass, com, inertia, origin_xyz, gravity
-    entry: tuple[int, ...]  # () for scalars / gravity magnitude
-
-    def key(self):
-        if self.field == "inertia":
-            return (self.kind, self.index, self.field, tuple(sorted(self.entry)))
-        return (self.kind, self.index, self.field, self.entry)
-
-
-_REF = re.compile(
-    r"^(?:(?P<grav>gravity)|(?P<name>[^.\[\]]+)\.(?P<field>mass|com|inertia|origin_xyz))"
-    r"(?P<idx>(?:\[\s*\d\s*\])*|\[\s*\d\s*,\s*\d\s*\])$"
-)
-
-
-def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
-    where = f"equations: symbols['{sym}']"
-    if not isinstance(text, str):
-        raise ValueError(f"{where}: a field must be a string like 'link1.mass', got {text!r}")
-    m = _REF.match(text.strip())
-    if m is None:
-        raise ValueError(
-            f"{where}: cannot read field {text!r} (expected '<link>.mass', '<link>.com[i]', "
-            "'<link>.inertia[i,j]', '<joint>.origin_xyz[i]', 'gravity' or 'gravity[i]')"
-        )
-    idx = tuple(int(v) for v in re.findall(r"\d", m.group("idx")))
-    if any(i > 2 for i in idx):
-        raise ValueError(f"{where}: index out of range in {text!r} (indices are 0, 1, 2)")
-    if m.group("grav"):
-        if len(idx) > 1:
-            raise ValueError(f"{where}: 'gravity' takes at most one index, got {text!r}")
-        if not idx and not np.any(robot.gravity):
-            raise ValueError(
-                f"{where}: gravity is zero, so its magnitude cannot be a symbol"
-                " (use 'gravity[i]' for a component)"
-            )
-        return _Ref("gravity", None, "gravity", idx)
-    name, fld = m.group("name"), m.group("field")
-    need = {"mass": 0, "com": 1, "origin_xyz": 1, "inertia": 2}[fld]
-    if len(idx) != need:
-        raise ValueError(f"{where}: field {fld} needs {need} index(es), got {text!r}")
-    if fld == "origin_xyz":
-        names = robot.joint_names
-        if name not in names:
-            raise ValueError(f"{where}: unknown joint '{name}' in {text!r} (joints: {names})")
-        return _Ref("joint", names.index(name), fld, idx)
-    names = [lk.name for lk in robot.links]
-    if name not in names:
-        raise ValueError(f"{where}: unknown link '{name}' in {text!r} (links: {names})")
-    return _Ref("link", names.index(name), fld, idx)
-
-
-def _field_value(robot: Robot, ref: _Ref) -> float:
-    if ref.kind == "gravity":
-        return (
-            float(np.linalg.norm(robot.gravity)) if not ref.entry else robot.gravity[ref.entry[0]]
-        )
-    if ref.kind == "joint":
-        return float(robot.joints[ref.index].origin_xyz[ref.entry[0]])
-    link = robot.links[ref.index]
-    if ref.field == "mass":
-        return float(link.mass)
-    return float(getattr(link, ref.field)[ref.entry])
-
-
-def default_symbols(robot: Robot) -> dict[str, list[tuple[str, float]]]:
-    """The default symbolic parameters of ``robot``.
-
-    * ``m{k}``: the mass of link k (if nonzero);
-    * ``L{k}``: the length of link k, when the offset to the next joint (or to the tool,
-      for the last link) lies along one axis; the joint origin and any centre-of-mass
-      component at ±L or ±L/2 along that axis are tied to it;
-    * ``Ixx{k}``, ``Iyy{k}``, ``Izz{k}``, ``Ixy{k}``, ...: nonzero inertia entries;
-    * ``g``: the magnitude of gravity (if nonzero).
-
-    For ``planar_2r`` that is m1, m2, L1, L2 and g, the lecture's symbols.
-    """
-    if not isinstance(robot, Robot):
-        raise ValueError(
-            f"default_symbols: robot must be a models.Robot, got {type(robot).__name__}"
-        )
-    spec: dict[str, list[tuple[str, float]]] = {}
-    n = robot.n_dof
-    for k, link in enumerate(robot.links, 1):
-        if link.mass > 0:
-            spec[f"m{k}"] = [(f"{link.name}.mass", 1.0)]
-    for k, link in enumerate(robot.links, 1):
-        offset = robot.joints[k].origin_xyz if k < n else robot.tool_xyz
-        nz = np.flatnonzero(offset)
-        if len(nz) != 1:
-            continue
-        a = int(nz[0])
-        length = abs(float(offset[a]))
-        refs = []
-        if k < n:
-            refs.append((f"{robot.joints[k].name}.origin_xyz[{a}]", float(np.sign(offset[a]))))
-        c = float(link.com[a])
-        for ratio in (1.0, -1.0, 0.5, -0.5):
-            if c != 0.0 and abs(c - ratio * length) <= 1e-12 * length:
-                refs.append((f"{link.name}.com[{a}]", ratio))
-                break
-        if refs:
-            spec[f"L{k}"] = refs
-    axes = "xyz"
-    for k, link in enumerate(robot.links, 1):
-        for i in range(3):
-            for j in range(i, 3):
-                if link.inertia[i, j] != 0.0:
-                    spec[f"I{axes[i]}{axes[j]}{k}"] = [(f"{link.name}.inertia[{i},{j}]", 1.0)]
-    if np.any(robot.gravity):
-        spec["g"] = [("gravity", 1.0)]
-    return spec
-
-
-def _normalise(robot: Robot, symbols) -> list[tuple[str, list[tuple[_Ref, float]]]]:
-    if symbols is None:
-        symbols = default_symbols(robot)
-    if not isinstance(symbols, Mapping):
-        raise ValueError(f"equations: symbols must be a dict name -> field(s), got {symbols!r}")
-    out = []
-    reserved = {str(s) for syms in _joint_symbols(robot) for s in syms}
-    for name, spec in symbols.items():
-        if not isinstance(name, str) or not name.isidentifier():
-            raise ValueError(f"equations: symbol name {name!r} must be a Python identifier")
-        if name in reserved:
-            raise ValueError(f"equations: symbol name {name!r} is taken by a joint variable")
-        items = spec if isinstance(spec, list) else [spec]
-        if not items:
-            raise ValueError(f"equations: symbols['{name}'] lists no field")
-        refs = []
-        for it in items:
-            if isinstance(it, tuple):
-                if len(it) != 2:
-                    raise ValueError(
-                        f"equations: symbols['{name}']: expected (field, factor), got {it!r}"
-                    )
-                text, factor = it
-                try:
-                    factor = float(factor)
-                except (TypeError, ValueError):
-                    raise ValueError(
-                        f"equations: symbols['{name}']: factor must be a number, got {factor!r}"
-                    ) from None
-                if not (math.isfinite(factor) and factor != 0):
-                    raise ValueError(
-                        f"equations: symbols['{name}']: factor must be finite and nonzero, got {factor}"
-                    )
-            else:
-                text, factor = it, 1.0
-            refs.append((_parse_ref(robot, name, text), factor))
-        out.append((name, refs))
-    seen: dict = {}
-    for name, refs in out:
-        for ref, _ in refs:
-            check = mark = [ref.key()]
-            if ref.kind == "gravity":  # the magnitude overlaps every component
-                every = [("gravity", None, "gravity", e) for e in ((), (0,), (1,), (2,))]
-                check, mark = (every, every) if not ref.entry else ([ref.key(), every[0]], mark)
-            for key in check:
-                if key in seen and seen[key] != name:
-                    raise ValueError(
-                        f"equations: field {ref.field}{list(ref.entry) or ''} is given to "
-                        f"both '{seen[key]}' and '{name}'"
-                    )
-            for key in mark:
-                seen[key] = name
-    return out
-
-
-# ---------------------------------------------------------------------- symbolic chain
-@dataclass
-class _SymJoint:
-    name: str
-    type: str
-    axis: np.ndarray
-    origin_xyz: np.ndarray
-    origin_rpy: np.ndarray
-    armature: float
-
-
-@dataclass
-class _SymLink:
-    name: str
-    mass: object
-    com: np.ndarray
-    inertia: np.ndarray
-
-
-@dataclass
-class _SymChain:
-    """A Robot-like description whose chosen physical fields are SX symbols."""
-
-    joints: list
-    links: list
-    gravity: np.ndarray
-    tool_xyz: np.ndarray
-
-
-def _symbolic_chain(robot: Robot, mapping, p: cs.SX):
-    joints = [
-        _SymJoint(
-            j.name, j.type, j.axis, np.array(j.origin_xyz, dtype=object), j.origin_rpy, j.armature
-        )
-        for j in robot.joints
-    ]
-    links = [
-        _SymLink(
-            lk.name,
-            float(lk.mass),
-            np.array(lk.com, dtype=object),
-            np.array(lk.inertia, dtype=object),
-        )
-        for lk in robot.links
-    ]
-    gravity = np.array(robot.gravity, dtype=object)
-    values, units = {}, {}
-    for i, (name, refs) in enumerate(mapping):
-        sym = p[i]
-        vals = [_field_value(robot, ref) / factor for ref, factor in refs]
-        v = vals[0]
-        for (ref, _), w in zip(refs, vals):
-            if abs(w - v) > 1e-9 * max(1.0, abs(v)):
-                raise ValueError(
-                    f"equations: symbols['{name}'] ties fields whose values disagree "
-                    f"({v:.12g} from the first, {w:.12g} from {ref.field}{list(ref.entry) or ''})"
-                )
-        values[name] = v
-        units[name] = _UNITS[refs[0][0].field]
-        for ref, factor in refs:
-            expr = sym if factor == 1.0 else factor * sym
-            if ref.kind == "gravity":
-                if ref.entry:
-                    gravity[ref.entry[0]] = expr
-                else:
-                    unit = np.asarray(robot.gravity) / np.linalg.norm(robot.gravity)
-                    for c in range(3):
-                        if unit[c] != 0.0:
-                            gravity[c] = expr if unit[c] == 1.0 else unit[c] * expr
-            elif ref.kind == "joint":
-                joints[ref.index].origin_xyz[ref.entry[0]] = expr
-            elif ref.field == "mass":
-                links[ref.index].mass = expr
-            elif ref.field == "com":
-                links[ref.index].com[ref.entry[0]] = expr
-            else:
-                i0, j0 = ref.entry
-                links[ref.index].inertia[i0, j0] = expr
-                links[ref.index].inertia[j0, i0] = expr
-    # untouched fields back to plain float arrays (the derivation's fast paths)
-    for j in joints:
-        if not any(isinstance(v, cs.SX) for v in j.origin_xyz):
-            j.origin_xyz = np.asarray(j.origin_xyz, dtype=float)
-    for lk in links:
-        for attr in ("com", "inertia"):
-            a = getattr(lk, attr)
-            if not any(isinstance(v, cs.SX) for v in a.flat):
-                setattr(lk, attr, np.asarray(a, dtype=float))
-    if not any(isinstance(v, cs.SX) for v in gravity):
-        gravity = np.asarray(gravity, dtype=float)
-    chain = _SymChain(joints, links, gravity, np.asarray(robot.tool_xyz))
-    return chain, values, units
 
 
 # ---------------------------------------------------------------------- result
@@ -514,38 +248,8 @@ class Equations:
 
 
 # ---------------------------------------------------------------------- entry point
-def _joint_symbols(robot: Robot):
-    q, qd, qdd = [], [], []
-    for j, joint in enumerate(robot.joints, 1):
-        b = "d" if joint.type == "prismatic" else "θ"
-        q.append(sp.Symbol(f"{b}{j}", real=True))
-        qd.append(sp.Symbol(f"{b}\u0307{j}", real=True))
-        qdd.append(sp.Symbol(f"{b}\u0308{j}", real=True))
-    return tuple(q), tuple(qd), tuple(qdd)
-
-
-def equations(
-    robot: Robot,
-    *,
-    symbols: Mapping | None = None,
-    coulomb_smoothing: float = 0.01,
-    max_instructions: int = MAX_INSTRUCTIONS,
-    max_work: int = MAX_WORK,
-    max_terms: int = MAX_TERMS,
-) -> Equations:
-    """Closed-form equations of motion of ``robot`` (see the module docstring).
-
-    ``symbols`` chooses the symbolic parameters (default :func:`default_symbols`; ``{}``
-    keeps every number). ``coulomb_smoothing`` is ε of the f_c·tanh(q̇/ε) friction model,
-    as in :func:`models.derive`.
-
-    Size guards, each a ValueError naming the robot, the measured size and the limit:
-    more than :data:`MAX_DOF` joints; more than ``max_instructions`` SX instructions;
-    more than ``max_work`` term products while expanding; more than ``max_terms`` terms in
-    the result. A 3-dof spatial chain takes about a second, a 4-dof planar one a tenth;
-    every further spatial joint multiplies the size (and time) by about ten.
-    """
-    t0 = time.perf_counter()
+def _check_request(robot: Robot, coulomb_smoothing: float) -> None:
+    """The guards that need no derivation: a Robot, ε > 0 and at most :data:`MAX_DOF` joints."""
     if not isinstance(robot, Robot):
         raise ValueError(f"equations: robot must be a models.Robot, got {type(robot).__name__}")
     if not (np.isfinite(coulomb_smoothing) and coulomb_smoothing > 0):
@@ -556,14 +260,12 @@ def equations(
             f"equations: robot '{robot.name}' has {n} dof; closed-form equations are printed for "
             f"at most {MAX_DOF} (in practice ~3-dof spatial or ~4-dof planar chains)"
         )
-    mapping = _normalise(robot, symbols)
-    order = [name for name, _ in mapping]
-    # the gravity magnitude prints first, as in the lecture: g (m1 L1 + m2 L1) C1
-    mapping.sort(key=lambda m: not (m[1][0][0].kind == "gravity" and not m[1][0][0].entry))
-    names = [name for name, _ in mapping]
-    p = cs.SX.sym("p", len(mapping))
-    chain, values, units = _symbolic_chain(robot, mapping, p)
 
+
+def _lagrange_euler_sx(robot: Robot, chain, p: cs.SX, coulomb_smoothing: float, max_instructions):
+    """The CasADi Function (q, q̇, q̈, p) -> :data:`_OUTPUTS` of the symbolic chain and its
+    SX expressions, refused when it has more than ``max_instructions`` instructions."""
+    n = robot.n_dof
     q = cs.SX.sym("q", n)
     qd = cs.SX.sym("qd", n)
     qdd = cs.SX.sym("qdd", n)
@@ -577,16 +279,21 @@ def equations(
             f"{n_instr} SX instructions > max_instructions={max_instructions} (fewer symbolic "
             "parameters, e.g. symbols={}, make it smaller; raise max_instructions to try anyway)"
         )
+    return f, ex
 
-    Q, QD, QDD = _joint_symbols(robot)
-    psyms = tuple(sp.Symbol(name, real=True) for name in names)
-    variables = [*Q, *QD, *QDD, *psyms]
+
+def _expand(robot: Robot, f: cs.Function, variables, n_params: int, max_work: int):
+    """Walk ``f`` in trigonometric-polynomial arithmetic over the SymPy ``variables``
+    (q, q̇, q̈, parameters): the algebra and the per-output nonzero -> polynomial tables."""
+    n = robot.n_dof
+    Q = variables[:n]
     angle_vars = [None if j.type == "prismatic" else k for k, j in enumerate(robot.joints)]
+    n_instr = f.n_instructions()
     n_atoms = sum(1 for k in range(n_instr) if f.instruction_id(k) not in _POLY_OPS)
     alg = TrigPolyAlgebra(Q, variables, angle_vars, n_atoms, budget=max_work)
     inputs = [
         [alg.variable(k + off) for k in range(size)]
-        for off, size in ((0, n), (n, n), (2 * n, n), (3 * n, len(names)))
+        for off, size in ((0, n), (n, n), (2 * n, n), (3 * n, n_params))
     ]
     try:
         outs = walk(f, inputs, alg.ops, alg.constant, where="equations")
@@ -598,6 +305,86 @@ def equations(
         ) from None
     except UnsupportedOperation as e:
         raise ValueError(str(e)) from None
+    return alg, outs
+
+
+def _dense_terms(ex, alg: TrigPolyAlgebra, outs, width: int) -> dict[str, list[dict]]:
+    """Each output as a dense, row-major list of real term tables (one per matrix entry);
+    exponent tuples are trimmed to ``width`` (generators beyond the atoms are unused)."""
+
+    def table(k: int, nz: int):
+        vals = outs[k].get(nz, {})
+        return {(rest[:width], kind, kk): c for (rest, kind, kk), c in alg.real_terms(vals).items()}
+
+    def dense(k: int, name: str):
+        r, c = ex[name].shape
+        cells = [{} for _ in range(r * c)]
+        rows, cols = ex[name].sparsity().get_triplet()
+        for nz, (i, j) in enumerate(zip(rows, cols)):
+            cells[i * c + j] = table(k, nz)
+        return cells
+
+    keys = ("tau", "friction", "M", "C", "g", "kinetic_energy", "potential_energy", "lagrangian")
+    return {key: dense(k, name) for k, (key, name) in enumerate(zip(keys, _OUTPUTS))}
+
+
+def equations(
+    robot: Robot,
+    *,
+    symbols: Mapping | None = None,
+    coulomb_smoothing: float = 0.01,
+    max_instructions: int = MAX_INSTRUCTIONS,
+    max_work: int = MAX_WORK,
+    max_terms: int = MAX_TERMS,
+) -> Equations:
+    """Closed-form equations of motion of ``robot`` (see the module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+        An open chain of at most :data:`MAX_DOF` joints.
+    symbols : mapping, optional
+        Symbol name -> description field(s), the symbolic parameters (default
+        :func:`default_symbols`; ``{}`` keeps every number).
+    coulomb_smoothing : float
+        ε [rad/s or m/s] of the f_c·tanh(q̇/ε) friction model, as in :func:`models.derive`.
+    max_instructions, max_work, max_terms : int
+        Size guards, each a ValueError naming the robot, the measured size and the limit:
+        more than ``max_instructions`` SX instructions; more than ``max_work`` term
+        products while expanding; more than ``max_terms`` terms in the result.
+
+    Returns
+    -------
+    Equations
+        τ (n×1), M (n×n), C (n×n), g (n×1), friction (n×1) as SymPy matrices and the
+        energies, with :meth:`Equations.text` / :meth:`Equations.latex` to print them.
+
+    Notes
+    -----
+    A 3-dof spatial chain takes about a second, a 4-dof planar one a tenth; every further
+    spatial joint multiplies the size (and time) by about ten.
+
+    Examples
+    --------
+    >>> eq = models.equations(models.planar_2r())
+    >>> eq.M.shape, sorted(eq.parameters)
+    ((2, 2), ['L1', 'L2', 'g', 'm1', 'm2'])
+    """
+    t0 = time.perf_counter()
+    _check_request(robot, coulomb_smoothing)
+    n = robot.n_dof
+    mapping = normalise_symbols(robot, symbols)
+    order = [name for name, _ in mapping]
+    # the gravity magnitude prints first, as in the lecture: g (m1 L1 + m2 L1) C1
+    mapping.sort(key=lambda m: not (m[1][0][0].kind == "gravity" and not m[1][0][0].entry))
+    names = [name for name, _ in mapping]
+    p = cs.SX.sym("p", len(mapping))
+    chain, values, units = symbolic_chain(robot, mapping, p)
+    f, ex = _lagrange_euler_sx(robot, chain, p, coulomb_smoothing, max_instructions)
+
+    Q, QD, QDD = joint_symbols(robot)
+    psyms = tuple(sp.Symbol(name, real=True) for name in names)
+    alg, outs = _expand(robot, f, [*Q, *QD, *QDD, *psyms], len(names), max_work)
 
     grav = next(
         (nm for nm, refs in mapping if refs[0][0].kind == "gravity" and not refs[0][0].entry), None
@@ -612,34 +399,7 @@ def equations(
         param_symbols=psyms,
         atoms=tuple(alg.atoms),
     )
-    # generators beyond the atoms actually created are unused: trim exponent tuples
-    width = 3 * n + len(names) + len(alg.atoms)
-
-    def table(k: int, nz: int):
-        vals = outs[k].get(nz, {})
-        return {(rest[:width], kind, kk): c for (rest, kind, kk), c in alg.real_terms(vals).items()}
-
-    shapes = {name: ex[name].shape for name in _OUTPUTS}
-    sparsity = {name: ex[name].sparsity() for name in _OUTPUTS}
-
-    def dense(k: int, name: str):
-        r, c = shapes[name]
-        cells = [{} for _ in range(r * c)]
-        rows, cols = sparsity[name].get_triplet()
-        for nz, (i, j) in enumerate(zip(rows, cols)):
-            cells[i * c + j] = table(k, nz)
-        return cells
-
-    terms = {
-        "tau": dense(0, "inverse_dynamics"),
-        "friction": dense(1, "friction"),
-        "M": dense(2, "mass_matrix"),
-        "C": dense(3, "coriolis"),
-        "g": dense(4, "gravity"),
-        "kinetic_energy": dense(5, "kinetic_energy"),
-        "potential_energy": dense(6, "potential_energy"),
-        "lagrangian": dense(7, "lagrangian"),
-    }
+    terms = _dense_terms(ex, alg, outs, width=3 * n + len(names) + len(alg.atoms))
     n_terms = sum(len(t) for cells in terms.values() for t in cells)
     if n_terms > max_terms:
         raise ValueError(
@@ -674,13 +434,13 @@ def equations(
 
 
 def main(argv=None) -> int:
-    """``python -m models.equations planar_2r [--latex] [--numeric]``: print the equations of
+    """``python -m models.closed_form planar_2r [--latex] [--numeric]``: print the equations of
     a catalogue robot (planar_2r, planar_<n>r, pendulum, cart_pole, slider)."""
     import argparse
 
     from models import catalogue
 
-    ap = argparse.ArgumentParser(prog="python -m models.equations", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m models.closed_form", description=main.__doc__)
     ap.add_argument(
         "robot", help="catalogue name: planar_2r, planar_<n>r, pendulum, cart_pole, slider"
     )
@@ -719,17 +479,6 @@ __all__ = [
     "equations",
 ]
 
-
-class _CallableModule(types.ModuleType):
-    """``models.equations`` names both this module and its main function; once the module is
-    imported, Python binds the package attribute to the module, so the module forwards calls
-    to :func:`equations`."""
-
-    def __call__(self, *args, **kwargs) -> Equations:
-        return equations(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
 
 if __name__ == "__main__":
     raise SystemExit(main())
