@@ -222,59 +222,90 @@ def _friction(j) -> tuple[float, float]:
     return vals[0], vals[1]
 
 
-def from_urdf(
-    path_or_string: str | os.PathLike,
-    *,
-    base: str | None = None,
-    tip: str | None = None,
-    locked: Mapping[str, float] | None = None,
-) -> Robot:
-    """Load the serial chain ``base`` → ``tip`` of a URDF (file path or XML text) as a Robot.
+class _Tree:
+    """The kinematic tree of a URDF model: links, joints, who is whose parent and child, and
+    the joints locked at a value (they then count as fixed)."""
 
-    ``locked`` maps joint names to values [rad or m] at which they are frozen (they then act
-    as fixed joints), e.g. ``{"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}``.
-    The tool frame is the ``tip`` link frame. Raises ValueError (FileNotFoundError for a
-    missing file) naming the offending link or joint.
-    """
-    text, source = _read_source(path_or_string)
-    root_el = _parse_safely(text, source)
-    model = _read_urdf(root_el, source)
-    raw_joints = {el.get("name"): el for el in root_el.findall("joint")}
+    def __init__(self, model, source: str):
+        self.links = {lk.name: lk for lk in model.links}
+        self.joints: dict[str, Any] = {}
+        for j in model.joints:
+            if j.name in self.joints:
+                raise ValueError(f"from_urdf: {source}: duplicate joint name '{j.name}'")
+            for role, lk in (("parent", j.parent), ("child", j.child)):
+                if lk not in self.links:
+                    raise ValueError(
+                        f"from_urdf: joint '{j.name}': {role} link '{lk}' is not defined"
+                    )
+            self.joints[j.name] = j
+        self.parent_joint: dict[str, Any] = {}
+        self.children: dict[str, list] = {name: [] for name in self.links}
+        for j in self.joints.values():
+            if j.child in self.parent_joint:
+                raise ValueError(
+                    f"from_urdf: link '{j.child}' has two parent joints "
+                    f"('{self.parent_joint[j.child].name}' and '{j.name}')"
+                )
+            self.parent_joint[j.child] = j
+            self.children[j.parent].append(j)
+        self.lock_T: dict[str, np.ndarray] = {}
 
-    links = {lk.name: lk for lk in model.links}
-    joints = {}
-    for j in model.joints:
-        if j.name in joints:
-            raise ValueError(f"from_urdf: {source}: duplicate joint name '{j.name}'")
-        for role, lk in (("parent", j.parent), ("child", j.child)):
-            if lk not in links:
-                raise ValueError(f"from_urdf: joint '{j.name}': {role} link '{lk}' is not defined")
-        joints[j.name] = j
-    parent_joint: dict[str, Any] = {}
-    children: dict[str, list] = {name: [] for name in links}
-    for j in joints.values():
-        if j.child in parent_joint:
-            raise ValueError(
-                f"from_urdf: link '{j.child}' has two parent joints "
-                f"('{parent_joint[j.child].name}' and '{j.name}')"
-            )
-        parent_joint[j.child] = j
-        children[j.parent].append(j)
+    def is_fixed(self, j) -> bool:
+        return j.type == "fixed" or j.name in self.lock_T
 
-    # ---- locked joints become fixed at their values
+    def T_fixed(self, j) -> np.ndarray:
+        return self.lock_T[j.name] if j.name in self.lock_T else _joint_motion(j, 0.0)
+
+    def subtree(self, link: str) -> list[str]:
+        out, stack = [], [link]
+        while stack:
+            lk = stack.pop()
+            out.append(lk)
+            stack.extend(j.child for j in self.children[lk])
+        return out
+
+    def path(self, base: str, tip: str) -> list:
+        """Joints from ``base`` down to ``tip`` (base first)."""
+        out, link = [], tip
+        while link != base:
+            if link not in self.parent_joint:
+                raise ValueError(f"from_urdf: tip link '{tip}' is not below base link '{base}'")
+            j = self.parent_joint[link]
+            out.append(j)
+            link = j.parent
+        return out[::-1]
+
+    def rigid_group(self, link: str, on_chain: set[str]) -> list[tuple[str, np.ndarray]]:
+        """Links rigidly attached to ``link`` (itself included) with their transforms."""
+        out, stack = [], [(link, np.eye(4))]
+        while stack:
+            lk, T = stack.pop()
+            out.append((lk, T))
+            for j in self.children[lk]:
+                if self.is_fixed(j):
+                    stack.append((j.child, T @ self.T_fixed(j)))
+                elif j.name not in on_chain:
+                    raise ValueError(
+                        f"from_urdf: moving joint '{j.name}' branches off the chain at link "
+                        f"'{lk}'; lock it with locked={{'{j.name}': value}} or choose another tip"
+                    )
+        return out
+
+
+def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarray]:
+    """T_origin · motion(value) of every locked joint, after checking name, type and value."""
     if locked is not None and not isinstance(locked, Mapping):
         raise ValueError(
             f"from_urdf: locked must be a dict {{joint name: value}}, got {type(locked).__name__}"
         )
-    locked = dict(locked or {})
     lock_T: dict[str, np.ndarray] = {}
-    movable = sorted(n for n, j in joints.items() if j.type in _MOVING)
-    for name, value in locked.items():
-        if name not in joints:
+    movable = sorted(n for n, j in tree.joints.items() if j.type in _MOVING)
+    for name, value in dict(locked or {}).items():
+        if name not in tree.joints:
             raise ValueError(
                 f"from_urdf: locked joint '{name}' does not exist (movable joints: {movable})"
             )
-        j = joints[name]
+        j = tree.joints[name]
         if j.type not in _MOVING:
             raise ValueError(
                 f"from_urdf: locked joint '{name}' is of type '{j.type}'; only revolute, "
@@ -296,67 +327,54 @@ def from_urdf(
                 f"from_urdf: locked['{name}'] = {value:.6g} is outside the joint limits [{lo:.6g}, {up:.6g}]"
             )
         lock_T[name] = _joint_motion(j, value)
+    return lock_T
 
-    def is_fixed(j) -> bool:
-        return j.type == "fixed" or j.name in lock_T
 
-    def T_fixed(j) -> np.ndarray:
-        return lock_T[j.name] if j.name in lock_T else _joint_motion(j, 0.0)
-
-    # ---- base and tip
-    roots = [name for name in links if name not in parent_joint]
+def _base_link(tree: _Tree, base: str | None, source: str) -> str:
+    """``base``, checked, or the single root link of the tree."""
+    roots = [name for name in tree.links if name not in tree.parent_joint]
     if base is None:
         if len(roots) != 1:
             raise ValueError(
                 f"from_urdf: {source}: the URDF must have one root link, found {roots}"
             )
-        base = roots[0]
-    elif base not in links:
-        raise ValueError(f"from_urdf: base link '{base}' does not exist (links: {sorted(links)})")
+        return roots[0]
+    if base not in tree.links:
+        raise ValueError(
+            f"from_urdf: base link '{base}' does not exist (links: {sorted(tree.links)})"
+        )
+    return base
 
-    def subtree(link: str) -> list[str]:
-        out, stack = [], [link]
-        while stack:
-            lk = stack.pop()
-            out.append(lk)
-            stack.extend(j.child for j in children[lk])
-        return out
 
-    below = subtree(base)
-
-    def path_to(link: str) -> list:
-        """Joints from ``base`` down to ``link`` (base first)."""
-        out = []
-        while link != base:
-            if link not in parent_joint:
-                raise ValueError(f"from_urdf: tip link '{tip}' is not below base link '{base}'")
-            j = parent_joint[link]
-            out.append(j)
-            link = j.parent
-        return out[::-1]
-
-    if tip is None:
-        moving = [parent_joint[lk] for lk in below if lk != base and not is_fixed(parent_joint[lk])]
-        if not moving:
-            raise ValueError(f"from_urdf: {source}: no moving joint below link '{base}'")
-        names = {j.name for j in moving}
-        tip = None
-        for j in moving:
-            on_path = {k.name for k in path_to(j.child) if not is_fixed(k)}
-            if on_path == names:
-                tip = j.child
-                break
-        if tip is None:
-            leaves = sorted(lk for lk in below if not children[lk])
+def _tip_link(tree: _Tree, base: str, tip: str | None, source: str) -> str:
+    """``tip``, checked, or the child link of the last moving joint when the moving joints
+    below ``base`` form one path."""
+    if tip is not None:
+        if tip not in tree.links:
             raise ValueError(
-                f"from_urdf: {source}: the kinematic tree below '{base}' branches into several "
-                f"chains; pass tip= one of the leaf links {leaves} (and lock joints off the chain)"
+                f"from_urdf: tip link '{tip}' does not exist (links: {sorted(tree.links)})"
             )
-    elif tip not in links:
-        raise ValueError(f"from_urdf: tip link '{tip}' does not exist (links: {sorted(links)})")
+        return tip
+    below = tree.subtree(base)
+    pj = tree.parent_joint
+    moving = [pj[lk] for lk in below if lk != base and not tree.is_fixed(pj[lk])]
+    if not moving:
+        raise ValueError(f"from_urdf: {source}: no moving joint below link '{base}'")
+    names = {j.name for j in moving}
+    for j in moving:
+        on_path = {k.name for k in tree.path(base, j.child) if not tree.is_fixed(k)}
+        if on_path == names:
+            return j.child
+    leaves = sorted(lk for lk in below if not tree.children[lk])
+    raise ValueError(
+        f"from_urdf: {source}: the kinematic tree below '{base}' branches into several "
+        f"chains; pass tip= one of the leaf links {leaves} (and lock joints off the chain)"
+    )
 
-    path = path_to(tip)
-    chain = [j for j in path if not is_fixed(j)]
+
+def _moving_joints_of_chain(tree: _Tree, path: list, base: str, tip: str) -> list:
+    """The joints of ``path`` that move, each checked to be supported in a chain."""
+    chain = [j for j in path if not tree.is_fixed(j)]
     if not chain:
         raise ValueError(f"from_urdf: no moving joint between base '{base}' and tip '{tip}'")
     for j in chain:
@@ -372,60 +390,100 @@ def from_urdf(
                 f"from_urdf: joint '{j.name}' mimics joint '{j.mimic.joint}'; mimic joints are "
                 "not supported in the chain (lock it with locked=)"
             )
-    on_chain = {j.name for j in chain}
+    return chain
 
-    def rigid_group(link: str) -> list[tuple[str, np.ndarray]]:
-        """Links rigidly attached to ``link`` (itself included) with their transforms."""
-        out, stack = [], [(link, np.eye(4))]
-        while stack:
-            lk, T = stack.pop()
-            out.append((lk, T))
-            for j in children[lk]:
-                if is_fixed(j):
-                    stack.append((j.child, T @ T_fixed(j)))
-                elif j.name not in on_chain:
-                    raise ValueError(
-                        f"from_urdf: moving joint '{j.name}' branches off the chain at link "
-                        f"'{lk}'; lock it with locked={{'{j.name}': value}} or choose another tip"
-                    )
-        return out
 
-    # ---- build joints and merged links
+def _chain_joint(j, raw_joint, prefix: np.ndarray | None) -> Joint:
+    """The models.Joint of URDF joint ``j``; ``prefix`` (fixed joints folded in since the
+    previous chain link frame) is prepended to its origin."""
+    xyz, rpy = _origin(j)
+    _finite(f"joint '{j.name}' origin", np.concatenate([xyz, rpy]))
+    if prefix is not None:
+        T = prefix @ transform(xyz, rpy)
+        xyz, rpy = T[:3, 3].copy(), matrix_to_rpy(T[:3, :3])
+    viscous, coulomb = _friction(j)
+    return Joint(
+        j.name,
+        type="prismatic" if j.type == "prismatic" else "revolute",
+        axis=_axis(j),
+        origin_xyz=xyz,
+        origin_rpy=rpy,
+        limits=_limits(j, raw_joint),
+        viscous=viscous,
+        coulomb=coulomb,
+    )
+
+
+def _lumped_link(tree: _Tree, link: str, on_chain: set[str]) -> Link:
+    """The chain link ``link`` with everything rigidly attached to it merged in."""
+    group = tree.rigid_group(link, on_chain)
+    mass, com, inertia = _merge([(T, _Body(tree.links[lk])) for lk, T in group])
+    try:
+        return Link(link, mass=mass, com=com, inertia=inertia)
+    except ValueError as e:
+        raise ValueError(f"from_urdf: merged link '{link}': {e}") from None
+
+
+def from_urdf(
+    path_or_string: str | os.PathLike,
+    *,
+    base: str | None = None,
+    tip: str | None = None,
+    locked: Mapping[str, float] | None = None,
+) -> Robot:
+    """Load the serial chain ``base`` → ``tip`` of a URDF (file path or XML text) as a Robot.
+
+    Parameters
+    ----------
+    path_or_string : str, bytes or os.PathLike
+        A URDF file path, or the URDF XML text itself (text starting with ``<``).
+    base, tip : str, optional
+        Link names; default the tree root and the child link of the last moving joint when
+        the moving joints form a single path.
+    locked : mapping, optional
+        Joint name -> value [rad or m] at which it is frozen (it then acts as a fixed
+        joint), e.g. ``{"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}``.
+
+    Returns
+    -------
+    Robot
+        One joint per moving chain joint, links with everything rigidly attached merged in;
+        the tool frame is the ``tip`` link frame.
+
+    Raises
+    ------
+    ValueError
+        (:class:`models.InputError`) naming the offending link or joint;
+        FileNotFoundError for a missing file.
+
+    Examples
+    --------
+    >>> robot = models.from_urdf("panda.urdf", tip="panda_hand",
+    ...                          locked={"panda_finger_joint1": 0.0})
+    >>> robot.n_dof
+    7
+    """
+    text, source = _read_source(path_or_string)
+    root_el = _parse_safely(text, source)
+    model = _read_urdf(root_el, source)
+    raw_joints = {el.get("name"): el for el in root_el.findall("joint")}
+    tree = _Tree(model, source)
+    tree.lock_T = _locked_motions(tree, locked, raw_joints)
+    base = _base_link(tree, base, source)
+    tip = _tip_link(tree, base, tip, source)
+    path = tree.path(base, tip)
+    on_chain = {j.name for j in _moving_joints_of_chain(tree, path, base, tip)}
+
     rjoints, rlinks = [], []
-    prefix = np.eye(4)  # from the previous chain link frame to the current joint's parent
-    has_prefix = False
+    prefix = None  # fixed joints from the previous chain link frame to the current joint
     for j in path:
-        if is_fixed(j):
-            prefix = prefix @ T_fixed(j)
-            has_prefix = True
+        if tree.is_fixed(j):
+            prefix = (np.eye(4) if prefix is None else prefix) @ tree.T_fixed(j)
             continue
-        xyz, rpy = _origin(j)
-        _finite(f"joint '{j.name}' origin", np.concatenate([xyz, rpy]))
-        if has_prefix:
-            T = prefix @ transform(xyz, rpy)
-            xyz, rpy = T[:3, 3].copy(), matrix_to_rpy(T[:3, :3])
-        viscous, coulomb = _friction(j)
-        lim = _limits(j, raw_joints.get(j.name))
-        rjoints.append(
-            Joint(
-                j.name,
-                type="prismatic" if j.type == "prismatic" else "revolute",
-                axis=_axis(j),
-                origin_xyz=xyz,
-                origin_rpy=rpy,
-                limits=lim,
-                viscous=viscous,
-                coulomb=coulomb,
-            )
-        )
-        group = rigid_group(j.child)
-        mass, com, inertia = _merge([(T, _Body(links[lk])) for lk, T in group])
-        try:
-            rlinks.append(Link(j.child, mass=mass, com=com, inertia=inertia))
-        except ValueError as e:
-            raise ValueError(f"from_urdf: merged link '{j.child}': {e}") from None
-        prefix, has_prefix = np.eye(4), False
-    tool = prefix  # fixed joints from the last moving link down to the tip link
+        rjoints.append(_chain_joint(j, raw_joints.get(j.name), prefix))
+        rlinks.append(_lumped_link(tree, j.child, on_chain))
+        prefix = None
+    tool = np.eye(4) if prefix is None else prefix  # fixed joints from the last moving link
     return Robot(
         model.name or "urdf_robot",
         joints=tuple(rjoints),
