@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Robot
+from models.errors import InputError, RobotOcpError
 from models.validation import check_parameter, first_nonfinite
 
 # Output layout of each Function for the numpy front: "vector" (n,), "matrix" (r, c),
@@ -49,7 +50,7 @@ _MAX_MAPS = 32
 DEFAULT_COMPILED = tuple(k for k in _LAYOUT if k != "coriolis")
 
 
-class NonFiniteResult(ValueError):
+class NonFiniteResult(RobotOcpError, ValueError):
     """A numpy-front result that is NaN or inf although the inputs were finite; ``sample``
     is the index of the first bad sample (0 for a single state)."""
 
@@ -159,7 +160,12 @@ class Dynamics:
 
     def _function(self, name: str) -> cs.Function:
         if name not in _LAYOUT:
-            raise ValueError(f"unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})")
+            raise InputError(
+                f"unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})",
+                field="dynamics function name",
+                value=name,
+                rule=f"must be one of {sorted(_LAYOUT)}",
+            )
         return self.functions[name]
 
     def parameter_vector(self, p: Any = None, **named: float) -> np.ndarray:
@@ -175,20 +181,29 @@ class Dynamics:
             try:
                 arr = np.asarray(p, dtype=float).reshape(-1)
             except (TypeError, ValueError):
-                raise ValueError(
-                    f"p must be numeric (values of {list(self.parameter_names)}), got {p!r}"
+                raise InputError(
+                    f"p must be numeric (values of {list(self.parameter_names)}), got {p!r}",
+                    field="p",
+                    value=p,
+                    rule="must be numeric",
                 ) from None
             if arr.shape != vec.shape:
-                raise ValueError(
+                raise InputError(
                     f"p must have shape ({self.n_p},) (values of {list(self.parameter_names)}),"
-                    f" got {arr.shape}"
+                    f" got {arr.shape}",
+                    field="p",
+                    value=p,
+                    rule=f"must have shape ({self.n_p},)",
                 )
             vec = arr.copy()
         for k, v in named.items():
             if k not in self.parameter_names:
-                raise ValueError(
+                raise InputError(
                     f"unknown model parameter '{k}' (this model has {list(self.parameter_names)};"
-                    " pass it to models.derive(..., parameters=...) to make it symbolic)"
+                    " pass it to models.derive(..., parameters=...) to make it symbolic)",
+                    field=f"p['{k}']",
+                    value=k,
+                    rule=f"must be one of the model parameters {list(self.parameter_names)}",
                 )
             vec[self.parameter_names.index(k)] = check_parameter(f"p['{k}']", k, v)
         for k, v in zip(self.parameter_names, vec):
@@ -199,9 +214,12 @@ class Dynamics:
         """A checked (N, n_p) array of parameter vectors (one per sample)."""
         p = np.asarray(p, dtype=float)
         if p.ndim != 2 or p.shape[1] != self.n_p:
-            raise ValueError(
+            raise InputError(
                 f"p must have shape ({self.n_p},) or (N, {self.n_p}) (values of "
-                f"{list(self.parameter_names)}), got {p.shape}"
+                f"{list(self.parameter_names)}), got {p.shape}",
+                field="p",
+                value=p,
+                rule=f"must have shape ({self.n_p},) or (N, {self.n_p})",
             )
         for j, k in enumerate(self.parameter_names):
             col = p[:, j]
@@ -212,7 +230,12 @@ class Dynamics:
             try:
                 check_parameter(f"p['{k}']", k, col[i])
             except ValueError as e:
-                raise ValueError(f"{e} at sample {i}") from None
+                raise InputError(
+                    f"{e} at sample {i}",
+                    field=f"p['{k}'] at sample {i}",
+                    value=col[i],
+                    rule=getattr(e, "rule", None),
+                ) from None
         return p
 
     def call(self, name: str, *args: Any, p: Any = None) -> Any:
@@ -265,8 +288,11 @@ class Dynamics:
         names = list(DEFAULT_COMPILED if names is None else names)
         for name in names:
             if name not in _LAYOUT:
-                raise ValueError(
-                    f"compile: unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})"
+                raise InputError(
+                    f"compile: unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})",
+                    field="compile: dynamics function name",
+                    value=name,
+                    rule=f"must be one of {sorted(_LAYOUT)}",
                 )
         compiled = compile_functions(
             {name: self.functions[name] for name in names},
@@ -288,7 +314,12 @@ class Dynamics:
         f = self.numeric(name)  # raises for an unknown name
         n_in = f.n_in() - (1 if self.n_p else 0)
         if len(args) != n_in:
-            raise ValueError(f"{name} takes {n_in} array arguments, got {len(args)}")
+            raise InputError(
+                f"{name} takes {n_in} array arguments, got {len(args)}",
+                field=f"{name}: arguments",
+                value=len(args),
+                rule=f"must be {n_in} arrays",
+            )
         arrays = []
         N = None
         for k, a in enumerate(args):
@@ -297,19 +328,30 @@ class Dynamics:
             try:
                 a = np.asarray(a, dtype=float)
             except (TypeError, ValueError):
-                raise ValueError(f"{name}: {iname} must be numeric") from None
+                raise InputError(
+                    f"{name}: {iname} must be numeric",
+                    field=f"{name}: {iname}",
+                    value=a,
+                    rule="must be numeric",
+                ) from None
             if a.ndim == 1 and a.shape[0] == size:
                 pass
             elif a.ndim == 2 and a.shape[1] == size:
                 if N is None:
                     N = a.shape[0]
                 elif a.shape[0] != N:
-                    raise ValueError(
-                        f"{name}: {iname} has {a.shape[0]} samples, expected {N} like the other arguments"
+                    raise InputError(
+                        f"{name}: {iname} has {a.shape[0]} samples, expected {N} like the other arguments",
+                        field=f"{name}: {iname}",
+                        value=a.shape[0],
+                        rule=f"must have {N} samples like the other arguments",
                     )
             else:
-                raise ValueError(
-                    f"{name}: {iname} must have shape ({size},) or (N, {size}), got {a.shape}"
+                raise InputError(
+                    f"{name}: {iname} must have shape ({size},) or (N, {size}), got {a.shape}",
+                    field=f"{name}: {iname}",
+                    value=a.shape,
+                    rule=f"must have shape ({size},) or (N, {size})",
                 )
             names = self.robot.joint_names if size == self.n_dof else None
             first_nonfinite(f"{name}: {iname}", a, names)
@@ -324,10 +366,20 @@ class Dynamics:
                 if N is None:
                     N = pv.shape[0]
                 elif pv.shape[0] != N:
-                    raise ValueError(f"{name}: p has {pv.shape[0]} samples, expected {N}")
+                    raise InputError(
+                        f"{name}: p has {pv.shape[0]} samples, expected {N}",
+                        field=f"{name}: p",
+                        value=pv.shape[0],
+                        rule=f"must have {N} samples",
+                    )
             arrays.append(pv)
         elif p is not None:
-            raise ValueError(f"{name}: this model has no symbolic parameters, but p was given")
+            raise InputError(
+                f"{name}: this model has no symbolic parameters, but p was given",
+                field=f"{name}: p",
+                value=p,
+                rule="must be None (this model has no symbolic parameters)",
+            )
 
         layout = _LAYOUT[name]
         rows, cols = f.size1_out(0), f.size2_out(0)
@@ -344,7 +396,9 @@ class Dynamics:
                 return out.T.copy()
             return out
         if N == 0:
-            raise ValueError(f"{name}: empty batch")
+            raise InputError(
+                f"{name}: empty batch", field=f"{name}: batch", value=N, rule="must not be empty"
+            )
         batch = self._batch.get(name) if name in self._compiled else None
         if batch is not None:
             (out,), finite = batch.evaluate(arrays, N)  # (N, rows*cols), column-major per sample

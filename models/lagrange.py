@@ -36,6 +36,7 @@ import numpy as np
 
 from models.description import Robot
 from models.dynamics import Dynamics
+from models.errors import InputError
 from models.kinematics import (
     LinkState,
     _cross_const,
@@ -288,16 +289,29 @@ def derive(
     Returns a :class:`models.Dynamics`.
     """
     if not isinstance(robot, Robot):
-        raise ValueError(f"derive: robot must be a models.Robot, got {type(robot).__name__}")
+        raise InputError(
+            f"derive: robot must be a models.Robot, got {type(robot).__name__}",
+            field="derive: robot",
+            value=robot,
+            rule="must be a models.Robot",
+        )
     if parameters is not None and not isinstance(parameters, Mapping):
-        raise ValueError(
+        raise InputError(
             "derive: parameters must be a dict {name: default value}, e.g. "
-            f"{{'payload_mass': 0.0}} (known: {sorted(PARAMETERS)}), got {parameters!r}"
+            f"{{'payload_mass': 0.0}} (known: {sorted(PARAMETERS)}), got {parameters!r}",
+            field="derive: parameters",
+            value=parameters,
+            rule="must be a dict {name: default value}",
         )
     parameters = dict(parameters or {})
     for k, v in parameters.items():
         if k not in PARAMETERS:
-            raise ValueError(f"derive: unknown parameter '{k}' (known: {sorted(PARAMETERS)})")
+            raise InputError(
+                f"derive: unknown parameter '{k}' (known: {sorted(PARAMETERS)})",
+                field=f"derive: parameter '{k}'",
+                value=k,
+                rule=f"must be one of {sorted(PARAMETERS)}",
+            )
         parameters[k] = check_parameter(f"derive: parameter '{k}'", k, v)
     coulomb_smoothing = positive("derive: coulomb_smoothing", coulomb_smoothing)
 
@@ -318,8 +332,11 @@ def derive(
         K, P = energies(robot, q, qd, payload_mass=payload)
         ex = motion_expressions(K, P, friction, q, qd, qdd)
     else:
-        raise ValueError(
-            f"derive: gravity_form must be 'base_acceleration' or 'potential', got {gravity_form!r}"
+        raise InputError(
+            f"derive: gravity_form must be 'base_acceleration' or 'potential', got {gravity_form!r}",
+            field="derive: gravity_form",
+            value=gravity_form,
+            rule="must be 'base_acceleration' or 'potential'",
         )
 
     def frames():

@@ -17,11 +17,13 @@ from fractions import Fraction
 import casadi as cs
 import sympy as sp
 
+from models.errors import InputError, RobotOcpError
+
 #: Operation code -> name ("OP_ADD", ...), for error messages.
 OP_NAMES = {getattr(cs, k): k for k in dir(cs) if k.startswith("OP_")}
 
 
-class UnsupportedOperation(ValueError):
+class UnsupportedOperation(RobotOcpError, ValueError):
     """The SX graph holds an operation the translation does not know."""
 
     def __init__(self, op: int, where: str, supported: Sequence[int]):
@@ -107,7 +109,12 @@ def walk(
     first operation ``ops`` lacks (checked before any arithmetic).
     """
     if not isinstance(f, cs.Function) or not f.is_a("SXFunction"):
-        raise ValueError(f"{where}: expected a CasADi SX Function, got {f!r}")
+        raise InputError(
+            f"{where}: expected a CasADi SX Function, got {f!r}",
+            field=f"{where}: f",
+            value=f,
+            rule="must be a CasADi SX Function",
+        )
     n = f.n_instructions()
     ids = [f.instruction_id(k) for k in range(n)]
     structural = (cs.OP_INPUT, cs.OP_OUTPUT, cs.OP_CONST)
@@ -148,16 +155,27 @@ def sx_to_sympy(
         try:
             v, s = pair
         except (TypeError, ValueError):
-            raise ValueError(
-                f"sx_to_sympy: variables[{k}] must be a pair (SX vector, symbols)"
+            raise InputError(
+                f"sx_to_sympy: variables[{k}] must be a pair (SX vector, symbols)",
+                field=f"sx_to_sympy: variables[{k}]",
+                value=pair,
+                rule="must be a pair (SX vector, symbols)",
             ) from None
         v = cs.SX(v)
         if not v.is_valid_input():
-            raise ValueError(f"sx_to_sympy: variables[{k}] must be purely symbolic SX")
+            raise InputError(
+                f"sx_to_sympy: variables[{k}] must be purely symbolic SX",
+                field=f"sx_to_sympy: variables[{k}]",
+                value=v,
+                rule="must be purely symbolic SX",
+            )
         s = list(s)
         if len(s) != v.nnz():
-            raise ValueError(
-                f"sx_to_sympy: variables[{k}] has {v.nnz()} entries but {len(s)} symbols"
+            raise InputError(
+                f"sx_to_sympy: variables[{k}] has {v.nnz()} entries but {len(s)} symbols",
+                field=f"sx_to_sympy: variables[{k}]",
+                value=len(s),
+                rule="must give one symbol per entry",
             )
         ins.append(v)
         syms.append([sp.sympify(x) for x in s])
@@ -169,7 +187,12 @@ def sx_to_sympy(
             if "free" not in str(e)
             else "expressions have free SX symbols not listed in variables"
         )
-        raise ValueError(f"sx_to_sympy: {msg}") from None
+        raise InputError(
+            f"sx_to_sympy: {msg}",
+            field="sx_to_sympy: expressions",
+            value=expressions,
+            rule="may use only the SX symbols listed in variables",
+        ) from None
     outs = walk(f, syms, SYMPY_OPS, sympy_number)
     result = []
     for e, vals in zip(exprs, outs):

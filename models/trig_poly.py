@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import casadi as cs
 import sympy as sp
 
+from models.errors import InputError, RobotOcpError
 from models.sx_to_sympy import SYMPY_OPS, sympy_number
 
 _BITS = 8
@@ -31,7 +32,7 @@ _BASE = 1 << _BITS
 _HALF = _BASE // 2
 
 
-class TooLarge(ValueError):
+class TooLarge(RobotOcpError, ValueError):
     """The expansion exceeded the work budget (the model is too large to print)."""
 
 
@@ -73,7 +74,12 @@ class TrigPolyAlgebra:
         self.n_angles = len(self.angles)
         self.n_gen = self.n_angles + len(self.variables) + int(n_atoms)
         if self.n_gen * _BITS > 1 << 20:
-            raise ValueError("TrigPolyAlgebra: too many generators")
+            raise InputError(
+                "TrigPolyAlgebra: too many generators",
+                field="TrigPolyAlgebra: generators",
+                value=self.n_gen,
+                rule=f"at most {(1 << 20) // _BITS} generators",
+            )
         # packed monomial of variable index -> angle index (for sin/cos of an angle)
         self._angle_of = {self.var(v): j for j, v in enumerate(angle_vars) if v is not None}
         self.atoms: list[sp.Expr] = []

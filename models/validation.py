@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
+
 
 def _where(i: int, names: Sequence[str] | None) -> str:
     return f"joint '{names[i]}'" if names is not None else f"index {i}"
@@ -21,7 +23,7 @@ def joint_vector(
     names: Sequence[str] | None = None,
     allow_inf: bool = False,
 ) -> np.ndarray:
-    """Return ``value`` as a finite (n,) float array or raise a ValueError naming ``field``.
+    """Return ``value`` as a finite (n,) float array or raise an InputError naming ``field``.
 
     A scalar broadcasts to all joints when ``allow_scalar``. ``allow_inf`` admits ±inf
     (e.g. "no limit"); NaN is always an error.
@@ -29,25 +31,45 @@ def joint_vector(
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
     if a.ndim == 0 and allow_scalar:
         a = np.full(n, float(a))
     if a.shape != (n,):
-        raise ValueError(f"{field} must have shape ({n},), got shape {a.shape}")
+        raise InputError(
+            f"{field} must have shape ({n},), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape ({n},)",
+        )
     if allow_inf:
         if np.isnan(a).any():
             i = int(np.flatnonzero(np.isnan(a))[0])
-            raise ValueError(f"{field} is NaN at {_where(i, names)}")
+            raise InputError(
+                f"{field} is NaN at {_where(i, names)}",
+                field=f"{field} at {_where(i, names)}",
+                value=a[i],
+                rule="must not be NaN",
+            )
         return a
     bad = ~np.isfinite(a)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{field} must be finite, got {a[i]} at {_where(i, names)}")
+        raise InputError(
+            f"{field} must be finite, got {a[i]} at {_where(i, names)}",
+            field=f"{field} at {_where(i, names)}",
+            value=a[i],
+            rule="must be finite",
+        )
     return a
 
 
 def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = None) -> None:
-    """Raise a ValueError naming ``field``, the value, the sample and the joint of the first
+    """Raise an InputError naming ``field``, the value, the sample and the joint of the first
     NaN or inf in an (n,) or (N, n) array (nothing when all entries are finite)."""
     # Fast path: a finite sum proves every entry finite (NaN and inf propagate; an
     # overflow to inf only sends us to the exact search below).
@@ -58,9 +80,19 @@ def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = Non
         return
     if a.ndim == 1:
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{field} contains NaN or inf ({a[i]} at {_where(i, names)})")
+        raise InputError(
+            f"{field} contains NaN or inf ({a[i]} at {_where(i, names)})",
+            field=f"{field} at {_where(i, names)}",
+            value=a[i],
+            rule="must be finite",
+        )
     k, i = (int(x) for x in np.argwhere(bad)[0][:2])
-    raise ValueError(f"{field} contains NaN or inf ({a[k, i]} at sample {k}, {_where(i, names)})")
+    raise InputError(
+        f"{field} contains NaN or inf ({a[k, i]} at sample {k}, {_where(i, names)})",
+        field=f"{field} at sample {k}, {_where(i, names)}",
+        value=a[k, i],
+        rule="must be finite",
+    )
 
 
 def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = None) -> np.ndarray:
@@ -68,30 +100,57 @@ def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = No
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
     if a.ndim == 1 and a.shape[0] == n:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != n:
-        raise ValueError(f"{field} must have shape (N, {n}), got shape {a.shape}")
+        raise InputError(
+            f"{field} must have shape (N, {n}), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape (N, {n})",
+        )
     first_nonfinite(field, a, names)
     return a
 
 
 def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
-    """Return ``value`` as a float > 0 (or >= 0) or raise a ValueError naming ``field``.
+    """Return ``value`` as a float > 0 (or >= 0) or raise an InputError naming ``field``.
 
     Strings and booleans are not numbers here (``T="2"`` or ``rate=True`` are mistakes).
     """
     if isinstance(value, (str, bytes, bool, np.bool_)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        )
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
     if np.isnan(v) or (np.isinf(v) and not allow_inf):
-        raise ValueError(f"{field} must be finite, got {v}")
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
     if v < 0 or (v == 0 and not allow_zero):
-        raise ValueError(f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+        raise InputError(
+            f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}",
+            field=field,
+            value=v,
+            rule="must be >= 0" if allow_zero else "must be > 0",
+        )
     return v
 
 
@@ -102,8 +161,11 @@ def within_limits(
     values) are skipped."""
     for i, name in enumerate(names):
         if q[i] < lower[i] - 1e-9 or q[i] > upper[i] + 1e-9:
-            raise ValueError(
-                f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]"
+            raise InputError(
+                f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]",
+                field=f"{field}: joint '{name}'",
+                value=float(q[i]),
+                rule=f"must lie within [{lower[i]:.6g}, {upper[i]:.6g}]",
             )
 
 
@@ -119,14 +181,31 @@ PARAMETER_MINIMUM = {"payload_mass": 0.0}
 def check_parameter(field: str, name: str, value: Any) -> float:
     """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
     if isinstance(value, (str, bytes, bool)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        )
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
     if not np.isfinite(v):
-        raise ValueError(f"{field} must be finite, got {v}")
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
     lo = PARAMETER_MINIMUM.get(name)
     if lo is not None and v < lo:
-        raise ValueError(f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}")
+        raise InputError(
+            f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}",
+            field=field,
+            value=v,
+            rule=f"must be >= {lo:g}",
+        )
     return v
