@@ -37,11 +37,26 @@ def _vector(what: str, name: str, value: Any, size: int) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: {name} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{what}: {name} must be numeric, got {value!r}",
+            field=f"{what}: {name}",
+            value=value,
+            rule="must be numeric",
+        ) from None
     if a.shape != (size,):
-        raise ValueError(f"{what}: {name} must have shape ({size},), got shape {a.shape}")
+        raise InputError(
+            f"{what}: {name} must have shape ({size},), got shape {a.shape}",
+            field=f"{what}: {name}",
+            value=value,
+            rule=f"must have shape ({size},)",
+        )
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{what}: {name} must be finite, got {a.tolist()}")
+        raise InputError(
+            f"{what}: {name} must be finite, got {a.tolist()}",
+            field=f"{what}: {name}",
+            value=a.tolist(),
+            rule="must be finite",
+        )
     return _frozen(a)
 
 
@@ -49,11 +64,26 @@ def _scalar(what: str, name: str, value: Any, *, minimum: float | None = None) -
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: {name} must be a number, got {value!r}") from None
+        raise InputError(
+            f"{what}: {name} must be a number, got {value!r}",
+            field=f"{what}: {name}",
+            value=value,
+            rule="must be a number",
+        ) from None
     if not math.isfinite(v):
-        raise ValueError(f"{what}: {name} must be finite, got {v}")
+        raise InputError(
+            f"{what}: {name} must be finite, got {v}",
+            field=f"{what}: {name}",
+            value=v,
+            rule="must be finite",
+        )
     if minimum is not None and v < minimum:
-        raise ValueError(f"{what}: {name} must be >= {minimum}, got {v}")
+        raise InputError(
+            f"{what}: {name} must be >= {minimum}, got {v}",
+            field=f"{what}: {name}",
+            value=v,
+            rule=f"must be >= {minimum}",
+        )
     return v
 
 
@@ -62,7 +92,12 @@ def _replace(obj, what: str, changes: dict):
     known = [f.name for f in fields(obj)]
     for k in changes:
         if k not in known:
-            raise ValueError(f"{what}: unknown field '{k}' (fields: {known})")
+            raise InputError(
+                f"{what}: unknown field '{k}' (fields: {known})",
+                field=f"{what}: field",
+                value=k,
+                rule=f"must be one of {known}",
+            )
     return replace(obj, **changes)
 
 
@@ -389,32 +424,56 @@ class Joint:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"joint name must be a non-empty string, got {self.name!r}")
+            raise InputError(
+                f"joint name must be a non-empty string, got {self.name!r}",
+                field="joint name",
+                value=self.name,
+                rule="must be a non-empty string",
+            )
         what = f"joint '{self.name}'"
         if not isinstance(self.type, str) or self.type not in JOINT_TYPES:
-            raise ValueError(
-                f"{what}: unknown joint type {self.type!r} (expected one of {JOINT_TYPES})"
+            raise InputError(
+                f"{what}: unknown joint type {self.type!r} (expected one of {JOINT_TYPES})",
+                field=f"{what}: type",
+                value=self.type,
+                rule=f"must be one of {JOINT_TYPES}",
             )
         axis = _vector(what, "axis", self.axis, 3)
         norm = float(np.linalg.norm(axis))
         if norm < 1e-12:
-            raise ValueError(f"{what}: axis must be non-zero, got {axis.tolist()}")
+            raise InputError(
+                f"{what}: axis must be non-zero, got {axis.tolist()}",
+                field=f"{what}: axis",
+                value=axis.tolist(),
+                rule="must be non-zero",
+            )
         if abs(norm - 1.0) > _AXIS_TOL:
-            raise ValueError(
-                f"{what}: axis must be a unit vector, got {axis.tolist()} with norm {norm:.6g}"
+            raise InputError(
+                f"{what}: axis must be a unit vector, got {axis.tolist()} with norm {norm:.6g}",
+                field=f"{what}: axis",
+                value=axis.tolist(),
+                rule="must be a unit vector",
             )
         object.__setattr__(self, "axis", _frozen(axis / norm))
         object.__setattr__(self, "origin_xyz", _vector(what, "origin_xyz", self.origin_xyz, 3))
         object.__setattr__(self, "origin_rpy", _vector(what, "origin_rpy", self.origin_rpy, 3))
         if not isinstance(self.limits, JointLimits):
-            raise ValueError(
-                f"{what}: limits must be a models.JointLimits, got {type(self.limits).__name__}"
+            raise InputError(
+                f"{what}: limits must be a models.JointLimits, got {type(self.limits).__name__}",
+                field=f"{what}: limits",
+                value=self.limits,
+                rule="must be a models.JointLimits",
             )
         object.__setattr__(self, "limits", self.limits.validated(what))
         for k in ("viscous", "coulomb", "armature"):
             object.__setattr__(self, k, _scalar(what, k, getattr(self, k), minimum=0.0))
         if not isinstance(self.actuated, (bool, np.bool_)):
-            raise ValueError(f"{what}: actuated must be True or False, got {self.actuated!r}")
+            raise InputError(
+                f"{what}: actuated must be True or False, got {self.actuated!r}",
+                field=f"{what}: actuated",
+                value=self.actuated,
+                rule="must be True or False",
+            )
         object.__setattr__(self, "actuated", bool(self.actuated))
 
 
@@ -430,39 +489,73 @@ class Link:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"link name must be a non-empty string, got {self.name!r}")
+            raise InputError(
+                f"link name must be a non-empty string, got {self.name!r}",
+                field="link name",
+                value=self.name,
+                rule="must be a non-empty string",
+            )
         what = f"link '{self.name}'"
         mass = _scalar(what, "mass", self.mass)
         if mass < 0:
-            raise ValueError(f"{what}: mass must be >= 0, got {mass}")
+            raise InputError(
+                f"{what}: mass must be >= 0, got {mass}",
+                field=f"{what}: mass",
+                value=mass,
+                rule="must be >= 0",
+            )
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "com", _vector(what, "com", self.com, 3))
         try:
             inertia = np.asarray(self.inertia, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"{what}: inertia must be numeric, got {self.inertia!r}") from None
+            raise InputError(
+                f"{what}: inertia must be numeric, got {self.inertia!r}",
+                field=f"{what}: inertia",
+                value=self.inertia,
+                rule="must be numeric",
+            ) from None
         if inertia.shape != (3, 3):
-            raise ValueError(f"{what}: inertia must have shape (3, 3), got shape {inertia.shape}")
+            raise InputError(
+                f"{what}: inertia must have shape (3, 3), got shape {inertia.shape}",
+                field=f"{what}: inertia",
+                value=self.inertia,
+                rule="must have shape (3, 3)",
+            )
         if not np.all(np.isfinite(inertia)):
-            raise ValueError(f"{what}: inertia must be finite, got {inertia.tolist()}")
+            raise InputError(
+                f"{what}: inertia must be finite, got {inertia.tolist()}",
+                field=f"{what}: inertia",
+                value=inertia.tolist(),
+                rule="must be finite",
+            )
         # relative tolerances (inertias of small links are ~1e-6 kg·m²), plus a tiny floor
         scale = float(np.abs(inertia).max()) + 1e-300
         asym = float(np.abs(inertia - inertia.T).max())
         if asym > _TOL * scale:
-            raise ValueError(
-                f"{what}: inertia not symmetric (max |I - Iᵀ| = {asym:.3g}), got {inertia.tolist()}"
+            raise InputError(
+                f"{what}: inertia not symmetric (max |I - Iᵀ| = {asym:.3g}), got {inertia.tolist()}",
+                field=f"{what}: inertia",
+                value=inertia.tolist(),
+                rule="must be symmetric",
             )
         inertia = 0.5 * (inertia + inertia.T)
         eig = np.linalg.eigvalsh(inertia)
         if eig.min() < -_TOL * scale:
-            raise ValueError(
-                f"{what}: inertia not positive semi-definite (eigenvalues {eig.tolist()})"
+            raise InputError(
+                f"{what}: inertia not positive semi-definite (eigenvalues {eig.tolist()})",
+                field=f"{what}: inertia",
+                value=inertia.tolist(),
+                rule="must be positive semi-definite",
             )
         a, b, c = eig
         if a + b < c - _TOL * scale:
-            raise ValueError(
+            raise InputError(
                 f"{what}: inertia violates the triangle inequality "
-                f"(principal moments {eig.tolist()}: {a:.6g} + {b:.6g} < {c:.6g})"
+                f"(principal moments {eig.tolist()}: {a:.6g} + {b:.6g} < {c:.6g})",
+                field=f"{what}: inertia",
+                value=inertia.tolist(),
+                rule="principal moments must satisfy the triangle inequality",
             )
         object.__setattr__(self, "inertia", _frozen(inertia))
 
@@ -486,30 +579,63 @@ class Robot:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"robot name must be a non-empty string, got {self.name!r}")
+            raise InputError(
+                f"robot name must be a non-empty string, got {self.name!r}",
+                field="robot name",
+                value=self.name,
+                rule="must be a non-empty string",
+            )
         what = f"robot '{self.name}'"
         for key in ("joints", "links"):
             v = getattr(self, key)
             if isinstance(v, (Joint, Link, str)) or not hasattr(v, "__iter__"):
-                raise ValueError(f"{what}: {key} must be a sequence, got {type(v).__name__}")
+                raise InputError(
+                    f"{what}: {key} must be a sequence, got {type(v).__name__}",
+                    field=f"{what}: {key}",
+                    value=v,
+                    rule="must be a sequence",
+                )
         joints, links = tuple(self.joints), tuple(self.links)
         if len(joints) == 0:
-            raise ValueError(f"{what}: joints must not be empty")
+            raise InputError(
+                f"{what}: joints must not be empty",
+                field=f"{what}: joints",
+                value=self.joints,
+                rule="must not be empty",
+            )
         if len(joints) != len(links):
-            raise ValueError(
-                f"{what}: needs one link per joint, got {len(joints)} joints and {len(links)} links"
+            raise InputError(
+                f"{what}: needs one link per joint, got {len(joints)} joints and {len(links)} links",
+                field=f"{what}: links",
+                value=len(links),
+                rule="one link per joint",
             )
         for j in joints:
             if not isinstance(j, Joint):
-                raise ValueError(f"{what}: joints must be models.Joint, got {type(j).__name__}")
+                raise InputError(
+                    f"{what}: joints must be models.Joint, got {type(j).__name__}",
+                    field=f"{what}: joints",
+                    value=j,
+                    rule="must be models.Joint",
+                )
         for lk in links:
             if not isinstance(lk, Link):
-                raise ValueError(f"{what}: links must be models.Link, got {type(lk).__name__}")
+                raise InputError(
+                    f"{what}: links must be models.Link, got {type(lk).__name__}",
+                    field=f"{what}: links",
+                    value=lk,
+                    rule="must be models.Link",
+                )
         for kind, items in (("joint", joints), ("link", links)):
             seen = set()
             for it in items:
                 if it.name in seen:
-                    raise ValueError(f"{what}: duplicate {kind} name '{it.name}'")
+                    raise InputError(
+                        f"{what}: duplicate {kind} name '{it.name}'",
+                        field=f"{what}: {kind} names",
+                        value=it.name,
+                        rule="must be unique",
+                    )
                 seen.add(it.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "links", links)
@@ -545,7 +671,12 @@ class Robot:
         """Return a copy with joint ``name`` changed (e.g. ``armature=0.1``)."""
         names = self.joint_names
         if name not in names:
-            raise ValueError(f"robot '{self.name}': unknown joint '{name}' (joints: {names})")
+            raise InputError(
+                f"robot '{self.name}': unknown joint '{name}' (joints: {names})",
+                field=f"robot '{self.name}': joint",
+                value=name,
+                rule=f"must be one of {names}",
+            )
         joints = list(self.joints)
         i = names.index(name)
         joints[i] = _replace(joints[i], f"joint '{name}'", changes)
@@ -555,7 +686,12 @@ class Robot:
         """Return a copy with link ``name`` changed (e.g. ``mass=2.0``)."""
         names = [lk.name for lk in self.links]
         if name not in names:
-            raise ValueError(f"robot '{self.name}': unknown link '{name}' (links: {names})")
+            raise InputError(
+                f"robot '{self.name}': unknown link '{name}' (links: {names})",
+                field=f"robot '{self.name}': link",
+                value=name,
+                rule=f"must be one of {names}",
+            )
         links = list(self.links)
         i = names.index(name)
         links[i] = _replace(links[i], f"link '{name}'", changes)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from models.description import Joint, JointLimits, Link, Robot
+from models.errors import InputError
 from models.spatial import homogeneous, matrix_to_rpy, rot_x, rot_z
 
 
@@ -39,31 +40,69 @@ def _row(i: int, r) -> DHRow:
     if isinstance(r, dict):
         unknown = [k for k in r if k not in _FIELDS]
         if unknown:
-            raise ValueError(f"from_dh: row {i}: unknown field '{unknown[0]}' (fields: {_FIELDS})")
+            raise InputError(
+                f"from_dh: row {i}: unknown field '{unknown[0]}' (fields: {_FIELDS})",
+                field=f"from_dh: row {i}: fields",
+                value=unknown[0],
+                rule=f"must be one of {_FIELDS}",
+            )
         r = DHRow(**r)
     if not isinstance(r, DHRow):
-        raise ValueError(f"from_dh: row {i} must be a DHRow or dict, got {type(r).__name__}")
+        raise InputError(
+            f"from_dh: row {i} must be a DHRow or dict, got {type(r).__name__}",
+            field=f"from_dh: row {i}",
+            value=r,
+            rule="must be a DHRow or dict",
+        )
     for k in ("a", "alpha", "d", "theta"):
         v = getattr(r, k)
         try:
             v = float(v)
         except (TypeError, ValueError):
-            raise ValueError(f"from_dh: row {i}: {k} must be a number, got {v!r}") from None
+            raise InputError(
+                f"from_dh: row {i}: {k} must be a number, got {v!r}",
+                field=f"from_dh: row {i}: {k}",
+                value=v,
+                rule="must be a number",
+            ) from None
         if not np.isfinite(v):
-            raise ValueError(f"from_dh: row {i}: {k} must be finite, got {v}")
+            raise InputError(
+                f"from_dh: row {i}: {k} must be finite, got {v}",
+                field=f"from_dh: row {i}: {k}",
+                value=v,
+                rule="must be finite",
+            )
     for k, shape in (("com", (3,)), ("inertia", (3, 3))):
         v = getattr(r, k)
         try:
             a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"from_dh: row {i}: {k} must be numeric, got {v!r}") from None
+            raise InputError(
+                f"from_dh: row {i}: {k} must be numeric, got {v!r}",
+                field=f"from_dh: row {i}: {k}",
+                value=v,
+                rule="must be numeric",
+            ) from None
         if a.shape != shape:
-            raise ValueError(f"from_dh: row {i}: {k} must have shape {shape}, got {a.shape}")
+            raise InputError(
+                f"from_dh: row {i}: {k} must have shape {shape}, got {a.shape}",
+                field=f"from_dh: row {i}: {k}",
+                value=v,
+                rule=f"must have shape {shape}",
+            )
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"from_dh: row {i}: {k} must be finite, got {a.tolist()}")
+            raise InputError(
+                f"from_dh: row {i}: {k} must be finite, got {a.tolist()}",
+                field=f"from_dh: row {i}: {k}",
+                value=v,
+                rule="must be finite",
+            )
     if r.type not in ("revolute", "prismatic"):
-        raise ValueError(
-            f"from_dh: row {i}: unknown joint type {r.type!r} (expected 'revolute' or 'prismatic')"
+        raise InputError(
+            f"from_dh: row {i}: unknown joint type {r.type!r} (expected 'revolute' or 'prismatic')",
+            field=f"from_dh: row {i}: type",
+            value=r.type,
+            rule="must be 'revolute' or 'prismatic'",
         )
     return r
 
@@ -89,14 +128,27 @@ def from_dh(
       α_{i-1}, a_{i-1}; link i's frame sits at joint i.
     """
     if not isinstance(convention, str) or convention not in ("standard", "modified"):
-        raise ValueError(
-            f"from_dh: convention must be 'standard' or 'modified', got {convention!r}"
+        raise InputError(
+            f"from_dh: convention must be 'standard' or 'modified', got {convention!r}",
+            field="from_dh: convention",
+            value=convention,
+            rule="must be 'standard' or 'modified'",
         )
     if isinstance(rows, (str, bytes, dict, DHRow)) or not hasattr(rows, "__iter__"):
-        raise ValueError(f"from_dh: rows must be a sequence of DHRow or dict, got {rows!r}")
+        raise InputError(
+            f"from_dh: rows must be a sequence of DHRow or dict, got {rows!r}",
+            field="from_dh: rows",
+            value=rows,
+            rule="must be a sequence of DHRow or dict",
+        )
     rows = [_row(i, r) for i, r in enumerate(rows, start=1)]
     if not rows:
-        raise ValueError("from_dh: rows must not be empty")
+        raise InputError(
+            "from_dh: rows must not be empty",
+            field="from_dh: rows",
+            value=rows,
+            rule="must not be empty",
+        )
     joints, links = [], []
     pre = np.eye(4)  # constant transform from the previous link frame to this joint's base
     for i, r in enumerate(rows, start=1):
