@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from models.description import Joint, JointLimits, Link, Robot
+from models.errors import InputError
 from models.spatial import axis_angle, homogeneous, matrix_to_rpy, rpy_to_matrix, transform
 
 _MOVING = ("revolute", "continuous", "prismatic")
@@ -42,21 +43,32 @@ def _read_source(path_or_string: Any) -> tuple[str | bytes, str]:
     if isinstance(path_or_string, os.PathLike):
         path_or_string = os.fspath(path_or_string)
     if not isinstance(path_or_string, str):
-        raise ValueError(
-            f"from_urdf: path_or_string must be a path or URDF text, got {type(path_or_string).__name__}"
+        raise InputError(
+            f"from_urdf: path_or_string must be a path or URDF text, got {type(path_or_string).__name__}",
+            field="from_urdf: path_or_string",
+            value=path_or_string,
+            rule="must be a path or URDF text",
         )
     if path_or_string.lstrip().startswith("<"):
         return path_or_string, "<string>"
     if not path_or_string.strip():
-        raise ValueError(
-            "from_urdf: path_or_string is empty (give a URDF file path or its XML text)"
+        raise InputError(
+            "from_urdf: path_or_string is empty (give a URDF file path or its XML text)",
+            field="from_urdf: path_or_string",
+            value=path_or_string,
+            rule="must not be empty",
         )
     path = Path(path_or_string).expanduser()
     if not path.is_file():
         raise FileNotFoundError(f"from_urdf: URDF file not found: '{path}'")
     size = path.stat().st_size
     if size > _MAX_BYTES:
-        raise ValueError(f"from_urdf: '{path}' is {size} bytes, larger than the {_MAX_BYTES} limit")
+        raise InputError(
+            f"from_urdf: '{path}' is {size} bytes, larger than the {_MAX_BYTES} limit",
+            field=f"from_urdf: '{path}'",
+            value=size,
+            rule=f"must be at most {_MAX_BYTES} bytes",
+        )
     return path.read_bytes(), str(path.resolve())
 
 
@@ -68,24 +80,43 @@ def _parse_safely(text: str | bytes, source: str):
     import defusedxml.ElementTree as DET
 
     if len(text) > _MAX_BYTES:
-        raise ValueError(f"from_urdf: URDF text is larger than the {_MAX_BYTES} byte limit")
+        raise InputError(
+            f"from_urdf: URDF text is larger than the {_MAX_BYTES} byte limit",
+            field="from_urdf: URDF text",
+            value=len(text),
+            rule=f"must be at most {_MAX_BYTES} bytes",
+        )
     try:
         root = DET.fromstring(text, forbid_dtd=False, forbid_entities=True, forbid_external=True)
     except defusedxml.EntitiesForbidden as e:
-        raise ValueError(
+        raise InputError(
             f"from_urdf: {source}: entity declarations are not allowed in URDF "
-            f"(entity {e.name!r}; this is how XML bombs work)"
+            f"(entity {e.name!r}; this is how XML bombs work)",
+            field=f"from_urdf: {source}",
+            value=e.name,
+            rule="must not declare entities",
         ) from None
     except (defusedxml.ExternalReferenceForbidden, defusedxml.DTDForbidden) as e:
-        raise ValueError(
-            f"from_urdf: {source}: external references are not allowed in URDF ({e})"
+        raise InputError(
+            f"from_urdf: {source}: external references are not allowed in URDF ({e})",
+            field=f"from_urdf: {source}",
+            value=str(e),
+            rule="must not use external references",
         ) from None
     except ET.ParseError as e:
-        raise ValueError(f"from_urdf: {source}: malformed XML: {e}") from None
+        raise InputError(
+            f"from_urdf: {source}: malformed XML: {e}",
+            field=f"from_urdf: {source}",
+            value=str(e),
+            rule="must be well-formed XML",
+        ) from None
     if root.tag != "robot":
-        raise ValueError(
+        raise InputError(
             f"from_urdf: {source}: the root element must be <robot>, got <{root.tag}>"
-            " (xacro files must be expanded first)"
+            " (xacro files must be expanded first)",
+            field=f"from_urdf: {source}: root element",
+            value=root.tag,
+            rule="must be <robot>",
         )
     return root
 
@@ -103,7 +134,12 @@ def _read_urdf(root, source: str):
     try:
         model = U.URDF.from_xml(root, core.Path("robot", tree=ET.ElementTree(root)))
     except Exception as e:  # urdf_parser_py raises bare Exception / AssertionError / ParseError
-        raise ValueError(f"from_urdf: {source}: invalid URDF: {e}") from None
+        raise InputError(
+            f"from_urdf: {source}: invalid URDF: {e}",
+            field=f"from_urdf: {source}",
+            value=str(e),
+            rule="must be a valid URDF",
+        ) from None
     finally:
         core.on_error = saved
     return model
@@ -119,8 +155,23 @@ def _origin(obj) -> tuple[np.ndarray, np.ndarray]:
 
 def _finite(what: str, v: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"from_urdf: {what} must be finite, got {np.asarray(v).tolist()}")
+        raise InputError(
+            f"from_urdf: {what} must be finite, got {np.asarray(v).tolist()}",
+            field=f"from_urdf: {what}",
+            value=np.asarray(v).tolist(),
+            rule="must be finite",
+        )
     return v
+
+
+def _in_context(prefix: str, e: ValueError, field: str, value: Any) -> InputError:
+    """``e`` (from models.Link or JointLimits) as an InputError whose message is ``prefix`` +
+    its own; its field, value and rule when it carries them, else ``field`` and ``value``."""
+    rule = "must be valid"
+    if getattr(e, "field", None) is not None:
+        field = e.field if e.field.startswith("from_urdf:") else f"from_urdf: {e.field}"
+        value, rule = e.value, e.rule
+    return InputError(f"{prefix}{e}", field=field, value=value, rule=rule)
 
 
 class _Body:
@@ -133,9 +184,19 @@ class _Body:
             self.mass, self.com, self.inertia = 0.0, np.zeros(3), np.zeros((3, 3))
             return
         if inertial.mass is None:
-            raise ValueError(f"from_urdf: link '{name}': invalid <inertial>: missing <mass>")
+            raise InputError(
+                f"from_urdf: link '{name}': invalid <inertial>: missing <mass>",
+                field=f"from_urdf: link '{name}': <inertial>",
+                value=None,
+                rule="must have <mass>",
+            )
         if inertial.inertia is None:
-            raise ValueError(f"from_urdf: link '{name}': invalid <inertial>: missing <inertia>")
+            raise InputError(
+                f"from_urdf: link '{name}': invalid <inertial>: missing <inertia>",
+                field=f"from_urdf: link '{name}': <inertial>",
+                value=None,
+                rule="must have <inertia>",
+            )
         xyz, rpy = _origin(inertial)
         _finite(f"link '{name}' inertial origin", np.concatenate([xyz, rpy]))
         R = rpy_to_matrix(rpy)
@@ -143,7 +204,9 @@ class _Body:
         try:
             checked = Link(name, mass=inertial.mass, com=xyz, inertia=R @ I @ R.T)
         except ValueError as e:
-            raise ValueError(f"from_urdf: invalid <inertial>: {e}") from None
+            raise _in_context(
+                "from_urdf: invalid <inertial>: ", e, f"from_urdf: link '{name}': <inertial>", None
+            ) from None
         self.mass, self.com, self.inertia = checked.mass, checked.com, np.array(checked.inertia)
 
 
@@ -178,7 +241,12 @@ def _axis(j) -> np.ndarray:
     _finite(f"joint '{j.name}' axis", a)
     norm = np.linalg.norm(a)
     if norm < 1e-12:
-        raise ValueError(f"from_urdf: joint '{j.name}': axis must be non-zero, got {a.tolist()}")
+        raise InputError(
+            f"from_urdf: joint '{j.name}': axis must be non-zero, got {a.tolist()}",
+            field=f"from_urdf: joint '{j.name}': axis",
+            value=a.tolist(),
+            rule="must be non-zero",
+        )
     return a / norm
 
 
@@ -198,15 +266,22 @@ def _limits(j, raw_joint) -> JointLimits:
             return None
         v = float(v)
         if v < 0:
-            raise ValueError(f"from_urdf: joint '{j.name}': limit {key} must be >= 0, got {v}")
+            raise InputError(
+                f"from_urdf: joint '{j.name}': limit {key} must be >= 0, got {v}",
+                field=f"from_urdf: joint '{j.name}': limit {key}",
+                value=v,
+                rule="must be >= 0",
+            )
         return v if v > 0 else None  # 0 means "not given" in many hand-written URDFs
 
+    limits = None
     try:
-        return JointLimits(lower, upper, rate("velocity"), rate("effort")).validated(
-            f"joint '{j.name}'"
-        )
+        limits = JointLimits(lower, upper, rate("velocity"), rate("effort"))
+        return limits.validated(f"joint '{j.name}'")
     except ValueError as e:
-        raise ValueError(f"from_urdf: {e}") from None
+        raise _in_context(
+            "from_urdf: ", e, f"from_urdf: joint '{j.name}': limits", limits
+        ) from None
 
 
 def _friction(j) -> tuple[float, float]:
@@ -217,7 +292,12 @@ def _friction(j) -> tuple[float, float]:
     for key in ("damping", "friction"):
         v = float(getattr(d, key) or 0.0)
         if not (np.isfinite(v) and v >= 0):
-            raise ValueError(f"from_urdf: joint '{j.name}': dynamics {key} must be >= 0, got {v}")
+            raise InputError(
+                f"from_urdf: joint '{j.name}': dynamics {key} must be >= 0, got {v}",
+                field=f"from_urdf: joint '{j.name}': dynamics {key}",
+                value=v,
+                rule="must be finite and >= 0",
+            )
         vals.append(v)
     return vals[0], vals[1]
 
@@ -231,20 +311,31 @@ class _Tree:
         self.joints: dict[str, Any] = {}
         for j in model.joints:
             if j.name in self.joints:
-                raise ValueError(f"from_urdf: {source}: duplicate joint name '{j.name}'")
+                raise InputError(
+                    f"from_urdf: {source}: duplicate joint name '{j.name}'",
+                    field=f"from_urdf: {source}: joint name",
+                    value=j.name,
+                    rule="must be unique",
+                )
             for role, lk in (("parent", j.parent), ("child", j.child)):
                 if lk not in self.links:
-                    raise ValueError(
-                        f"from_urdf: joint '{j.name}': {role} link '{lk}' is not defined"
+                    raise InputError(
+                        f"from_urdf: joint '{j.name}': {role} link '{lk}' is not defined",
+                        field=f"from_urdf: joint '{j.name}': {role} link",
+                        value=lk,
+                        rule="must be a defined link",
                     )
             self.joints[j.name] = j
         self.parent_joint: dict[str, Any] = {}
         self.children: dict[str, list] = {name: [] for name in self.links}
         for j in self.joints.values():
             if j.child in self.parent_joint:
-                raise ValueError(
+                raise InputError(
                     f"from_urdf: link '{j.child}' has two parent joints "
-                    f"('{self.parent_joint[j.child].name}' and '{j.name}')"
+                    f"('{self.parent_joint[j.child].name}' and '{j.name}')",
+                    field=f"from_urdf: link '{j.child}': parent joints",
+                    value=j.name,
+                    rule="at most one parent joint",
                 )
             self.parent_joint[j.child] = j
             self.children[j.parent].append(j)
@@ -269,7 +360,12 @@ class _Tree:
         out, link = [], tip
         while link != base:
             if link not in self.parent_joint:
-                raise ValueError(f"from_urdf: tip link '{tip}' is not below base link '{base}'")
+                raise InputError(
+                    f"from_urdf: tip link '{tip}' is not below base link '{base}'",
+                    field="from_urdf: tip",
+                    value=tip,
+                    rule=f"must be a link below base link '{base}'",
+                )
             j = self.parent_joint[link]
             out.append(j)
             link = j.parent
@@ -285,9 +381,12 @@ class _Tree:
                 if self.is_fixed(j):
                     stack.append((j.child, T @ self.T_fixed(j)))
                 elif j.name not in on_chain:
-                    raise ValueError(
+                    raise InputError(
                         f"from_urdf: moving joint '{j.name}' branches off the chain at link "
-                        f"'{lk}'; lock it with locked={{'{j.name}': value}} or choose another tip"
+                        f"'{lk}'; lock it with locked={{'{j.name}': value}} or choose another tip",
+                        field=f"from_urdf: joint '{j.name}'",
+                        value=j.name,
+                        rule="a moving joint must be on the chain or locked",
                     )
         return out
 
@@ -295,36 +394,56 @@ class _Tree:
 def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarray]:
     """T_origin · motion(value) of every locked joint, after checking name, type and value."""
     if locked is not None and not isinstance(locked, Mapping):
-        raise ValueError(
-            f"from_urdf: locked must be a dict {{joint name: value}}, got {type(locked).__name__}"
+        raise InputError(
+            f"from_urdf: locked must be a dict {{joint name: value}}, got {type(locked).__name__}",
+            field="from_urdf: locked",
+            value=locked,
+            rule="must be a dict {joint name: value}",
         )
     lock_T: dict[str, np.ndarray] = {}
     movable = sorted(n for n, j in tree.joints.items() if j.type in _MOVING)
     for name, value in dict(locked or {}).items():
         if name not in tree.joints:
-            raise ValueError(
-                f"from_urdf: locked joint '{name}' does not exist (movable joints: {movable})"
+            raise InputError(
+                f"from_urdf: locked joint '{name}' does not exist (movable joints: {movable})",
+                field="from_urdf: locked",
+                value=name,
+                rule="must name a movable joint",
             )
         j = tree.joints[name]
         if j.type not in _MOVING:
-            raise ValueError(
+            raise InputError(
                 f"from_urdf: locked joint '{name}' is of type '{j.type}'; only revolute, "
-                "continuous and prismatic joints can be locked"
+                "continuous and prismatic joints can be locked",
+                field=f"from_urdf: locked joint '{name}'",
+                value=j.type,
+                rule="must be revolute, continuous or prismatic",
             )
         try:
             value = float(value)
         except (TypeError, ValueError):
-            raise ValueError(
-                f"from_urdf: locked['{name}'] must be a number, got {value!r}"
+            raise InputError(
+                f"from_urdf: locked['{name}'] must be a number, got {value!r}",
+                field=f"from_urdf: locked['{name}']",
+                value=value,
+                rule="must be a number",
             ) from None
         if not np.isfinite(value):
-            raise ValueError(f"from_urdf: locked['{name}'] must be finite, got {value}")
+            raise InputError(
+                f"from_urdf: locked['{name}'] must be finite, got {value}",
+                field=f"from_urdf: locked['{name}']",
+                value=value,
+                rule="must be finite",
+            )
         lim = _limits(j, raw_joints.get(name))
         lo = -np.inf if lim.lower is None else lim.lower
         up = np.inf if lim.upper is None else lim.upper
         if not lo - 1e-9 <= value <= up + 1e-9:
-            raise ValueError(
-                f"from_urdf: locked['{name}'] = {value:.6g} is outside the joint limits [{lo:.6g}, {up:.6g}]"
+            raise InputError(
+                f"from_urdf: locked['{name}'] = {value:.6g} is outside the joint limits [{lo:.6g}, {up:.6g}]",
+                field=f"from_urdf: locked['{name}']",
+                value=value,
+                rule=f"must lie within the joint limits [{lo:.6g}, {up:.6g}]",
             )
         lock_T[name] = _joint_motion(j, value)
     return lock_T
@@ -335,13 +454,19 @@ def _base_link(tree: _Tree, base: str | None, source: str) -> str:
     roots = [name for name in tree.links if name not in tree.parent_joint]
     if base is None:
         if len(roots) != 1:
-            raise ValueError(
-                f"from_urdf: {source}: the URDF must have one root link, found {roots}"
+            raise InputError(
+                f"from_urdf: {source}: the URDF must have one root link, found {roots}",
+                field=f"from_urdf: {source}: root link",
+                value=roots,
+                rule="must be exactly one",
             )
         return roots[0]
     if base not in tree.links:
-        raise ValueError(
-            f"from_urdf: base link '{base}' does not exist (links: {sorted(tree.links)})"
+        raise InputError(
+            f"from_urdf: base link '{base}' does not exist (links: {sorted(tree.links)})",
+            field="from_urdf: base",
+            value=base,
+            rule="must be an existing link",
         )
     return base
 
@@ -351,24 +476,35 @@ def _tip_link(tree: _Tree, base: str, tip: str | None, source: str) -> str:
     below ``base`` form one path."""
     if tip is not None:
         if tip not in tree.links:
-            raise ValueError(
-                f"from_urdf: tip link '{tip}' does not exist (links: {sorted(tree.links)})"
+            raise InputError(
+                f"from_urdf: tip link '{tip}' does not exist (links: {sorted(tree.links)})",
+                field="from_urdf: tip",
+                value=tip,
+                rule="must be an existing link",
             )
         return tip
     below = tree.subtree(base)
     pj = tree.parent_joint
     moving = [pj[lk] for lk in below if lk != base and not tree.is_fixed(pj[lk])]
     if not moving:
-        raise ValueError(f"from_urdf: {source}: no moving joint below link '{base}'")
+        raise InputError(
+            f"from_urdf: {source}: no moving joint below link '{base}'",
+            field=f"from_urdf: {source}: base",
+            value=base,
+            rule="must have a moving joint below it",
+        )
     names = {j.name for j in moving}
     for j in moving:
         on_path = {k.name for k in tree.path(base, j.child) if not tree.is_fixed(k)}
         if on_path == names:
             return j.child
     leaves = sorted(lk for lk in below if not tree.children[lk])
-    raise ValueError(
+    raise InputError(
         f"from_urdf: {source}: the kinematic tree below '{base}' branches into several "
-        f"chains; pass tip= one of the leaf links {leaves} (and lock joints off the chain)"
+        f"chains; pass tip= one of the leaf links {leaves} (and lock joints off the chain)",
+        field="from_urdf: tip",
+        value=None,
+        rule="must be given when the tree below base branches",
     )
 
 
@@ -376,19 +512,35 @@ def _moving_joints_of_chain(tree: _Tree, path: list, base: str, tip: str) -> lis
     """The joints of ``path`` that move, each checked to be supported in a chain."""
     chain = [j for j in path if not tree.is_fixed(j)]
     if not chain:
-        raise ValueError(f"from_urdf: no moving joint between base '{base}' and tip '{tip}'")
+        raise InputError(
+            f"from_urdf: no moving joint between base '{base}' and tip '{tip}'",
+            field="from_urdf: base, tip",
+            value=(base, tip),
+            rule="must have a moving joint between them",
+        )
     for j in chain:
         if j.type in ("floating", "planar"):
-            raise ValueError(
+            raise InputError(
                 f"from_urdf: joint '{j.name}' is {j.type}; only revolute, continuous, prismatic "
-                "and fixed joints are supported in the chain (choose base= below it)"
+                "and fixed joints are supported in the chain (choose base= below it)",
+                field=f"from_urdf: joint '{j.name}': type",
+                value=j.type,
+                rule="must be revolute, continuous, prismatic or fixed",
             )
         if j.type not in _MOVING:
-            raise ValueError(f"from_urdf: joint '{j.name}' has unsupported type '{j.type}'")
+            raise InputError(
+                f"from_urdf: joint '{j.name}' has unsupported type '{j.type}'",
+                field=f"from_urdf: joint '{j.name}': type",
+                value=j.type,
+                rule="must be revolute, continuous, prismatic or fixed",
+            )
         if j.mimic is not None:
-            raise ValueError(
+            raise InputError(
                 f"from_urdf: joint '{j.name}' mimics joint '{j.mimic.joint}'; mimic joints are "
-                "not supported in the chain (lock it with locked=)"
+                "not supported in the chain (lock it with locked=)",
+                field=f"from_urdf: joint '{j.name}': mimic",
+                value=j.mimic.joint,
+                rule="must not mimic another joint",
             )
     return chain
 
@@ -421,7 +573,9 @@ def _lumped_link(tree: _Tree, link: str, on_chain: set[str]) -> Link:
     try:
         return Link(link, mass=mass, com=com, inertia=inertia)
     except ValueError as e:
-        raise ValueError(f"from_urdf: merged link '{link}': {e}") from None
+        raise _in_context(
+            f"from_urdf: merged link '{link}': ", e, f"from_urdf: merged link '{link}'", None
+        ) from None
 
 
 def from_urdf(
