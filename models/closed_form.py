@@ -38,6 +38,7 @@ import sympy as sp
 
 from models.description import Robot
 from models.eom_printing import LatexStyle, Layout, TextStyle, to_sympy
+from models.errors import InputError
 from models.lagrange import energies, joint_friction, motion_expressions
 from models.sx_to_sympy import UnsupportedOperation, walk
 from models.symbolic_parameters import (
@@ -251,14 +252,27 @@ class Equations:
 def _check_request(robot: Robot, coulomb_smoothing: float) -> None:
     """The guards that need no derivation: a Robot, ε > 0 and at most :data:`MAX_DOF` joints."""
     if not isinstance(robot, Robot):
-        raise ValueError(f"equations: robot must be a models.Robot, got {type(robot).__name__}")
+        raise InputError(
+            f"equations: robot must be a models.Robot, got {type(robot).__name__}",
+            field="equations: robot",
+            value=robot,
+            rule="must be a models.Robot",
+        )
     if not (np.isfinite(coulomb_smoothing) and coulomb_smoothing > 0):
-        raise ValueError(f"equations: coulomb_smoothing must be > 0, got {coulomb_smoothing}")
+        raise InputError(
+            f"equations: coulomb_smoothing must be > 0, got {coulomb_smoothing}",
+            field="equations: coulomb_smoothing",
+            value=coulomb_smoothing,
+            rule="must be > 0",
+        )
     n = robot.n_dof
     if n > MAX_DOF:
-        raise ValueError(
+        raise InputError(
             f"equations: robot '{robot.name}' has {n} dof; closed-form equations are printed for "
-            f"at most {MAX_DOF} (in practice ~3-dof spatial or ~4-dof planar chains)"
+            f"at most {MAX_DOF} (in practice ~3-dof spatial or ~4-dof planar chains)",
+            field="equations: robot",
+            value=n,
+            rule=f"at most {MAX_DOF} dof",
         )
 
 
@@ -274,10 +288,13 @@ def _lagrange_euler_sx(robot: Robot, chain, p: cs.SX, coulomb_smoothing: float, 
     f = cs.Function("equations", [q, qd, qdd, p], [ex[k] for k in _OUTPUTS], {"cse": True})
     n_instr = f.n_instructions()
     if n_instr > max_instructions:
-        raise ValueError(
+        raise InputError(
             f"equations: robot '{robot.name}' ({n} dof) is too large for closed-form equations: "
             f"{n_instr} SX instructions > max_instructions={max_instructions} (fewer symbolic "
-            "parameters, e.g. symbols={}, make it smaller; raise max_instructions to try anyway)"
+            "parameters, e.g. symbols={}, make it smaller; raise max_instructions to try anyway)",
+            field="equations: robot",
+            value=n_instr,
+            rule=f"at most max_instructions={max_instructions} SX instructions",
         )
     return f, ex
 
@@ -298,13 +315,21 @@ def _expand(robot: Robot, f: cs.Function, variables, n_params: int, max_work: in
     try:
         outs = walk(f, inputs, alg.ops, alg.constant, where="equations")
     except TooLarge:
-        raise ValueError(
+        raise InputError(
             f"equations: robot '{robot.name}' ({n} dof) is too large for closed-form equations: "
             f"expanding it needs more than max_work={max_work} term products (fewer symbolic "
-            "parameters make it smaller; raise max_work to try anyway)"
+            "parameters make it smaller; raise max_work to try anyway)",
+            field="equations: robot",
+            value=max_work,
+            rule=f"at most max_work={max_work} term products to expand",
         ) from None
     except UnsupportedOperation as e:
-        raise ValueError(str(e)) from None
+        raise InputError(
+            str(e),
+            field="equations: robot",
+            value=e.op_name,
+            rule="every CasADi operation must have a SymPy translation",
+        ) from None
     return alg, outs
 
 
@@ -402,10 +427,13 @@ def equations(
     terms = _dense_terms(ex, alg, outs, width=3 * n + len(names) + len(alg.atoms))
     n_terms = sum(len(t) for cells in terms.values() for t in cells)
     if n_terms > max_terms:
-        raise ValueError(
+        raise InputError(
             f"equations: robot '{robot.name}' ({n} dof) is too large for closed-form equations: "
             f"the result has {n_terms} terms > max_terms={max_terms} (fewer symbolic parameters "
-            "make it smaller; raise max_terms to try anyway)"
+            "make it smaller; raise max_terms to try anyway)",
+            field="equations: robot",
+            value=n_terms,
+            rule=f"at most max_terms={max_terms} terms",
         )
 
     def matrix(key, r, c):

@@ -24,6 +24,7 @@ import numpy as np
 import sympy as sp
 
 from models.description import Robot
+from models.errors import InputError
 
 _UNITS = {"mass": "kg", "com": "m", "origin_xyz": "m", "inertia": "kg·m²", "gravity": "m/s²"}
 
@@ -51,37 +52,73 @@ _REF = re.compile(
 def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
     where = f"equations: symbols['{sym}']"
     if not isinstance(text, str):
-        raise ValueError(f"{where}: a field must be a string like 'link1.mass', got {text!r}")
+        raise InputError(
+            f"{where}: a field must be a string like 'link1.mass', got {text!r}",
+            field=where,
+            value=text,
+            rule="must be a string like 'link1.mass'",
+        )
     m = _REF.match(text.strip())
     if m is None:
-        raise ValueError(
+        raise InputError(
             f"{where}: cannot read field {text!r} (expected '<link>.mass', '<link>.com[i]', "
-            "'<link>.inertia[i,j]', '<joint>.origin_xyz[i]', 'gravity' or 'gravity[i]')"
+            "'<link>.inertia[i,j]', '<joint>.origin_xyz[i]', 'gravity' or 'gravity[i]')",
+            field=where,
+            value=text,
+            rule="must be '<link>.mass', '<link>.com[i]', '<link>.inertia[i,j]', '<joint>.origin_xyz[i]', 'gravity' or 'gravity[i]'",
         )
     idx = tuple(int(v) for v in re.findall(r"\d", m.group("idx")))
     if any(i > 2 for i in idx):
-        raise ValueError(f"{where}: index out of range in {text!r} (indices are 0, 1, 2)")
+        raise InputError(
+            f"{where}: index out of range in {text!r} (indices are 0, 1, 2)",
+            field=where,
+            value=text,
+            rule="indices must be 0, 1 or 2",
+        )
     if m.group("grav"):
         if len(idx) > 1:
-            raise ValueError(f"{where}: 'gravity' takes at most one index, got {text!r}")
+            raise InputError(
+                f"{where}: 'gravity' takes at most one index, got {text!r}",
+                field=where,
+                value=text,
+                rule="'gravity' takes at most one index",
+            )
         if not idx and not np.any(robot.gravity):
-            raise ValueError(
+            raise InputError(
                 f"{where}: gravity is zero, so its magnitude cannot be a symbol"
-                " (use 'gravity[i]' for a component)"
+                " (use 'gravity[i]' for a component)",
+                field=where,
+                value=text,
+                rule="gravity must be nonzero for its magnitude to be a symbol",
             )
         return _Ref("gravity", None, "gravity", idx)
     name, fld = m.group("name"), m.group("field")
     need = {"mass": 0, "com": 1, "origin_xyz": 1, "inertia": 2}[fld]
     if len(idx) != need:
-        raise ValueError(f"{where}: field {fld} needs {need} index(es), got {text!r}")
+        raise InputError(
+            f"{where}: field {fld} needs {need} index(es), got {text!r}",
+            field=where,
+            value=text,
+            rule=f"field {fld} needs {need} index(es)",
+        )
     if fld == "origin_xyz":
         names = robot.joint_names
         if name not in names:
-            raise ValueError(f"{where}: unknown joint '{name}' in {text!r} (joints: {names})")
+            raise InputError(
+                f"{where}: unknown joint '{name}' in {text!r} (joints: {names})",
+                field=where,
+                value=name,
+                rule=f"must name a joint in {names}",
+            )
         return _Ref("joint", names.index(name), fld, idx)
     names = [lk.name for lk in robot.links]
     if name not in names:
-        raise ValueError(f"{where}: unknown link '{name}' in {text!r} (links: {names})")
+        raise InputError(
+            f"{where}: unknown link '{name}' in {text!r} (links: {names})",
+            field=where,
+            value=name,
+            rule=f"must name a link in {names}",
+        )
     return _Ref("link", names.index(name), fld, idx)
 
 
@@ -111,8 +148,11 @@ def default_symbols(robot: Robot) -> dict[str, list[tuple[str, float]]]:
     For ``planar_2r`` that is m1, m2, L1, L2 and g, the lecture's symbols.
     """
     if not isinstance(robot, Robot):
-        raise ValueError(
-            f"default_symbols: robot must be a models.Robot, got {type(robot).__name__}"
+        raise InputError(
+            f"default_symbols: robot must be a models.Robot, got {type(robot).__name__}",
+            field="default_symbols: robot",
+            value=robot,
+            rule="must be a models.Robot",
         )
     spec: dict[str, list[tuple[str, float]]] = {}
     n = robot.n_dof
@@ -151,34 +191,63 @@ def normalise_symbols(robot: Robot, symbols) -> list[tuple[str, list[tuple[_Ref,
     if symbols is None:
         symbols = default_symbols(robot)
     if not isinstance(symbols, Mapping):
-        raise ValueError(f"equations: symbols must be a dict name -> field(s), got {symbols!r}")
+        raise InputError(
+            f"equations: symbols must be a dict name -> field(s), got {symbols!r}",
+            field="equations: symbols",
+            value=symbols,
+            rule="must be a dict name -> field(s)",
+        )
     out = []
     reserved = {str(s) for syms in joint_symbols(robot) for s in syms}
     for name, spec in symbols.items():
         if not isinstance(name, str) or not name.isidentifier():
-            raise ValueError(f"equations: symbol name {name!r} must be a Python identifier")
+            raise InputError(
+                f"equations: symbol name {name!r} must be a Python identifier",
+                field="equations: symbol name",
+                value=name,
+                rule="must be a Python identifier",
+            )
         if name in reserved:
-            raise ValueError(f"equations: symbol name {name!r} is taken by a joint variable")
+            raise InputError(
+                f"equations: symbol name {name!r} is taken by a joint variable",
+                field="equations: symbol name",
+                value=name,
+                rule="must not be a joint variable",
+            )
         items = spec if isinstance(spec, list) else [spec]
         if not items:
-            raise ValueError(f"equations: symbols['{name}'] lists no field")
+            raise InputError(
+                f"equations: symbols['{name}'] lists no field",
+                field=f"equations: symbols['{name}']",
+                value=spec,
+                rule="must list at least one field",
+            )
         refs = []
         for it in items:
             if isinstance(it, tuple):
                 if len(it) != 2:
-                    raise ValueError(
-                        f"equations: symbols['{name}']: expected (field, factor), got {it!r}"
+                    raise InputError(
+                        f"equations: symbols['{name}']: expected (field, factor), got {it!r}",
+                        field=f"equations: symbols['{name}']",
+                        value=it,
+                        rule="must be (field, factor)",
                     )
                 text, factor = it
                 try:
                     factor = float(factor)
                 except (TypeError, ValueError):
-                    raise ValueError(
-                        f"equations: symbols['{name}']: factor must be a number, got {factor!r}"
+                    raise InputError(
+                        f"equations: symbols['{name}']: factor must be a number, got {factor!r}",
+                        field=f"equations: symbols['{name}']: factor",
+                        value=factor,
+                        rule="must be a number",
                     ) from None
                 if not (math.isfinite(factor) and factor != 0):
-                    raise ValueError(
-                        f"equations: symbols['{name}']: factor must be finite and nonzero, got {factor}"
+                    raise InputError(
+                        f"equations: symbols['{name}']: factor must be finite and nonzero, got {factor}",
+                        field=f"equations: symbols['{name}']: factor",
+                        value=factor,
+                        rule="must be finite and nonzero",
                     )
             else:
                 text, factor = it, 1.0
@@ -193,9 +262,12 @@ def normalise_symbols(robot: Robot, symbols) -> list[tuple[str, list[tuple[_Ref,
                 check, mark = (every, every) if not ref.entry else ([ref.key(), every[0]], mark)
             for key in check:
                 if key in seen and seen[key] != name:
-                    raise ValueError(
+                    raise InputError(
                         f"equations: field {ref.field}{list(ref.entry) or ''} is given to "
-                        f"both '{seen[key]}' and '{name}'"
+                        f"both '{seen[key]}' and '{name}'",
+                        field=f"equations: field {ref.field}{list(ref.entry) or ''}",
+                        value=name,
+                        rule="must be given to one symbol only",
                     )
             for key in mark:
                 seen[key] = name
@@ -255,9 +327,12 @@ def symbolic_chain(robot: Robot, mapping, p: cs.SX):
         v = vals[0]
         for (ref, _), w in zip(refs, vals):
             if abs(w - v) > 1e-9 * max(1.0, abs(v)):
-                raise ValueError(
+                raise InputError(
                     f"equations: symbols['{name}'] ties fields whose values disagree "
-                    f"({v:.12g} from the first, {w:.12g} from {ref.field}{list(ref.entry) or ''})"
+                    f"({v:.12g} from the first, {w:.12g} from {ref.field}{list(ref.entry) or ''})",
+                    field=f"equations: symbols['{name}']",
+                    value=w,
+                    rule="tied fields must have equal values",
                 )
         values[name] = v
         units[name] = _UNITS[refs[0][0].field]
