@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import InputError
+from models.validation import finite_number, finite_vector
 
 JOINT_TYPES = ("revolute", "prismatic")
 _TOL = 1e-9  # relative tolerance of the inertia checks
@@ -31,60 +32,6 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
-
-
-def _vector(what: str, name: str, value: Any, size: int) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"{what}: {name} must be numeric, got {value!r}",
-            field=f"{what}: {name}",
-            value=value,
-            rule="must be numeric",
-        ) from None
-    if a.shape != (size,):
-        raise InputError(
-            f"{what}: {name} must have shape ({size},), got shape {a.shape}",
-            field=f"{what}: {name}",
-            value=value,
-            rule=f"must have shape ({size},)",
-        )
-    if not np.all(np.isfinite(a)):
-        raise InputError(
-            f"{what}: {name} must be finite, got {a.tolist()}",
-            field=f"{what}: {name}",
-            value=a.tolist(),
-            rule="must be finite",
-        )
-    return _frozen(a)
-
-
-def _scalar(what: str, name: str, value: Any, *, minimum: float | None = None) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"{what}: {name} must be a number, got {value!r}",
-            field=f"{what}: {name}",
-            value=value,
-            rule="must be a number",
-        ) from None
-    if not math.isfinite(v):
-        raise InputError(
-            f"{what}: {name} must be finite, got {v}",
-            field=f"{what}: {name}",
-            value=v,
-            rule="must be finite",
-        )
-    if minimum is not None and v < minimum:
-        raise InputError(
-            f"{what}: {name} must be >= {minimum}, got {v}",
-            field=f"{what}: {name}",
-            value=v,
-            rule=f"must be >= {minimum}",
-        )
-    return v
 
 
 def _replace(obj, what: str, changes: dict):
@@ -438,7 +385,7 @@ class Joint:
                 value=self.type,
                 rule=f"must be one of {JOINT_TYPES}",
             )
-        axis = _vector(what, "axis", self.axis, 3)
+        axis = finite_vector(f"{what}: axis", self.axis, 3)
         norm = float(np.linalg.norm(axis))
         if norm < 1e-12:
             raise InputError(
@@ -455,8 +402,12 @@ class Joint:
                 rule="must be a unit vector",
             )
         object.__setattr__(self, "axis", _frozen(axis / norm))
-        object.__setattr__(self, "origin_xyz", _vector(what, "origin_xyz", self.origin_xyz, 3))
-        object.__setattr__(self, "origin_rpy", _vector(what, "origin_rpy", self.origin_rpy, 3))
+        object.__setattr__(
+            self, "origin_xyz", finite_vector(f"{what}: origin_xyz", self.origin_xyz, 3)
+        )
+        object.__setattr__(
+            self, "origin_rpy", finite_vector(f"{what}: origin_rpy", self.origin_rpy, 3)
+        )
         if not isinstance(self.limits, JointLimits):
             raise InputError(
                 f"{what}: limits must be a models.JointLimits, got {type(self.limits).__name__}",
@@ -466,7 +417,9 @@ class Joint:
             )
         object.__setattr__(self, "limits", self.limits.validated(what))
         for k in ("viscous", "coulomb", "armature"):
-            object.__setattr__(self, k, _scalar(what, k, getattr(self, k), minimum=0.0))
+            object.__setattr__(
+                self, k, finite_number(f"{what}: {k}", getattr(self, k), minimum=0.0)
+            )
         if not isinstance(self.actuated, (bool, np.bool_)):
             raise InputError(
                 f"{what}: actuated must be True or False, got {self.actuated!r}",
@@ -496,7 +449,7 @@ class Link:
                 rule="must be a non-empty string",
             )
         what = f"link '{self.name}'"
-        mass = _scalar(what, "mass", self.mass)
+        mass = finite_number(f"{what}: mass", self.mass)
         if mass < 0:
             raise InputError(
                 f"{what}: mass must be >= 0, got {mass}",
@@ -505,7 +458,7 @@ class Link:
                 rule="must be >= 0",
             )
         object.__setattr__(self, "mass", mass)
-        object.__setattr__(self, "com", _vector(what, "com", self.com, 3))
+        object.__setattr__(self, "com", finite_vector(f"{what}: com", self.com, 3))
         try:
             inertia = np.asarray(self.inertia, dtype=float)
         except (TypeError, ValueError):
@@ -639,9 +592,9 @@ class Robot:
                 seen.add(it.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "links", links)
-        object.__setattr__(self, "gravity", _vector(what, "gravity", self.gravity, 3))
-        object.__setattr__(self, "tool_xyz", _vector(what, "tool_xyz", self.tool_xyz, 3))
-        object.__setattr__(self, "tool_rpy", _vector(what, "tool_rpy", self.tool_rpy, 3))
+        object.__setattr__(self, "gravity", finite_vector(f"{what}: gravity", self.gravity, 3))
+        object.__setattr__(self, "tool_xyz", finite_vector(f"{what}: tool_xyz", self.tool_xyz, 3))
+        object.__setattr__(self, "tool_rpy", finite_vector(f"{what}: tool_rpy", self.tool_rpy, 3))
 
     # ------------------------------------------------------------------ accessors
     @property

@@ -68,6 +68,61 @@ def joint_vector(
     return a
 
 
+def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
+    """``value`` as a finite, read-only (size,) float array, or an InputError naming ``field``
+    (e.g. ``"joint 'elbow': origin_xyz"``)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
+    if a.shape != (size,):
+        raise InputError(
+            f"{field} must have shape ({size},), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape ({size},)",
+        )
+    if not np.all(np.isfinite(a)):
+        raise InputError(
+            f"{field} must be finite, got {a.tolist()}",
+            field=field,
+            value=a.tolist(),
+            rule="must be finite",
+        )
+    a.setflags(write=False)
+    return a
+
+
+def finite_number(field: str, value: Any, *, minimum: float | None = None) -> float:
+    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
+    if not np.isfinite(v):
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
+    if minimum is not None and v < minimum:
+        raise InputError(
+            f"{field} must be >= {minimum}, got {v}",
+            field=field,
+            value=v,
+            rule=f"must be >= {minimum}",
+        )
+    return v
+
+
 def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = None) -> None:
     """Raise an InputError naming ``field``, the value, the sample and the joint of the first
     NaN or inf in an (n,) or (N, n) array (nothing when all entries are finite)."""
