@@ -266,28 +266,29 @@ def _moving_base_expressions(robot: Robot, q, qd, qdd, friction, payload) -> Laz
     return ex
 
 
-def derive(
-    robot: Robot,
-    *,
-    parameters: dict[str, float] | None = None,
-    coulomb_smoothing: float = 0.01,
-    gravity_form: str = "base_acceleration",
-    cse: bool = True,
-) -> Dynamics:
-    """Derive the equations of motion of ``robot`` as CasADi Functions.
+def _add_kinematics(ex: LazyMap, robot: Robot, q: cs.SX, tau_in: cs.SX) -> None:
+    """Lazy entries of ``ex`` besides the dynamics: forward dynamics (by Cholesky), tool
+    pose and Jacobian, link poses and centres of mass."""
+    ex.lazy("forward_dynamics", lambda: _cholesky_solve(ex["mass_matrix"], tau_in - ex["bias"]))
+    ex.lazy("_frames", lambda: world_frames(robot, q))
+    ex.lazy("tool_pose", lambda: ex["_frames"][1])
+    ex.lazy("tool_jacobian", lambda: geometric_jacobian(robot, q, *ex["_frames"]))
+    ex.lazy("link_poses", lambda: cs.horzcat(*ex["_frames"][0]))
+    ex.lazy(
+        "link_coms",
+        lambda: cs.horzcat(
+            *[
+                cs.mtimes(T[:3, :3], cs.SX(lk.com)) + T[:3, 3]
+                for T, lk in zip(ex["_frames"][0], robot.links)
+            ]
+        ),
+    )
 
-    ``gravity_form`` chooses how gravity enters the Lagrangian; both give the same τ to
-    round-off (tested): ``"potential"`` forms L = K − P with P = −Σ m g·p_c and applies
-    τ = d/dt(∂L/∂q̇) − ∂L/∂q literally; ``"base_acceleration"`` (default, about 10-30 %
-    fewer instructions) uses the Lagrangian K(q, q̇, v₀) of the arm on a base accelerating
-    at −g (the equivalence principle, see the module docstring).
 
-    ``parameters`` keeps model parameters symbolic (see :data:`models.validation.PARAMETERS`), mapping each
-    name to its default value, e.g. ``{"payload_mass": 0.0}``. Every Function then takes the
-    parameter vector ``p`` as its last input.
-
-    Returns a :class:`models.Dynamics`.
-    """
+def _checked_request(
+    robot: Robot, parameters: Mapping | None, coulomb_smoothing: float
+) -> tuple[dict[str, float], float]:
+    """The checked inputs of :func:`derive`: (parameter defaults, ε)."""
     if not isinstance(robot, Robot):
         raise InputError(
             f"derive: robot must be a models.Robot, got {type(robot).__name__}",
@@ -313,7 +314,51 @@ def derive(
                 rule=f"must be one of {sorted(PARAMETERS)}",
             )
         parameters[k] = check_parameter(f"derive: parameter '{k}'", k, v)
-    coulomb_smoothing = positive("derive: coulomb_smoothing", coulomb_smoothing)
+    return parameters, positive("derive: coulomb_smoothing", coulomb_smoothing)
+
+
+def derive(
+    robot: Robot,
+    *,
+    parameters: dict[str, float] | None = None,
+    coulomb_smoothing: float = 0.01,
+    gravity_form: str = "base_acceleration",
+    cse: bool = True,
+) -> Dynamics:
+    """Derive the equations of motion of ``robot`` as CasADi Functions.
+
+    Parameters
+    ----------
+    robot : Robot
+        The open chain (n joints).
+    parameters : dict, optional
+        Model parameters kept symbolic (see :data:`models.validation.PARAMETERS`), each
+        mapped to its default value, e.g. ``{"payload_mass": 0.0}`` [kg]. Every Function
+        then takes the parameter vector ``p`` (n_p,) as its last input.
+    coulomb_smoothing : float
+        ε [rad/s or m/s] of the Coulomb friction model f_c·tanh(q̇/ε).
+    gravity_form : {"base_acceleration", "potential"}
+        How gravity enters the Lagrangian; both give the same τ to round-off (tested).
+        ``"potential"`` forms L = K − P with P = −Σ m g·p_c and applies
+        τ = d/dt(∂L/∂q̇) − ∂L/∂q literally; ``"base_acceleration"`` (default, about 10-30 %
+        fewer instructions) uses the Lagrangian K(q, q̇, v₀) of the arm on a base
+        accelerating at −g (the equivalence principle, see the module docstring).
+    cse : bool
+        Common-subexpression elimination when building the CasADi Functions.
+
+    Returns
+    -------
+    Dynamics
+        inverse_dynamics (q, q̇, q̈) -> τ (n,) [N·m or N], mass_matrix q -> M (n, n),
+        forward_dynamics, gravity, coriolis, energies [J], tool pose and Jacobian, ...
+
+    Examples
+    --------
+    >>> dyn = models.derive(models.planar_2r())
+    >>> dyn.inverse_dynamics([0.0, 0.0], [0.0, 0.0], [0.0, 0.0]).shape
+    (2,)
+    """
+    parameters, coulomb_smoothing = _checked_request(robot, parameters, coulomb_smoothing)
 
     t0 = time.perf_counter()
     n = robot.n_dof
@@ -339,23 +384,7 @@ def derive(
             rule="must be 'base_acceleration' or 'potential'",
         )
 
-    def frames():
-        return world_frames(robot, q)
-
-    ex.lazy("forward_dynamics", lambda: _cholesky_solve(ex["mass_matrix"], tau_in - ex["bias"]))
-    ex.lazy("_frames", frames)
-    ex.lazy("tool_pose", lambda: ex["_frames"][1])
-    ex.lazy("tool_jacobian", lambda: geometric_jacobian(robot, q, *ex["_frames"]))
-    ex.lazy("link_poses", lambda: cs.horzcat(*ex["_frames"][0]))
-    ex.lazy(
-        "link_coms",
-        lambda: cs.horzcat(
-            *[
-                cs.mtimes(T[:3, :3], cs.SX(lk.com)) + T[:3, 3]
-                for T, lk in zip(ex["_frames"][0], robot.links)
-            ]
-        ),
-    )
+    _add_kinematics(ex, robot, q, tau_in)
 
     opts = {"cse": True} if cse else {}
     signatures = {
