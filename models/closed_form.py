@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import re
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import casadi as cs
@@ -461,7 +461,7 @@ def equations(
     )
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``python -m models.closed_form planar_2r [--latex] [--numeric]``: print the equations of
     a catalogue robot (planar_2r, planar_<n>r, pendulum, cart_pole, slider)."""
     import argparse

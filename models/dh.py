@@ -118,14 +118,36 @@ def from_dh(
     *,
     convention: str = "standard",
     name: str = "dh_robot",
-    gravity=(0.0, 0.0, -9.81),
+    gravity: Sequence[float] = (0.0, 0.0, -9.81),
 ) -> Robot:
     """Build a :class:`Robot` from DH rows.
 
-    * ``standard``: T_{i-1,i} = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i); link i's frame sits at its
-      far end. The tool frame is the last DH frame.
-    * ``modified`` (Craig): T_{i-1,i} = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i); row i holds
-      α_{i-1}, a_{i-1}; link i's frame sits at joint i.
+    Parameters
+    ----------
+    rows : sequence of DHRow or dict
+        One row per joint (lengths [m], angles [rad], inertial data in the DH link frame);
+        a dict takes the :class:`DHRow` field names.
+    convention : {"standard", "modified"}
+        * ``standard``: T_{i-1,i} = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i); link i's frame sits at
+          its far end. The tool frame is the last DH frame.
+        * ``modified`` (Craig): T_{i-1,i} = Rx(α_{i-1}) Tx(a_{i-1}) Rz(θ_i) Tz(d_i); row i
+          holds α_{i-1}, a_{i-1}; link i's frame sits at joint i.
+    name : str
+        The robot's name.
+    gravity : (3,) array_like
+        Gravity [m/s²] in the base frame.
+
+    Returns
+    -------
+    Robot
+        One joint and one link per row.
+
+    Examples
+    --------
+    >>> arm = models.from_dh([{"a": 1.0, "mass": 1.0, "com": (-0.5, 0, 0)},
+    ...                       {"a": 1.0, "mass": 1.0, "com": (-0.5, 0, 0)}])
+    >>> arm.n_dof, arm.joint_names
+    (2, ['joint1', 'joint2'])
     """
     if not isinstance(convention, str) or convention not in ("standard", "modified"):
         raise InputError(

@@ -187,7 +187,21 @@ def default_symbols(robot: Robot) -> dict[str, list[tuple[str, float]]]:
     return spec
 
 
-def normalise_symbols(robot: Robot, symbols) -> list[tuple[str, list[tuple[_Ref, float]]]]:
+def normalise_symbols(
+    robot: Robot, symbols: Mapping | None
+) -> list[tuple[str, list[tuple[_Ref, float]]]]:
+    """Check a ``symbols`` mapping (default :func:`default_symbols`) against ``robot``.
+
+    Returns
+    -------
+    list of (name, [(field reference, factor), ...])
+        In the mapping's order; each field is given to at most one symbol.
+
+    Raises
+    ------
+    InputError
+        For a bad name, field, index or factor, or a field given to two symbols.
+    """
     if symbols is None:
         symbols = default_symbols(robot)
     if not isinstance(symbols, Mapping):
@@ -303,7 +317,29 @@ class _SymChain:
     tool_xyz: np.ndarray
 
 
-def symbolic_chain(robot: Robot, mapping, p: cs.SX):
+def symbolic_chain(
+    robot: Robot, mapping: list, p: cs.SX
+) -> tuple[_SymChain, dict[str, float], dict[str, str]]:
+    """A copy of ``robot`` whose mapped fields are ``p[i]`` (times the factor).
+
+    Parameters
+    ----------
+    robot : Robot
+    mapping : list
+        As returned by :func:`normalise_symbols` (symbol i is ``p[i]``).
+    p : casadi.SX, (len(mapping),)
+
+    Returns
+    -------
+    (chain, values, units)
+        The Robot-like chain for :func:`models.lagrange.energies`; each symbol's value in
+        ``robot`` (SI) and its unit (``"kg"``, ``"m"``, ``"kg·m²"``, ``"m/s²"``).
+
+    Raises
+    ------
+    InputError
+        When fields tied to one symbol have different values in ``robot``.
+    """
     joints = [
         _SymJoint(
             j.name, j.type, j.axis, np.array(j.origin_xyz, dtype=object), j.origin_rpy, j.armature
@@ -371,7 +407,9 @@ def symbolic_chain(robot: Robot, mapping, p: cs.SX):
     return chain, values, units
 
 
-def joint_symbols(robot: Robot):
+def joint_symbols(robot: Robot) -> tuple[tuple, tuple, tuple]:
+    """SymPy joint variables (q, q̇, q̈), each an (n,) tuple: θk, θ̇k, θ̈k for revolute and
+    dk, ḋk, d̈k for prismatic joints (k from 1)."""
     q, qd, qdd = [], [], []
     for j, joint in enumerate(robot.joints, 1):
         b = "d" if joint.type == "prismatic" else "θ"

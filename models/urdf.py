@@ -612,10 +612,10 @@ def from_urdf(
 
     Examples
     --------
-    >>> robot = models.from_urdf("panda.urdf", tip="panda_hand",
-    ...                          locked={"panda_finger_joint1": 0.0})
-    >>> robot.n_dof
-    7
+    >>> fingers = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
+    >>> robot = models.from_urdf("panda.urdf", locked=fingers)
+    >>> robot.n_dof, robot.joint_names[0]
+    (7, 'panda_joint1')
     """
     text, source = _read_source(path_or_string)
     root_el = _parse_safely(text, source)

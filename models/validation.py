@@ -25,8 +25,22 @@ def joint_vector(
 ) -> np.ndarray:
     """Return ``value`` as a finite (n,) float array or raise an InputError naming ``field``.
 
-    A scalar broadcasts to all joints when ``allow_scalar``. ``allow_inf`` admits ±inf
-    (e.g. "no limit"); NaN is always an error.
+    Parameters
+    ----------
+    field : str
+        What the value is, for messages (``"simulate: q0"``).
+    value : scalar or (n,) array_like
+        A scalar broadcasts to all joints when ``allow_scalar``.
+    n : int
+        Number of joints.
+    names : sequence of str, optional
+        Joint names, to name the joint of a bad entry (else its index).
+    allow_inf : bool
+        Admit ±inf (e.g. "no limit"); NaN is always an error.
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
     """
     try:
         a = np.array(value, dtype=float)
@@ -151,7 +165,11 @@ def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = Non
 
 
 def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = None) -> np.ndarray:
-    """Return ``value`` as a finite (N, n) float array (a single (n,) row is promoted)."""
+    """Return ``value`` as a finite (N, n) float array (a single (n,) row is promoted).
+
+    ``field`` names the value in messages; ``names`` (n,) the joints of bad entries.
+    Raises InputError for non-numeric values, a wrong shape or NaN/inf entries.
+    """
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -178,6 +196,7 @@ def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: boo
     """Return ``value`` as a float > 0 (or >= 0) or raise an InputError naming ``field``.
 
     Strings and booleans are not numbers here (``T="2"`` or ``rate=True`` are mistakes).
+    ``allow_zero`` admits 0, ``allow_inf`` admits +inf. Returns the float.
     """
     if isinstance(value, (str, bytes, bool, np.bool_)):
         raise InputError(
@@ -212,8 +231,11 @@ def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: boo
 def within_limits(
     field: str, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: Sequence[str]
 ) -> None:
-    """Raise if any q[i] lies outside [lower[i], upper[i]] (1e-9 slack); NaN entries (free
-    values) are skipped."""
+    """Raise an InputError if any q[i] lies outside [lower[i], upper[i]] (1e-9 slack).
+
+    ``q``, ``lower``, ``upper`` and ``names`` are (n,); NaN entries of ``q`` (free values)
+    are skipped. Units are those of the joint (rad or m, or their rates).
+    """
     for i, name in enumerate(names):
         if q[i] < lower[i] - 1e-9 or q[i] > upper[i] + 1e-9:
             raise InputError(
