@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -30,8 +31,8 @@ def _per_joint(fn: str, field: str, value, n: int) -> np.ndarray:
 def planar_nr(
     n: int,
     *,
-    masses=1.0,
-    lengths=1.0,
+    masses: float | Sequence[float] = 1.0,
+    lengths: float | Sequence[float] = 1.0,
     g: float = 9.81,
     inertia: str = "point",
     name: str | None = None,
@@ -212,7 +213,7 @@ def random_chain(
     *,
     seed: int = 0,
     prismatic_fraction: float = 0.0,
-    gravity=(0.0, 0.0, -9.81),
+    gravity: Sequence[float] = (0.0, 0.0, -9.81),
     friction: bool = False,
     armature: bool = False,
 ) -> Robot:
