@@ -30,12 +30,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
 
 import casadi as cs
 import numpy as np
 
 from models.description import Robot
+from models.dynamics import Dynamics
+from models.errors import InputError
 from models.kinematics import (
     LinkState,
     _cross_const,
@@ -46,10 +47,7 @@ from models.kinematics import (
     link_kinetic_energy,
     world_frames,
 )
-from models.validation import positive
-
-if TYPE_CHECKING:
-    from models.dynamics import Dynamics
+from models.validation import PARAMETERS, check_parameter, positive
 
 
 class LazyMap(Mapping):
@@ -77,31 +75,6 @@ class LazyMap(Mapping):
 
     def __len__(self):
         return sum(1 for _ in self)
-
-
-#: Model parameters that ``derive`` can keep symbolic (name -> meaning).
-PARAMETERS = {
-    "payload_mass": "mass [kg] of a point payload at the tool frame origin",
-}
-#: Smallest physical value of each parameter (checked for defaults and for every value
-#: passed to a numeric call, see :meth:`models.Dynamics.parameter_vector`).
-PARAMETER_MINIMUM = {"payload_mass": 0.0}
-
-
-def check_parameter(field: str, name: str, value: Any) -> float:
-    """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
-    if isinstance(value, (str, bytes, bool)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{field} must be finite, got {v}")
-    lo = PARAMETER_MINIMUM.get(name)
-    if lo is not None and v < lo:
-        raise ValueError(f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}")
-    return v
 
 
 def _cholesky_solve(M: cs.SX, b: cs.SX) -> cs.SX:
@@ -190,7 +163,7 @@ def energies(robot: Robot, q, qd, *, payload_mass=None) -> tuple[cs.SX, cs.SX]:
 
     Sums the links, an optional point payload of mass ``payload_mass`` (number or SX) at
     the tool frame origin, and the armature's rotor energy ½·I_a·q̇². ``robot`` may be a
-    description whose physical fields hold SX entries (see :mod:`models.equations`).
+    description whose physical fields hold SX entries (see :mod:`models.symbolic_parameters`).
     """
     states = body_velocities(robot, q, qd)
     K = 0
@@ -293,6 +266,57 @@ def _moving_base_expressions(robot: Robot, q, qd, qdd, friction, payload) -> Laz
     return ex
 
 
+def _add_kinematics(ex: LazyMap, robot: Robot, q: cs.SX, tau_in: cs.SX) -> None:
+    """Lazy entries of ``ex`` besides the dynamics: forward dynamics (by Cholesky), tool
+    pose and Jacobian, link poses and centres of mass."""
+    ex.lazy("forward_dynamics", lambda: _cholesky_solve(ex["mass_matrix"], tau_in - ex["bias"]))
+    ex.lazy("_frames", lambda: world_frames(robot, q))
+    ex.lazy("tool_pose", lambda: ex["_frames"][1])
+    ex.lazy("tool_jacobian", lambda: geometric_jacobian(robot, q, *ex["_frames"]))
+    ex.lazy("link_poses", lambda: cs.horzcat(*ex["_frames"][0]))
+    ex.lazy(
+        "link_coms",
+        lambda: cs.horzcat(
+            *[
+                cs.mtimes(T[:3, :3], cs.SX(lk.com)) + T[:3, 3]
+                for T, lk in zip(ex["_frames"][0], robot.links)
+            ]
+        ),
+    )
+
+
+def _checked_request(
+    robot: Robot, parameters: Mapping | None, coulomb_smoothing: float
+) -> tuple[dict[str, float], float]:
+    """The checked inputs of :func:`derive`: (parameter defaults, ε)."""
+    if not isinstance(robot, Robot):
+        raise InputError(
+            f"derive: robot must be a models.Robot, got {type(robot).__name__}",
+            field="derive: robot",
+            value=robot,
+            rule="must be a models.Robot",
+        )
+    if parameters is not None and not isinstance(parameters, Mapping):
+        raise InputError(
+            "derive: parameters must be a dict {name: default value}, e.g. "
+            f"{{'payload_mass': 0.0}} (known: {sorted(PARAMETERS)}), got {parameters!r}",
+            field="derive: parameters",
+            value=parameters,
+            rule="must be a dict {name: default value}",
+        )
+    parameters = dict(parameters or {})
+    for k, v in parameters.items():
+        if k not in PARAMETERS:
+            raise InputError(
+                f"derive: unknown parameter '{k}' (known: {sorted(PARAMETERS)})",
+                field=f"derive: parameter '{k}'",
+                value=k,
+                rule=f"must be one of {sorted(PARAMETERS)}",
+            )
+        parameters[k] = check_parameter(f"derive: parameter '{k}'", k, v)
+    return parameters, positive("derive: coulomb_smoothing", coulomb_smoothing)
+
+
 def derive(
     robot: Robot,
     *,
@@ -303,33 +327,38 @@ def derive(
 ) -> Dynamics:
     """Derive the equations of motion of ``robot`` as CasADi Functions.
 
-    ``gravity_form`` chooses how gravity enters the Lagrangian; both give the same τ to
-    round-off (tested): ``"potential"`` forms L = K − P with P = −Σ m g·p_c and applies
-    τ = d/dt(∂L/∂q̇) − ∂L/∂q literally; ``"base_acceleration"`` (default, about 10-30 %
-    fewer instructions) uses the Lagrangian K(q, q̇, v₀) of the arm on a base accelerating
-    at −g (the equivalence principle, see the module docstring).
+    Parameters
+    ----------
+    robot : Robot
+        The open chain (n joints).
+    parameters : dict, optional
+        Model parameters kept symbolic (see :data:`models.validation.PARAMETERS`), each
+        mapped to its default value, e.g. ``{"payload_mass": 0.0}`` [kg]. Every Function
+        then takes the parameter vector ``p`` (n_p,) as its last input.
+    coulomb_smoothing : float
+        ε [rad/s or m/s] of the Coulomb friction model f_c·tanh(q̇/ε).
+    gravity_form : {"base_acceleration", "potential"}
+        How gravity enters the Lagrangian; both give the same τ to round-off (tested).
+        ``"potential"`` forms L = K − P with P = −Σ m g·p_c and applies
+        τ = d/dt(∂L/∂q̇) − ∂L/∂q literally; ``"base_acceleration"`` (default, about 10-30 %
+        fewer instructions) uses the Lagrangian K(q, q̇, v₀) of the arm on a base
+        accelerating at −g (the equivalence principle, see the module docstring).
+    cse : bool
+        Common-subexpression elimination when building the CasADi Functions.
 
-    ``parameters`` keeps model parameters symbolic (see :data:`PARAMETERS`), mapping each
-    name to its default value, e.g. ``{"payload_mass": 0.0}``. Every Function then takes the
-    parameter vector ``p`` as its last input.
+    Returns
+    -------
+    Dynamics
+        inverse_dynamics (q, q̇, q̈) -> τ (n,) [N·m or N], mass_matrix q -> M (n, n),
+        forward_dynamics, gravity, coriolis, energies [J], tool pose and Jacobian, ...
 
-    Returns a :class:`models.Dynamics`.
+    Examples
+    --------
+    >>> dyn = models.derive(models.planar_2r())
+    >>> dyn.inverse_dynamics([0.0, 0.0], [0.0, 0.0], [0.0, 0.0]).shape
+    (2,)
     """
-    from models.dynamics import Dynamics
-
-    if not isinstance(robot, Robot):
-        raise ValueError(f"derive: robot must be a models.Robot, got {type(robot).__name__}")
-    if parameters is not None and not isinstance(parameters, Mapping):
-        raise ValueError(
-            "derive: parameters must be a dict {name: default value}, e.g. "
-            f"{{'payload_mass': 0.0}} (known: {sorted(PARAMETERS)}), got {parameters!r}"
-        )
-    parameters = dict(parameters or {})
-    for k, v in parameters.items():
-        if k not in PARAMETERS:
-            raise ValueError(f"derive: unknown parameter '{k}' (known: {sorted(PARAMETERS)})")
-        parameters[k] = check_parameter(f"derive: parameter '{k}'", k, v)
-    coulomb_smoothing = positive("derive: coulomb_smoothing", coulomb_smoothing)
+    parameters, coulomb_smoothing = _checked_request(robot, parameters, coulomb_smoothing)
 
     t0 = time.perf_counter()
     n = robot.n_dof
@@ -348,27 +377,14 @@ def derive(
         K, P = energies(robot, q, qd, payload_mass=payload)
         ex = motion_expressions(K, P, friction, q, qd, qdd)
     else:
-        raise ValueError(
-            f"derive: gravity_form must be 'base_acceleration' or 'potential', got {gravity_form!r}"
+        raise InputError(
+            f"derive: gravity_form must be 'base_acceleration' or 'potential', got {gravity_form!r}",
+            field="derive: gravity_form",
+            value=gravity_form,
+            rule="must be 'base_acceleration' or 'potential'",
         )
 
-    def frames():
-        return world_frames(robot, q)
-
-    ex.lazy("forward_dynamics", lambda: _cholesky_solve(ex["mass_matrix"], tau_in - ex["bias"]))
-    ex.lazy("_frames", frames)
-    ex.lazy("tool_pose", lambda: ex["_frames"][1])
-    ex.lazy("tool_jacobian", lambda: geometric_jacobian(robot, q, *ex["_frames"]))
-    ex.lazy("link_poses", lambda: cs.horzcat(*ex["_frames"][0]))
-    ex.lazy(
-        "link_coms",
-        lambda: cs.horzcat(
-            *[
-                cs.mtimes(T[:3, :3], cs.SX(lk.com)) + T[:3, 3]
-                for T, lk in zip(ex["_frames"][0], robot.links)
-            ]
-        ),
-    )
+    _add_kinematics(ex, robot, q, tau_in)
 
     opts = {"cse": True} if cse else {}
     signatures = {
@@ -412,10 +428,7 @@ def derive(
 
 
 __all__ = [
-    "PARAMETERS",
-    "PARAMETER_MINIMUM",
     "LazyMap",
-    "check_parameter",
     "derive",
     "energies",
     "euler_lagrange",

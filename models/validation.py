@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
+
 
 def _where(i: int, names: Sequence[str] | None) -> str:
     return f"joint '{names[i]}'" if names is not None else f"index {i}"
@@ -21,33 +23,122 @@ def joint_vector(
     names: Sequence[str] | None = None,
     allow_inf: bool = False,
 ) -> np.ndarray:
-    """Return ``value`` as a finite (n,) float array or raise a ValueError naming ``field``.
+    """Return ``value`` as a finite (n,) float array or raise an InputError naming ``field``.
 
-    A scalar broadcasts to all joints when ``allow_scalar``. ``allow_inf`` admits ±inf
-    (e.g. "no limit"); NaN is always an error.
+    Parameters
+    ----------
+    field : str
+        What the value is, for messages (``"simulate: q0"``).
+    value : scalar or (n,) array_like
+        A scalar broadcasts to all joints when ``allow_scalar``.
+    n : int
+        Number of joints.
+    names : sequence of str, optional
+        Joint names, to name the joint of a bad entry (else its index).
+    allow_inf : bool
+        Admit ±inf (e.g. "no limit"); NaN is always an error.
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
     """
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
     if a.ndim == 0 and allow_scalar:
         a = np.full(n, float(a))
     if a.shape != (n,):
-        raise ValueError(f"{field} must have shape ({n},), got shape {a.shape}")
+        raise InputError(
+            f"{field} must have shape ({n},), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape ({n},)",
+        )
     if allow_inf:
         if np.isnan(a).any():
             i = int(np.flatnonzero(np.isnan(a))[0])
-            raise ValueError(f"{field} is NaN at {_where(i, names)}")
+            raise InputError(
+                f"{field} is NaN at {_where(i, names)}",
+                field=f"{field} at {_where(i, names)}",
+                value=a[i],
+                rule="must not be NaN",
+            )
         return a
     bad = ~np.isfinite(a)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{field} must be finite, got {a[i]} at {_where(i, names)}")
+        raise InputError(
+            f"{field} must be finite, got {a[i]} at {_where(i, names)}",
+            field=f"{field} at {_where(i, names)}",
+            value=a[i],
+            rule="must be finite",
+        )
     return a
 
 
+def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
+    """``value`` as a finite, read-only (size,) float array, or an InputError naming ``field``
+    (e.g. ``"joint 'elbow': origin_xyz"``)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
+    if a.shape != (size,):
+        raise InputError(
+            f"{field} must have shape ({size},), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape ({size},)",
+        )
+    if not np.all(np.isfinite(a)):
+        raise InputError(
+            f"{field} must be finite, got {a.tolist()}",
+            field=field,
+            value=a.tolist(),
+            rule="must be finite",
+        )
+    a.setflags(write=False)
+    return a
+
+
+def finite_number(field: str, value: Any, *, minimum: float | None = None) -> float:
+    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
+    if not np.isfinite(v):
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
+    if minimum is not None and v < minimum:
+        raise InputError(
+            f"{field} must be >= {minimum}, got {v}",
+            field=field,
+            value=v,
+            rule=f"must be >= {minimum}",
+        )
+    return v
+
+
 def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = None) -> None:
-    """Raise a ValueError naming ``field``, the value, the sample and the joint of the first
+    """Raise an InputError naming ``field``, the value, the sample and the joint of the first
     NaN or inf in an (n,) or (N, n) array (nothing when all entries are finite)."""
     # Fast path: a finite sum proves every entry finite (NaN and inf propagate; an
     # overflow to inf only sends us to the exact search below).
@@ -58,50 +149,140 @@ def first_nonfinite(field: str, a: np.ndarray, names: Sequence[str] | None = Non
         return
     if a.ndim == 1:
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{field} contains NaN or inf ({a[i]} at {_where(i, names)})")
+        raise InputError(
+            f"{field} contains NaN or inf ({a[i]} at {_where(i, names)})",
+            field=f"{field} at {_where(i, names)}",
+            value=a[i],
+            rule="must be finite",
+        )
     k, i = (int(x) for x in np.argwhere(bad)[0][:2])
-    raise ValueError(f"{field} contains NaN or inf ({a[k, i]} at sample {k}, {_where(i, names)})")
+    raise InputError(
+        f"{field} contains NaN or inf ({a[k, i]} at sample {k}, {_where(i, names)})",
+        field=f"{field} at sample {k}, {_where(i, names)}",
+        value=a[k, i],
+        rule="must be finite",
+    )
 
 
 def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = None) -> np.ndarray:
-    """Return ``value`` as a finite (N, n) float array (a single (n,) row is promoted)."""
+    """Return ``value`` as a finite (N, n) float array (a single (n,) row is promoted).
+
+    ``field`` names the value in messages; ``names`` (n,) the joints of bad entries.
+    Raises InputError for non-numeric values, a wrong shape or NaN/inf entries.
+    """
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{field} must be numeric, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be numeric",
+        ) from None
     if a.ndim == 1 and a.shape[0] == n:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != n:
-        raise ValueError(f"{field} must have shape (N, {n}), got shape {a.shape}")
+        raise InputError(
+            f"{field} must have shape (N, {n}), got shape {a.shape}",
+            field=field,
+            value=value,
+            rule=f"must have shape (N, {n})",
+        )
     first_nonfinite(field, a, names)
     return a
 
 
 def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: bool = False) -> float:
-    """Return ``value`` as a float > 0 (or >= 0) or raise a ValueError naming ``field``.
+    """Return ``value`` as a float > 0 (or >= 0) or raise an InputError naming ``field``.
 
     Strings and booleans are not numbers here (``T="2"`` or ``rate=True`` are mistakes).
+    ``allow_zero`` admits 0, ``allow_inf`` admits +inf. Returns the float.
     """
     if isinstance(value, (str, bytes, bool, np.bool_)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        )
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
     if np.isnan(v) or (np.isinf(v) and not allow_inf):
-        raise ValueError(f"{field} must be finite, got {v}")
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
     if v < 0 or (v == 0 and not allow_zero):
-        raise ValueError(f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+        raise InputError(
+            f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}",
+            field=field,
+            value=v,
+            rule="must be >= 0" if allow_zero else "must be > 0",
+        )
     return v
 
 
 def within_limits(
     field: str, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, names: Sequence[str]
 ) -> None:
-    """Raise if any q[i] lies outside [lower[i], upper[i]] (1e-9 slack); NaN entries (free
-    values) are skipped."""
+    """Raise an InputError if any q[i] lies outside [lower[i], upper[i]] (1e-9 slack).
+
+    ``q``, ``lower``, ``upper`` and ``names`` are (n,); NaN entries of ``q`` (free values)
+    are skipped. Units are those of the joint (rad or m, or their rates).
+    """
     for i, name in enumerate(names):
         if q[i] < lower[i] - 1e-9 or q[i] > upper[i] + 1e-9:
-            raise ValueError(
-                f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]"
+            raise InputError(
+                f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]",
+                field=f"{field}: joint '{name}'",
+                value=float(q[i]),
+                rule=f"must lie within [{lower[i]:.6g}, {upper[i]:.6g}]",
             )
+
+
+#: Model parameters that ``derive`` can keep symbolic (name -> meaning).
+PARAMETERS = {
+    "payload_mass": "mass [kg] of a point payload at the tool frame origin",
+}
+#: Smallest physical value of each parameter (checked for defaults and for every value
+#: passed to a numeric call, see :meth:`models.Dynamics.parameter_vector`).
+PARAMETER_MINIMUM = {"payload_mass": 0.0}
+
+
+def check_parameter(field: str, name: str, value: Any) -> float:
+    """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
+    if isinstance(value, (str, bytes, bool)):
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        )
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{field} must be a number, got {value!r}",
+            field=field,
+            value=value,
+            rule="must be a number",
+        ) from None
+    if not np.isfinite(v):
+        raise InputError(
+            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
+        )
+    lo = PARAMETER_MINIMUM.get(name)
+    if lo is not None and v < lo:
+        raise InputError(
+            f"{field} must be >= {lo:g} ({PARAMETERS[name]}), got {v:g}",
+            field=field,
+            value=v,
+            rule=f"must be >= {lo:g}",
+        )
+    return v
