@@ -48,6 +48,13 @@ def _replace(obj, what: str, changes: dict):
     return replace(obj, **changes)
 
 
+def _bad(what: str, name: str, value: Any, rule: str, text: str) -> InputError:
+    """The InputError of a bad joint limit: ``"<what>: limit <name> <text>"``."""
+    return InputError(
+        f"{what}: limit {name} {text}", field=f"{what}: limit {name}", value=value, rule=rule
+    )
+
+
 @dataclass(frozen=True)
 class JointLimits:
     """What one joint's description says of its limits (a URDF ``<limit>``).
@@ -67,7 +74,7 @@ class JointLimits:
     jerk: float | None = None
 
     def validated(self, what: str) -> JointLimits:
-        """Return a checked copy; raise ValueError naming ``what`` and the field otherwise.
+        """Return a checked copy; raise InputError naming ``what`` and the field otherwise.
 
         An infinite bound that means "unlimited" (``lower=-inf``, ``upper=+inf``,
         ``velocity=+inf``, ``effort=+inf``) is stored as ``None``; NaN and infinities of
@@ -80,28 +87,38 @@ class JointLimits:
                 vals[f.name] = None
                 continue
             if isinstance(v, bool):
-                raise ValueError(f"{what}: limit {f.name} must be a number, got {v!r}")
+                raise _bad(what, f.name, v, "must be a number", f"must be a number, got {v!r}")
             try:
                 v = float(v)
             except (TypeError, ValueError):
-                raise ValueError(f"{what}: limit {f.name} must be a number, got {v!r}") from None
+                raise _bad(
+                    what, f.name, v, "must be a number", f"must be a number, got {v!r}"
+                ) from None
             if math.isnan(v):
-                raise ValueError(f"{what}: limit {f.name} is NaN")
+                raise _bad(what, f.name, v, "not NaN", "is NaN")
             if math.isinf(v):
                 unlimited = v < 0 if f.name == "lower" else v > 0
                 if not unlimited:
-                    raise ValueError(
-                        f"{what}: limit {f.name} is {v}, which no joint value can satisfy"
-                        " (use None for an unlimited bound)"
+                    raise _bad(
+                        what,
+                        f.name,
+                        v,
+                        "finite, or None for an unlimited bound",
+                        f"is {v}, which no joint value can satisfy (use None for an unlimited bound)",
                     )
                 vals[f.name] = None
                 continue
             if f.name not in ("lower", "upper") and not v > 0:
-                raise ValueError(f"{what}: limit {f.name} must be > 0, got {v}")
+                raise _bad(what, f.name, v, "must be > 0", f"must be > 0, got {v}")
             vals[f.name] = v
         lo, up = vals["lower"], vals["upper"]
         if lo is not None and up is not None and lo > up:
-            raise ValueError(f"{what}: limits lower > upper ({lo} > {up})")
+            raise InputError(
+                f"{what}: limits lower > upper ({lo} > {up})",
+                field=f"{what}: limits",
+                value=(lo, up),
+                rule="lower <= upper",
+            )
         return JointLimits(**vals)
 
 

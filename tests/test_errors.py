@@ -13,12 +13,9 @@ from models.errors import InputError, RobotOcpError
 
 
 def _models_modules():
-    """Every module of the models package; models.codegen (and a models/codegen/ package)
-    is refactored on its own and carries its own check, so it is skipped here."""
+    """Every module of the models package."""
     names = ["models"]
     for info in pkgutil.walk_packages(models.__path__, "models."):
-        if info.name == "models.codegen" or info.name.startswith("models.codegen."):
-            continue
         names.append(info.name)
     return [importlib.import_module(name) for name in names]
 
@@ -109,8 +106,8 @@ URDF_NAN_LIMIT = """<robot name="r">
 def test_urdf_with_nan_limit():
     e = _raised(lambda: models.from_urdf(URDF_NAN_LIMIT))
     assert str(e) == "from_urdf: joint 'j': limit lower is NaN"
-    assert e.field == "from_urdf: joint 'j': limits"
-    assert isinstance(e.value, models.JointLimits) and math.isnan(e.value.lower)
+    assert e.field == "from_urdf: joint 'j': limit lower" and e.rule == "not NaN"
+    assert math.isnan(e.value)
 
 
 def test_urdf_with_negative_dynamics():
