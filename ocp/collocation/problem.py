@@ -3,8 +3,9 @@
     problem = ocp.Problem(dyn, T=2.0, q0=[0, 0], qT=[1, 0.5], objective="torque")
     solution = ocp.solve(problem)
 
-Everything is checked when the Problem is made, before any NLP is built, and a ValueError
-names the field, the value and the rule it breaks.
+Everything is checked when the Problem is made, before any NLP is built, and an
+:class:`~models.errors.InputError` (a ValueError) names the field, the value and the rule it
+breaks.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from models.description import Limits
+from models.description import Limits, Robot
 from models.dynamics import Dynamics
+from models.errors import InputError
 from models.validation import positive, within_limits
 from ocp.collocation.constraints import CONSTRAINTS, ToolBox, ToolPosition, Waypoint
 
@@ -35,8 +37,21 @@ ABS_POWER_EPS = 1.0
 
 
 def tool_axes(dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
-    """(moving, constant) world axes of the tool position: indices of the coordinates that
-    depend on q, and the values of those that never change (e.g. z of a planar arm)."""
+    """World axes of the tool position that move with q, and the values of those that don't.
+
+    Parameters
+    ----------
+    dyn : models.Dynamics
+        A model with a ``tool_pose`` function.
+
+    Returns
+    -------
+    moving : ndarray of int, shape (k,)
+        Indices (0 = x, 1 = y, 2 = z) of the tool-position coordinates that depend on q.
+    constant : ndarray, shape (3,)
+        The value [m] of each coordinate that never changes (e.g. z of a planar arm), NaN
+        for the moving ones.
+    """
     sp = dyn.functions["tool_pose"].jac_sparsity(0, 0)
     nnz = np.array(cs.DM(sp, 1)).sum(axis=1)[12:15]
     moving = np.flatnonzero(nnz > 0)
@@ -45,7 +60,7 @@ def tool_axes(dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
     return moving, np.where(nnz == 0, values, np.nan)
 
 
-def _boundary(field: str, value: Any, n: int, names) -> np.ndarray:
+def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
     """(n,) float array; None or NaN entries mean free (returned as NaN)."""
     if value is None:
         return np.full(n, np.nan)
@@ -54,41 +69,61 @@ def _boundary(field: str, value: Any, n: int, names) -> np.ndarray:
     try:
         a = np.array([np.nan if v is None else v for v in value], dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"Problem: {field} must be numeric (None or NaN for free entries), got {value!r}"
+        raise InputError(
+            f"Problem: {field} must be numeric (None or NaN for free entries), got {value!r}",
+            field=f"Problem: {field}",
+            value=value,
+            rule="numeric (None or NaN for free entries)",
         ) from None
     if a.shape != (n,):
-        raise ValueError(
-            f"Problem: {field} must have shape ({n},) (one entry per joint), got {a.shape}"
+        raise InputError(
+            f"Problem: {field} must have shape ({n},) (one entry per joint), got {a.shape}",
+            field=f"Problem: {field}",
+            value=value,
+            rule=f"shape ({n},)",
         )
     if np.isinf(a).any():
         i = int(np.flatnonzero(np.isinf(a))[0])
-        raise ValueError(
-            f"Problem: {field} must be finite or free (None/NaN), got {a[i]} at joint '{names[i]}'"
+        raise InputError(
+            f"Problem: {field} must be finite or free (None/NaN), got {a[i]} at joint '{names[i]}'",
+            field=f"Problem: {field}",
+            value=float(a[i]),
+            rule="finite or free (None/NaN)",
         )
     a.setflags(write=False)
     return a
 
 
-def _weight(term: str, w: Any, n: int):
+def _weight(term: str, w: Any, n: int) -> float | np.ndarray:
+    """The checked weight of an objective term: a float, or (n,) for the per-joint terms."""
     per_joint = term in PER_JOINT_TERMS
+    field = f"Problem: objective weight of '{term}'"
     try:
         a = np.array(w, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"Problem: objective weight of '{term}' must be a number, got {w!r}"
+        raise InputError(
+            f"Problem: objective weight of '{term}' must be a number, got {w!r}",
+            field=field,
+            value=w,
+            rule="a number",
         ) from None
     if a.ndim == 0 and per_joint:
         a = np.full(n, float(a))
     want = (n,) if per_joint else ()
     if a.shape != want:
         rule = f"a number or shape ({n},)" if per_joint else "a number"
-        raise ValueError(
-            f"Problem: objective weight of '{term}' must be {rule}, got shape {a.shape}"
+        raise InputError(
+            f"Problem: objective weight of '{term}' must be {rule}, got shape {a.shape}",
+            field=field,
+            value=w,
+            rule=rule,
         )
     if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(
-            f"Problem: objective weight of '{term}' must be finite and >= 0, got {a.tolist()}"
+        raise InputError(
+            f"Problem: objective weight of '{term}' must be finite and >= 0, got {a.tolist()}",
+            field=field,
+            value=w,
+            rule="finite and >= 0",
         )
     return a if per_joint else float(a)
 
@@ -98,50 +133,73 @@ class Problem:
 
     Parameters
     ----------
-    dyn : :class:`models.Dynamics` of the robot (from :func:`models.derive`).
-    T : horizon [s]: a number > 0 (fixed) or ``(T_min, T_max)`` (free within bounds; with
+    dyn : models.Dynamics
+        The robot's equations of motion (from :func:`models.derive`); n = ``dyn.n_dof``.
+    T : float or (float, float)
+        Horizon [s]: a number > 0 (fixed) or ``(T_min, T_max)`` (free within bounds; with
         the ``"time"`` objective term this is a minimum-time problem).
-    q0, qT : (n,) initial and final joint positions [rad or m]. Entries that are ``None``
-        or NaN are free (only the joint limits apply); ``None`` frees the whole vector.
-    qd0, qdT : (n,) initial and final joint velocities, default 0 (rest to rest); a number
-        broadcasts; None/NaN entries are free.
-    objective : a term name or a dict ``{term: weight}`` of weighted terms, see
-        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk).
-    limits : a :class:`models.Limits` (e.g. ``dyn.robot.limits.replace(velocity=2.0)``), or a
-        dict of its fields overriding the robot's limits, keys ``q_lower``, ``q_upper`` [rad or m],
-        ``velocity`` [rad/s or m/s] and ``effort`` [N·m or N], each a number or (n,)
-        (inf for none). Position and velocity limits hold at every collocation point;
-        effort limits bound the actuated torques. Passive joints (``Joint.actuated=False``)
-        always have τ = 0.
-    constraints : path constraints, :class:`ocp.Waypoint`, :class:`ocp.ToolPosition`,
-        :class:`ocp.ToolBox`.
-    p : model parameters (``dyn.parameter_names``, e.g. payload mass) as a vector or dict;
-        the model's defaults otherwise.
+    q0, qT : array_like, shape (n,), or None
+        Initial and final joint positions [rad or m]. Entries that are ``None`` or NaN are
+        free (only the joint limits apply); ``None`` frees the whole vector.
+    qd0, qdT : array_like, shape (n,), float or None
+        Initial and final joint velocities [rad/s or m/s], default 0 (rest to rest); a
+        number broadcasts; None/NaN entries are free.
+    objective : str or dict
+        A term name or a dict ``{term: weight}`` of weighted terms, see
+        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk). A
+        weight is a number >= 0, or (n,) for the per-joint terms torque, acceleration, jerk.
+    limits : models.Limits, dict or None
+        A :class:`models.Limits` (e.g. ``dyn.robot.limits.replace(velocity=2.0)``), or a dict
+        of its fields overriding the robot's limits, keys ``q_lower``, ``q_upper`` [rad or m],
+        ``velocity`` [rad/s or m/s] and ``effort`` [N·m or N], each a number or (n,) (inf for
+        none). Position and velocity limits hold at every collocation point; effort limits
+        bound the actuated torques. Passive joints (``Joint.actuated=False``) always have
+        τ = 0.
+    constraints : sequence of Waypoint, ToolPosition or ToolBox
+        Path constraints (:class:`ocp.Waypoint`, :class:`ocp.ToolPosition`,
+        :class:`ocp.ToolBox`); a single one needs no list.
+    p : array_like, shape (n_p,), dict or None
+        Model parameters (``dyn.parameter_names``, e.g. payload mass [kg]) as a vector or
+        dict; the model's defaults otherwise.
+
+    Raises
+    ------
+    models.errors.InputError
+        When an input cannot form a problem; the message names the field, the value and
+        the rule it breaks.
+
+    Examples
+    --------
+    >>> dyn = models.derive(models.planar_2r())
+    >>> problem = ocp.Problem(dyn, T=2.0, q0=[0, 0], qT=[1, 0.5], objective="torque")
+    >>> problem.replace(T=(1.0, 3.0), objective={"time": 1.0, "torque": 0.01}).free_T
+    True
     """
 
     def __init__(
         self,
         dyn: Dynamics,
         *,
-        T,
-        q0,
-        qT,
-        qd0=0.0,
-        qdT=0.0,
+        T: float | tuple[float, float],
+        q0: Any,
+        qT: Any,
+        qd0: Any = 0.0,
+        qdT: Any = 0.0,
         objective: str | dict = "torque",
         limits: Limits | dict | None = None,
-        constraints=(),
-        p=None,
+        constraints: Any = (),
+        p: Any = None,
     ):
         if not isinstance(dyn, Dynamics):
-            raise ValueError(
-                f"Problem: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+            raise InputError(
+                f"Problem: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
+                field="Problem: dyn",
+                value=dyn,
+                rule="a models.Dynamics",
             )
         self.dyn = dyn
         robot = dyn.robot
-        n = robot.n_dof
-        names = robot.joint_names
-        self.n = n
+        self.n = robot.n_dof
         self._args = dict(
             T=T,
             q0=q0,
@@ -153,15 +211,35 @@ class Problem:
             constraints=constraints,
             p=p,
         )
+        self._horizon(T)
+        self.limits = (
+            robot.limits if limits is None else robot.limits._replaced("Problem: limits", limits)
+        )
+        self._boundary_states(q0, qT, qd0, qdT)
+        self.objective = self._objective(objective)
+        self.p = self._model_parameters(p)
+        self.constraints, self._resolved = self._path_constraints(constraints)
 
-        # ---- horizon
+    # ------------------------------------------------------------------ checks of __init__
+    def _horizon(self, T: Any) -> None:
+        """Set free_T, T [s] (None when free) and T_bounds (T_min, T_max) [s]."""
         if isinstance(T, (tuple, list)) or (isinstance(T, np.ndarray) and T.ndim > 0):
             if len(T) != 2:
-                raise ValueError(f"Problem: a free horizon T must be (T_min, T_max), got {T!r}")
+                raise InputError(
+                    f"Problem: a free horizon T must be (T_min, T_max), got {T!r}",
+                    field="Problem: T",
+                    value=T,
+                    rule="a number > 0 or (T_min, T_max)",
+                )
             lo = positive("Problem: T_min", T[0])
             hi = positive("Problem: T_max", T[1])
             if lo > hi:
-                raise ValueError(f"Problem: T_min = {lo} exceeds T_max = {hi}")
+                raise InputError(
+                    f"Problem: T_min = {lo} exceeds T_max = {hi}",
+                    field="Problem: T",
+                    value=T,
+                    rule="T_min <= T_max",
+                )
             self.free_T = True
             self.T_bounds = (lo, hi)
             self.T = None
@@ -170,11 +248,9 @@ class Problem:
             self.T = positive("Problem: T", T)
             self.T_bounds = (self.T, self.T)
 
-        # ---- limits
-        lim = robot.limits if limits is None else robot.limits._replaced("Problem: limits", limits)
-        self.limits = lim
-
-        # ---- boundary states
+    def _boundary_states(self, q0: Any, qT: Any, qd0: Any, qdT: Any) -> None:
+        """Set the (n,) boundary states q0, qT, qd0, qdT (NaN = free), within the limits."""
+        n, names, lim = self.n, self.dyn.robot.joint_names, self.limits
         self.q0 = _boundary("q0", q0, n, names)
         self.qT = _boundary("qT", qT, n, names)
         self.qd0 = _boundary("qd0", qd0, n, names)
@@ -188,100 +264,107 @@ class Problem:
                 f"Problem: {field}", getattr(self, field), -lim.velocity, lim.velocity, names
             )
 
-        # ---- objective
+    def _objective(self, objective: Any) -> dict:
+        """{term: weight} in the order of OBJECTIVE_TERMS, weights checked."""
         if isinstance(objective, str):
             objective = {objective: 1.0}
         if not isinstance(objective, dict) or not objective:
-            raise ValueError(
+            raise InputError(
                 f"Problem: objective must be a term name or a non-empty dict of weights "
-                f"(terms: {list(OBJECTIVE_TERMS)}), got {objective!r}"
+                f"(terms: {list(OBJECTIVE_TERMS)}), got {objective!r}",
+                field="Problem: objective",
+                value=objective,
+                rule="a term name or a non-empty dict of weights",
             )
         obj = {}
         for k, w in objective.items():
             if k not in OBJECTIVE_TERMS:
-                raise ValueError(
-                    f"Problem: unknown objective term '{k}' (known: {list(OBJECTIVE_TERMS)})"
+                raise InputError(
+                    f"Problem: unknown objective term '{k}' (known: {list(OBJECTIVE_TERMS)})",
+                    field="Problem: objective",
+                    value=k,
+                    rule=f"one of {list(OBJECTIVE_TERMS)}",
                 )
-            obj[k] = _weight(k, w, n)
+            obj[k] = _weight(k, w, self.n)
         if "time" in obj and not self.free_T:
-            raise ValueError(
-                "Problem: the 'time' objective needs a free horizon, give T=(T_min, T_max)"
+            raise InputError(
+                "Problem: the 'time' objective needs a free horizon, give T=(T_min, T_max)",
+                field="Problem: objective",
+                value="time",
+                rule="needs a free horizon T=(T_min, T_max)",
             )
-        self.objective = {k: obj[k] for k in OBJECTIVE_TERMS if k in obj}
+        return {k: obj[k] for k in OBJECTIVE_TERMS if k in obj}
 
-        # ---- model parameters
+    def _model_parameters(self, p: Any) -> np.ndarray:
+        """(n_p,) read-only model parameter vector (empty for a model without parameters)."""
+        dyn = self.dyn
         if dyn.n_p:
-            self.p = dyn.parameter_vector(p)
+            out = dyn.parameter_vector(p)
         elif p is not None and not (isinstance(p, dict) and not p) and np.size(p) != 0:
-            raise ValueError(
-                f"Problem: model '{dyn.name}' has no parameters (derive it with parameters=...), but p was given"
+            raise InputError(
+                f"Problem: model '{dyn.name}' has no parameters (derive it with parameters=...), but p was given",
+                field="Problem: p",
+                value=p,
+                rule="only for a model with parameters",
             )
         else:
-            self.p = np.zeros(0)
-        self.p.setflags(write=False)
+            out = np.zeros(0)
+        out.setflags(write=False)
+        return out
 
-        # ---- path constraints: (constraint, fraction or None, joint indices)
+    def _path_constraints(self, constraints: Any) -> tuple[tuple, tuple]:
+        """(constraints, resolved): resolved holds (constraint, fraction or None, joints)."""
         if isinstance(constraints, CONSTRAINTS):
             constraints = (constraints,)
         try:
             constraints = tuple(constraints or ())
         except TypeError:
-            raise ValueError(
-                f"Problem: constraints must be a list, got {type(constraints).__name__}"
+            raise InputError(
+                f"Problem: constraints must be a list, got {type(constraints).__name__}",
+                field="Problem: constraints",
+                value=constraints,
+                rule="a list",
             ) from None
         tool = any(isinstance(c, (ToolPosition, ToolBox)) for c in constraints)
-        fixed_axes = tool_axes(dyn)[1] if tool else None  # once, not per constraint
+        fixed_axes = tool_axes(self.dyn)[1] if tool else None  # once, not per constraint
         resolved = []
         for i, c in enumerate(constraints):
             if not isinstance(c, CONSTRAINTS):
-                raise ValueError(
+                raise InputError(
                     f"Problem: constraints[{i}] must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox, "
-                    f"got {type(c).__name__}"
+                    f"got {type(c).__name__}",
+                    field=f"Problem: constraints[{i}]",
+                    value=c,
+                    rule="an ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
                 )
             resolved.append(self._resolve(i, c, fixed_axes))
-        self.constraints = tuple(constraints)
-        self._resolved = tuple(resolved)
+        return tuple(constraints), tuple(resolved)
 
-    # ------------------------------------------------------------------ helpers
-    def _resolve(self, i: int, c, fixed_axes):
+    def _resolve(self, i: int, c: Any, fixed_axes: np.ndarray | None) -> tuple:
+        """(c, fraction of the horizon or None for a whole-path box, joint indices or None)."""
         what = f"constraints[{i}] ({type(c).__name__})"
         if c.t is not None:
             if self.free_T:
-                raise ValueError(f"Problem: {what}: with a free horizon give fraction, not t")
+                raise InputError(
+                    f"Problem: {what}: with a free horizon give fraction, not t",
+                    field=f"Problem: {what}: t",
+                    value=c.t,
+                    rule="fraction, not t, with a free horizon",
+                )
             if c.t > self.T + 1e-12:
-                raise ValueError(
-                    f"Problem: {what}: t = {c.t} s is beyond the horizon T = {self.T} s"
+                raise InputError(
+                    f"Problem: {what}: t = {c.t} s is beyond the horizon T = {self.T} s",
+                    field=f"Problem: {what}: t",
+                    value=c.t,
+                    rule=f"<= T = {self.T} s",
                 )
             fraction = min(c.t / self.T, 1.0)
         else:
             fraction = c.fraction
         joints = None
         if isinstance(c, Waypoint):
+            joints = self._waypoint_joints(what, c)
             names = self.dyn.robot.joint_names
-            if c.joints is None:
-                joints = tuple(range(self.n))
-                if c.q.size != self.n:
-                    raise ValueError(
-                        f"Problem: {what}: q must have {self.n} entries (or give joints), got {c.q.size}"
-                    )
-            else:
-                idx = []
-                for j in c.joints:
-                    if isinstance(j, str):
-                        if j not in names:
-                            raise ValueError(
-                                f"Problem: {what}: unknown joint '{j}' (joints: {names})"
-                            )
-                        idx.append(names.index(j))
-                    else:
-                        if not 0 <= int(j) < self.n:
-                            raise ValueError(
-                                f"Problem: {what}: joint index {j} out of range 0..{self.n - 1}"
-                            )
-                        idx.append(int(j))
-                if len(set(idx)) != len(idx):
-                    raise ValueError(f"Problem: {what}: joints name the same joint twice")
-                joints = tuple(idx)
             sel = list(joints)
             within_limits(
                 f"Problem: {what}",
@@ -291,23 +374,72 @@ class Problem:
                 [names[j] for j in sel],
             )
         elif isinstance(c, (ToolPosition, ToolBox)):
-            for axis in np.flatnonzero(~np.isnan(fixed_axes)):
-                v = fixed_axes[axis]
-                lo, up = (
-                    (c.target[axis], c.target[axis])
-                    if isinstance(c, ToolPosition)
-                    else (c.lower[axis], c.upper[axis])
-                )
-                if v < lo - 1e-9 or v > up + 1e-9:
-                    raise ValueError(
-                        f"Problem: {what}: the tool's {'xyz'[axis]} is always {v:.6g} m for robot "
-                        f"'{self.robot.name}', so {'xyz'[axis]} in [{lo:.6g}, {up:.6g}] cannot be reached"
-                    )
+            self._check_tool_reachable(what, c, fixed_axes)
         return (c, fraction, joints)
+
+    def _waypoint_joints(self, what: str, c: Waypoint) -> tuple[int, ...]:
+        """Indices of the joints a waypoint constrains (all of them when it names none)."""
+        names = self.dyn.robot.joint_names
+        if c.joints is None:
+            if c.q.size != self.n:
+                raise InputError(
+                    f"Problem: {what}: q must have {self.n} entries (or give joints), got {c.q.size}",
+                    field=f"Problem: {what}: q",
+                    value=c.q,
+                    rule=f"{self.n} entries (or give joints)",
+                )
+            return tuple(range(self.n))
+        idx = []
+        for j in c.joints:
+            if isinstance(j, str):
+                if j not in names:
+                    raise InputError(
+                        f"Problem: {what}: unknown joint '{j}' (joints: {names})",
+                        field=f"Problem: {what}: joints",
+                        value=j,
+                        rule=f"one of {names}",
+                    )
+                idx.append(names.index(j))
+            else:
+                if not 0 <= int(j) < self.n:
+                    raise InputError(
+                        f"Problem: {what}: joint index {j} out of range 0..{self.n - 1}",
+                        field=f"Problem: {what}: joints",
+                        value=j,
+                        rule=f"an index in 0..{self.n - 1}",
+                    )
+                idx.append(int(j))
+        if len(set(idx)) != len(idx):
+            raise InputError(
+                f"Problem: {what}: joints name the same joint twice",
+                field=f"Problem: {what}: joints",
+                value=c.joints,
+                rule="each joint once",
+            )
+        return tuple(idx)
+
+    def _check_tool_reachable(self, what: str, c: Any, fixed_axes: np.ndarray) -> None:
+        """Raise when a tool target asks for a value on an axis the tool never moves along."""
+        for axis in np.flatnonzero(~np.isnan(fixed_axes)):
+            v = fixed_axes[axis]
+            lo, up = (
+                (c.target[axis], c.target[axis])
+                if isinstance(c, ToolPosition)
+                else (c.lower[axis], c.upper[axis])
+            )
+            if v < lo - 1e-9 or v > up + 1e-9:
+                raise InputError(
+                    f"Problem: {what}: the tool's {'xyz'[axis]} is always {v:.6g} m for robot "
+                    f"'{self.robot.name}', so {'xyz'[axis]} in [{lo:.6g}, {up:.6g}] cannot be reached",
+                    field=f"Problem: {what}",
+                    value=(float(lo), float(up)),
+                    rule=f"contain the tool's constant {'xyz'[axis]} = {v:.6g} m",
+                )
 
     # ------------------------------------------------------------------ public
     @property
-    def robot(self):
+    def robot(self) -> Robot:
+        """The :class:`models.Robot` of ``dyn``."""
         return self.dyn.robot
 
     @property
@@ -318,19 +450,35 @@ class Problem:
 
     @property
     def actuated(self) -> np.ndarray:
+        """(n,) bool: which joints have a motor (passive joints have τ = 0)."""
         return self.dyn.robot.actuated
 
     def replace(self, **changes: Any) -> Problem:
-        """A copy with some of T, q0, qT, qd0, qdT, objective, limits, constraints, p changed."""
+        """A copy with some of T, q0, qT, qd0, qdT, objective, limits, constraints, p changed.
+
+        The changes are checked as in :class:`Problem`; other fields keep their given values.
+        """
         args = dict(self._args)
         for k, v in changes.items():
             if k not in args:
-                raise ValueError(f"Problem.replace: unknown field '{k}' (fields: {list(args)})")
+                raise InputError(
+                    f"Problem.replace: unknown field '{k}' (fields: {list(args)})",
+                    field="Problem.replace",
+                    value=k,
+                    rule=f"one of {list(args)}",
+                )
             args[k] = v
         return Problem(self.dyn, **args)
 
     def structure(self) -> tuple:
-        """What fixes the NLP's shape (values such as q0, T, limits and weights do not)."""
+        """What fixes the NLP's shape (values such as q0, T, limits and weights do not).
+
+        Returns
+        -------
+        tuple
+            Hashable: the robot's digest, the parameter names, the Coulomb smoothing, whether
+            T is free, the objective terms and the constraints' kinds, times and joints.
+        """
         dyn = self.dyn
         cons = []
         for c, fraction, joints in self._resolved:
