@@ -28,7 +28,6 @@ milliseconds and evaluation runs at SX speed.
 
 from __future__ import annotations
 
-import functools
 import time
 from dataclasses import dataclass, field
 
@@ -149,9 +148,33 @@ def _point_functions(problem: Problem, formulation: str):
 class Transcription:
     """The NLP of one problem structure, method, formulation and solver (built once).
 
-    ``solver`` is the CasADi nlpsol Function; :meth:`bounds`, :meth:`parameters`,
-    :meth:`pack` and :meth:`unpack` translate any Problem of the same structure to and
-    from its vectors.
+    Parameters
+    ----------
+    problem : Problem
+        Any problem of the structure to build (its values only seed nothing: bounds and
+        parameters are set per solve by :meth:`bounds` and :meth:`parameters`).
+    method : Method
+        :class:`~ocp.Trapezoidal`, :class:`~ocp.HermiteSimpson` or :class:`~ocp.Radau`.
+    formulation : str
+        ``"inverse"`` or ``"forward"`` (see :data:`FORMULATIONS`).
+    solver : str
+        ``"ipopt"`` or ``"fatrop"`` (see :data:`SOLVERS`); fatrop gets the stage-wise layout.
+    options : dict or None
+        Plugin options of the solver (e.g. ``{"max_iter": 200}``).
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        The CasADi nlpsol Function.
+    layout : Layout
+        Where every quantity sits in the NLP vectors.
+    n_par : int
+        Length of the NLP parameter vector.
+    build_time : float
+        Seconds spent building [s].
+
+    :meth:`bounds`, :meth:`parameters`, :meth:`pack` and :meth:`unpack` translate any
+    Problem of the same structure to and from the NLP's vectors.
     """
 
     def __init__(
@@ -166,159 +189,214 @@ class Transcription:
         self.method = method
         self.formulation = formulation
         self.solver_name = solver
+        self._dimensions(problem, method, formulation, solver)
+        P = self._nlp_parameters(problem)
+        self._terminal = self._terminal_function()
+        X, U, w_all = self._decision_variables()
+        J, g_parts = self._constraints_and_cost(problem, X, U, P)
+        nlp = {"x": cs.vertcat(*w_all), "p": P, "f": J, "g": cs.vertcat(*g_parts)}
+        self.solver = self._make_solver(nlp, solver, options or {}, self.layout)
+        self.build_time = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ building blocks
+    def _dimensions(self, problem: Problem, method: Method, formulation: str, solver: str):
+        """Sizes of the stages, the point functions and the (still empty) layout."""
         dyn = problem.dyn
         self.n = n = problem.n
-        fns, act = _point_functions(problem, formulation)
+        self._fns, act = _point_functions(problem, formulation)
         self.act = act
-        na = act.size
-        N = method.N
-        c, A, b = method.points, method.A, method.b
-        m = c.size
-        lob = method.lobatto
-        free_T = problem.free_T
-        obj = problem.objective
-        jerk = "jerk" in obj
-        staged = solver == "fatrop"
-        interior = [j for j in range(m) if 0.0 < c[j] < 1.0]
-        ni = len(interior)
-        lay = Layout(n=n, na=na, N=N, interior=interior, staged=staged)
-        self.layout = lay
-        boxes = [ci for ci, (_, f, _) in enumerate(problem._resolved) if f is None]
-        self._boxes = boxes
+        self._na = na = act.size
+        self._N = method.N
+        self._m = method.points.size
+        self._lob = method.lobatto
+        self._free_T = problem.free_T
+        self._jerk = "jerk" in problem.objective
+        self._staged = staged = solver == "fatrop"
+        c = method.points
+        self._interior = interior = [j for j in range(self._m) if 0.0 < c[j] < 1.0]
+        self._ni = ni = len(interior)
+        self.layout = Layout(n=n, na=na, N=self._N, interior=interior, staged=staged)
+        self._boxes = [ci for ci, (_, f, _) in enumerate(problem._resolved) if f is None]
         self._tool_axes = tool_axes(dyn)[0] if problem.constraints else np.arange(3)
+        self._n_p = dyn.n_p
+        # stage sizes: x_k (q, q̇, q̈, τ [, T]), one collocation point, u_k
+        self._nxk = 3 * n + na + (1 if problem.free_T else 0)
+        self._iT = 3 * n + na
+        self._npt = 3 * n + na
+        self._nu = ni * self._npt + ((n + na) if staged else 0)
+        self._interval_functions: dict[tuple[bool, bool], tuple] = {}
 
-        # ---- parameters: [T] [p_model] [weights]
+    def _nlp_parameters(self, problem: Problem) -> cs.MX:
+        """The NLP parameter vector P = [T] [p_model] [weights] and its slices."""
+        n = self.n
         self._p_T = None
         off = 0
-        if not free_T:
+        if not problem.free_T:
             self._p_T, off = 0, 1
-        self._p_model = slice(off, off + dyn.n_p)
-        off += dyn.n_p
+        self._p_model = slice(off, off + problem.dyn.n_p)
+        off += problem.dyn.n_p
         self._p_w = {}
-        for t in obj:
+        for t in problem.objective:
             size = n if t in PER_JOINT_TERMS else 1
             self._p_w[t] = slice(off, off + size)
             off += size
         self.n_par = off
         P = cs.MX.sym("p", off)
-        p_model = P[self._p_model]
-        run_terms = fns["running_terms"]
-        run_w = cs.vertcat(*[P[self._p_w[t]] for t in run_terms]) if run_terms else cs.MX(0, 1)
-        jerk_w = P[self._p_w["jerk"]] if jerk else cs.MX(0, 1)
+        run_terms = self._fns["running_terms"]
+        self._run_w = (
+            cs.vertcat(*[P[self._p_w[t]] for t in run_terms]) if run_terms else cs.MX(0, 1)
+        )
+        self._jerk_w = P[self._p_w["jerk"]] if self._jerk else cs.MX(0, 1)
+        return P
 
-        # ---- sizes and slices
-        nxk = 3 * n + na + (1 if free_T else 0)
-        iT = 3 * n + na
-        npt = 3 * n + na
-        nu = ni * npt + ((n + na) if staged else 0)
+    def _split_point(self, v, off: int) -> tuple:
+        """(q, q̇, q̈, τ) of the point stored at ``v[off:]``."""
+        n, na = self.n, self._na
+        return (
+            v[off : off + n],
+            v[off + n : off + 2 * n],
+            v[off + 2 * n : off + 3 * n],
+            v[off + 3 * n : off + 3 * n + na],
+        )
 
-        def split_point(v, off):
-            return (
-                v[off : off + n],
-                v[off + n : off + 2 * n],
-                v[off + 2 * n : off + 3 * n],
-                v[off + 3 * n : off + 3 * n + na],
-            )
+    def _interval_values(self, xk, uk, xn, T) -> tuple:
+        """Values at the m points of an interval; its end values q_e, q̇_e explicit.
 
-        def interval(xk, uk, xn, T):
-            """Values at the m points of an interval; q_e, q̇_e explicit."""
-            h = T / N
-            node = split_point(xk, 0)
-            inner = [split_point(uk, i * npt) for i in range(ni)]
-            if staged:
-                a_e = uk[ni * npt : ni * npt + n]
-                tau_e = uk[ni * npt + n : ni * npt + n + na]
-            else:
-                a_e, tau_e = xn[2 * n : 3 * n], xn[3 * n : 3 * n + na]
-            pts = ([node] if lob else []) + inner
-            a_all = [pt[2] for pt in pts] + [a_e]
-            qd_e = integrate(A[m - 1], h, node[1], a_all)
-            qd_all = [pt[1] for pt in pts] + [qd_e]
-            q_e = integrate(A[m - 1], h, node[0], qd_all)
-            return h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e
+        Returns (h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e): h = T/N; node and
+        inner are (q, q̇, q̈, τ) of the mesh node and the interior points; a_all, qd_all the
+        q̈, q̇ at every collocation point (the end point last).
+        """
+        n, na, ni, npt, m = self.n, self._na, self._ni, self._npt, self._m
+        A = self.method.A
+        h = T / self._N
+        node = self._split_point(xk, 0)
+        inner = [self._split_point(uk, i * npt) for i in range(ni)]
+        if self._staged:
+            a_e = uk[ni * npt : ni * npt + n]
+            tau_e = uk[ni * npt + n : ni * npt + n + na]
+        else:
+            a_e, tau_e = xn[2 * n : 3 * n], xn[3 * n : 3 * n + na]
+        pts = ([node] if self._lob else []) + inner
+        a_all = [pt[2] for pt in pts] + [a_e]
+        qd_e = integrate(A[m - 1], h, node[1], a_all)
+        qd_all = [pt[1] for pt in pts] + [qd_e]
+        q_e = integrate(A[m - 1], h, node[0], qd_all)
+        return h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e
 
-        def cost_at(pt, wr):
-            return fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if run_terms else 0
+    def _running_cost(self, pt: tuple, wr):
+        """The running-cost integrand at one point (0 without running terms)."""
+        fns = self._fns
+        return fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if fns["running_terms"] else 0
 
-        @functools.cache  # one Function per kind of interval, shared by all of that kind
-        def interval_function(node_dyn: bool, jerk_node: bool):
-            xk, xn = cs.SX.sym("x", nxk), cs.SX.sym("x_next", nxk)
-            uk = cs.SX.sym("u", nu)
-            T = cs.SX.sym("T")
-            p = cs.SX.sym("p", dyn.n_p)
-            wr = cs.SX.sym("w_run", run_w.shape[0])
-            wj = cs.SX.sym("w_jerk", jerk_w.shape[0])
-            wn = cs.SX.sym("w_node")
-            h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e = interval(xk, uk, xn, T)
-            rows = []
-            # gap closing
-            gap = [xn[:n] - q_e, xn[n : 2 * n] - qd_e]
-            if staged:
-                gap += [xn[2 * n : 3 * n] - a_e, xn[3 * n : 3 * n + na] - tau_e]
-            if free_T:
-                gap.append(xn[iT] - T)
-            rows.append(("zero", True, cs.vertcat(*gap)))
-            # collocation at the interior points
-            for i, j in enumerate(interior):
-                qd_j = integrate(A[j], h, node[1], a_all)
-                q_j = integrate(A[j], h, node[0], qd_all)
-                rows.append(("zero", True, cs.vertcat(inner[i][1] - qd_j, inner[i][0] - q_j)))
-            # dynamics and cost at the node and the interior points
-            cost = 0
-            if node_dyn:
-                rows.append(("zero", True, fns["dynamics"](*node, p)))
-                cost = cost + h * wn * cost_at(node, wr)
-            for i, j in enumerate(interior):
-                rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
-                cost = cost + (h * float(b[j])) * cost_at(inner[i], wr)
-            if jerk:
-                c_seq = ([0.0] if (lob or jerk_node) else []) + [c[j] for j in interior] + [1.0]
-                a_seq = ([node[2]] if (lob or jerk_node) else []) + [pt[2] for pt in inner] + [a_e]
-                for i in range(len(c_seq) - 1):
-                    da = a_seq[i + 1] - a_seq[i]
-                    cost = cost + cs.dot(wj, da * da) / (h * (c_seq[i + 1] - c_seq[i]))
-            if boxes:
-                rows.append(("box", False, fns["tool"](node[0], p)))
-                for pt in inner:
-                    rows.append(("box", False, fns["tool"](pt[0], p)))
-            f = _function(
-                "interval",
-                [xk, uk, xn, T, p, wr, wj, wn],
-                [cs.vertcat(*[r[2] for r in rows]), cost],
-                ["x", "u", "x_next", "T", "p", "w_run", "w_jerk", "w_node"],
-                ["g", "l"],
-            )
-            return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+    def _defect_constraints(self, xn, T, values: tuple) -> list:
+        """Rows of gap closing (x_{k+1} = the interval's end) and of collocation at the
+        interior points (q̇_j = q̇_k + h Σ A_ji q̈_i, q_j = q_k + h Σ A_ji q̇_i)."""
+        n, na, A = self.n, self._na, self.method.A
+        h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e = values
+        gap = [xn[:n] - q_e, xn[n : 2 * n] - qd_e]
+        if self._staged:
+            gap += [xn[2 * n : 3 * n] - a_e, xn[3 * n : 3 * n + na] - tau_e]
+        if self._free_T:
+            gap.append(xn[self._iT] - T)
+        rows = [("zero", True, cs.vertcat(*gap))]
+        for i, j in enumerate(self._interior):
+            qd_j = integrate(A[j], h, node[1], a_all)
+            q_j = integrate(A[j], h, node[0], qd_all)
+            rows.append(("zero", True, cs.vertcat(inner[i][1] - qd_j, inner[i][0] - q_j)))
+        return rows
 
-        def terminal_function():
-            xk = cs.SX.sym("x", nxk)
-            T = cs.SX.sym("T")
-            p = cs.SX.sym("p", dyn.n_p)
-            wr = cs.SX.sym("w_run", run_w.shape[0])
-            wn = cs.SX.sym("w_node")
-            node = split_point(xk, 0)
-            rows = [("zero", True, fns["dynamics"](*node, p))]
-            if boxes:
-                rows.append(("box", False, fns["tool"](node[0], p)))
-            cost = (T / N) * wn * cost_at(node, wr)
-            f = _function(
-                "terminal",
-                [xk, T, p, wr, wn],
-                [cs.vertcat(*[r[2] for r in rows]), cost],
-                ["x", "T", "p", "w_run", "w_node"],
-                ["g", "l"],
-            )
-            return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+    def _add_jerk_cost(self, cost, values: tuple, wj, jerk_node: bool):
+        """``cost`` plus Σ |Δq̈|²/Δt over consecutive collocation points of one interval
+        (W = diag(wj)), added term by term."""
+        c = self.method.points
+        h, node, inner, _, _, _, _, a_e, _ = values
+        first = self._lob or jerk_node
+        c_seq = ([0.0] if first else []) + [c[j] for j in self._interior] + [1.0]
+        a_seq = ([node[2]] if first else []) + [pt[2] for pt in inner] + [a_e]
+        for i in range(len(c_seq) - 1):
+            da = a_seq[i + 1] - a_seq[i]
+            cost = cost + cs.dot(wj, da * da) / (h * (c_seq[i + 1] - c_seq[i]))
+        return cost
 
-        # node k is collocated by every Lobatto method; Radau collocates nodes 1..N
-        def node_weight(k):
-            if lob:
-                return (b[0] if k < N else 0.0) + (b[m - 1] if k > 0 else 0.0)
-            return b[m - 1] if k > 0 else 0.0
+    def _interval_function(self, node_dyn: bool, jerk_node: bool) -> tuple:
+        """(SX Function, row spec) of one kind of interval, shared by all of that kind:
+        defects, dynamics at its collocation points, whole-path boxes, quadrature cost."""
+        key = (node_dyn, jerk_node)
+        if key in self._interval_functions:
+            return self._interval_functions[key]
+        fns, b = self._fns, self.method.b
+        xk, xn = cs.SX.sym("x", self._nxk), cs.SX.sym("x_next", self._nxk)
+        uk = cs.SX.sym("u", self._nu)
+        T = cs.SX.sym("T")
+        p = cs.SX.sym("p", self._n_p)
+        wr = cs.SX.sym("w_run", self._run_w.shape[0])
+        wj = cs.SX.sym("w_jerk", self._jerk_w.shape[0])
+        wn = cs.SX.sym("w_node")
+        values = self._interval_values(xk, uk, xn, T)
+        h, node, inner = values[:3]
+        rows = self._defect_constraints(xn, T, values)
+        # dynamics and cost at the node and the interior points
+        cost = 0
+        if node_dyn:
+            rows.append(("zero", True, fns["dynamics"](*node, p)))
+            cost = cost + h * wn * self._running_cost(node, wr)
+        for i, j in enumerate(self._interior):
+            rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
+            cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr)
+        if self._jerk:
+            cost = self._add_jerk_cost(cost, values, wj, jerk_node)
+        if self._boxes:
+            rows.append(("box", False, fns["tool"](node[0], p)))
+            for pt in inner:
+                rows.append(("box", False, fns["tool"](pt[0], p)))
+        f = _function(
+            "interval",
+            [xk, uk, xn, T, p, wr, wj, wn],
+            [cs.vertcat(*[r[2] for r in rows]), cost],
+            ["x", "u", "x_next", "T", "p", "w_run", "w_jerk", "w_node"],
+            ["g", "l"],
+        )
+        out = f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+        self._interval_functions[key] = out
+        return out
 
-        f_end, spec_end = terminal_function()
+    def _terminal_function(self) -> tuple:
+        """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
+        fns = self._fns
+        xk = cs.SX.sym("x", self._nxk)
+        T = cs.SX.sym("T")
+        p = cs.SX.sym("p", self._n_p)
+        wr = cs.SX.sym("w_run", self._run_w.shape[0])
+        wn = cs.SX.sym("w_node")
+        node = self._split_point(xk, 0)
+        rows = [("zero", True, fns["dynamics"](*node, p))]
+        if self._boxes:
+            rows.append(("box", False, fns["tool"](node[0], p)))
+        cost = (T / self._N) * wn * self._running_cost(node, wr)
+        f = _function(
+            "terminal",
+            [xk, T, p, wr, wn],
+            [cs.vertcat(*[r[2] for r in rows]), cost],
+            ["x", "T", "p", "w_run", "w_node"],
+            ["g", "l"],
+        )
+        return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
 
-        # ---- variables in stage order x_0, u_0, x_1, ..., x_N (fatrop's layout)
+    def _node_weight(self, k: int) -> float:
+        """Quadrature weight of mesh node k (over h): b_0 + b_end where two intervals meet.
+
+        Node k is collocated by every Lobatto method; Radau collocates nodes 1..N."""
+        b, m, N = self.method.b, self._m, self._N
+        if self._lob:
+            return (b[0] if k < N else 0.0) + (b[m - 1] if k > 0 else 0.0)
+        return b[m - 1] if k > 0 else 0.0
+
+    def _decision_variables(self) -> tuple[list, list, list]:
+        """(X, U, w) in stage order x_0, u_0, x_1, ..., x_N (fatrop's layout); fills the
+        layout's index arrays."""
+        n, na, N, ni, npt = self.n, self._na, self._N, self._ni, self._npt
+        nxk, nu = self._nxk, self._nu
+        lay = self.layout
         X = [cs.MX.sym(f"x{k}", nxk) for k in range(N + 1)]
         U = [cs.MX.sym(f"u{k}", nu) for k in range(N)]
         w_all, x_off, u_off, pos = [], [], [], 0
@@ -337,7 +415,7 @@ class Transcription:
             "qd": xo + n + np.arange(n),
             "a": xo + 2 * n + np.arange(n),
             "tau": xo + 3 * n + np.arange(na),
-            "T": (xo[:, 0] + iT) if free_T else None,
+            "T": (xo[:, 0] + self._iT) if self._free_T else None,
         }
         uo = np.array(u_off)[:, None, None] + npt * np.arange(ni)[None, :, None]
         lay.inner = {
@@ -346,24 +424,26 @@ class Transcription:
             "a": uo + 2 * n + np.arange(n),
             "tau": uo + 3 * n + np.arange(na),
         }
-        if staged:
+        if self._staged:
             ue = np.array(u_off)[:, None] + ni * npt
             lay.end = {"a": ue + np.arange(n), "tau": ue + n + np.arange(na)}
+        return X, U, w_all
 
-        # ---- constraints and cost
-        g_parts = []
-        ng = 0
+    def _add_rows(self, g_parts: list, kind: str, equality: bool, size: int, index=-1, expr=None):
+        """Append a block of ``size`` constraint rows (and its expression, if given)."""
+        if size == 0:
+            return
+        if expr is not None:
+            g_parts.append(expr)
+        lay = self.layout
+        lay.rows.append(_Rows(lay.ng, size, kind, index))
+        lay.equality.extend([equality] * size)
+        lay.ng += size
 
-        def add_rows(kind, equality, size, index=-1, expr=None):
-            nonlocal ng
-            if size == 0:
-                return
-            if expr is not None:
-                g_parts.append(expr)
-            lay.rows.append(_Rows(ng, size, kind, index))
-            lay.equality.extend([equality] * size)
-            ng += size
-
+    def _constraint_times(self, problem: Problem) -> tuple[dict, dict]:
+        """Where each timed path constraint sits: {node k: [ci]} for those at a mesh node,
+        {interval k: [(ci, s)]} for those inside interval k at local time s."""
+        N = self._N
         at_node: dict[int, list] = {}
         in_interval: dict[int, list] = {}
         for ci, (_, fraction, _) in enumerate(problem._resolved):
@@ -376,41 +456,50 @@ class Transcription:
                 at_node.setdefault(min(k, N), []).append(ci)
             else:
                 in_interval.setdefault(k, []).append((ci, s))
+        return at_node, in_interval
 
-        def point_constraint(ci, q_expr):
-            con, _, joints = problem._resolved[ci]
-            if isinstance(con, Waypoint):
-                add_rows("waypoint", True, len(joints), ci, q_expr[list(joints)])
-            elif isinstance(con, ToolPosition):  # only the axes the robot can move along
-                axes = [int(i) for i in self._tool_axes]
-                add_rows("tool", True, len(axes), ci, fns["tool"](q_expr, p_model)[axes])
-            else:
-                add_rows("box", False, 3, ci, fns["tool"](q_expr, p_model))
+    def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, p_model):
+        """Rows of path constraint ``ci`` on the joint positions ``q_expr`` at its time."""
+        con, _, joints = problem._resolved[ci]
+        tool = self._fns.get("tool")
+        if isinstance(con, Waypoint):
+            self._add_rows(g_parts, "waypoint", True, len(joints), ci, q_expr[list(joints)])
+        elif isinstance(con, ToolPosition):  # only the axes the robot can move along
+            axes = [int(i) for i in self._tool_axes]
+            self._add_rows(g_parts, "tool", True, len(axes), ci, tool(q_expr, p_model)[axes])
+        else:
+            self._add_rows(g_parts, "box", False, 3, ci, tool(q_expr, p_model))
 
+    def _constraints_and_cost(self, problem: Problem, X: list, U: list, P) -> tuple:
+        """(J, g_parts): every stage's interval (or terminal) call, the time term and the
+        timed path constraints, in stage order; fills the layout's rows."""
+        n, N, iT = self.n, self._N, self._iT
+        p_model = P[self._p_model]
+        run_w, jerk_w = self._run_w, self._jerk_w
+        at_node, in_interval = self._constraint_times(problem)
+        g_parts: list = []
         J = 0
         for k in range(N + 1):
-            Tk = X[k][iT] if free_T else P[self._p_T]
+            Tk = X[k][iT] if self._free_T else P[self._p_T]
             if k < N:
-                f, spec = interval_function(lob or k > 0, (not lob) and k > 0)
-                g_k, l_k = f(X[k], U[k], X[k + 1], Tk, p_model, run_w, jerk_w, node_weight(k))
+                f, spec = self._interval_function(self._lob or k > 0, (not self._lob) and k > 0)
+                g_k, l_k = f(X[k], U[k], X[k + 1], Tk, p_model, run_w, jerk_w, self._node_weight(k))
             else:
-                f, spec = f_end, spec_end
-                g_k, l_k = f(X[k], Tk, p_model, run_w, node_weight(k))
+                f, spec = self._terminal
+                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k))
             g_parts.append(g_k)
             for kind, eq, size in spec:
-                add_rows(kind, eq, size, -2 if kind == "box" else -1)
+                self._add_rows(g_parts, kind, eq, size, -2 if kind == "box" else -1)
             J = J + l_k
-            if k == 0 and "time" in obj:
+            if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
             for ci in at_node.get(k, []):
-                point_constraint(ci, X[k][:n])
+                self._path_constraint(problem, g_parts, ci, X[k][:n], p_model)
             for ci, s in in_interval.get(k, []):
-                h, node, _, _, qd_all, _, _, _, _ = interval(X[k], U[k], X[k + 1], Tk)
-                point_constraint(ci, integrate(method.integrated_basis([s])[0], h, node[0], qd_all))
-        lay.ng = ng
-        nlp = {"x": cs.vertcat(*w_all), "p": P, "f": J, "g": cs.vertcat(*g_parts)}
-        self.solver = self._make_solver(nlp, solver, options or {}, lay)
-        self.build_time = time.perf_counter() - t0
+                h, node, _, _, qd_all, _, _, _, _ = self._interval_values(X[k], U[k], X[k + 1], Tk)
+                q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
+                self._path_constraint(problem, g_parts, ci, q_s, p_model)
+        return J, g_parts
 
     # ------------------------------------------------------------------ solver
     @staticmethod
