@@ -7,7 +7,7 @@ weights or model parameters (:meth:`Solution.resolve`, parameter sweeps) reuses 
 
 A solve that fails (infeasible, not converged, ...) returns ``success=False`` with the
 solver's status and a plain message; it never raises. Inputs that cannot form a problem
-raise ValueError before anything is built.
+raise :class:`~models.errors.InputError` (a ValueError) before anything is built.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
+from models.units import POSITION_UNIT, display_unit, joint_unit
 from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
 from ocp.collocation.problem import Problem
 from ocp.collocation.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
@@ -54,13 +56,27 @@ def clear_cache() -> None:
 class Verification:
     """Open-loop re-simulation of a solution and its dynamics residual between the nodes.
 
-    max_deviation : max |q_sim − q_ocp| over the run [rad or m]; deviation : per joint.
-    max_velocity_deviation : the same for q̇ [rad/s or m/s].
-    residual : max |ID(q, q̇, q̈) − τ| at the midpoints between collocation points, on the
-        method's polynomials [N·m or N]; residual_per_joint : per joint.
-    kinematic_residual : max |d/dt q(t) − q̇(t)| of the polynomials at those midpoints.
-    note : why the simulation stopped early, if it did ('' otherwise).
-    ``simulated`` (property) is the simulated :class:`~ocp.Trajectory`.
+    Made by :meth:`Solution.verify`.
+
+    Attributes
+    ----------
+    max_deviation : float
+        max |q_sim − q_ocp| over the run [rad or m] (inf when the simulation failed).
+    deviation : list of float, length n
+        The same per joint [rad or m].
+    max_velocity_deviation : float
+        max |q̇_sim − q̇_ocp| [rad/s or m/s].
+    residual : float
+        max |ID(q, q̇, q̈) − τ| at the midpoints between collocation points, on the method's
+        polynomials [N·m or N].
+    residual_per_joint : list of float, length n
+        The same per joint [N·m or N].
+    kinematic_residual : float
+        max |d/dt q(t) − q̇(t)| of the polynomials at those midpoints [rad/s or m/s].
+    note : str
+        Why the simulation stopped early, if it did ('' otherwise).
+    simulated : Trajectory or None
+        (property) The simulated :class:`~ocp.Trajectory`.
     """
 
     max_deviation: float
@@ -74,45 +90,65 @@ class Verification:
 
     @property
     def simulated(self) -> Trajectory | None:
+        """The open-loop simulated trajectory (None when the simulation failed)."""
         return self._simulated
 
 
 class Solution:
-    """Result of :func:`solve`.
+    """Result of :func:`solve` (true in a boolean context when the solve succeeded).
 
     Attributes
     ----------
-    success : bool; status : the solver's return status; message : plain words.
-    cost : objective value at the returned point; iterations : solver iterations.
-    stats : build_time [s] (0 when the NLP came from the cache), cached, solve_time [s],
+    success : bool
+        Whether the solver converged.
+    status : str
+        The solver's return status (e.g. ``"Solve_Succeeded"``).
+    message : str
+        What happened, in plain words (with likely causes when the solve failed).
+    cost : float
+        Objective value at the returned point (NaN when there is none).
+    iterations : int
+        Solver iterations.
+    stats : dict
+        build_time [s] (0 when the NLP came from the cache), cached, solve_time [s],
         eval_time [s] (in function evaluations), solver_time [s] (inside the solver),
-        n_variables, n_constraints, and the solver's own t_wall_* timings.
-    trajectory : :class:`~ocp.Trajectory` at the collocation points (t, q, q̇, q̈, τ;
+        n_variables, n_constraints, and the solver's own t_wall_* timings [s].
+    trajectory : Trajectory or None
+        :class:`~ocp.Trajectory` at the collocation points (t [s], q, q̇, q̈, τ, each (M, n);
         τ = 0 on passive joints) whose ``sample`` uses the method's polynomials
-        (:class:`ocp.collocation.methods.CollocationPolynomial`); meta has model, method, cost,
-        model_digest, source="ocp". Radau does not collocate t = 0: q̈ and τ there are the first
-        interval's polynomials extrapolated (they may exceed the limits when the torque
-        jumps, e.g. bang-bang). Also set for a failed solve (the last iterate), or None if
-        the solver returned nothing usable.
-    problem, method, formulation, solver, options : what was solved, and how.
+        (:class:`ocp.collocation.methods.CollocationPolynomial`); meta has model, method,
+        cost, model_digest, source="ocp". Radau does not collocate t = 0: q̈ and τ there are
+        the first interval's polynomials extrapolated (they may exceed the limits when the
+        torque jumps, e.g. bang-bang). Also set for a failed solve (the last iterate), or
+        None if the solver returned nothing usable.
+    x : ndarray or None
+        The NLP variable vector returned by the solver.
+    problem, method, formulation, solver, options
+        What was solved, and how.
+
+    Examples
+    --------
+    >>> sol = ocp.solve(problem, ocp.Trapezoidal(N=50))
+    >>> longer = sol.resolve(T=3.0)  # same NLP, no rebuild: longer.stats["cached"] is True
+    >>> sol.verify().max_deviation  # open-loop re-simulation of the optimal torques [rad or m]
     """
 
     def __init__(
         self,
         *,
-        problem,
-        method,
-        formulation,
-        solver,
-        options,
-        success,
-        status,
-        message,
-        cost,
-        iterations,
-        stats,
-        trajectory,
-        x=None,
+        problem: Problem,
+        method: Method,
+        formulation: str,
+        solver: str,
+        options: dict,
+        success: bool,
+        status: str,
+        message: str,
+        cost: float,
+        iterations: int,
+        stats: dict,
+        trajectory: Trajectory | None,
+        x: np.ndarray | None = None,
     ):
         self.problem = problem
         self.method = method
@@ -141,20 +177,35 @@ class Solution:
     def resolve(
         self, *, initial_guess: Any = "auto", options: dict | None = None, **changes: Any
     ) -> Solution:
-        """Solve again with some problem fields changed (q0, qT, qd0, qdT, T, p, limits,
-        objective, constraints); the NLP is rebuilt only if the structure changed.
+        """Solve again with some problem fields changed; the NLP is rebuilt only if the
+        structure changed.
 
-        ``initial_guess``: ``"auto"`` (default) warm-starts from this solution when the
-        boundary states are unchanged (sweeps over T, p, limits or weights) and uses the
-        straight line otherwise, so a re-solve finds what a fresh solve finds;
-        ``"previous"``, None (straight line) or a Trajectory force a choice.
+        Parameters
+        ----------
+        initial_guess : "auto", "previous", Trajectory or None
+            ``"auto"`` (default) warm-starts from this solution when the boundary states
+            are unchanged (sweeps over T, p, limits or weights) and uses the straight line
+            otherwise, so a re-solve finds what a fresh solve finds; ``"previous"``, None
+            (straight line) or a Trajectory force a choice.
+        options : dict or None
+            Solver options (this solution's when None).
+        **changes
+            Problem fields to change: q0, qT, qd0, qdT, T, p, limits, objective,
+            constraints (see :class:`~ocp.Problem`).
+
+        Returns
+        -------
+        Solution
         """
         problem = self.problem.replace(**changes)
         if isinstance(initial_guess, str):
             if initial_guess not in ("auto", "previous"):
-                raise ValueError(
+                raise InputError(
                     f"Solution.resolve: initial_guess must be 'auto', 'previous', None or a "
-                    f"Trajectory, got {initial_guess!r}"
+                    f"Trajectory, got {initial_guess!r}",
+                    field="Solution.resolve: initial_guess",
+                    value=initial_guess,
+                    rule="'auto', 'previous', None or a Trajectory",
                 )
             same = all(
                 np.array_equal(getattr(problem, k), getattr(self.problem, k), equal_nan=True)
@@ -175,19 +226,38 @@ class Solution:
 
     # ------------------------------------------------------------------ checks
     def verify(self, *, method: str = "cvodes", points_per_interval: int = 50) -> Verification:
-        """Re-simulate the optimal torques open loop (:func:`ocp.simulate`) and measure the
-        dynamics residual between the nodes; see :class:`Verification`."""
+        """Re-simulate the optimal torques open loop and measure the residual between nodes.
+
+        Parameters
+        ----------
+        method : str
+            Integrator of :func:`ocp.simulate` (default ``"cvodes"``).
+        points_per_interval : int
+            Samples per mesh interval of the dense time grid (>= 1).
+
+        Returns
+        -------
+        Verification
+        """
         from ocp.simulation.integrators import SimulationError, simulate
 
         if self.trajectory is None:
-            raise ValueError("Solution.verify: this solution has no trajectory to verify")
+            raise InputError(
+                "Solution.verify: this solution has no trajectory to verify",
+                field="Solution.verify",
+                value=None,
+                rule="a solution with a trajectory",
+            )
         if (
             isinstance(points_per_interval, bool)
             or not isinstance(points_per_interval, (int, np.integer))
             or points_per_interval < 1
         ):
-            raise ValueError(
-                f"Solution.verify: points_per_interval must be an integer >= 1, got {points_per_interval!r}"
+            raise InputError(
+                f"Solution.verify: points_per_interval must be an integer >= 1, got {points_per_interval!r}",
+                field="Solution.verify: points_per_interval",
+                value=points_per_interval,
+                rule="an integer >= 1",
             )
         traj = self.trajectory
         poly = traj.interpolation
@@ -240,27 +310,40 @@ def _check_options(options, solver: str) -> dict:
     if options is None:
         return {}
     if not isinstance(options, dict):
-        raise ValueError(
-            f"solve: options must be a dict of solver options, got {type(options).__name__}"
+        raise InputError(
+            f"solve: options must be a dict of solver options, got {type(options).__name__}",
+            field="solve: options",
+            value=options,
+            rule="a dict of solver options",
         )
     out = {}
     for k, v in options.items():
         if not isinstance(k, str):
-            raise ValueError(f"solve: option names must be strings, got {k!r}")
+            raise InputError(
+                f"solve: option names must be strings, got {k!r}",
+                field="solve: options",
+                value=k,
+                rule="option names are strings",
+            )
         out[k.removeprefix(f"{solver}.")] = v
     return out
 
 
-def _option_error(solver: str, options: dict, error: RuntimeError) -> ValueError | None:
-    """A ValueError when ``error`` is the solver rejecting an option, else None."""
+def _option_error(solver: str, options: dict, error: RuntimeError) -> InputError | None:
+    """An InputError when ``error`` is the solver rejecting an option, else None."""
     text = str(error)
     if "option" not in text.lower() and "type mismatch" not in text:
         return None
     first = text.strip().splitlines()[-1]
-    return ValueError(f"solve: the {solver} solver rejects options={options!r}: {first}")
+    return InputError(
+        f"solve: the {solver} solver rejects options={options!r}: {first}",
+        field="solve: options",
+        value=options,
+        rule=f"options the {solver} solver accepts",
+    )
 
 
-def _fill_free(problem: Problem):
+def _fill_free(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """Boundary positions with free entries filled for the initial guess."""
     lim = problem.limits
     lo, up = lim.q_lower, lim.q_upper
@@ -274,7 +357,9 @@ def _fill_free(problem: Problem):
     return q0, qT
 
 
-def _guess_values(problem: Problem, tr: Transcription, guess: Trajectory | None):
+def _guess_values(
+    problem: Problem, tr: Transcription, guess: Trajectory | None
+) -> tuple[float, dict, dict]:
     """(T, nodes, points) of the initial guess (see Transcription.pack)."""
     dyn = problem.dyn
     pkw = {"p": problem.p} if dyn.n_p else {}
@@ -319,23 +404,41 @@ def _guess_values(problem: Problem, tr: Transcription, guess: Trajectory | None)
     return T, nodes, points
 
 
-def _check_guess(problem: Problem, guess) -> Trajectory | None:
+def _check_guess(problem: Problem, guess: Any) -> Trajectory | None:
+    """``guess`` when it can seed ``problem`` (None stays None); raise otherwise."""
     if guess is None:
         return None
+    field = "solve: initial_guess"
     if not isinstance(guess, Trajectory):
-        raise ValueError(
-            f"solve: initial_guess must be None or an ocp.Trajectory, got {type(guess).__name__}"
+        raise InputError(
+            f"solve: initial_guess must be None or an ocp.Trajectory, got {type(guess).__name__}",
+            field=field,
+            value=guess,
+            rule="None or an ocp.Trajectory",
         )
     if guess.q is None:
-        raise ValueError("solve: initial_guess must have q")
+        raise InputError(
+            "solve: initial_guess must have q", field=field, value=guess, rule="must have q"
+        )
     if guess.n_dof != problem.n:
-        raise ValueError(f"solve: initial_guess has {guess.n_dof} joints, the problem {problem.n}")
+        raise InputError(
+            f"solve: initial_guess has {guess.n_dof} joints, the problem {problem.n}",
+            field=field,
+            value=guess.n_dof,
+            rule=f"{problem.n} joints",
+        )
     if guess.n_samples < 2 or guess.duration <= 0:
-        raise ValueError("solve: initial_guess must span a positive duration (>= 2 samples)")
+        raise InputError(
+            "solve: initial_guess must span a positive duration (>= 2 samples)",
+            field=field,
+            value=guess.duration,
+            rule="a positive duration (>= 2 samples)",
+        )
     return guess
 
 
-def _trajectory(problem, tr: Transcription, vals: dict, meta: dict) -> Trajectory:
+def _trajectory(problem: Problem, tr: Transcription, vals: dict, meta: dict) -> Trajectory:
+    """The solution at the collocation points, sampled by the method's polynomials."""
     method = tr.method
     N, m = method.N, method.points.size
     h = vals["h"]
@@ -377,21 +480,28 @@ def _trajectory(problem, tr: Transcription, vals: dict, meta: dict) -> Trajector
     )
 
 
-def _unit(robot, i) -> str:
-    return "N" if robot.joints[i].type == "prismatic" else "N·m"
-
-
 def diagnose(problem: Problem) -> list[str]:
-    """Plain-words reasons a problem may be infeasible (cheap checks, no solve): the
-    definite ones first (a joint that must move faster than its velocity limit allows),
-    then observations that make a problem hard without making it infeasible (a torque
-    limit below the gravity torque at a boundary pose, where the arm can pass at rest
-    but not stay)."""
+    """Plain-words reasons a problem may be infeasible (cheap checks, no solve).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem to look at.
+
+    Returns
+    -------
+    list of str
+        The definite reasons first (a joint that must move faster than its velocity limit
+        allows), then observations that make a problem hard without making it infeasible
+        (a torque limit below the gravity torque at a boundary pose, where the arm can pass
+        at rest but not stay). Empty when nothing was found.
+    """
     definite, notes = _diagnose(problem)
     return definite + notes
 
 
 def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
+    """(definite, notes) of :func:`diagnose`."""
     dyn = problem.dyn
     robot = problem.robot
     lim = problem.limits
@@ -412,7 +522,7 @@ def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
             continue
         g = dyn.gravity(q, **pkw)
         for i in np.flatnonzero(act & (np.abs(g) > lim.effort)):
-            u = _unit(robot, i)
+            u = display_unit(joint_unit("tau", POSITION_UNIT[robot.joints[i].type]))
             notes.append(
                 f"joint '{names[i]}' torque limit {lim.effort[i]:.4g} {u} is below the gravity "
                 f"torque at {label} ({abs(g[i]):.4g} {u}): the arm can pass {label} at rest but "
@@ -421,7 +531,8 @@ def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
     return definite, notes
 
 
-def _message(problem, solver, status, success, iterations) -> str:
+def _message(problem: Problem, solver: str, status: str, success: bool, iterations: int) -> str:
+    """The plain-words message of a finished solve (with :func:`diagnose`'s reasons)."""
     if success:
         return _IPOPT_WORDS.get(status, "solved") if solver == "ipopt" else "solved"
     if solver == "ipopt":
@@ -447,6 +558,7 @@ def _message(problem, solver, status, success, iterations) -> str:
 
 
 def _stats_timings(st: dict) -> tuple[float, dict]:
+    """(time in NLP function evaluations [s], the solver's t_wall_* timings)."""
     raw = {k: float(v) for k, v in st.items() if k.startswith("t_wall_")}
     return sum(v for k, v in raw.items() if k.startswith("t_wall_nlp_")), raw
 
@@ -465,104 +577,188 @@ def solve(
 
     Parameters
     ----------
-    problem : :class:`ocp.Problem`.
-    method : :class:`ocp.Trapezoidal`, :class:`ocp.HermiteSimpson` (default, N=25) or
+    problem : Problem
+        The :class:`ocp.Problem` to solve.
+    method : Method or None
+        :class:`ocp.Trapezoidal`, :class:`ocp.HermiteSimpson` (default, N=25) or
         :class:`ocp.Radau`.
-    formulation : ``"inverse"`` (default; τ = ID(q, q̇, q̈) with q̈ a variable) or
-        ``"forward"`` (q̈ = FD(q, q̇, τ)).
-    solver : ``"ipopt"`` (default; MUMPS, print_level 0, max_iter 1000) or ``"fatrop"``
+    formulation : str
+        ``"inverse"`` (default; τ = ID(q, q̇, q̈) with q̈ a variable) or ``"forward"``
+        (q̈ = FD(q, q̇, τ)).
+    solver : str
+        ``"ipopt"`` (default; MUMPS, print_level 0, max_iter 1000) or ``"fatrop"``
         (structure-exploiting Riccati interior point, ``structure_detection="auto"`` on the
         stage-wise layout; every method and formulation works). Both ship with CasADi.
         fatrop needs linearly independent equality constraints (a waypoint that repeats a
         boundary value, say, makes it fail where IPOPT copes).
-    initial_guess : None (straight line from q0 to qT, τ = ID(q, q̇, 0)) or a Trajectory
-        (e.g. a ruckig reference or a previous solution), time-scaled to the horizon.
-    options : solver options, e.g. ``{"max_iter": 200, "tol": 1e-8}`` (IPOPT or fatrop
-        names; CasADi's ``"ipopt.max_iter"`` spelling works too); part of the cache key.
-        An option the solver rejects raises ValueError.
+    initial_guess : Trajectory or None
+        None (straight line from q0 to qT, τ = ID(q, q̇, 0)) or a Trajectory (e.g. a ruckig
+        reference or a previous solution), time-scaled to the horizon.
+    options : dict or None
+        Solver options, e.g. ``{"max_iter": 200, "tol": 1e-8}`` (IPOPT or fatrop names;
+        CasADi's ``"ipopt.max_iter"`` spelling works too); part of the cache key.
 
     Returns
     -------
-    :class:`Solution` (``success=False`` with a message when the solve fails).
+    Solution
+        ``success=False`` with a message when the solve fails; it never raises for that.
+
+    Raises
+    ------
+    models.errors.InputError
+        For inputs that cannot be solved (a wrong type, an unknown formulation or solver,
+        an option the solver rejects), before anything is solved.
+
+    Examples
+    --------
+    >>> problem = ocp.Problem(models.derive(models.planar_2r()), T=2.0, q0=[0, 0], qT=[1, 0.5])
+    >>> sol = ocp.solve(problem, ocp.HermiteSimpson(N=40), solver="fatrop")
+    >>> sol.success, sol.trajectory.q.shape
+    (True, (81, 2))
     """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"solve: problem must be an ocp.Problem, got {type(problem).__name__}")
-    if method is None:
-        method = HermiteSimpson(N=25)
-    if not isinstance(method, Method):
-        raise ValueError(
-            f"solve: method must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree), "
-            f"got {method!r}"
-        )
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"solve: formulation must be one of {FORMULATIONS}, got {formulation!r}")
-    if solver not in SOLVERS:
-        raise ValueError(f"solve: solver must be one of {SOLVERS}, got {solver!r}")
+    method = _check_solve_inputs(problem, method, formulation, solver)
     guess = _check_guess(problem, initial_guess)
     options = _check_options(options, solver)
     common = dict(
         problem=problem, method=method, formulation=formulation, solver=solver, options=options
     )
-
-    def failed(status: str, message: str, stats: dict) -> Solution:
-        return Solution(
-            **common,
-            success=False,
-            status=status,
-            message=message,
-            cost=float("nan"),
-            iterations=0,
-            stats=stats,
-            trajectory=None,
-        )
-
     key = structure_key(problem, method, formulation, solver, options)
-    tr = _CACHE.get(key)
-    cached = tr is not None
+    tr, cached, build_error = _transcription(key, problem, method, formulation, solver, options)
     if tr is None:
-        try:
-            tr = Transcription(problem, method, formulation, solver, options)
-        except RuntimeError as e:
-            bad = _option_error(solver, options, e)
-            if bad is not None:
-                raise bad from None
-            first = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
-            return failed(
-                "build_failed",
-                f"could not build the {solver} NLP for this problem: {first}",
-                {"build_time": 0.0, "cached": False},
-            )
-        _CACHE[key] = tr
-        if len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    else:
-        _CACHE.move_to_end(key)
+        return _failed(
+            common,
+            "build_failed",
+            f"could not build the {solver} NLP for this problem: {build_error}",
+            {"build_time": 0.0, "cached": False},
+        )
     build_time = 0.0 if cached else tr.build_time
+    x0, bounds, par = _initial_guess(problem, tr, guess)
+    res, solver_error, solve_time = _run_solver(tr, key, x0, par, bounds, solver, options)
+    if res is None:
+        return _failed(
+            common,
+            "solver_error",
+            f"the {solver} solver stopped with an error: {solver_error}",
+            {"build_time": build_time, "cached": cached, "solve_time": solve_time},
+        )
+    status, success, iterations, stats = _solver_stats(tr, build_time, cached, solve_time)
+    return _solution_of(common, tr, res, status, success, iterations, stats)
 
+
+def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any) -> Method:
+    """The method to use (HermiteSimpson(N=25) by default); raise on a wrong input."""
+    if not isinstance(problem, Problem):
+        raise InputError(
+            f"solve: problem must be an ocp.Problem, got {type(problem).__name__}",
+            field="solve: problem",
+            value=problem,
+            rule="an ocp.Problem",
+        )
+    if method is None:
+        method = HermiteSimpson(N=25)
+    if not isinstance(method, Method):
+        raise InputError(
+            f"solve: method must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree), "
+            f"got {method!r}",
+            field="solve: method",
+            value=method,
+            rule="ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree)",
+        )
+    if formulation not in FORMULATIONS:
+        raise InputError(
+            f"solve: formulation must be one of {FORMULATIONS}, got {formulation!r}",
+            field="solve: formulation",
+            value=formulation,
+            rule=f"one of {FORMULATIONS}",
+        )
+    if solver not in SOLVERS:
+        raise InputError(
+            f"solve: solver must be one of {SOLVERS}, got {solver!r}",
+            field="solve: solver",
+            value=solver,
+            rule=f"one of {SOLVERS}",
+        )
+    return method
+
+
+def _failed(common: dict, status: str, message: str, stats: dict) -> Solution:
+    """A Solution of a solve that produced no iterate (build or solver error)."""
+    return Solution(
+        **common,
+        success=False,
+        status=status,
+        message=message,
+        cost=float("nan"),
+        iterations=0,
+        stats=stats,
+        trajectory=None,
+    )
+
+
+def _transcription(
+    key: tuple, problem: Problem, method: Method, formulation: str, solver: str, options: dict
+) -> tuple[Transcription | None, bool, str]:
+    """(transcription, cached, error): the cached NLP of ``key`` or a new one (None and the
+    error's last line when CasADi cannot build it). Raises when an option is rejected."""
+    tr = _CACHE.get(key)
+    if tr is not None:
+        _CACHE.move_to_end(key)
+        return tr, True, ""
+    try:
+        tr = Transcription(problem, method, formulation, solver, options)
+    except RuntimeError as e:
+        bad = _option_error(solver, options, e)
+        if bad is not None:
+            raise bad from None
+        first = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
+        return None, False, first
+    _CACHE[key] = tr
+    if len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return tr, False, ""
+
+
+def _initial_guess(
+    problem: Problem, tr: Transcription, guess: Trajectory | None
+) -> tuple[np.ndarray, dict, np.ndarray]:
+    """(x0, bounds, parameters): the initial guess clipped to the bounds
+    {lbx, ubx, lbg, ubg} of ``problem``, and its NLP parameter vector."""
     T_g, nodes, points = _guess_values(problem, tr, guess)
     x0 = tr.pack(T_g, nodes, points)
     lbx, ubx, lbg, ubg = tr.bounds(problem)
     x0 = np.clip(x0, lbx, ubx)
     par = tr.parameters(problem)
+    return x0, {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}, par
+
+
+def _run_solver(
+    tr: Transcription,
+    key: tuple,
+    x0: np.ndarray,
+    par: np.ndarray,
+    bounds: dict,
+    solver: str,
+    options: dict,
+) -> tuple[dict | None, str, float]:
+    """(result, error, solve_time [s]): the solver's result, or None and the last line of
+    its error. An option the solver rejects drops the NLP from the cache and raises."""
     t0 = time.perf_counter()
     try:
-        res = tr.solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        res = tr.solver(x0=x0, p=par, **bounds)
     except RuntimeError as e:
         bad = _option_error(solver, options, e)
         if bad is not None:
             _CACHE.pop(key, None)
             raise bad from None
         msg = str(e).strip().splitlines()[-1] if str(e).strip() else "solver error"
-        return failed(
-            "solver_error",
-            f"the {solver} solver stopped with an error: {msg}",
-            {
-                "build_time": build_time,
-                "cached": cached,
-                "solve_time": time.perf_counter() - t0,
-            },
-        )
-    solve_time = time.perf_counter() - t0
+        return None, msg, time.perf_counter() - t0
+    return res, "", time.perf_counter() - t0
+
+
+def _solver_stats(
+    tr: Transcription, build_time: float, cached: bool, solve_time: float
+) -> tuple[str, bool, int, dict]:
+    """(status, success, iterations, stats) from the solver's own statistics."""
     st = tr.solver.stats()
     status = st.get("return_status", "unknown")
     if not isinstance(status, str):
@@ -581,6 +777,21 @@ def solve(
         "n_constraints": int(tr.layout.ng),
         **raw,
     }
+    return status, success, iterations, stats
+
+
+def _solution_of(
+    common: dict,
+    tr: Transcription,
+    res: dict,
+    status: str,
+    success: bool,
+    iterations: int,
+    stats: dict,
+) -> Solution:
+    """The Solution of a finished solve: cost, message and the trajectory of the iterate
+    (None when the iterate is not finite or forms no trajectory)."""
+    problem, method = common["problem"], common["method"]
     x = np.array(res["x"]).reshape(-1)
     cost = float(res["f"])
     traj = None
@@ -593,8 +804,8 @@ def solve(
             "method": method.name,
             "N": method.N,
             **({"degree": method.degree} if hasattr(method, "degree") else {}),
-            "formulation": formulation,
-            "solver": solver,
+            "formulation": common["formulation"],
+            "solver": common["solver"],
             "cost": cost,
             "success": success,
             "status": status,
@@ -608,7 +819,7 @@ def solve(
         **common,
         success=success,
         status=status,
-        message=_message(problem, solver, status, success, iterations),
+        message=_message(problem, common["solver"], status, success, iterations),
         cost=cost,
         iterations=iterations,
         stats=stats,
