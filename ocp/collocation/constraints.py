@@ -14,46 +14,100 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
 
-def _vec(cls: str, field: str, value: Any, size: int | None = None, *, allow_inf=False):
+
+def _vec(
+    cls: str, field: str, value: Any, size: int | None = None, *, allow_inf: bool = False
+) -> np.ndarray:
+    """``value`` as a read-only 1-d float array (of ``size`` entries when given)."""
+    where = f"{cls}: {field}"
     try:
         a = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"{cls}: {field} must be numeric, got {value!r}") from None
+        raise InputError(
+            f"{cls}: {field} must be numeric, got {value!r}",
+            field=where,
+            value=value,
+            rule="numeric",
+        ) from None
     if size is not None and a.shape != (size,):
-        raise ValueError(f"{cls}: {field} must have shape ({size},), got {a.shape}")
+        raise InputError(
+            f"{cls}: {field} must have shape ({size},), got {a.shape}",
+            field=where,
+            value=value,
+            rule=f"shape ({size},)",
+        )
     if a.size == 0:
-        raise ValueError(f"{cls}: {field} must not be empty")
+        raise InputError(
+            f"{cls}: {field} must not be empty", field=where, value=value, rule="not empty"
+        )
     bad = np.isnan(a) | (~np.isfinite(a) if not allow_inf else np.zeros(a.shape, bool))
     if bad.any():
-        raise ValueError(
-            f"{cls}: {field} must be finite, got {a[bad][0]} at index {np.flatnonzero(bad)[0]}"
+        raise InputError(
+            f"{cls}: {field} must be finite, got {a[bad][0]} at index {np.flatnonzero(bad)[0]}",
+            field=where,
+            value=float(a[bad][0]),
+            rule="finite",
         )
     a.setflags(write=False)
     return a
 
 
-def _when(cls: str, t, fraction, *, allow_none: bool) -> tuple[float | None, float | None]:
+def _when(
+    cls: str, t: Any, fraction: Any, *, allow_none: bool
+) -> tuple[float | None, float | None]:
+    """(t [s], fraction) with exactly one given (or neither, when ``allow_none``)."""
     if t is not None and fraction is not None:
-        raise ValueError(f"{cls}: give t or fraction, not both")
+        raise InputError(
+            f"{cls}: give t or fraction, not both",
+            field=f"{cls}: t",
+            value=(t, fraction),
+            rule="t or fraction, not both",
+        )
     if t is None and fraction is None:
         if allow_none:
             return None, None
-        raise ValueError(f"{cls}: give the time t [s] or the fraction of the horizon (0..1)")
+        raise InputError(
+            f"{cls}: give the time t [s] or the fraction of the horizon (0..1)",
+            field=f"{cls}: t",
+            value=None,
+            rule="t or fraction is given",
+        )
     if t is not None:
         try:
             t = float(t)
         except (TypeError, ValueError):
-            raise ValueError(f"{cls}: t must be a number [s], got {t!r}") from None
+            raise InputError(
+                f"{cls}: t must be a number [s], got {t!r}",
+                field=f"{cls}: t",
+                value=t,
+                rule="a number [s]",
+            ) from None
         if not np.isfinite(t) or t < 0:
-            raise ValueError(f"{cls}: t must be finite and >= 0, got {t}")
+            raise InputError(
+                f"{cls}: t must be finite and >= 0, got {t}",
+                field=f"{cls}: t",
+                value=t,
+                rule="finite and >= 0",
+            )
         return t, None
     try:
         fraction = float(fraction)
     except (TypeError, ValueError):
-        raise ValueError(f"{cls}: fraction must be a number in [0, 1], got {fraction!r}") from None
+        raise InputError(
+            f"{cls}: fraction must be a number in [0, 1], got {fraction!r}",
+            field=f"{cls}: fraction",
+            value=fraction,
+            rule="a number in [0, 1]",
+        ) from None
     if not (0.0 <= fraction <= 1.0):
-        raise ValueError(f"{cls}: fraction must lie in [0, 1], got {fraction}")
+        raise InputError(
+            f"{cls}: fraction must lie in [0, 1], got {fraction}",
+            field=f"{cls}: fraction",
+            value=fraction,
+            rule="in [0, 1]",
+        )
     return None, fraction
 
 
@@ -61,8 +115,22 @@ def _when(cls: str, t, fraction, *, allow_none: bool) -> tuple[float | None, flo
 class Waypoint:
     """Pass through joint positions ``q`` at time ``t`` [s] or at ``fraction`` of T.
 
-    ``joints`` (names or indices) restricts the constraint to some joints; ``q`` then lists
-    their values in that order. Otherwise q has one entry per joint.
+    Parameters
+    ----------
+    q : array_like, shape (n,) or (len(joints),)
+        Joint positions [rad or m].
+    t : float or None
+        Time [s] (fixed horizons only); give t or fraction.
+    fraction : float or None
+        Fraction of the horizon in [0, 1].
+    joints : sequence of str or int, or None
+        Names or indices restricting the constraint to some joints; ``q`` then lists their
+        values in that order. Otherwise q has one entry per joint.
+
+    Examples
+    --------
+    >>> ocp.Waypoint([0.5, 0.2], t=1.0)
+    >>> ocp.Waypoint([0.5], fraction=0.5, joints=["joint1"])  # one joint of a 2R arm
     """
 
     q: Any
@@ -78,20 +146,43 @@ class Waypoint:
         if self.joints is not None:
             joints = (self.joints,) if isinstance(self.joints, (str, int)) else tuple(self.joints)
             if len(joints) != self.q.size:
-                raise ValueError(
-                    f"Waypoint: joints has {len(joints)} entries but q has {self.q.size} values"
+                raise InputError(
+                    f"Waypoint: joints has {len(joints)} entries but q has {self.q.size} values",
+                    field="Waypoint: joints",
+                    value=joints,
+                    rule="one entry per value of q",
                 )
             if len(set(joints)) != len(joints):
-                raise ValueError(f"Waypoint: joints must not repeat, got {list(joints)}")
+                raise InputError(
+                    f"Waypoint: joints must not repeat, got {list(joints)}",
+                    field="Waypoint: joints",
+                    value=joints,
+                    rule="must not repeat",
+                )
             for j in joints:
                 if not isinstance(j, (str, int, np.integer)) or isinstance(j, bool):
-                    raise ValueError(f"Waypoint: joints must be names or indices, got {j!r}")
+                    raise InputError(
+                        f"Waypoint: joints must be names or indices, got {j!r}",
+                        field="Waypoint: joints",
+                        value=j,
+                        rule="names or indices",
+                    )
             object.__setattr__(self, "joints", joints)
 
 
 @dataclass(frozen=True, eq=False)
 class ToolPosition:
-    """Tool-frame origin at world position ``target`` (3,) [m] at ``t`` or ``fraction``."""
+    """Tool-frame origin at world position ``target`` at ``t`` or ``fraction``.
+
+    Parameters
+    ----------
+    target : array_like, shape (3,)
+        World position [m]; axes the tool never moves along must match their constant value.
+    t : float or None
+        Time [s] (fixed horizons only); give t or fraction.
+    fraction : float or None
+        Fraction of the horizon in [0, 1].
+    """
 
     target: Any
     t: float | None = None
@@ -106,10 +197,17 @@ class ToolPosition:
 
 @dataclass(frozen=True, eq=False)
 class ToolBox:
-    """Tool-frame origin inside the world box ``lower`` <= p <= ``upper`` (3,) [m].
+    """Tool-frame origin inside the world box ``lower`` <= p <= ``upper``.
 
-    At ``t`` or ``fraction`` when given, otherwise at every collocation point of the path.
-    Entries may be ±inf to leave an axis free.
+    Parameters
+    ----------
+    lower, upper : array_like, shape (3,)
+        Box corners [m]; entries may be ±inf to leave an axis free.
+    t : float or None
+        Time [s] (fixed horizons only).
+    fraction : float or None
+        Fraction of the horizon in [0, 1]. With neither t nor fraction the box holds at
+        every collocation point of the path.
     """
 
     lower: Any
@@ -125,12 +223,18 @@ class ToolBox:
         up = _vec("ToolBox", "upper", self.upper, 3, allow_inf=True)
         if np.any(lo > up):
             i = int(np.flatnonzero(lo > up)[0])
-            raise ValueError(f"ToolBox: lower[{i}] = {lo[i]} exceeds upper[{i}] = {up[i]}")
+            raise InputError(
+                f"ToolBox: lower[{i}] = {lo[i]} exceeds upper[{i}] = {up[i]}",
+                field=f"ToolBox: lower[{i}]",
+                value=float(lo[i]),
+                rule=f"<= upper[{i}]",
+            )
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", up)
 
     @property
     def whole_path(self) -> bool:
+        """True when the box holds along the whole path (neither t nor fraction given)."""
         return self.t is None and self.fraction is None
 
 

@@ -20,27 +20,42 @@ quadrature of the running cost uses the weights b_i = L̃_i(1):
 * :class:`Radau`: the ``degree`` Legendre-Gauss-Radau points in (0, 1] (the last one is
   s = 1), Radau IIA; Radau quadrature (exact for polynomials of degree 2·degree − 2).
 
-Methods are small frozen value objects; the transcription (:mod:`ocp.transcription`) is
+Methods are small frozen value objects; the transcription (:mod:`ocp.collocation.transcription`) is
 shared and asks a method only for ``points``, ``A``, ``b`` and its basis polynomials.
 """
 
 from __future__ import annotations
 
 from functools import cached_property
+from typing import Any
 
 import casadi as cs
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from models.errors import InputError
 
-def _check_N(cls: str, N) -> int:
+
+def _check_N(cls: str, N: Any) -> int:
+    """``N`` as an int >= 1, or an InputError naming ``cls``."""
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-        raise ValueError(f"{cls}: N (number of mesh intervals) must be an integer >= 1, got {N!r}")
+        raise InputError(
+            f"{cls}: N (number of mesh intervals) must be an integer >= 1, got {N!r}",
+            field=f"{cls}: N",
+            value=N,
+            rule="an integer >= 1",
+        )
     return int(N)
 
 
 class Method:
-    """Base class of the collocation methods (see the module docstring)."""
+    """Base class of the collocation methods (see the module docstring).
+
+    Parameters
+    ----------
+    N : int
+        Number of mesh intervals (>= 1), each of length h = T/N [s].
+    """
 
     name = "method"
 
@@ -80,13 +95,13 @@ class Method:
         """(m,) quadrature weights b_i = ∫_0^1 ℓ_i."""
         return self.integrated_basis(np.array([1.0]))[0]
 
-    def basis(self, s) -> np.ndarray:
-        """Lagrange basis ℓ_i(s) on the points: (len(s), m)."""
+    def basis(self, s: Any) -> np.ndarray:
+        """Lagrange basis ℓ_i(s) on the points at local times s ∈ [0, 1]: (len(s), m)."""
         s = np.asarray(s, dtype=float).reshape(-1)
         return np.stack([P.polyval(s, c) for c in self._basis[0]], axis=1)
 
-    def integrated_basis(self, s) -> np.ndarray:
-        """L̃_i(s) = ∫_0^s ℓ_i: (len(s), m)."""
+    def integrated_basis(self, s: Any) -> np.ndarray:
+        """L̃_i(s) = ∫_0^s ℓ_i at local times s ∈ [0, 1]: (len(s), m)."""
         s = np.asarray(s, dtype=float).reshape(-1)
         return np.stack([P.polyval(s, c) for c in self._basis[1]], axis=1)
 
@@ -135,6 +150,13 @@ class Radau(Method):
 
     The points are the roots of P_d(2s−1) − P_{d−1}(2s−1), the last one s = 1; order 2d − 1
     at the mesh points. degree=1 is the implicit Euler method.
+
+    Parameters
+    ----------
+    N : int
+        Number of mesh intervals (>= 1).
+    degree : int
+        Collocation points per interval (1..9).
     """
 
     name = "radau"
@@ -146,7 +168,12 @@ class Radau(Method):
             or not isinstance(degree, (int, np.integer))
             or not 1 <= degree <= 9
         ):
-            raise ValueError(f"Radau: degree must be an integer in 1..9, got {degree!r}")
+            raise InputError(
+                f"Radau: degree must be an integer in 1..9, got {degree!r}",
+                field="Radau: degree",
+                value=degree,
+                rule="an integer in 1..9",
+            )
         self.degree = int(degree)
 
     @cached_property
@@ -160,10 +187,24 @@ class Radau(Method):
         return f"Radau(N={self.N}, degree={self.degree})"
 
 
-def integrate(weights, h, y0, values: list):
-    """y0 + h Σ_i weights_i · values_i, the collocation quadrature of one interval (a row of
-    A for a point, b for the interval end, L̃(s) for any s). Works on numpy arrays and
-    CasADi expressions alike; zero weights are skipped."""
+def integrate(weights: Any, h: Any, y0: Any, values: list) -> Any:
+    """y0 + h Σ_i weights_i · values_i, the collocation quadrature of one interval.
+
+    Parameters
+    ----------
+    weights : array_like, shape (m,)
+        A row of A for a point, b for the interval end, L̃(s) for any s.
+    h : float or casadi expression
+        Interval length [s].
+    y0 : array or casadi expression, shape (n,)
+        Value at the interval start.
+    values : list of m arrays or casadi expressions, shape (n,)
+        The derivative at the collocation points.
+
+    Returns
+    -------
+    The same type as ``y0``, shape (n,). Zero weights are skipped (no graph nodes).
+    """
     out = y0
     for w, v in zip(np.asarray(weights, dtype=float).reshape(-1), values):
         if w != 0.0:
@@ -179,11 +220,32 @@ class CollocationPolynomial:
     q̇(s) = q̇_k + h Σ L̃_i(s) a_i, q(s) = q_k + h Σ L̃_i(s) q̇_i, q̈(s) = Σ ℓ_i(s) a_i and
     τ(s) = Σ ℓ_i(s) τ_i (Lagrange interpolation of the collocated torques). Pure numpy.
 
-    t0 : start time [s]; h : interval length [s]; q_nodes, qd_nodes : (N+1, n);
-    qd_pts, a_pts, tau_pts : (N, m, n) values at the m collocation points of each interval.
+    Parameters
+    ----------
+    method : Method
+        The collocation method.
+    t0 : float
+        Start time [s].
+    h : float
+        Interval length [s].
+    q_nodes, qd_nodes : array_like, shape (N+1, n)
+        Positions [rad or m] and velocities [rad/s or m/s] at the mesh nodes.
+    qd_pts, a_pts, tau_pts : array_like, shape (N, m, n)
+        Velocities, accelerations [rad/s² or m/s²] and torques [N·m or N] at the m
+        collocation points of each interval.
     """
 
-    def __init__(self, method: Method, t0, h, q_nodes, qd_nodes, qd_pts, a_pts, tau_pts):
+    def __init__(
+        self,
+        method: Method,
+        t0: float,
+        h: float,
+        q_nodes: Any,
+        qd_nodes: Any,
+        qd_pts: Any,
+        a_pts: Any,
+        tau_pts: Any,
+    ):
         self.method = method
         self.t0 = float(t0)
         self.h = float(h)
@@ -202,7 +264,8 @@ class CollocationPolynomial:
         s = x - k
         return k, s
 
-    def __call__(self, t) -> dict:
+    def __call__(self, t: Any) -> dict:
+        """{"q", "qd", "qdd", "tau"}: (M, n) arrays at the times ``t`` (M,) [s]."""
         k, s = self._locate(t)
         m = self.method
         ell = m.basis(s)  # (M, m)
@@ -214,7 +277,7 @@ class CollocationPolynomial:
         tau = np.einsum("Mi,Min->Mn", ell, self.tau_pts[k])
         return {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
 
-    def position_rate(self, t) -> np.ndarray:
+    def position_rate(self, t: Any) -> np.ndarray:
         """d/dt of the position polynomial, (M, n) (equals q̇ at the collocation points)."""
         k, s = self._locate(t)
         ell = self.method.basis(s)
