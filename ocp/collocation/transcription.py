@@ -1,7 +1,7 @@
 """Direct collocation: a :class:`~ocp.Problem` and a method become one parametric NLP.
 
 One skeleton serves every method (it only asks the method for its points, tableau A and
-weights b, see :mod:`ocp.methods`) and both formulations:
+weights b, see :mod:`ocp.collocation.methods`) and both formulations:
 
 * mesh node k = 0..N: x_k = (q, q̇, q̈, τ [, T]) (τ: actuated joints only; T when free);
 * interval k = 0..N−1: u_k = (q, q̇, q̈, τ) at its interior collocation points
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -56,7 +57,8 @@ def _derivative_options(f: cs.Function) -> dict:
     }
 
 
-def _function(name, ins, outs, in_names, out_names) -> cs.Function:
+def _function(name: str, ins: list, outs: list, in_names: list, out_names: list) -> cs.Function:
+    """An SX Function with the derivative options of :func:`_derivative_options`."""
     f = cs.Function(name, ins, outs, in_names, out_names)
     return cs.Function(name, ins, outs, in_names, out_names, _derivative_options(f))
 
@@ -73,7 +75,27 @@ class _Rows:
 
 @dataclass
 class Layout:
-    """Where every quantity sits in the NLP variable vector (index arrays)."""
+    """Where every quantity sits in the NLP variable vector (index arrays).
+
+    Attributes
+    ----------
+    n, na, N : int
+        Joints, actuated joints, mesh intervals.
+    interior : list of int
+        Indices j of the method's interior points (0 < c_j < 1); ni = len(interior).
+    staged : bool
+        fatrop's stage-wise form (u_k also holds the interval's end q̈, τ).
+    nx, ng : int
+        Number of NLP variables and constraints.
+    node : dict
+        Indices at the mesh nodes: q, qd, a (N+1, n); tau (N+1, na); T (N+1,) or None.
+    inner : dict
+        Indices at the interior points: q, qd, a (N, ni, n); tau (N, ni, na).
+    end : dict
+        Staged only: a (N, n), tau (N, na) of the interval ends.
+    rows : list of _Rows
+        Constraint row blocks in order; ``equality`` is one bool per row.
+    """
 
     n: int
     na: int
@@ -89,8 +111,11 @@ class Layout:
     equality: list = field(default_factory=list)
 
 
-def _point_functions(problem: Problem, formulation: str):
-    """SX building blocks at one point: dynamics residual, running cost, tool position."""
+def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarray]:
+    """SX building blocks at one point: dynamics residual, running cost, tool position.
+
+    Returns ({"dynamics", "running_terms", ["running"], ["tool"]}, indices of the actuated
+    joints)."""
     dyn = problem.dyn
     n = problem.n
     act = np.flatnonzero(problem.actuated)
@@ -503,7 +528,8 @@ class Transcription:
 
     # ------------------------------------------------------------------ solver
     @staticmethod
-    def _make_solver(nlp, solver, options, lay):
+    def _make_solver(nlp: dict, solver: str, options: dict, lay: Layout) -> cs.Function:
+        """The nlpsol Function (fatrop gets the equality flags of every row)."""
         if solver == "ipopt":
             plugin = {"print_level": 0, "sb": "yes", "max_iter": 1000, **options}
             return cs.nlpsol("ocp", "ipopt", nlp, {"print_time": False, "ipopt": plugin})
@@ -518,7 +544,7 @@ class Transcription:
 
     # ------------------------------------------------------------------ numbers in, numbers out
     def parameters(self, problem: Problem) -> np.ndarray:
-        """The NLP parameter vector of ``problem``."""
+        """The NLP parameter vector (n_par,) of ``problem``: [T [s]] [p] [weights]."""
         p = np.zeros(self.n_par)
         if self._p_T is not None:
             p[self._p_T] = problem.T
@@ -527,8 +553,13 @@ class Transcription:
             p[sl] = problem.objective[t]
         return p
 
-    def bounds(self, problem: Problem):
-        """(lbx, ubx, lbg, ubg) of ``problem`` (same structure as the built one)."""
+    def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbx, ubx, lbg, ubg) of ``problem`` (same structure as the built one).
+
+        lbx, ubx are (nx,): limits on q, q̇, τ at every point, boundary states, the horizon
+        bounds; lbg, ubg are (ng,): zero for the equations, the waypoint and tool targets
+        and the box corners [m] for the path constraints.
+        """
         lay = self.layout
         lim = problem.limits
         eff = lim.effort[self.act]
@@ -577,7 +608,8 @@ class Transcription:
                 ubg[sl] = np.tile(up, r.size // 3)
         return lbx, ubx, lbg, ubg
 
-    def _box_bounds(self, problem: Problem):
+    def _box_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) lower and upper corners of the intersection of the whole-path boxes [m]."""
         lo = np.full(3, -np.inf)
         up = np.full(3, np.inf)
         for ci in self._boxes:
@@ -587,8 +619,17 @@ class Transcription:
         return lo, up
 
     def pack(self, T: float, nodes: dict, points: dict) -> np.ndarray:
-        """Initial-guess vector from values (q, qd, qdd, tau, all joints) at the mesh nodes,
-        (N+1, n) arrays, and at the collocation points, (N, m, n) arrays."""
+        """Initial-guess vector (nx,) from values at the mesh nodes and collocation points.
+
+        Parameters
+        ----------
+        T : float
+            Horizon [s] (used when it is free).
+        nodes : dict
+            q, qd, qdd, tau of all joints at the mesh nodes, (N+1, n) arrays.
+        points : dict
+            The same at the collocation points, (N, m, n) arrays.
+        """
         lay = self.layout
         act = self.act
         x = np.zeros(lay.nx)
@@ -605,8 +646,14 @@ class Transcription:
         return x
 
     def unpack(self, x: np.ndarray, problem: Problem) -> dict:
-        """T, h, node values (N+1, n) and per-point values (N, m, n) of q, qd, qdd, tau from
-        an NLP vector (τ = 0 on passive joints)."""
+        """The values of an NLP vector ``x`` (nx,), τ = 0 on passive joints.
+
+        Returns
+        -------
+        dict
+            T, h [s]; q_nodes, qd_nodes (N+1, n); q, qd, qdd, tau (N, m, n) at the
+            collocation points.
+        """
         lay = self.layout
         N, n = lay.N, lay.n
         m = self.method.points.size
@@ -642,11 +689,15 @@ class Transcription:
 
 
 def structure_key(
-    problem: Problem, method: Method, formulation: str, solver: str, options
+    problem: Problem, method: Method, formulation: str, solver: str, options: dict | None
 ) -> tuple:
-    """Cache key: everything that shapes the built NLP."""
+    """Cache key: everything that shapes the built NLP (hashable).
 
-    def freeze(v):
+    The problem's :meth:`~ocp.Problem.structure`, the method's key, the formulation, the
+    solver and the options (frozen into nested tuples).
+    """
+
+    def freeze(v: Any) -> Any:
         if isinstance(v, dict):
             return tuple(sorted((k, freeze(x)) for k, x in v.items()))
         if isinstance(v, (list, tuple)):
