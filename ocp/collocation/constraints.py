@@ -29,18 +29,18 @@ def _vec(
             f"{cls}: {field} must be numeric, got {value!r}",
             field=where,
             value=value,
-            rule="numeric",
+            rule="must be numeric",
         ) from None
     if size is not None and a.shape != (size,):
         raise InputError(
             f"{cls}: {field} must have shape ({size},), got {a.shape}",
             field=where,
             value=value,
-            rule=f"shape ({size},)",
+            rule=f"must have shape ({size},)",
         )
     if a.size == 0:
         raise InputError(
-            f"{cls}: {field} must not be empty", field=where, value=value, rule="not empty"
+            f"{cls}: {field} must not be empty", field=where, value=value, rule="must not be empty"
         )
     bad = np.isnan(a) | (~np.isfinite(a) if not allow_inf else np.zeros(a.shape, bool))
     if bad.any():
@@ -48,7 +48,7 @@ def _vec(
             f"{cls}: {field} must be finite, got {a[bad][0]} at index {np.flatnonzero(bad)[0]}",
             field=where,
             value=float(a[bad][0]),
-            rule="finite",
+            rule="must be finite",
         )
     a.setflags(write=False)
     return a
@@ -63,7 +63,7 @@ def _when(
             f"{cls}: give t or fraction, not both",
             field=f"{cls}: t",
             value=(t, fraction),
-            rule="t or fraction, not both",
+            rule="give t or fraction, not both",
         )
     if t is None and fraction is None:
         if allow_none:
@@ -72,7 +72,7 @@ def _when(
             f"{cls}: give the time t [s] or the fraction of the horizon (0..1)",
             field=f"{cls}: t",
             value=None,
-            rule="t or fraction is given",
+            rule="give t or fraction",
         )
     if t is not None:
         try:
@@ -82,14 +82,14 @@ def _when(
                 f"{cls}: t must be a number [s], got {t!r}",
                 field=f"{cls}: t",
                 value=t,
-                rule="a number [s]",
+                rule="must be a number [s]",
             ) from None
         if not np.isfinite(t) or t < 0:
             raise InputError(
                 f"{cls}: t must be finite and >= 0, got {t}",
                 field=f"{cls}: t",
                 value=t,
-                rule="finite and >= 0",
+                rule="must be finite and >= 0",
             )
         return t, None
     try:
@@ -99,14 +99,14 @@ def _when(
             f"{cls}: fraction must be a number in [0, 1], got {fraction!r}",
             field=f"{cls}: fraction",
             value=fraction,
-            rule="a number in [0, 1]",
+            rule="must be a number in [0, 1]",
         ) from None
     if not (0.0 <= fraction <= 1.0):
         raise InputError(
             f"{cls}: fraction must lie in [0, 1], got {fraction}",
             field=f"{cls}: fraction",
             value=fraction,
-            rule="in [0, 1]",
+            rule="must lie in [0, 1]",
         )
     return None, fraction
 
@@ -150,7 +150,7 @@ class Waypoint:
                     f"Waypoint: joints has {len(joints)} entries but q has {self.q.size} values",
                     field="Waypoint: joints",
                     value=joints,
-                    rule="one entry per value of q",
+                    rule="must have one entry per value of q",
                 )
             if len(set(joints)) != len(joints):
                 raise InputError(
@@ -165,7 +165,7 @@ class Waypoint:
                         f"Waypoint: joints must be names or indices, got {j!r}",
                         field="Waypoint: joints",
                         value=j,
-                        rule="names or indices",
+                        rule="must be names or indices",
                     )
             object.__setattr__(self, "joints", joints)
 
@@ -227,7 +227,7 @@ class ToolBox:
                 f"ToolBox: lower[{i}] = {lo[i]} exceeds upper[{i}] = {up[i]}",
                 field=f"ToolBox: lower[{i}]",
                 value=float(lo[i]),
-                rule=f"<= upper[{i}]",
+                rule=f"must be <= upper[{i}]",
             )
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", up)

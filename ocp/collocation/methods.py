@@ -43,7 +43,7 @@ def _check_N(cls: str, N: Any) -> int:
             f"{cls}: N (number of mesh intervals) must be an integer >= 1, got {N!r}",
             field=f"{cls}: N",
             value=N,
-            rule="an integer >= 1",
+            rule="must be an integer >= 1",
         )
     return int(N)
 
@@ -172,7 +172,7 @@ class Radau(Method):
                 f"Radau: degree must be an integer in 1..9, got {degree!r}",
                 field="Radau: degree",
                 value=degree,
-                rule="an integer in 1..9",
+                rule="must be an integer in 1..9",
             )
         self.degree = int(degree)
 

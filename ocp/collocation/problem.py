@@ -73,14 +73,14 @@ def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
             f"Problem: {field} must be numeric (None or NaN for free entries), got {value!r}",
             field=f"Problem: {field}",
             value=value,
-            rule="numeric (None or NaN for free entries)",
+            rule="must be numeric (None or NaN for free entries)",
         ) from None
     if a.shape != (n,):
         raise InputError(
             f"Problem: {field} must have shape ({n},) (one entry per joint), got {a.shape}",
             field=f"Problem: {field}",
             value=value,
-            rule=f"shape ({n},)",
+            rule=f"must have shape ({n},)",
         )
     if np.isinf(a).any():
         i = int(np.flatnonzero(np.isinf(a))[0])
@@ -88,7 +88,7 @@ def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
             f"Problem: {field} must be finite or free (None/NaN), got {a[i]} at joint '{names[i]}'",
             field=f"Problem: {field}",
             value=float(a[i]),
-            rule="finite or free (None/NaN)",
+            rule="must be finite or free (None/NaN)",
         )
     a.setflags(write=False)
     return a
@@ -105,7 +105,7 @@ def _weight(term: str, w: Any, n: int) -> float | np.ndarray:
             f"Problem: objective weight of '{term}' must be a number, got {w!r}",
             field=field,
             value=w,
-            rule="a number",
+            rule="must be a number",
         ) from None
     if a.ndim == 0 and per_joint:
         a = np.full(n, float(a))
@@ -116,14 +116,14 @@ def _weight(term: str, w: Any, n: int) -> float | np.ndarray:
             f"Problem: objective weight of '{term}' must be {rule}, got shape {a.shape}",
             field=field,
             value=w,
-            rule=rule,
+            rule=f"must be {rule}",
         )
     if not np.all(np.isfinite(a)) or np.any(a < 0):
         raise InputError(
             f"Problem: objective weight of '{term}' must be finite and >= 0, got {a.tolist()}",
             field=field,
             value=w,
-            rule="finite and >= 0",
+            rule="must be finite and >= 0",
         )
     return a if per_joint else float(a)
 
@@ -195,7 +195,7 @@ class Problem:
                 f"Problem: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
                 field="Problem: dyn",
                 value=dyn,
-                rule="a models.Dynamics",
+                rule="must be a models.Dynamics",
             )
         self.dyn = dyn
         robot = dyn.robot
@@ -229,7 +229,7 @@ class Problem:
                     f"Problem: a free horizon T must be (T_min, T_max), got {T!r}",
                     field="Problem: T",
                     value=T,
-                    rule="a number > 0 or (T_min, T_max)",
+                    rule="must be a number > 0 or (T_min, T_max)",
                 )
             lo = positive("Problem: T_min", T[0])
             hi = positive("Problem: T_max", T[1])
@@ -238,7 +238,7 @@ class Problem:
                     f"Problem: T_min = {lo} exceeds T_max = {hi}",
                     field="Problem: T",
                     value=T,
-                    rule="T_min <= T_max",
+                    rule="T_min must not exceed T_max",
                 )
             self.free_T = True
             self.T_bounds = (lo, hi)
@@ -274,7 +274,7 @@ class Problem:
                 f"(terms: {list(OBJECTIVE_TERMS)}), got {objective!r}",
                 field="Problem: objective",
                 value=objective,
-                rule="a term name or a non-empty dict of weights",
+                rule="must be a term name or a non-empty dict of weights",
             )
         obj = {}
         for k, w in objective.items():
@@ -283,7 +283,7 @@ class Problem:
                     f"Problem: unknown objective term '{k}' (known: {list(OBJECTIVE_TERMS)})",
                     field="Problem: objective",
                     value=k,
-                    rule=f"one of {list(OBJECTIVE_TERMS)}",
+                    rule=f"must be one of {list(OBJECTIVE_TERMS)}",
                 )
             obj[k] = _weight(k, w, self.n)
         if "time" in obj and not self.free_T:
@@ -305,7 +305,7 @@ class Problem:
                 f"Problem: model '{dyn.name}' has no parameters (derive it with parameters=...), but p was given",
                 field="Problem: p",
                 value=p,
-                rule="only for a model with parameters",
+                rule="must be None for a model without parameters",
             )
         else:
             out = np.zeros(0)
@@ -323,7 +323,7 @@ class Problem:
                 f"Problem: constraints must be a list, got {type(constraints).__name__}",
                 field="Problem: constraints",
                 value=constraints,
-                rule="a list",
+                rule="must be a list",
             ) from None
         tool = any(isinstance(c, (ToolPosition, ToolBox)) for c in constraints)
         fixed_axes = tool_axes(self.dyn)[1] if tool else None  # once, not per constraint
@@ -335,7 +335,7 @@ class Problem:
                     f"got {type(c).__name__}",
                     field=f"Problem: constraints[{i}]",
                     value=c,
-                    rule="an ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
+                    rule="must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
                 )
             resolved.append(self._resolve(i, c, fixed_axes))
         return tuple(constraints), tuple(resolved)
@@ -349,14 +349,14 @@ class Problem:
                     f"Problem: {what}: with a free horizon give fraction, not t",
                     field=f"Problem: {what}: t",
                     value=c.t,
-                    rule="fraction, not t, with a free horizon",
+                    rule="with a free horizon give fraction, not t",
                 )
             if c.t > self.T + 1e-12:
                 raise InputError(
                     f"Problem: {what}: t = {c.t} s is beyond the horizon T = {self.T} s",
                     field=f"Problem: {what}: t",
                     value=c.t,
-                    rule=f"<= T = {self.T} s",
+                    rule=f"must be <= T = {self.T} s",
                 )
             fraction = min(c.t / self.T, 1.0)
         else:
@@ -386,7 +386,7 @@ class Problem:
                     f"Problem: {what}: q must have {self.n} entries (or give joints), got {c.q.size}",
                     field=f"Problem: {what}: q",
                     value=c.q,
-                    rule=f"{self.n} entries (or give joints)",
+                    rule=f"must have {self.n} entries (or give joints)",
                 )
             return tuple(range(self.n))
         idx = []
@@ -397,7 +397,7 @@ class Problem:
                         f"Problem: {what}: unknown joint '{j}' (joints: {names})",
                         field=f"Problem: {what}: joints",
                         value=j,
-                        rule=f"one of {names}",
+                        rule=f"must be one of {names}",
                     )
                 idx.append(names.index(j))
             else:
@@ -406,7 +406,7 @@ class Problem:
                         f"Problem: {what}: joint index {j} out of range 0..{self.n - 1}",
                         field=f"Problem: {what}: joints",
                         value=j,
-                        rule=f"an index in 0..{self.n - 1}",
+                        rule=f"must be an index in 0..{self.n - 1}",
                     )
                 idx.append(int(j))
         if len(set(idx)) != len(idx):
@@ -414,7 +414,7 @@ class Problem:
                 f"Problem: {what}: joints name the same joint twice",
                 field=f"Problem: {what}: joints",
                 value=c.joints,
-                rule="each joint once",
+                rule="must name each joint once",
             )
         return tuple(idx)
 
@@ -433,7 +433,7 @@ class Problem:
                     f"'{self.robot.name}', so {'xyz'[axis]} in [{lo:.6g}, {up:.6g}] cannot be reached",
                     field=f"Problem: {what}",
                     value=(float(lo), float(up)),
-                    rule=f"contain the tool's constant {'xyz'[axis]} = {v:.6g} m",
+                    rule=f"must contain the tool's constant {'xyz'[axis]} = {v:.6g} m",
                 )
 
     # ------------------------------------------------------------------ public
@@ -465,7 +465,7 @@ class Problem:
                     f"Problem.replace: unknown field '{k}' (fields: {list(args)})",
                     field="Problem.replace",
                     value=k,
-                    rule=f"one of {list(args)}",
+                    rule=f"must be one of {list(args)}",
                 )
             args[k] = v
         return Problem(self.dyn, **args)

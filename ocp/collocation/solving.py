@@ -205,7 +205,7 @@ class Solution:
                     f"Trajectory, got {initial_guess!r}",
                     field="Solution.resolve: initial_guess",
                     value=initial_guess,
-                    rule="'auto', 'previous', None or a Trajectory",
+                    rule="must be 'auto', 'previous', None or a Trajectory",
                 )
             same = all(
                 np.array_equal(getattr(problem, k), getattr(self.problem, k), equal_nan=True)
@@ -246,7 +246,7 @@ class Solution:
                 "Solution.verify: this solution has no trajectory to verify",
                 field="Solution.verify",
                 value=None,
-                rule="a solution with a trajectory",
+                rule="must have a trajectory",
             )
         if (
             isinstance(points_per_interval, bool)
@@ -257,7 +257,7 @@ class Solution:
                 f"Solution.verify: points_per_interval must be an integer >= 1, got {points_per_interval!r}",
                 field="Solution.verify: points_per_interval",
                 value=points_per_interval,
-                rule="an integer >= 1",
+                rule="must be an integer >= 1",
             )
         traj = self.trajectory
         poly = traj.interpolation
@@ -314,7 +314,7 @@ def _check_options(options, solver: str) -> dict:
             f"solve: options must be a dict of solver options, got {type(options).__name__}",
             field="solve: options",
             value=options,
-            rule="a dict of solver options",
+            rule="must be a dict of solver options",
         )
     out = {}
     for k, v in options.items():
@@ -323,7 +323,7 @@ def _check_options(options, solver: str) -> dict:
                 f"solve: option names must be strings, got {k!r}",
                 field="solve: options",
                 value=k,
-                rule="option names are strings",
+                rule="option names must be strings",
             )
         out[k.removeprefix(f"{solver}.")] = v
     return out
@@ -339,7 +339,7 @@ def _option_error(solver: str, options: dict, error: RuntimeError) -> InputError
         f"solve: the {solver} solver rejects options={options!r}: {first}",
         field="solve: options",
         value=options,
-        rule=f"options the {solver} solver accepts",
+        rule=f"must be options the {solver} solver accepts",
     )
 
 
@@ -414,7 +414,7 @@ def _check_guess(problem: Problem, guess: Any) -> Trajectory | None:
             f"solve: initial_guess must be None or an ocp.Trajectory, got {type(guess).__name__}",
             field=field,
             value=guess,
-            rule="None or an ocp.Trajectory",
+            rule="must be None or an ocp.Trajectory",
         )
     if guess.q is None:
         raise InputError(
@@ -425,14 +425,14 @@ def _check_guess(problem: Problem, guess: Any) -> Trajectory | None:
             f"solve: initial_guess has {guess.n_dof} joints, the problem {problem.n}",
             field=field,
             value=guess.n_dof,
-            rule=f"{problem.n} joints",
+            rule=f"must have {problem.n} joints",
         )
     if guess.n_samples < 2 or guess.duration <= 0:
         raise InputError(
             "solve: initial_guess must span a positive duration (>= 2 samples)",
             field=field,
             value=guess.duration,
-            rule="a positive duration (>= 2 samples)",
+            rule="must span a positive duration (>= 2 samples)",
         )
     return guess
 
@@ -652,7 +652,7 @@ def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any
             f"solve: problem must be an ocp.Problem, got {type(problem).__name__}",
             field="solve: problem",
             value=problem,
-            rule="an ocp.Problem",
+            rule="must be an ocp.Problem",
         )
     if method is None:
         method = HermiteSimpson(N=25)
@@ -662,21 +662,21 @@ def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any
             f"got {method!r}",
             field="solve: method",
             value=method,
-            rule="ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree)",
+            rule="must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree)",
         )
     if formulation not in FORMULATIONS:
         raise InputError(
             f"solve: formulation must be one of {FORMULATIONS}, got {formulation!r}",
             field="solve: formulation",
             value=formulation,
-            rule=f"one of {FORMULATIONS}",
+            rule=f"must be one of {FORMULATIONS}",
         )
     if solver not in SOLVERS:
         raise InputError(
             f"solve: solver must be one of {SOLVERS}, got {solver!r}",
             field="solve: solver",
             value=solver,
-            rule=f"one of {SOLVERS}",
+            rule=f"must be one of {SOLVERS}",
         )
     return method
 
