@@ -24,7 +24,7 @@ from models.units import POSITION_UNIT, display_unit, joint_unit
 from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
 from ocp.collocation.problem import Problem
 from ocp.collocation.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
-from ocp.trajectory import Trajectory, joint_units_of
+from ocp.trajectory import Trajectory, joint_units_of, provenance
 
 _CACHE: OrderedDict = OrderedDict()
 CACHE_SIZE = 16
@@ -797,20 +797,19 @@ def _solution_of(
     traj = None
     if np.all(np.isfinite(x)):
         vals = tr.unpack(x, problem)
-        meta = {
-            "source": "ocp",
-            "model": problem.dyn.name,
-            "model_digest": problem.robot.digest(),
-            "method": method.name,
-            "N": method.N,
+        meta = provenance(
+            "ocp",
+            problem.robot,
+            method=method.name,
+            N=method.N,
             **({"degree": method.degree} if hasattr(method, "degree") else {}),
-            "formulation": common["formulation"],
-            "solver": common["solver"],
-            "cost": cost,
-            "success": success,
-            "status": status,
-            "T": vals["T"],
-        }
+            formulation=common["formulation"],
+            solver=common["solver"],
+            cost=cost,
+            success=success,
+            status=status,
+            T=vals["T"],
+        )
         try:
             traj = _trajectory(problem, tr, vals, meta)
         except ValueError:
