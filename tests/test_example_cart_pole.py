@@ -12,7 +12,7 @@ def test_cart_pole_example(tmp_path, capsys):
     spec.loader.exec_module(mod)
     res = mod.main(tmp_path)
     assert res["success"]
-    # HS, Radau and trapezoidal agree near 58.8 (tests/test_ocp_solve.py)
+    # HS, Radau and trapezoidal agree near 58.8 (tests/test_collocation_solving.py)
     assert 55.0 < res["cost"] < 62.0
     assert res["deviation"] < 1e-2
     costs = res["costs"]
