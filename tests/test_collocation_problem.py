@@ -7,46 +7,36 @@ import models
 import ocp
 
 
-@pytest.fixture(scope="module")
-def dyn():
-    return models.derive(models.planar_2r())
-
-
-@pytest.fixture(scope="module")
-def dyn_p():
-    return models.derive(models.planar_2r(), parameters={"payload_mass": 0.0})
-
-
 def make(dyn, **kw):
     args = dict(T=1.0, q0=[0.0, 0.0], qT=[1.0, 0.5])
     args.update(kw)
     return ocp.Problem(dyn, **args)
 
 
-def test_defaults_and_free_entries(dyn):
-    pr = make(dyn, q0=[0.0, None], qdT=[np.nan, 0.0])
+def test_defaults_and_free_entries(dyn_2r):
+    pr = make(dyn_2r, q0=[0.0, None], qdT=[np.nan, 0.0])
     assert np.isnan(pr.q0[1]) and pr.q0[0] == 0.0
     assert np.isnan(pr.qdT[0]) and pr.qd0.tolist() == [0.0, 0.0]
     assert pr.objective.keys() == {"torque"} and pr.objective["torque"].tolist() == [1.0, 1.0]
     assert not pr.free_T and pr.T == 1.0
-    free = make(dyn, T=(0.5, 2.0), objective={"time": 1.0, "torque": [0.1, 0.2]})
+    free = make(dyn_2r, T=(0.5, 2.0), objective={"time": 1.0, "torque": [0.1, 0.2]})
     assert free.free_T and free.T_bounds == (0.5, 2.0)
     # limits override the robot's (which has none)
-    lim = make(dyn, limits={"effort": 30.0, "q_lower": -3.0}).limits
+    lim = make(dyn_2r, limits={"effort": 30.0, "q_lower": -3.0}).limits
     assert lim.effort.tolist() == [30.0, 30.0] and lim.q_upper.tolist() == [np.inf, np.inf]
 
 
-def test_structure_ignores_values_but_not_shape(dyn):
-    a = make(dyn)
-    assert a.structure() == make(dyn, T=2.0, qT=[0.3, 0.1], limits={"effort": 9.0}).structure()
-    assert a.structure() != make(dyn, T=(0.5, 2.0)).structure()
-    assert a.structure() != make(dyn, objective={"torque": 1.0, "jerk": 0.1}).structure()
+def test_structure_ignores_values_but_not_shape(dyn_2r):
+    a = make(dyn_2r)
+    assert a.structure() == make(dyn_2r, T=2.0, qT=[0.3, 0.1], limits={"effort": 9.0}).structure()
+    assert a.structure() != make(dyn_2r, T=(0.5, 2.0)).structure()
+    assert a.structure() != make(dyn_2r, objective={"torque": 1.0, "jerk": 0.1}).structure()
     wp = [ocp.Waypoint([0.5, 0.2], fraction=0.5)]
-    assert make(dyn, constraints=wp).structure() != a.structure()
+    assert make(dyn_2r, constraints=wp).structure() != a.structure()
 
 
-def test_replace(dyn):
-    a = make(dyn)
+def test_replace(dyn_2r):
+    a = make(dyn_2r)
     b = a.replace(qT=[0.2, 0.2], T=3.0)
     assert b.qT.tolist() == [0.2, 0.2] and b.T == 3.0 and a.T == 1.0
     with pytest.raises(ValueError, match="unknown field 'q1'"):
@@ -89,17 +79,17 @@ def test_replace(dyn):
         (dict(constraints=5), "constraints must be a list"),
     ],
 )
-def test_problem_bad_inputs(dyn, kw, msg):
+def test_problem_bad_inputs(dyn_2r, kw, msg):
     with pytest.raises(ValueError, match=msg):
-        make(dyn, **kw)
+        make(dyn_2r, **kw)
 
 
-def test_problem_bad_dyn_and_parameters(dyn_p):
+def test_problem_bad_dyn_and_parameters(dyn_2r_payload):
     with pytest.raises(ValueError, match="dyn must be a models.Dynamics"):
         ocp.Problem(models.planar_2r(), T=1.0, q0=[0, 0], qT=[1, 1])
     with pytest.raises(ValueError, match="unknown model parameter 'mass'"):
-        make(dyn_p, p={"mass": 1.0})
-    assert make(dyn_p, p={"payload_mass": 2.0}).p.tolist() == [2.0]
+        make(dyn_2r_payload, p={"mass": 1.0})
+    assert make(dyn_2r_payload, p={"payload_mass": 2.0}).p.tolist() == [2.0]
 
 
 @pytest.mark.parametrize(
@@ -146,13 +136,13 @@ def test_constraint_bad_inputs(make_con, msg):
         ({}, [ocp.ToolBox([-1, -1, 0.1], [1, 1, 1])], "tool's z is always 0 m"),
     ],
 )
-def test_constraints_checked_against_the_robot(dyn, kw, cons, msg):
+def test_constraints_checked_against_the_robot(dyn_2r, kw, cons, msg):
     with pytest.raises(ValueError, match=msg):
-        make(dyn, constraints=cons, **kw)
+        make(dyn_2r, constraints=cons, **kw)
 
 
-def test_solve_bad_inputs(dyn):
-    pr = make(dyn)
+def test_solve_bad_inputs(dyn_2r):
+    pr = make(dyn_2r)
     with pytest.raises(ValueError, match="problem must be an ocp.Problem"):
         ocp.solve("problem")
     with pytest.raises(ValueError, match="method must be"):
@@ -173,8 +163,8 @@ def test_solve_bad_inputs(dyn):
         ocp.solve(pr, options={1: 2})
 
 
-def test_solution_method_bad_inputs(dyn):
-    sol = ocp.solve(make(dyn), ocp.Trapezoidal(5))
+def test_solution_method_bad_inputs(dyn_2r):
+    sol = ocp.solve(make(dyn_2r), ocp.Trapezoidal(5))
     with pytest.raises(ValueError, match="points_per_interval"):
         sol.verify(points_per_interval=0)
     with pytest.raises(ValueError, match="unknown field 'Tf'"):

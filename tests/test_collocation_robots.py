@@ -5,16 +5,13 @@ import pytest
 
 import models
 import ocp
-from tests.robots import panda, ur5
 
 CASES = {
     "panda": (
-        panda,
         [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
         [0.8, -0.3, 0.4, -1.8, 0.3, 2.0, 0.0],
     ),
     "ur5": (
-        ur5,
         [0.0, -np.pi / 2, np.pi / 2, 0.0, np.pi / 2, 0.0],
         [1.0, -1.0, 1.0, -0.5, 1.0, 0.5],
     ),
@@ -23,9 +20,9 @@ CASES = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_rest_to_rest_with_urdf_limits(name):
-    make, q0, qT = CASES[name]
-    robot, _ = make()
+def test_rest_to_rest_with_urdf_limits(request, name):
+    q0, qT = CASES[name]
+    robot = request.getfixturevalue(name)  # the conftest fixture `panda` or `ur5`
     dyn = models.derive(robot)
     pr = ocp.Problem(dyn, T=2.0, q0=q0, qT=qT, objective="torque")
     sol = ocp.solve(pr, ocp.Trapezoidal(50))

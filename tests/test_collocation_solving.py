@@ -18,16 +18,6 @@ def cart_pole():
     return models.derive(models.cart_pole(1.0, 0.3, 0.5))
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return models.derive(models.planar_2r())
-
-
-@pytest.fixture(scope="module")
-def arm_p():
-    return models.derive(models.planar_2r(), parameters={"payload_mass": 0.0})
-
-
 def swing_up(dyn):
     """Kelly (2017), section 6: distance 1 m, T = 2 s, |u| <= 20 N, |x| <= 2 m, min ∫u²."""
     return ocp.Problem(
@@ -86,8 +76,8 @@ def lecture_swing(arm):
 @pytest.mark.parametrize(
     "method", [ocp.Trapezoidal(50), ocp.HermiteSimpson(50), ocp.Radau(50, degree=3)], ids=repr
 )
-def test_2r_minimum_torque_swing_and_verify(arm, method):
-    sol = ocp.solve(lecture_swing(arm), method)
+def test_2r_minimum_torque_swing_and_verify(dyn_2r, method):
+    sol = ocp.solve(lecture_swing(dyn_2r), method)
     assert sol.success, sol.message
     assert sol.cost == pytest.approx(239.34, rel=0.01)
     v = sol.verify()
@@ -99,9 +89,9 @@ def test_2r_minimum_torque_swing_and_verify(arm, method):
     assert len(v.deviation) == 2 and v.max_deviation == max(v.deviation)
 
 
-def test_verify_detects_wrong_dynamics(arm):
+def test_verify_detects_wrong_dynamics(dyn_2r):
     """A solution verified against a heavier arm deviates: verify can fail."""
-    sol = ocp.solve(lecture_swing(arm), ocp.HermiteSimpson(30))
+    sol = ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(30))
     heavy = models.derive(models.planar_2r(m2=1.5))
     wrong = ocp.Solution(**{**vars(sol), "problem": lecture_swing(heavy)})
     assert wrong.verify().max_deviation > 100 * sol.verify().max_deviation
@@ -123,10 +113,10 @@ def minimum_time(arm, effort, method):
 @pytest.mark.parametrize(
     "method", [ocp.Trapezoidal(40), ocp.HermiteSimpson(30), ocp.Radau(20)], ids=repr
 )
-def test_minimum_time_bang_bang_and_monotone(arm, method):
+def test_minimum_time_bang_bang_and_monotone(dyn_2r, method):
     T_star = []
     for effort in (20.0, 30.0, 45.0):
-        sol = minimum_time(arm, effort, method)
+        sol = minimum_time(dyn_2r, effort, method)
         assert sol.success, sol.message
         tau = sol.trajectory.tau
         if isinstance(method, ocp.Radau):
@@ -139,16 +129,16 @@ def test_minimum_time_bang_bang_and_monotone(arm, method):
     assert T_star[0] > T_star[1] > T_star[2]
 
 
-def test_infeasible_short_horizon_returns_failure(arm):
-    pr = ocp.Problem(arm, T=0.05, q0=[-PI / 2, 0.0], qT=[PI / 2, 0.0], limits={"effort": 10.0})
+def test_infeasible_short_horizon_returns_failure(dyn_2r):
+    pr = ocp.Problem(dyn_2r, T=0.05, q0=[-PI / 2, 0.0], qT=[PI / 2, 0.0], limits={"effort": 10.0})
     sol = ocp.solve(pr, ocp.HermiteSimpson(20))
     assert not sol.success and not sol
     assert sol.status == "Infeasible_Problem_Detected"
     assert sol.message.startswith("infeasible:") and "T = 0.05 s" in sol.message
 
 
-def test_infeasible_gravity_message_names_the_joint(arm):
-    pr = ocp.Problem(arm, T=2.0, q0=[0.0, 0.0], qT=[PI / 2, 0.0], limits={"effort": [30.0, 5.0]})
+def test_infeasible_gravity_message_names_the_joint(dyn_2r):
+    pr = ocp.Problem(dyn_2r, T=2.0, q0=[0.0, 0.0], qT=[PI / 2, 0.0], limits={"effort": [30.0, 5.0]})
     sol = ocp.solve(pr, ocp.HermiteSimpson(20))
     assert not sol.success
     # Not a proof of infeasibility (the arm may pass q0 at rest), so a note after the hint.
@@ -159,34 +149,34 @@ def test_infeasible_gravity_message_names_the_joint(arm):
     assert any("joint2" in issue for issue in solve_module.diagnose(pr))
 
 
-def test_gravity_note_is_not_called_the_cause(arm):
+def test_gravity_note_is_not_called_the_cause(dyn_2r):
     """A torque limit below the gravity torque at qT does not make a problem infeasible:
     the arm can arrive at rest with q̈(T) ≠ 0 (review finding). A solvable such problem
     succeeds, and a short horizon's failure blames the horizon first."""
     lim = {"effort": 15.0}
     qT = [PI / 6, PI / 3]
-    g = arm.gravity(np.array(qT))
+    g = dyn_2r.gravity(np.array(qT))
     assert np.abs(g).max() > 15.0  # the note's premise holds
     ok = ocp.solve(
-        ocp.Problem(arm, T=2.0, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
+        ocp.Problem(dyn_2r, T=2.0, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
     )
     assert ok.success and np.max(np.abs(ok.trajectory.tau)) <= 15.0 + 1e-6
     short = ocp.solve(
-        ocp.Problem(arm, T=0.05, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
+        ocp.Problem(dyn_2r, T=0.05, q0=[-PI / 2, 0.0], qT=qT, limits=lim), ocp.HermiteSimpson(30)
     )
     assert not short.success
     assert "T = 0.05 s it may be too short" in short.message
     assert short.message.index("too short") < short.message.index("note: joint")
 
 
-def test_not_converged_is_a_result(arm):
-    sol = ocp.solve(lecture_swing(arm), ocp.HermiteSimpson(20), options={"max_iter": 2})
+def test_not_converged_is_a_result(dyn_2r):
+    sol = ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(20), options={"max_iter": 2})
     assert not sol.success and sol.status == "Maximum_Iterations_Exceeded"
     assert "iteration limit" in sol.message and sol.iterations == 2
 
 
-def test_resolve_reuses_the_nlp(arm_p):
-    pr = ocp.Problem(arm_p, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0])
+def test_resolve_reuses_the_nlp(dyn_2r_payload):
+    pr = ocp.Problem(dyn_2r_payload, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0])
     first = ocp.solve(pr, ocp.HermiteSimpson(20))
     assert first.success
     n_built = len(solve_module._CACHE)
@@ -209,8 +199,8 @@ def test_resolve_reuses_the_nlp(arm_p):
     assert w.stats["cached"] and w.cost == pytest.approx(2 * first.cost, rel=1e-6)
 
 
-def test_stats_and_solution_fields(arm):
-    sol = ocp.solve(lecture_swing(arm), ocp.Radau(10, degree=4))
+def test_stats_and_solution_fields(dyn_2r):
+    sol = ocp.solve(lecture_swing(dyn_2r), ocp.Radau(10, degree=4))
     st = sol.stats
     for k in (
         "build_time",
@@ -229,8 +219,8 @@ def test_stats_and_solution_fields(arm):
     assert "Solution(success=True" in repr(sol)
 
 
-def test_initial_guess_from_a_trajectory(arm):
-    pr = lecture_swing(arm)
+def test_initial_guess_from_a_trajectory(dyn_2r):
+    pr = lecture_swing(dyn_2r)
     base = ocp.solve(pr, ocp.HermiteSimpson(25))
     warm = ocp.solve(pr, ocp.HermiteSimpson(25), initial_guess=base.trajectory)
     assert warm.success and warm.iterations < base.iterations
@@ -242,37 +232,37 @@ def test_initial_guess_from_a_trajectory(arm):
     assert other.success and other.cost == pytest.approx(base.cost, rel=1e-6)
 
 
-def test_partially_free_boundary(arm):
-    pr = ocp.Problem(arm, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, None], qdT=[0.0, None])
+def test_partially_free_boundary(dyn_2r):
+    pr = ocp.Problem(dyn_2r, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, None], qdT=[0.0, None])
     sol = ocp.solve(pr, ocp.HermiteSimpson(25))
     assert sol.success
     assert sol.trajectory.q[-1, 0] == pytest.approx(0.0, abs=1e-9)
-    assert sol.cost < ocp.solve(lecture_swing(arm), ocp.HermiteSimpson(25)).cost
+    assert sol.cost < ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(25)).cost
 
 
 @pytest.mark.parametrize(
     "method", [ocp.Trapezoidal(20), ocp.HermiteSimpson(12), ocp.Radau(8, 3)], ids=repr
 )
-def test_path_constraints_hold_at_their_times(arm, method):
+def test_path_constraints_hold_at_their_times(dyn_2r, method):
     cons = [
         ocp.Waypoint([-1.0, 0.5], fraction=0.37),
         ocp.Waypoint([0.3], t=0.9, joints=["joint2"]),
         ocp.ToolPosition([1.0, -1.2, 0.0], fraction=0.75),
         ocp.ToolBox([0.0, -2.1, -1.0], [2.1, 0.1, 1.0]),
     ]
-    pr = ocp.Problem(arm, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0], constraints=cons)
+    pr = ocp.Problem(dyn_2r, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0], constraints=cons)
     sol = ocp.solve(pr, method)
     assert sol.success, sol.message
     tr = sol.trajectory
     np.testing.assert_allclose(tr.sample([0.37 * 1.5]).q[0], [-1.0, 0.5], atol=1e-8)
     assert tr.sample([0.9]).q[0, 1] == pytest.approx(0.3, abs=1e-8)
-    xyz = arm.tool_pose(tr.sample([0.75 * 1.5]).q[0])[:3, 3]
+    xyz = dyn_2r.tool_pose(tr.sample([0.75 * 1.5]).q[0])[:3, 3]
     np.testing.assert_allclose(xyz, [1.0, -1.2, 0.0], atol=1e-8)
-    xy = arm.tool_pose(tr.q)[:, :2, 3]
+    xy = dyn_2r.tool_pose(tr.q)[:, :2, 3]
     assert xy[:, 0].min() >= -1e-7 and xy[:, 1].max() <= 0.1 + 1e-7
-    free = ocp.solve(lecture_swing(arm), method)
+    free = ocp.solve(lecture_swing(dyn_2r), method)
     assert free.cost < sol.cost
-    assert arm.tool_pose(free.trajectory.q)[:, 0, 3].min() < -0.05  # the box binds
+    assert dyn_2r.tool_pose(free.trajectory.q)[:, 0, 3].min() < -0.05  # the box binds
 
 
 @pytest.mark.parametrize(
@@ -285,11 +275,11 @@ def test_path_constraints_hold_at_their_times(arm, method):
     ],
     ids=lambda o: "+".join(o),
 )
-def test_objective_terms(arm, objective):
-    pr = ocp.Problem(arm, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0], objective=objective)
+def test_objective_terms(dyn_2r, objective):
+    pr = ocp.Problem(dyn_2r, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0], objective=objective)
     sol = ocp.solve(pr, ocp.Radau(12, degree=3))
     assert sol.success, sol.message
-    base = ocp.solve(lecture_swing(arm), ocp.Radau(12, degree=3))
+    base = ocp.solve(lecture_swing(dyn_2r), ocp.Radau(12, degree=3))
     if "torque" in objective and objective["torque"] == 1.0:
         assert sol.cost > base.cost  # an extra non-negative term
     if objective == {"acceleration": 1.0}:
@@ -301,7 +291,7 @@ def test_objective_terms(arm, objective):
         )
 
 
-def test_fatrop_agrees_with_ipopt(cart_pole, arm):
+def test_fatrop_agrees_with_ipopt(cart_pole, dyn_2r):
     pr = swing_up(cart_pole)
     for m in (ocp.Trapezoidal(30), ocp.Radau(10, 3)):
         a = ocp.solve(pr, m)
@@ -314,7 +304,7 @@ def test_fatrop_agrees_with_ipopt(cart_pole, arm):
         ocp.ToolBox([0.0, -2.1, -1.0], [2.1, 0.1, 1.0]),
     ]
     pr = ocp.Problem(
-        arm,
+        dyn_2r,
         T=1.5,
         q0=[-PI / 2, 0.0],
         qT=[0.0, 0.0],
@@ -325,17 +315,17 @@ def test_fatrop_agrees_with_ipopt(cart_pole, arm):
     b = ocp.solve(pr, ocp.HermiteSimpson(12), solver="fatrop")
     assert b.success, b.message
     assert b.cost == pytest.approx(a.cost, rel=1e-6)
-    mt = minimum_time(arm, 30.0, ocp.HermiteSimpson(20))
+    mt = minimum_time(dyn_2r, 30.0, ocp.HermiteSimpson(20))
     mt_f = ocp.solve(mt.problem, ocp.HermiteSimpson(20), solver="fatrop")
     assert mt_f.success and mt_f.trajectory.duration == pytest.approx(
         mt.trajectory.duration, rel=1e-5
     )
 
 
-def test_resolve_initial_guess_choices(arm):
-    first = ocp.solve(lecture_swing(arm), ocp.HermiteSimpson(20))
+def test_resolve_initial_guess_choices(dyn_2r):
+    first = ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(20))
     new_goal = dict(qT=[0.3, -0.2])
-    fresh = ocp.solve(lecture_swing(arm).replace(**new_goal), ocp.HermiteSimpson(20))
+    fresh = ocp.solve(lecture_swing(dyn_2r).replace(**new_goal), ocp.HermiteSimpson(20))
     auto = first.resolve(**new_goal)  # boundary changed: straight-line guess, like a fresh solve
     assert auto.cost == pytest.approx(fresh.cost, rel=1e-9) and auto.iterations == fresh.iterations
     warm = first.resolve(**new_goal, initial_guess="previous")

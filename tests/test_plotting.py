@@ -89,11 +89,6 @@ def _assert_legend_outside_data(fig):
 
 
 @pytest.fixture(scope="module")
-def arm2r():
-    return models.derive(models.planar_2r())
-
-
-@pytest.fixture(scope="module")
 def panda_robot():
     return panda()[0]
 
@@ -577,8 +572,8 @@ def test_partial_limits_merge_with_the_robots(panda_robot):
     assert not _dashed(fig.axes[0])
 
 
-def test_bad_limits_name_the_key(arm2r):
-    traj = _traj(arm2r.robot)
+def test_bad_limits_name_the_key(dyn_2r):
+    traj = _traj(dyn_2r.robot)
     with pytest.raises(ValueError, match=r"unknown limits key 'torque'"):
         plotting.plot_trajectory(traj, limits={"torque": 1.0})
     with pytest.raises(ValueError, match=r"limits\['effort'\] must have shape \(2,\)"):
@@ -588,12 +583,12 @@ def test_bad_limits_name_the_key(arm2r):
 
 
 # ---------------------------------------------------------------------------- 5. legends
-def test_legends_are_outside_the_data(arm2r, panda_robot, ur5_robot):
-    for robot in (arm2r.robot, panda_robot, ur5_robot):
+def test_legends_are_outside_the_data(dyn_2r, panda_robot, ur5_robot):
+    for robot in (dyn_2r.robot, panda_robot, ur5_robot):
         traj = _traj(robot)
         _assert_legend_outside_data(plotting.plot_trajectory(traj, robot=robot))
         _assert_legend_outside_data(plotting.plot_torque_terms(traj, subtitle="case x = 1"))
-    _assert_legend_outside_data(plotting.plot_arm(arm2r, _traj(arm2r.robot)))
+    _assert_legend_outside_data(plotting.plot_arm(dyn_2r, _traj(dyn_2r.robot)))
     _assert_legend_outside_data(plotting.plot_sweep(_objective_rows(), ["task.solve.T"]))
     rows = [{"task.solve.qT": [0.1 * i, -0.35 * i], "status": "ok", "cost": i} for i in range(12)]
     _assert_legend_outside_data(plotting.plot_sweep(rows, "task.solve.qT"))  # rotated ticks
@@ -610,21 +605,21 @@ def test_torque_terms_have_one_legend_for_all_joints(panda_robot):
 
 
 # ---------------------------------------------------------------------------- 6. tool path
-def test_arm_tool_path_goes_through_every_sample_in_one_batched_call(arm2r, monkeypatch):
-    traj = _traj(arm2r.robot, n_samples=301)
+def test_arm_tool_path_goes_through_every_sample_in_one_batched_call(dyn_2r, monkeypatch):
+    traj = _traj(dyn_2r.robot, n_samples=301)
     calls = []
-    evaluate = arm2r.evaluate
+    evaluate = dyn_2r.evaluate
     monkeypatch.setattr(
-        arm2r, "evaluate", lambda name, *a, **k: calls.append(name) or evaluate(name, *a, **k)
+        dyn_2r, "evaluate", lambda name, *a, **k: calls.append(name) or evaluate(name, *a, **k)
     )
-    fig = plotting.plot_arm(arm2r, traj, n_frames=12)
+    fig = plotting.plot_arm(dyn_2r, traj, n_frames=12)
     assert len(calls) <= 3  # batched: independent of the number of samples
     ax = fig.axes[0]
     assert ax.name != "3d"
     (path,) = [
         ln for ln in ax.get_lines() if ln.get_label().startswith("_") and ln.get_ls() == "--"
     ]
-    expected = arm2r.tool_pose(traj.q)[:, :3, 3]
+    expected = dyn_2r.tool_pose(traj.q)[:, :3, 3]
     np.testing.assert_allclose(path.get_xdata(), expected[:, 0])
     np.testing.assert_allclose(path.get_ydata(), expected[:, 1])
     assert "tool path (301 samples)" in _legend_texts(fig)
@@ -643,20 +638,20 @@ def test_arm_of_a_spatial_robot_is_3d(ur5_robot):
 
 
 # ---------------------------------------------------------------------------- 7. titles
-def test_subtitles_name_the_case(arm2r):
-    traj = _traj(arm2r.robot)
+def test_subtitles_name_the_case(dyn_2r):
+    traj = _traj(dyn_2r.robot)
     sub = plotting.case_title({"task.solve.T": 1.5, "model.payload_mass": 0.5})
     for fig in (
         plotting.plot_trajectory(traj, subtitle=sub),
         plotting.plot_torque_terms(traj, subtitle=sub),
-        plotting.plot_arm(arm2r, traj, subtitle=sub),
+        plotting.plot_arm(dyn_2r, traj, subtitle=sub),
     ):
         assert sub in [t.get_text() for t in fig.texts]
         assert fig._suptitle.get_text()  # the default title stays
     fig = plotting.plot_trajectory(traj, title="mine")
     assert fig._suptitle.get_text() == "mine"
     with pytest.raises(ValueError, match=r"plot_arm: subtitle must be a string or None"):
-        plotting.plot_arm(arm2r, traj, subtitle=3)
+        plotting.plot_arm(dyn_2r, traj, subtitle=3)
 
 
 def test_long_subtitles_wrap_inside_the_figure(panda_robot):

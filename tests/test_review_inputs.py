@@ -14,16 +14,6 @@ from models.validation import joint_batch, positive
 UR5 = Path(__file__).resolve().parents[1] / "examples" / "robots" / "ur5_robot.urdf"
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return models.derive(models.planar_2r())
-
-
-@pytest.fixture(scope="module")
-def arm_p():
-    return models.derive(models.planar_2r(), parameters={"payload_mass": 0.5})
-
-
 # ---------------------------------------------------------------------- models.validation
 @pytest.mark.parametrize("value", ["2", True, b"1"])
 def test_positive_rejects_strings_and_booleans(value):
@@ -39,31 +29,31 @@ def test_joint_batch_names_sample_and_joint():
 
 
 # ---------------------------------------------------------------------- Dynamics numpy front
-def test_nan_input_names_sample_and_joint(arm):
+def test_nan_input_names_sample_and_joint(dyn_2r):
     q = np.zeros((5, 2))
     q[3, 1] = np.nan
     with pytest.raises(ValueError, match=r"inverse_dynamics: q .*NaN.*sample 3, joint 'joint2'"):
-        arm.inverse_dynamics(q, q * 0, q * 0)
+        dyn_2r.inverse_dynamics(q, q * 0, q * 0)
 
 
-def test_batched_p_is_checked(arm_p):
+def test_batched_p_is_checked(dyn_2r_payload_05):
     q = np.zeros((3, 2))
     with pytest.raises(ValueError, match=r"p must have shape \(1,\) or \(N, 1\).*got \(3, 2\)"):
-        arm_p.inverse_dynamics(q, q, q, p=np.zeros((3, 2)))
+        dyn_2r_payload_05.inverse_dynamics(q, q, q, p=np.zeros((3, 2)))
     p = np.array([[0.1], [np.nan], [0.2]])
     with pytest.raises(
         ValueError, match=r"p\['payload_mass'\] must be finite, got nan at sample 1"
     ):
-        arm_p.inverse_dynamics(q, q, q, p=p)
+        dyn_2r_payload_05.inverse_dynamics(q, q, q, p=p)
     p = np.array([[0.1], [0.3], [-0.2]])
     with pytest.raises(ValueError, match=r"payload_mass'\] must be >= 0 .*got -0.2 at sample 2"):
-        arm_p.inverse_dynamics(q, q, q, p=p)
+        dyn_2r_payload_05.inverse_dynamics(q, q, q, p=p)
 
 
 @pytest.mark.parametrize("p", [[-1.0], {"payload_mass": -1.0}])
-def test_negative_payload_rejected(arm_p, p):
+def test_negative_payload_rejected(dyn_2r_payload_05, p):
     with pytest.raises(ValueError, match=r"p\['payload_mass'\] must be >= 0 .*kg.*got -1"):
-        arm_p.gravity([0.0, 0.0], p=p)
+        dyn_2r_payload_05.gravity([0.0, 0.0], p=p)
 
 
 def test_negative_payload_default_rejected():
@@ -71,11 +61,11 @@ def test_negative_payload_default_rejected():
         models.derive(models.planar_2r(), parameters={"payload_mass": -0.1})
 
 
-def test_unknown_function_name_is_a_value_error(arm):
+def test_unknown_function_name_is_a_value_error(dyn_2r):
     for call in (
-        lambda: arm.numeric("tau"),
-        lambda: arm.call("tau"),
-        lambda: arm.n_instructions("x"),
+        lambda: dyn_2r.numeric("tau"),
+        lambda: dyn_2r.call("tau"),
+        lambda: dyn_2r.n_instructions("x"),
     ):
         with pytest.raises(ValueError, match=r"unknown dynamics function .*known: \['bias'"):
             call()
@@ -184,19 +174,19 @@ def test_trajectory_sample_resample_between_errors():
         ({"q_upper": -np.inf}, r"limits\['q_upper'\] is -inf at joint 'joint1'"),
     ],
 )
-def test_problem_rejects_impossible_infinite_limits(arm, limits, rule):
+def test_problem_rejects_impossible_infinite_limits(dyn_2r, limits, rule):
     import ocp
 
     with pytest.raises(ValueError, match=rule):
-        ocp.Problem(arm, T=1.0, q0=None, qT=None, limits=limits)
+        ocp.Problem(dyn_2r, T=1.0, q0=None, qT=None, limits=limits)
 
 
 @pytest.mark.parametrize("T", ["2", True])
-def test_problem_horizon_must_be_a_number(arm, T):
+def test_problem_horizon_must_be_a_number(dyn_2r, T):
     import ocp
 
     with pytest.raises(ValueError, match=r"Problem: T must be a number"):
-        ocp.Problem(arm, T=T, q0=[0, 0], qT=[1, 1])
+        ocp.Problem(dyn_2r, T=T, q0=[0, 0], qT=[1, 1])
 
 
 def test_solve_bad_option_is_a_value_error_and_prefix_accepted():
@@ -314,15 +304,15 @@ def test_trajectory_joint_names_unique_and_load_of_other_files(tmp_path):
         ocp.Trajectory.load(other)
 
 
-def test_plotting_checks_its_arguments(arm):
+def test_plotting_checks_its_arguments(dyn_2r):
     import ocp
     from ocp import plotting
 
     traj = ocp.Trajectory([0.0, 1.0], np.zeros((2, 2)))
     with pytest.raises(ValueError, match=r"plot_arm: dyn must be a models.Dynamics .*got Robot"):
-        plotting.plot_arm(arm.robot, traj)
+        plotting.plot_arm(dyn_2r.robot, traj)
     with pytest.raises(ValueError, match=r"plot_trajectory: traj must be an ocp.Trajectory"):
-        plotting.plot_trajectory(arm)
+        plotting.plot_trajectory(dyn_2r)
     with pytest.raises(ValueError, match=r"plot_sweep: rows is empty"):
         plotting.plot_sweep([], "task.solve.T")
 
@@ -355,16 +345,16 @@ def test_simulate_singular_model_is_a_simulation_error_with_time():
     assert e.value.t == 0.0
 
 
-def test_controller_evaluate_names_sample_and_joint(arm):
+def test_controller_evaluate_names_sample_and_joint(dyn_2r):
     import ocp
 
     qr = np.zeros((3, 2))
     qr[1, 0] = np.nan
     z = np.zeros((3, 2))
     with pytest.raises(ValueError, match=r"evaluate: qr contains NaN .*sample 1, joint 'joint1'"):
-        ocp.PD(1.0, 1.0).evaluate(arm, z, z, qr, z)
+        ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z, qr, z)
     with pytest.raises(ValueError, match=r"evaluate: qd has 2 samples, the others 3"):
-        ocp.PD(1.0, 1.0).evaluate(arm, z, z[:2], z, z)
+        ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z[:2], z, z)
 
 
 def test_sweep_axes_carry_units():

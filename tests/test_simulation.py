@@ -18,11 +18,6 @@ from ocp import PD, ComputedTorque, GravityCompensatedPD, SimulationError, Traje
 
 
 @pytest.fixture(scope="module")
-def two_r():
-    return models.derive(models.planar_2r())
-
-
-@pytest.fixture(scope="module")
 def chain7():
     return models.derive(models.random_chain(7))
 
@@ -51,7 +46,13 @@ def _energy_drift(dyn, tr):
 
 
 # ---------------------------------------------------------------------- 1. energy
-@pytest.mark.parametrize("which, q0", [("two_r", [0.3, -0.2]), ("chain7", np.full(7, 0.3))])
+@pytest.mark.parametrize(
+    "which, q0",
+    [
+        pytest.param("dyn_2r", [0.3, -0.2], id="two_r-q00"),
+        pytest.param("chain7", np.full(7, 0.3), id="chain7-q01"),
+    ],
+)
 def test_passive_energy_is_conserved(request, which, q0):
     dyn = request.getfixturevalue(which)
     t = np.linspace(0.0, 10.0, 10001)
@@ -70,12 +71,12 @@ def test_passive_energy_is_conserved(request, which, q0):
     assert dyn.kinetic_energy(tr.q, tr.qd).max() > 1.0
 
 
-def test_energy_high_energy_start_and_rk4(two_r):
+def test_energy_high_energy_start_and_rk4(dyn_2r):
     t = np.linspace(0.0, 10.0, 10001)
-    tr = simulate(two_r, [1.0, 0.5], 0.0, t, rtol=1e-11, atol=1e-12)  # chaotic, fast
-    assert _energy_drift(two_r, tr)[0] < 1e-8
-    tr4 = simulate(two_r, [0.3, -0.2], 0.0, t, method="rk4")  # 1 kHz fixed step
-    assert _energy_drift(two_r, tr4)[0] < 1e-8
+    tr = simulate(dyn_2r, [1.0, 0.5], 0.0, t, rtol=1e-11, atol=1e-12)  # chaotic, fast
+    assert _energy_drift(dyn_2r, tr)[0] < 1e-8
+    tr4 = simulate(dyn_2r, [0.3, -0.2], 0.0, t, method="rk4")  # 1 kHz fixed step
+    assert _energy_drift(dyn_2r, tr4)[0] < 1e-8
 
 
 @pytest.mark.parametrize(
@@ -220,18 +221,18 @@ def test_computed_torque_payload_mismatch_is_bounded_and_reported():
     assert perfect.meta["tracking_error"]["max"] < 1e-6  # model=None: the plant itself
 
 
-def test_gravity_compensated_pd_and_pd_steady_state(two_r):
+def test_gravity_compensated_pd_and_pd_steady_state(dyn_2r):
     t = np.linspace(0.0, 8.0, 801)
     goal = np.array([-1.0, 0.5])
     ref = Trajectory(t, np.tile(goal, (t.size, 1)), np.zeros((t.size, 2)))
     g = simulate(
-        two_r, [-1.5, 0.0], 0.0, t, controller=GravityCompensatedPD(200, 40), reference=ref
+        dyn_2r, [-1.5, 0.0], 0.0, t, controller=GravityCompensatedPD(200, 40), reference=ref
     )
     assert np.abs(g.q[-1] - goal).max() < 1e-4  # exact gravity compensation: no offset
-    pd = simulate(two_r, [-1.5, 0.0], 0.0, t, controller=PD([200, 100], 40), reference=ref)
+    pd = simulate(dyn_2r, [-1.5, 0.0], 0.0, t, controller=PD([200, 100], 40), reference=ref)
     qf = pd.q[-1]
     # plain PD settles where Kp (q_r − q) = g(q): a steady-state offset
-    np.testing.assert_allclose(np.array([200, 100]) * (goal - qf), two_r.gravity(qf), atol=1e-3)
+    np.testing.assert_allclose(np.array([200, 100]) * (goal - qf), dyn_2r.gravity(qf), atol=1e-3)
     assert np.abs(goal - qf).max() > 0.01
 
 
@@ -257,16 +258,16 @@ def test_controller_evaluate_matches_formulas(chain3):
 
 
 # ---------------------------------------------------------------------- 4. round trip
-def test_round_trip_inverse_dynamics_table(two_r):
+def test_round_trip_inverse_dynamics_table(dyn_2r):
     """τ = ID(q, q̇, q̈) of a smooth motion, sampled at 2 kHz and held linearly, applied open
     loop, reproduces the motion (the hold's O(h²) error is the limit: 1.4e-7 rad here)."""
     t = np.linspace(0.0, 2.0, 4001)
     A, w = np.array([0.6, 0.4]), np.array([1.5, 2.1])
     tt = t[:, None]
     q, qd, qdd = -np.pi / 2 + A * np.sin(w * tt), A * w * np.cos(w * tt), -A * w**2 * np.sin(w * tt)
-    torque = Trajectory(t, tau=two_r.inverse_dynamics(q, qd, qdd))
+    torque = Trajectory(t, tau=dyn_2r.inverse_dynamics(q, qd, qdd))
     for method in ("cvodes", "rk4"):
-        tr = simulate(two_r, q[0], qd[0], t, torque=torque, method=method, rtol=1e-10, atol=1e-12)
+        tr = simulate(dyn_2r, q[0], qd[0], t, torque=torque, method=method, rtol=1e-10, atol=1e-12)
         assert np.abs(tr.q - q).max() < 1e-6, method
         assert tr.meta["torque"] == "trajectory" and tr.meta["hold"] == "linear"
         np.testing.assert_allclose(tr.tau, torque.tau, atol=1e-12)  # the applied torque
@@ -434,11 +435,11 @@ def test_passive_joint_torque_is_dropped():
     np.testing.assert_allclose(tr.q, ref.q)
 
 
-def test_result_is_a_complete_trajectory(tmp_path, two_r):
+def test_result_is_a_complete_trajectory(tmp_path, dyn_2r):
     t = np.linspace(0.0, 1.0, 101)
-    tr = simulate(two_r, [0.1, 0.2], [0.0, 0.0], t, reference=_sine_reference(t, 2))
+    tr = simulate(dyn_2r, [0.1, 0.2], [0.0, 0.0], t, reference=_sine_reference(t, 2))
     assert tr.joint_names == ["joint1", "joint2"] and tr.interpolation == "hermite"
-    np.testing.assert_allclose(tr.qdd, two_r.forward_dynamics(tr.q, tr.qd, tr.tau))
+    np.testing.assert_allclose(tr.qdd, dyn_2r.forward_dynamics(tr.q, tr.qd, tr.tau))
     assert np.all(tr.tau == 0.0) and tr.meta["torque"] == "none"
     for key in ("source", "model", "method", "rtol", "atol", "limit_violations", "tracking_error"):
         assert key in tr.meta
@@ -551,8 +552,8 @@ T = np.linspace(0.0, 1.0, 11)
         ),
     ],
 )
-def test_bad_inputs(two_r, ref2, args, kwargs, match):
-    args = tuple(two_r if a is None else a for a in args)
+def test_bad_inputs(dyn_2r, ref2, args, kwargs, match):
+    args = tuple(dyn_2r if a is None else a for a in args)
     kwargs = {k: (ref2 if isinstance(v, str) and v == "REF" else v) for k, v in kwargs.items()}
     with pytest.raises(ValueError, match=match):
         simulate(*args, **kwargs)
@@ -634,26 +635,26 @@ def test_example_simulate_pendulum(tmp_path):
     assert back.shape == (5001, 1 + 4 * 2 + 2)  # t, q, qd, qdd, tau, tracking_error
 
 
-def test_rk4_chunks_are_seamless(two_r, monkeypatch):
+def test_rk4_chunks_are_seamless(dyn_2r, monkeypatch):
     """Long rk4 runs go in chunks of mapaccum calls (last one padded with h = 0 steps)."""
     import importlib
 
     sim_mod = importlib.import_module("ocp.simulation.integrators")
     t = np.linspace(0.0, 2.5, 2501)
     torque = Trajectory(t, tau=np.sin(t)[:, None] * [1.0, 2.0])
-    chunked = simulate(two_r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)
+    chunked = simulate(dyn_2r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)
     monkeypatch.setattr(sim_mod, "_CHUNK", 10**6)
-    whole = simulate(two_r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)
+    whole = simulate(dyn_2r, [0.3, -0.2], 0.0, t, method="rk4", torque=torque)
     np.testing.assert_array_equal(chunked.q, whole.q)
     np.testing.assert_array_equal(chunked.qd, whole.qd)
 
 
-def test_max_step_caps_adaptive_steps_on_long_output_intervals(two_r):
+def test_max_step_caps_adaptive_steps_on_long_output_intervals(dyn_2r):
     """max_step both refines the grid and caps cvodes/idas steps, so a long output interval
     is no reason to run out of steps, and a callable torque is held per max_step."""
     for method in ("cvodes", "idas"):
-        tr = simulate(two_r, [0.3, -0.2], 0.0, [0.0, 1.0], method=method, max_step=1e-4)
-        ref = simulate(two_r, [0.3, -0.2], 0.0, np.linspace(0, 1, 1001), method=method)
+        tr = simulate(dyn_2r, [0.3, -0.2], 0.0, [0.0, 1.0], method=method, max_step=1e-4)
+        ref = simulate(dyn_2r, [0.3, -0.2], 0.0, np.linspace(0, 1, 1001), method=method)
         np.testing.assert_allclose(tr.q[-1], ref.q[-1], atol=1e-6)
     calls = []
 
@@ -661,5 +662,5 @@ def test_max_step_caps_adaptive_steps_on_long_output_intervals(two_r):
         calls.append(t)
         return -np.asarray(qd)
 
-    simulate(two_r, [0.3, -0.2], 0.0, [0.0, 0.5, 1.0], torque=feedback, max_step=1e-2)
+    simulate(dyn_2r, [0.3, -0.2], 0.0, [0.0, 0.5, 1.0], torque=feedback, max_step=1e-2)
     assert len(calls) >= 100  # zero-order held per 10 ms step, not per output interval

@@ -1,0 +1,43 @@
+"""Fixtures shared by the test modules (session-scoped: one derivation or URDF load per run).
+
+``models.Dynamics`` and ``models.Robot`` are immutable, so one object serves every test; a
+test that patches an attribute does it with ``monkeypatch``, which restores it afterwards.
+Helpers that build the real robots live in :mod:`tests.robots`.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import models
+from tests import robots
+
+
+@pytest.fixture(scope="session")
+def dyn_2r():
+    """The planar 2R arm, derived."""
+    return models.derive(models.planar_2r())
+
+
+@pytest.fixture(scope="session")
+def dyn_2r_payload():
+    """The planar 2R arm with a ``payload_mass`` parameter, default 0 kg."""
+    return models.derive(models.planar_2r(), parameters={"payload_mass": 0.0})
+
+
+@pytest.fixture(scope="session")
+def dyn_2r_payload_05():
+    """The planar 2R arm with a ``payload_mass`` parameter, default 0.5 kg."""
+    return models.derive(models.planar_2r(), parameters={"payload_mass": 0.5})
+
+
+@pytest.fixture(scope="session")
+def panda():
+    """The Franka Panda (fingers locked at 0, tool frame ``panda_hand_tcp``), with friction."""
+    return robots.panda()[0]
+
+
+@pytest.fixture(scope="session")
+def ur5():
+    """The UR5 (tool frame ``tool0``), with friction."""
+    return robots.ur5()[0]
