@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.test_lecture_2r import lecture_terms
+from tests.lecture import lecture_terms
 
 ROOT = Path(__file__).resolve().parents[1]
 
