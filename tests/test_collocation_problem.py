@@ -171,3 +171,26 @@ def test_solution_method_bad_inputs(dyn_2r):
         sol.resolve(Tf=2.0)
     with pytest.raises(ValueError, match="T must be > 0"):
         sol.resolve(T=-2.0)
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+@pytest.mark.parametrize(
+    "limits, rule",
+    [
+        ({"q_lower": np.inf}, r"limits\['q_lower'\] is inf at joint 'joint1'.*no joint value"),
+        ({"q_upper": -np.inf}, r"limits\['q_upper'\] is -inf at joint 'joint1'"),
+    ],
+)
+def test_problem_rejects_impossible_infinite_limits(dyn_2r, limits, rule):
+    import ocp
+
+    with pytest.raises(ValueError, match=rule):
+        ocp.Problem(dyn_2r, T=1.0, q0=None, qT=None, limits=limits)
+
+
+@pytest.mark.parametrize("T", ["2", True])
+def test_problem_horizon_must_be_a_number(dyn_2r, T):
+    import ocp
+
+    with pytest.raises(ValueError, match=r"Problem: T must be a number"):
+        ocp.Problem(dyn_2r, T=T, q0=[0, 0], qT=[1, 1])

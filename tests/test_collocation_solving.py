@@ -337,3 +337,22 @@ def test_resolve_initial_guess_choices(dyn_2r):
     )
     with pytest.raises(ValueError, match="initial_guess must be 'auto', 'previous'"):
         first.resolve(initial_guess="warm")
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+def test_solve_bad_option_is_a_value_error_and_prefix_accepted():
+    import ocp
+
+    problem = ocp.Problem(models.derive(models.slider()), T=1.0, q0=[0.0], qT=[1.0])
+    with pytest.raises(ValueError, match=r"ipopt solver rejects options=\{'bogus': 1\}.*bogus"):
+        ocp.solve(problem, options={"bogus": 1})
+    sol = ocp.solve(problem, options={"ipopt.max_iter": 50})  # CasADi's spelling
+    assert sol.success and sol.cost == pytest.approx(12.0, rel=1e-8)
+
+
+def test_solution_meta_carries_the_model_digest():
+    import ocp
+
+    dyn = models.derive(models.slider())
+    sol = ocp.solve(ocp.Problem(dyn, T=1.0, q0=[0.0], qT=[1.0]), method=ocp.Trapezoidal(4))
+    assert sol.trajectory.meta["model_digest"] == dyn.robot.digest()

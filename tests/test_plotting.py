@@ -693,3 +693,28 @@ def test_figures_show_units_with_a_middle_dot_while_csv_headers_stay_ascii(tmp_p
     header = (tmp_path / "t.csv").read_text().splitlines()[1]
     assert "tau[pole] [N*m]" in header and "·" not in header
     assert plotting.display_unit("N*m*s/rad") == "N·m·s/rad"
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+def test_plotting_checks_its_arguments(dyn_2r):
+    import ocp
+    from ocp import plotting
+
+    traj = ocp.Trajectory([0.0, 1.0], np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"plot_arm: dyn must be a models.Dynamics .*got Robot"):
+        plotting.plot_arm(dyn_2r.robot, traj)
+    with pytest.raises(ValueError, match=r"plot_trajectory: traj must be an ocp.Trajectory"):
+        plotting.plot_trajectory(dyn_2r)
+    with pytest.raises(ValueError, match=r"plot_sweep: rows is empty"):
+        plotting.plot_sweep([], "task.solve.T")
+
+
+def test_sweep_axes_carry_units():
+    from ocp.plotting import parameter_label, plot_sweep
+
+    assert parameter_label("task.solve.T") == "task.solve.T [s]"
+    assert parameter_label("model.payload_mass") == "model.payload_mass [kg]"
+    assert parameter_label("task.solve.N") == "task.solve.N"  # a count has no unit
+    rows = [{"task.solve.T": T, "cost": 1.0 / T, "status": "ok"} for T in (1.0, 2.0)]
+    ax = plot_sweep(rows, "task.solve.T", value_label="cost [J]").axes[0]
+    assert ax.get_xlabel() == "task.solve.T [s]" and ax.get_ylabel() == "cost [J]"

@@ -664,3 +664,27 @@ def test_max_step_caps_adaptive_steps_on_long_output_intervals(dyn_2r):
 
     simulate(dyn_2r, [0.3, -0.2], 0.0, [0.0, 0.5, 1.0], torque=feedback, max_step=1e-2)
     assert len(calls) >= 100  # zero-order held per 10 ms step, not per output interval
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+def test_simulate_singular_model_is_a_simulation_error_with_time():
+    import ocp
+
+    dyn = models.derive(models.from_dh([dict(a=1.0)]))  # massless: M = 0
+    with pytest.raises(
+        ocp.SimulationError, match=r"acceleration became non-finite at t = 0 s"
+    ) as e:
+        ocp.simulate(dyn, [0.0], [0.0], [0.0, 1.0])
+    assert e.value.t == 0.0
+
+
+def test_controller_evaluate_names_sample_and_joint(dyn_2r):
+    import ocp
+
+    qr = np.zeros((3, 2))
+    qr[1, 0] = np.nan
+    z = np.zeros((3, 2))
+    with pytest.raises(ValueError, match=r"evaluate: qr contains NaN .*sample 1, joint 'joint1'"):
+        ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z, qr, z)
+    with pytest.raises(ValueError, match=r"evaluate: qd has 2 samples, the others 3"):
+        ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z[:2], z, z)

@@ -243,3 +243,89 @@ def test_joint_units_of():
     import models
 
     assert joint_units_of(models.cart_pole()) == ["m", "rad"]
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+def test_csv_units_are_per_joint_for_extras():
+    import ocp
+
+    t = np.linspace(0.0, 1.0, 3)
+    z = np.zeros((3, 2))
+    traj = ocp.Trajectory(
+        t,
+        z,
+        tau=z,
+        joint_names=["x", "theta"],
+        joint_units=["m", "rad"],
+        extra={"jerk": z, "tau_gravity": z, "power": z},
+        meta={"units": {"power": "W"}},
+    )
+    names, _ = traj.columns()
+    for want in (
+        "jerk[x] [m/s^3]",
+        "jerk[theta] [rad/s^3]",
+        "tau_gravity[x] [N]",
+        "tau_gravity[theta] [N*m]",
+        "power[x] [W]",
+        "power[theta] [W]",
+    ):
+        assert want in names, names
+
+
+def test_trajectory_nan_names_sample_and_joint():
+    import ocp
+
+    q = np.zeros((4, 2))
+    q[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"Trajectory: q contains NaN .*sample 2, joint 'b'"):
+        ocp.Trajectory(np.arange(4.0), q, joint_names=["a", "b"])
+
+
+@pytest.mark.parametrize(
+    "extra, rule",
+    [
+        ({"jerk": "abc"}, r"extra 'jerk' must be numeric"),
+        ({"jerk": np.full((3, 1), np.inf)}, r"extra 'jerk' contains NaN or inf"),
+        ([1, 2, 3], r"extra must be a dict"),
+    ],
+)
+def test_trajectory_extra_checked(extra, rule):
+    import ocp
+
+    with pytest.raises(ValueError, match=rule):
+        ocp.Trajectory(np.arange(3.0), np.zeros((3, 1)), extra=extra)
+
+
+def test_trajectory_sample_resample_between_errors():
+    import ocp
+
+    traj = ocp.Trajectory(np.arange(3.0), np.zeros((3, 1)))
+    with pytest.raises(ValueError, match=r"t_new must be numeric times"):
+        traj.sample("now")
+    with pytest.raises(ValueError, match=r"rate must be a number, got 'fast'"):
+        traj.resample("fast")
+    with pytest.raises(ValueError, match=r"between: no samples in \[5, 6\] s"):
+        traj.between(5.0, 6.0)
+
+
+def test_trajectory_iterates_and_indexes_like_a_sequence():
+    import ocp
+
+    traj = ocp.Trajectory(np.arange(3.0), np.zeros((3, 1)))
+    assert [s.t[0] for s in traj] == [0.0, 1.0, 2.0]  # stops at IndexError, not ValueError
+    assert traj[-1].t[0] == 2.0 and traj[-3].t[0] == 0.0
+    with pytest.raises(IndexError, match=r"index 3 is out of range for 3 samples"):
+        traj[3]
+
+
+def test_trajectory_joint_names_unique_and_load_of_other_files(tmp_path):
+    import ocp
+
+    with pytest.raises(ValueError, match=r"joint_names must be unique, 'a' appears twice"):
+        ocp.Trajectory([0.0, 1.0], np.zeros((2, 2)), joint_names=["a", "a"])
+    other = tmp_path / "notes.npz"
+    other.write_text("not an npz")
+    with pytest.raises(
+        ValueError, match=r"Trajectory.load: '.*notes.npz' is not a saved Trajectory"
+    ):
+        ocp.Trajectory.load(other)

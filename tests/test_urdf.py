@@ -310,3 +310,21 @@ def test_tip_inside_the_chain_needs_the_rest_locked():
     r = models.from_urdf(path, tip="panda_link5", locked=locked)
     assert r.n_dof == 5
     assert r.total_mass == pytest.approx(robots.panda()[0].total_mass)
+
+
+# -------------------- bad inputs: an error that names the field, the value and the rule
+def _example_ur5():
+    """The repository's examples/robots/ur5_robot.urdf (not example-robot-data's)."""
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1] / "examples" / "robots" / "ur5_robot.urdf"
+
+
+def test_from_urdf_locked_must_be_a_dict():
+    with pytest.raises(ValueError, match=r"from_urdf: locked must be a dict .*got list"):
+        models.from_urdf(_example_ur5(), locked=["shoulder_pan_joint"])
+
+
+def test_from_urdf_empty_string():
+    with pytest.raises(ValueError, match=r"from_urdf: path_or_string is empty"):
+        models.from_urdf("  ")
