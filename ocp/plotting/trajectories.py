@@ -1,0 +1,289 @@
+"""Figures of trajectories and torque breakdowns: :func:`plot_trajectory` (with the joints'
+limits as dashed lines) and :func:`plot_torque_terms`."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from models.description import Limits
+from models.units import JOINT_UNITS as _UNIT
+from models.validation import joint_vector
+from ocp.plotting.figures import (
+    _arrange,
+    _check_text,
+    _check_traj,
+    _new_figure,
+    _style,
+    _titles,
+    _x_axis_below,
+    display_unit,
+    save_figure,
+)
+from ocp.trajectory import FIELDS, Trajectory
+
+if TYPE_CHECKING:
+    from models.description import Robot
+
+TERMS = ("tau_inertial", "tau_coriolis", "tau_gravity", "tau_friction", "tau_armature")
+_TERM_LABEL = {
+    "tau_inertial": "inertial M q̈",
+    "tau_coriolis": "Coriolis/centrifugal C q̇",
+    "tau_gravity": "gravity g(q)",
+    "tau_friction": "friction",
+    "tau_armature": "armature I_a q̈",
+}
+#: Legend text of the dashed per-joint limit lines.
+LIMIT_LABEL = "limit (dashed, joint colour)"
+
+
+# ---------------------------------------------------------------------------- limits
+def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence[str]) -> dict:
+    """Per-field (lower, upper) arrays (n,): the robot's limits, overridden by ``limits``.
+
+    ``limits`` is a :class:`models.Limits` (e.g. ``solution.problem.limits``), or a dict:
+    ``limits`` keys are trajectory fields (``"q"``, ``"qd"``, ``"tau"``, ...) mapped to
+    (lower, upper) -- each side an (n,) array, a scalar, or None to keep the robot's -- or
+    the keys of :class:`ocp.Problem` limits: ``q_lower``, ``q_upper``, ``velocity`` and
+    ``effort`` (symmetric), scalar or (n,). Missing keys keep the robot's limits.
+    """
+    out: dict = {}
+    if robot is not None:
+        out = {
+            "q": (robot.limits.q_lower, robot.limits.q_upper),
+            "qd": (-robot.limits.velocity, robot.limits.velocity),
+            "tau": (-robot.limits.effort, robot.limits.effort),
+        }
+    if isinstance(limits, Limits):
+        limits = {k: getattr(limits, k) for k in ("q_lower", "q_upper", "velocity", "effort")}
+    if not limits:
+        return out
+    if not isinstance(limits, Mapping):
+        raise ValueError(f"plot_trajectory: limits must be a dict, got {type(limits).__name__}")
+    inf = np.full(n, np.inf)
+
+    def vec(key, v):
+        return joint_vector(f"plot_trajectory: limits['{key}']", v, n, names=names, allow_inf=True)
+
+    def side(f, k):
+        return out[f][k] if f in out else (-inf if k == 0 else inf)
+
+    problem = {
+        "q_lower": ("q", 0),
+        "q_upper": ("q", 1),
+        "velocity": ("qd", 2),
+        "effort": ("tau", 2),
+    }
+    for key, v in limits.items():
+        if key in problem:
+            f, k = problem[key]
+            a = vec(key, v)
+            if k == 2:
+                out[f] = (-np.abs(a), np.abs(a))
+            else:
+                pair = [side(f, 0), side(f, 1)]
+                pair[k] = a
+                out[f] = tuple(pair)
+        elif key in FIELDS:
+            try:
+                lo, up = v
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"plot_trajectory: limits['{key}'] must be a pair (lower, upper), got {v!r}"
+                ) from None
+            out[key] = (
+                side(key, 0) if lo is None else vec(f"{key}'][0", lo),
+                side(key, 1) if up is None else vec(f"{key}'][1", up),
+            )
+        else:
+            known = [*FIELDS, *problem]
+            raise ValueError(f"plot_trajectory: unknown limits key '{key}' (known: {known})")
+    return out
+
+
+def _draw_limits(ax, lo, up, colors, data_lo: float, data_hi: float) -> bool:
+    """Dashed lines at each joint's finite limits, in the joint's colour. Limits of several
+    joints that coincide (or lie within 1 % of the y range of each other) alternate their
+    colours along the line. Limits further than one data span beyond the data are left
+    out. Sets the y range; True when any line was drawn."""
+    span = data_hi - data_lo
+    if not span > 0:
+        span = max(abs(data_hi), 1.0) * 0.2
+    shown = sorted(
+        (float(v), j)
+        for side in (lo, up)
+        for j, v in enumerate(side)
+        if np.isfinite(v) and data_lo - span <= v <= data_hi + span
+    )
+    if not shown:
+        ax.set_ylim(data_lo - 0.05 * span, data_hi + 0.05 * span)
+        return False
+    ymin, ymax = min(data_lo, shown[0][0]), max(data_hi, shown[-1][0])
+    close = 0.01 * (ymax - ymin)
+    clusters = [[shown[0]]]
+    for v, j in shown[1:]:
+        if v - clusters[-1][-1][0] <= close:
+            clusters[-1].append((v, j))
+        else:
+            clusters.append([(v, j)])
+    dash = 3.0
+    for members in clusters:
+        k = len(members)
+        for i, (v, j) in enumerate(members):
+            ls = (0, (dash, dash)) if k == 1 else (i * dash, (dash, (k - 1) * dash))
+            ax.axhline(v, color=colors[j], ls=ls, lw=1.3)
+    pad = 0.05 * (ymax - ymin)
+    ax.set_ylim(ymin - pad, ymax + pad)
+    return True
+
+
+# ---------------------------------------------------------------------------- trajectory
+def plot_trajectory(
+    traj: Trajectory,
+    path: str | os.PathLike | None = None,
+    *,
+    robot: Robot | None = None,
+    limits: Mapping | None = None,
+    fields: Sequence[str] = ("q", "qd", "tau"),
+    title: str | None = None,
+    subtitle: str | None = None,
+) -> Figure:
+    """Joint positions, velocities and torques against time, one panel per field.
+
+    Each joint's limits are dashed lines in the joint's colour (one legend entry). ``robot``
+    (a models.Robot) supplies the limits; ``limits`` overrides some of them, the others stay
+    the robot's: keys ``"q"``, ``"qd"``, ``"tau"`` -> (lower, upper), each side (n,), a
+    scalar or None (keep), or the :class:`ocp.Problem` keys ``q_lower``, ``q_upper``,
+    ``velocity``, ``effort`` (scalar or (n,)), e.g. ``limits=solution.problem.limits``.
+    ``title`` replaces the default title (model and source); ``subtitle`` is a second line,
+    e.g. the case parameters (:func:`case_title`).
+    """
+    fn = "plot_trajectory"
+    traj = _check_traj(fn, traj)
+    title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
+    bad = [f for f in fields if f not in FIELDS]
+    if isinstance(fields, str) or bad:
+        raise ValueError(f"plot_trajectory: fields must be a list from {FIELDS}, got {fields!r}")
+    fields = [f for f in fields if getattr(traj, f, None) is not None]
+    if not fields:
+        raise ValueError("plot_trajectory: the trajectory has none of the requested fields")
+    if robot is not None and robot.n_dof != traj.n_dof:
+        raise ValueError(
+            f"plot_trajectory: trajectory has {traj.n_dof} joints, robot {robot.name} {robot.n_dof}"
+        )
+    lim = _limits_from(robot, limits, traj.n_dof, traj.joint_names)
+    fig = _new_figure(8, 2.2 * len(fields))
+    axes = fig.subplots(len(fields), 1, sharex=True, squeeze=False)[:, 0]
+    names = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "torque / force"}
+    styles = [_style(j) for j in range(traj.n_dof)]
+    colors = [c for c, _ in styles]
+    any_limit = False
+    for ax, f in zip(axes, fields):
+        a = getattr(traj, f)
+        for j, (color, ls) in enumerate(styles):
+            ax.plot(traj.t, a[:, j], color=color, ls=ls, lw=1.5, label=traj.joint_names[j])
+        units = sorted({display_unit(_UNIT[u][f]) for u in traj.joint_units})
+        ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
+        if f in lim:
+            lo, up = lim[f]
+            any_limit |= _draw_limits(ax, lo, up, colors, float(a.min()), float(a.max()))
+        ax.grid(True, alpha=0.3)
+        if traj.duration > 0:
+            ax.set_xlim(traj.t[0], traj.t[-1])
+    axes[-1].set_xlabel("time [s]")
+    handles = [ln for ln in axes[0].get_lines()[: traj.n_dof]]
+    labels = list(traj.joint_names)
+    if any_limit:
+        handles.append(Line2D([], [], color="0.3", ls=(0, (3, 3)), lw=1.3))
+        labels.append(LIMIT_LABEL)
+    default = (
+        f"{traj.meta['model']} ({traj.meta.get('source', '')})" if "model" in traj.meta else None
+    )
+    _arrange(
+        fig,
+        [[ax] for ax in axes],
+        fig_w=8.0,
+        axes_h=1.9,
+        title=_titles(title, default),
+        subtitle=subtitle,
+        legend=(handles, labels),
+        legend_at="top",
+        legend_ncol=4,
+    )
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_torque_terms(
+    traj: Trajectory,
+    path: str | os.PathLike | None = None,
+    *,
+    title: str | None = None,
+    subtitle: str | None = None,
+) -> Figure:
+    """Stacked per-joint breakdown of τ into the ``tau_*`` terms of ``traj.extra``.
+
+    Positive and negative parts stack separately (above and below zero); the black line is
+    the total τ. One legend for all joints, outside the panels. ``subtitle`` is a second
+    title line (e.g. the case parameters).
+    """
+    fn = "plot_torque_terms"
+    traj = _check_traj(fn, traj)
+    title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
+    terms = [k for k in TERMS if k in traj.extra]
+    if not terms:
+        raise ValueError(f"plot_torque_terms: the trajectory carries none of the terms {TERMS}")
+    n = traj.n_dof
+    ncol = 2 if n > 1 else 1
+    nrow = int(np.ceil(n / ncol))
+    fig = _new_figure(5.5 * ncol, 2.4 * nrow)
+    grid = fig.subplots(nrow, ncol, sharex=True, squeeze=False)
+    axes = grid.ravel()
+    colors = [f"C{TERMS.index(k)}" for k in terms]
+    for j in range(n):
+        ax = axes[j]
+        vals = np.array([traj.extra[k][:, j] for k in terms])
+        ax.stackplot(
+            traj.t,
+            np.clip(vals, 0, None),
+            colors=colors,
+            alpha=0.75,
+            labels=[_TERM_LABEL[k] for k in terms],
+        )
+        ax.stackplot(traj.t, np.clip(vals, None, 0), colors=colors, alpha=0.75)
+        total = traj.tau[:, j] if traj.tau is not None else vals.sum(axis=0)
+        ax.plot(traj.t, total, color="k", lw=1.2, label="total τ")
+        unit = _UNIT[traj.joint_units[j]]["tau"]
+        ax.set_title(traj.joint_names[j], fontsize="medium")
+        ax.set_ylabel(f"{'torque' if unit == 'N*m' else 'force'} [{display_unit(unit)}]")
+        ax.grid(True, alpha=0.3)
+        if traj.duration > 0:
+            ax.set_xlim(traj.t[0], traj.t[-1])
+    cell = None
+    for ax in axes[n:]:
+        ax.set_visible(False)
+        cell = (nrow - 1, ncol - 1)
+    _x_axis_below(axes[:n], ncol, "time [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    default = "torque breakdown" + (f" — {traj.meta['model']}" if "model" in traj.meta else "")
+    _arrange(
+        fig,
+        grid,
+        fig_w=5.5 * ncol,
+        axes_h=1.9,
+        title=_titles(title, default),
+        subtitle=subtitle,
+        legend=(handles, labels),
+        legend_at="cell" if cell else "top",
+        legend_cell=cell,
+        legend_ncol=3,
+    )
+    if path is not None:
+        save_figure(fig, path)
+    return fig
