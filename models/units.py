@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 __all__ = [
+    "GAIN_UNITS",
     "JOINT_UNITS",
     "PARAMETER_UNITS",
     "POSITION_UNIT",
@@ -69,7 +70,20 @@ QUANTITY_OF = {
     "effort": "tau",
     "q_lower": "q",
     "q_upper": "q",
+    "q0": "q",
+    "qT": "q",
+    "waypoints": "q",
+    "qd0": "qd",
+    "qdT": "qd",
+    "v_max": "qd",
+    "a_max": "qdd",
+    "j_max": "jerk",
+    "torque": "tau",
 }
+
+#: Controller gains -> (the joint quantity of a PD-type law's gain, the ASCII unit of the
+#: computed-torque law's gain, which does not depend on the joint type).
+GAIN_UNITS = {"Kp": ("stiffness", "1/s^2"), "Kd": ("damping_gain", "1/s")}
 
 #: Units of model and spec parameters that do not depend on a joint type (by name).
 PARAMETER_UNITS = {

@@ -459,48 +459,68 @@ def test_parameter_units(dotted, kw, unit):
     assert label == (f"{dotted} [{got}]" if got else dotted)
 
 
+def _joint_types(robot):
+    """Joint name -> type of a robot's moving joints (what the caller passes as joint_types)."""
+    return {j.name: j.type for j in robot.joints}
+
+
 def test_locked_joint_units_follow_the_joints_type_in_the_urdf(tmp_path, monkeypatch):
     from tests.robots import urdf_path
 
     ur5_spec = {"model": {"urdf": str(urdf_path("ur5")), "tip": "tool0", "locked": {}}}
-    panda_spec = {"model": {"urdf": str(urdf_path("panda")), "tip": "panda_hand_tcp"}}
+    ur5_types = _joint_types(models.from_urdf(urdf_path("ur5"), tip="tool0"))
+    # the finger joints are off the tool chain: the chain to a finger has them
+    panda_types = _joint_types(
+        models.from_urdf(
+            urdf_path("panda"), tip="panda_leftfinger", locked={"panda_finger_joint2": 0.0}
+        )
+    )
     unit = plotting.parameter_unit
-    assert unit("model.locked.elbow_joint", spec=ur5_spec) == "rad"  # revolute
-    assert unit("model.locked.panda_finger_joint1", spec=panda_spec) == "m"  # prismatic, off-chain
+    assert unit("model.locked.elbow_joint", joint_types=ur5_types) == "rad"  # revolute
+    assert unit("model.locked.panda_finger_joint1", joint_types=panda_types) == "m"  # prismatic
     assert unit("model.locked.panda_joint7", joint_types={"panda_joint7": "revolute"}) == "rad"
-    assert unit("model.locked.nope", spec=ur5_spec) == "rad or m"  # unknown joint: both
+    assert unit("model.locked.nope", joint_types=ur5_types) == "rad or m"  # unknown joint: both
+    # without joint_types the spec's model is not read: the type is unknown, both units
+    assert unit("model.locked.elbow_joint", spec=ur5_spec) == "rad or m"
     # per-joint tables of a mixed robot take the named joint's type, not all the units
-    cart = {"model": {"builtin": "cart_pole"}}
-    assert unit("model.viscous.cart", spec=cart, joint_units=["m", "rad"]) == "N·s/m"
-    assert unit("model.armature.pole", spec=cart, joint_units=["m", "rad"]) == "kg·m²"
+    cart = _joint_types(models.cart_pole())
+    assert unit("model.viscous.cart", joint_types=cart, joint_units=["m", "rad"]) == "N·s/m"
+    assert unit("model.armature.pole", joint_types=cart, joint_units=["m", "rad"]) == "kg·m²"
     # the sweep plot and the case titles of a lock sweep (the reduced robot's joint_units)
     rows = [
         {"model.locked.elbow_joint": v, "status": "ok", "cost": 1.0 + v} for v in (-0.5, 0.0, 0.5)
     ]
     fig = plotting.plot_sweep(
-        rows, "model.locked.elbow_joint", spec=ur5_spec, joint_units=["rad"] * 5
+        rows,
+        "model.locked.elbow_joint",
+        spec=ur5_spec,
+        joint_units=["rad"] * 5,
+        joint_types=ur5_types,
     )
     assert fig.axes[0].get_xlabel() == "model.locked.elbow_joint [rad]"
-    title = plotting.case_title({"model.locked.elbow_joint": 0.5}, spec=ur5_spec)
+    title = plotting.case_title({"model.locked.elbow_joint": 0.5}, joint_types=ur5_types)
     assert title == "model.locked.elbow_joint = 0.5 rad"
-    # parsed once per file (cached), again when the file changes
+    # plotting never parses a URDF (the caller's joint_types are the one source); the
+    # types follow the file when the caller reads it again after a change
     copy = tmp_path / "ur5.urdf"
     copy.write_text(urdf_path("ur5").read_text())
-    spec = {"model": {"urdf": str(copy)}}
+    types = _joint_types(models.from_urdf(copy, tip="tool0"))
     import defusedxml.ElementTree as DET
 
     calls = []
     parse = DET.fromstring
     monkeypatch.setattr(DET, "fromstring", lambda *a, **k: calls.append(a) or parse(*a, **k))
     for _ in range(3):
-        assert unit("model.locked.elbow_joint", spec=spec) == "rad"
-    assert len(calls) == 1
+        assert unit("model.locked.elbow_joint", spec={"model": {"urdf": str(copy)}}) == "rad or m"
+        assert unit("model.locked.elbow_joint", joint_types=types) == "rad"
+    assert len(calls) == 0
     copy.write_text(
         copy.read_text().replace(
             'name="elbow_joint" type="revolute"', 'name="elbow_joint" type="prismatic"'
         )
     )
-    assert unit("model.locked.elbow_joint", spec=spec) == "m" and len(calls) == 2
+    types = _joint_types(models.from_urdf(copy, tip="tool0"))
+    assert unit("model.locked.elbow_joint", joint_types=types) == "m" and len(calls) == 1
 
 
 def test_case_title_names_values_with_units():

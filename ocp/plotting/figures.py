@@ -23,18 +23,6 @@ _DPI = 100
 _PAD = 0.1  # figure edge padding [in]
 
 
-#: ASCII unit spellings of CSV headers (ocp.trajectory) -> their display form in figures.
-_DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"))
-
-
-def display_unit(unit: str) -> str:
-    """``unit`` as figures show it: ``"N*m"`` -> ``"N·m"``, ``"rad/s^2"`` -> ``"rad/s²"`` (the
-    ASCII forms stay in CSV headers)."""
-    for ascii_, shown in _DISPLAY:
-        unit = unit.replace(ascii_, shown)
-    return unit
-
-
 def _new_figure(w: float, h: float) -> Figure:
     """A ``w`` x ``h`` [in] figure on the Agg canvas, without a layout engine (see
     :func:`_arrange`)."""

@@ -3,143 +3,77 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from models.units import JOINT_UNITS as _UNIT
-from ocp.plotting.figures import display_unit
+from models.units import (
+    GAIN_UNITS,
+    PARAMETER_UNITS,
+    POSITION_UNIT,
+    QUANTITY_OF,
+    display_unit,
+    quantity_unit,
+)
 
-# ---------------------------------------------------------------------------- spec units
-#: Units of spec fields that do not depend on the joint type, by the last part of their
-#: dotted path (built-in model constructor arguments included).
-SPEC_UNITS = {
-    "T": "s",
-    "duration": "s",
-    "rate": "Hz",
-    "payload_mass": "kg",
-    "payload_error": "kg",
-    "m": "kg",
-    "m1": "kg",
-    "m2": "kg",
-    "m_cart": "kg",
-    "m_pole": "kg",
-    "masses": "kg",
-    "l": "m",
-    "l1": "m",
-    "l2": "m",
-    "lengths": "m",
-    "g": "m/s²",
-    "gravity": "m/s²",
-    "damping": "N·m·s/rad",
-}
-# quantity -> (unit on a revolute joint, unit on a prismatic joint); the trajectory
-# fields' units are those of ocp.trajectory
-_JOINT_QUANTITY = {
-    **{
-        quantity: (display_unit(_UNIT["rad"][f]), display_unit(_UNIT["m"][f]))
-        for quantity, f in (
-            ("position", "q"),
-            ("velocity", "qd"),
-            ("acceleration", "qdd"),
-            ("jerk", "jerk"),
-            ("effort", "tau"),
-        )
-    },
-    "viscous": ("N·m·s/rad", "N·s/m"),
-    "armature": ("kg·m²", "kg"),
-    "stiffness": ("N·m/rad", "N/m"),
-    "damping_gain": ("N·m·s/rad", "N·s/m"),
-}
-# last part of a dotted path -> quantity (per joint)
-_JOINT_FIELDS = {
-    "q0": "position",
-    "qT": "position",
-    "q_lower": "position",
-    "q_upper": "position",
-    "waypoints": "position",
-    "qd0": "velocity",
-    "qdT": "velocity",
-    "velocity": "velocity",
-    "v_max": "velocity",
-    "a_max": "acceleration",
-    "j_max": "jerk",
-    "effort": "effort",
-    "torque": "effort",
-    "coulomb": "effort",
-    "viscous": "viscous",
-    "armature": "armature",
-}
-# gains: PD-type laws (N·m/rad, N·m·s/rad) or computed torque (1/s², 1/s)
-_GAIN = {"Kp": ("stiffness", "1/s²"), "Kd": ("damping_gain", "1/s")}
+#: Last parts of dotted spec paths that hold one value per joint (their unit is that of
+#: :data:`models.units.QUANTITY_OF` on the joint).
+_PER_JOINT = frozenset(
+    (
+        *("q0", "qT", "q_lower", "q_upper", "waypoints", "qd0", "qdT", "velocity"),
+        *("v_max", "a_max", "j_max", "effort", "torque", "coulomb", "viscous", "armature"),
+    )
+)
+#: Per-joint tables of the model section, keyed by joint name.
+_JOINT_TABLES = ("viscous", "coulomb", "armature")
+
+
+def _spec_unit(name: str) -> str | None:
+    """Display unit of a joint-type independent parameter ``name`` (None when unknown)."""
+    unit = PARAMETER_UNITS.get(name)
+    return display_unit(unit) if unit else None
 
 
 def _joint_unit(quantity: str, joint_units: Sequence[str] | None, joint: int | None = None) -> str:
-    rad, m = _JOINT_QUANTITY[quantity]
+    """Display unit of ``quantity`` on joint ``joint`` (or on all joints when None or out of
+    range) of a robot with ``joint_units`` ('rad'/'m' per joint); both units ("rad/s or m/s")
+    when they are unknown or differ."""
     if joint is not None and joint_units is not None and 0 <= joint < len(joint_units):
         kinds = {joint_units[joint]}
     else:
         kinds = set(joint_units or ())
-    if kinds == {"rad"}:
-        return rad
-    if kinds == {"m"}:
-        return m
-    return f"{rad} or {m}"
-
-
-_JOINT_TYPES: dict[tuple, dict[str, str]] = {}  # model key -> {joint name: type}
-
-
-def joint_types_of(model: Mapping | None) -> dict[str, str]:
-    """Joint name -> ``"revolute"`` or ``"prismatic"`` for the moving joints of a (resolved)
-    model spec section, locked ones included; {} when it cannot be told.
-
-    For a URDF model these are all the file's revolute/continuous/prismatic joints (only
-    their ``type`` attributes are read; cached per file, refreshed when it changes); a
-    built-in one is built from its parameters (cached).
-    """
-    if not isinstance(model, Mapping):
-        return {}
-    try:
-        if "urdf" in model:
-            path = os.path.abspath(os.fspath(model["urdf"]))
-            st = os.stat(path)
-            key: tuple = ("urdf", path, st.st_mtime_ns, st.st_size)
-        elif "builtin" in model:
-            key = ("builtin", model["builtin"], repr(sorted((model.get("params") or {}).items())))
-        else:
-            return {}
-    except (OSError, TypeError, ValueError):
-        return {}
-    types = _JOINT_TYPES.get(key)
-    if types is None:
-        try:
-            if key[0] == "urdf":
-                from models.urdf import _parse_safely, _read_source
-
-                root = _parse_safely(*_read_source(key[1]))
-                kinds = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
-                types = {
-                    j.get("name"): kinds[j.get("type")]
-                    for j in root.iter("joint")
-                    if j.get("type") in kinds
-                }
-            else:
-                from models.catalogue import CATALOGUE
-
-                robot = CATALOGUE[model["builtin"]](**dict(model.get("params") or {}))
-                types = {j.name: j.type for j in robot.joints}
-        except Exception:  # a model that does not build or parse (an error case): unknown
-            types = {}
-        _JOINT_TYPES[key] = types
-    return types
+    if kinds not in ({"rad"}, {"m"}):
+        kinds = {"rad", "m"}
+    return display_unit(quantity_unit(QUANTITY_OF.get(quantity, quantity), sorted(kinds)))
 
 
 def _typed_unit(quantity: str, joint_type: str | None) -> str:
-    rad, m = _JOINT_QUANTITY[quantity]
-    return {"revolute": rad, "prismatic": m}.get(joint_type, f"{rad} or {m}")
+    """Display unit of ``quantity`` on a joint of type ``joint_type`` (both when unknown)."""
+    kind = POSITION_UNIT.get(joint_type) if joint_type is not None else None
+    return _joint_unit(quantity, None if kind is None else [kind])
+
+
+def _gain_unit(
+    leaf: str, parts: list[str], leaf_at: int, spec, joint_units, joint: int | None
+) -> str:
+    """Unit of the controller gain ``leaf`` ("Kp"/"Kd") at ``parts[:leaf_at]``: that of the
+    controller law ``spec`` names there, both laws' when it cannot be told."""
+    stiff, ct = GAIN_UNITS[leaf]
+    ct = display_unit(ct)
+    law = None
+    if "track" in parts:
+        law = "computed_torque"  # the feedforward tracking check uses computed torque
+    elif spec is not None:
+        node: Any = spec
+        for k in parts[:leaf_at]:
+            node = node.get(k, {}) if isinstance(node, Mapping) else {}
+        law = node.get("type") if isinstance(node, Mapping) else None
+    if law == "computed_torque":
+        return ct
+    if law in ("pd", "gravity_pd"):
+        return _joint_unit(stiff, joint_units, joint)
+    return f"{_joint_unit(stiff, joint_units, joint)} (PD) or {ct} (computed torque)"
 
 
 def parameter_unit(
@@ -149,37 +83,43 @@ def parameter_unit(
     spec: Mapping | None = None,
     joint_types: Mapping[str, str] | None = None,
 ) -> str | None:
-    """SI unit of the spec field ``dotted`` (e.g. ``"task.feedforward.v_max"`` -> ``"rad/s"``),
-    or None for counts, names, flags and objective weights.
+    """SI unit of the spec field ``dotted``, as figures show it.
 
-    Entries of a field have its unit: ``"task.solve.qT.1"`` (joint 1 of qT),
-    ``"model.viscous.joint1"``, ``"model.params.masses.0"``. ``joint_units`` ('rad'/'m'
-    per joint, :func:`ocp.trajectory.joint_units_of`) resolves per-joint fields to one unit
-    (that of joint i for an entry i; else "rad/s or m/s"); ``spec`` (a resolved spec dict)
-    tells which controller law a gain belongs to. Entries named by joint
-    (``"model.locked.elbow_joint"``, ``"model.viscous.joint1"``) take the joint's type from
-    ``joint_types`` (joint name -> "revolute"/"prismatic"), else from ``spec``'s model
-    (:func:`joint_types_of`): locked joints are not in the reduced robot's ``joint_units``.
+    Parameters
+    ----------
+    dotted : str
+        Dotted path of a spec field, e.g. ``"task.feedforward.v_max"``. Entries of a field
+        have its unit: ``"task.solve.qT.1"`` (joint 1 of qT), ``"model.viscous.joint1"``,
+        ``"model.params.masses.0"``.
+    joint_units : sequence of str, optional
+        'rad'/'m' per joint of the robot (:func:`ocp.trajectory.joint_units_of`): resolves
+        per-joint fields to one unit (that of joint i for an entry i). None: unknown, both
+        units ("rad/s or m/s").
+    spec : mapping, optional
+        A resolved spec dict: tells which controller law a gain (Kp, Kd) belongs to.
+    joint_types : mapping of str to str, optional
+        Joint name -> "revolute"/"prismatic", locked joints included (they are not in the
+        reduced robot's ``joint_units``): the unit of entries named by joint
+        (``"model.locked.elbow_joint"``, ``"model.viscous.joint1"``). None: unknown, both
+        units ("rad or m").
+
+    Returns
+    -------
+    str or None
+        The unit (e.g. ``"rad/s"``, ``"N·m"``), or None for counts, names, flags and
+        objective weights.
     """
     parts = dotted.split(".")
-
-    def type_of(name: str) -> str | None:
-        types = (
-            joint_types if joint_types is not None else joint_types_of((spec or {}).get("model"))
-        )
-        return types.get(name)
-
+    types = joint_types or {}
     if parts[:2] == ["model", "locked"]:  # locked joints: their type is not in the chain
-        return _typed_unit("position", type_of(".".join(parts[2:])) if len(parts) > 2 else None)
+        return _typed_unit("position", types.get(".".join(parts[2:])) if len(parts) > 2 else None)
     if parts[:2] == ["model", "params"]:  # constructor arguments (and their list entries)
-        return SPEC_UNITS.get(parts[2]) if len(parts) > 2 else None
-    if parts[0] == "model" and len(parts) > 1 and parts[1] in ("viscous", "coulomb", "armature"):
-        quantity = _JOINT_FIELDS[parts[1]]
-        if len(parts) > 2:  # an entry: a joint name
-            t = type_of(".".join(parts[2:]))
-            if t is not None:
-                return _typed_unit(quantity, t)
-        return _joint_unit(quantity, joint_units)
+        return _spec_unit(parts[2]) if len(parts) > 2 else None
+    if parts[0] == "model" and len(parts) > 1 and parts[1] in _JOINT_TABLES:
+        t = types.get(".".join(parts[2:])) if len(parts) > 2 else None  # an entry: a joint
+        if t is not None:
+            return _typed_unit(parts[1], t)
+        return _joint_unit(parts[1], joint_units)
     if "objective" in parts:
         return None  # an objective name or weights
     n_idx = 0  # trailing list indices: entries of the leaf
@@ -189,24 +129,11 @@ def parameter_unit(
     leaf, idx = parts[leaf_at], [int(i) for i in parts[leaf_at + 1 :]]
     # the joint an entry names: waypoints.<k>.<joint>, otherwise <field>.<joint>
     joint = (idx[1] if len(idx) == 2 else None) if leaf == "waypoints" else (idx or [None])[0]
-    if leaf in _GAIN:
-        stiff, ct = _GAIN[leaf]
-        law = None
-        if "track" in parts:
-            law = "computed_torque"  # the feedforward tracking check uses computed torque
-        elif spec is not None:
-            node: Any = spec
-            for k in parts[:leaf_at]:
-                node = node.get(k, {}) if isinstance(node, Mapping) else {}
-            law = node.get("type") if isinstance(node, Mapping) else None
-        if law == "computed_torque":
-            return ct
-        if law in ("pd", "gravity_pd"):
-            return _joint_unit(stiff, joint_units, joint)
-        return f"{_joint_unit(stiff, joint_units, joint)} (PD) or {ct} (computed torque)"
-    if leaf in _JOINT_FIELDS:
-        return _joint_unit(_JOINT_FIELDS[leaf], joint_units, joint)
-    return SPEC_UNITS.get(leaf)
+    if leaf in GAIN_UNITS:
+        return _gain_unit(leaf, parts, leaf_at, spec, joint_units, joint)
+    if leaf in _PER_JOINT:
+        return _joint_unit(leaf, joint_units, joint)
+    return _spec_unit(leaf)
 
 
 def parameter_label(

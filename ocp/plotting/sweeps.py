@@ -26,7 +26,6 @@ from ocp.plotting.figures import (
 from ocp.plotting.labels import (
     _is_number,
     format_value,
-    joint_types_of,
     parameter_label,
     parameter_unit,
 )
@@ -148,8 +147,6 @@ def plot_sweep(
         raise ValueError("plot_sweep: rows is empty (no case summaries to plot)")
     if not all(isinstance(r, Mapping) for r in rows):
         raise ValueError("plot_sweep: rows must be dicts (case summaries)")
-    if joint_types is None:
-        joint_types = joint_types_of((spec or {}).get("model"))
     unit_kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
     units = {p: parameter_unit(p, **unit_kw) for p in params}
 

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from models.description import Limits
-from models.units import JOINT_UNITS as _UNIT
+from models.units import display_unit, joint_unit
 from models.validation import joint_vector
 from ocp.plotting.figures import (
     _arrange,
@@ -22,7 +22,6 @@ from ocp.plotting.figures import (
     _style,
     _titles,
     _x_axis_below,
-    display_unit,
     save_figure,
 )
 from ocp.trajectory import FIELDS, Trajectory
@@ -187,7 +186,7 @@ def plot_trajectory(
         a = getattr(traj, f)
         for j, (color, ls) in enumerate(styles):
             ax.plot(traj.t, a[:, j], color=color, ls=ls, lw=1.5, label=traj.joint_names[j])
-        units = sorted({display_unit(_UNIT[u][f]) for u in traj.joint_units})
+        units = sorted({display_unit(joint_unit(f, u)) for u in traj.joint_units})
         ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
         if f in lim:
             lo, up = lim[f]
@@ -259,7 +258,7 @@ def plot_torque_terms(
         ax.stackplot(traj.t, np.clip(vals, None, 0), colors=colors, alpha=0.75)
         total = traj.tau[:, j] if traj.tau is not None else vals.sum(axis=0)
         ax.plot(traj.t, total, color="k", lw=1.2, label="total τ")
-        unit = _UNIT[traj.joint_units[j]]["tau"]
+        unit = joint_unit("tau", traj.joint_units[j])
         ax.set_title(traj.joint_names[j], fontsize="medium")
         ax.set_ylabel(f"{'torque' if unit == 'N*m' else 'force'} [{display_unit(unit)}]")
         ax.grid(True, alpha=0.3)
