@@ -10,9 +10,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ocp.plotting.figures import (
-    _arrange,
     _check_text,
     _check_traj,
+    _layout,
     _new_figure,
     _titles,
     save_figure,
@@ -109,15 +109,18 @@ def plot_arm(
         ax.set_ylim(mid[1] - half, mid[1] + half)
         ax.set_zlim(mid[2] - half, mid[2] + half)
         ax.set_box_aspect((1, 1, 1))
-    _arrange(
+    _layout(
         fig,
-        [[ax]],
+        [ax],
+        nrow=1,
+        ncol=1,
         axes_w=5.0 if planar else 5.5,
         axes_h=5.0 if planar else 5.5,
         title=_titles(title, f"{dyn.name}: {len(idx)} poses"),
         subtitle=subtitle,
         legend=(handles, labels),
         legend_at="right",
+        anchor=ax,
     )
     if path is not None:
         save_figure(fig, path)

@@ -13,8 +13,8 @@ from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
 from ocp.plotting.figures import (
-    _arrange,
     _extent,
+    _layout,
     _new_figure,
     _style,
     _titles,
@@ -288,14 +288,17 @@ def plot_sweep(
     default = f"{value} against {xkey}"
     if panel_key:
         default += f", one panel per {panel_key}"
-    _arrange(
+    _layout(
         fig,
-        grid,
+        panels,
+        nrow=nrow,
+        ncol=ncol,
         axes_w=axes_w,
         axes_h=axes_h,
         title=_titles(title, default),
         legend=(handles, labels),
         legend_at="right",
+        anchor=grid[0, -1],
     )
     if path is not None:
         save_figure(fig, path)

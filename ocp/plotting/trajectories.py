@@ -15,9 +15,9 @@ from models.description import Limits
 from models.units import display_unit, joint_unit
 from models.validation import joint_vector
 from ocp.plotting.figures import (
-    _arrange,
     _check_text,
     _check_traj,
+    _layout,
     _new_figure,
     _style,
     _titles,
@@ -203,9 +203,11 @@ def plot_trajectory(
     default = (
         f"{traj.meta['model']} ({traj.meta.get('source', '')})" if "model" in traj.meta else None
     )
-    _arrange(
+    _layout(
         fig,
-        [[ax] for ax in axes],
+        axes,
+        nrow=len(axes),
+        ncol=1,
         fig_w=8.0,
         axes_h=1.9,
         title=_titles(title, default),
@@ -264,23 +266,25 @@ def plot_torque_terms(
         ax.grid(True, alpha=0.3)
         if traj.duration > 0:
             ax.set_xlim(traj.t[0], traj.t[-1])
-    cell = None
+    cell = None  # the empty cell the legend goes in, if any
     for ax in axes[n:]:
         ax.set_visible(False)
-        cell = (nrow - 1, ncol - 1)
+        cell = ax
     _x_axis_below(axes[:n], ncol, "time [s]")
     handles, labels = axes[0].get_legend_handles_labels()
     default = "torque breakdown" + (f" — {traj.meta['model']}" if "model" in traj.meta else "")
-    _arrange(
+    _layout(
         fig,
-        grid,
+        axes[:n],
+        nrow=nrow,
+        ncol=ncol,
         fig_w=5.5 * ncol,
         axes_h=1.9,
         title=_titles(title, default),
         subtitle=subtitle,
         legend=(handles, labels),
         legend_at="cell" if cell else "top",
-        legend_cell=cell,
+        anchor=cell,
         legend_ncol=3,
     )
     if path is not None:
