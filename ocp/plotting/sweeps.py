@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -103,39 +104,29 @@ def _fit_xticks(ax, texts: list[str], width_in: float, renderer) -> None:
         )
 
 
-def plot_sweep(
-    rows: Sequence[dict],
-    parameter: str | Sequence[str],
-    path: str | os.PathLike | None = None,
-    *,
-    value: str = "cost",
-    value_label: str | None = None,
-    title: str | None = None,
-    joint_units: Sequence[str] | None = None,
-    spec: Mapping | None = None,
-    joint_types: Mapping[str, str] | None = None,
-) -> Figure:
-    """Cost (or another ``value`` column) against the swept parameter(s).
+@dataclass
+class _Groups:
+    """How a sweep's rows are drawn: the x key, the lines and the panels (see plot_sweep)."""
 
-    ``rows`` are case summaries: dicts with the parameter keys, ``status`` ("ok" or not),
-    ``value`` (a number, or None for a failed case) and optionally ``"value_label"`` (what
-    the value means in that row, e.g. the objective's cost label: when the rows disagree
-    the y label is plain ``value``). Parameter values may be numbers, strings, booleans,
-    lists or tables.
+    xkey: str
+    numeric_x: bool
+    x: np.ndarray  # (n_rows,) x of each row (its category's index on a categorical x)
+    cats: list[str] | None  # the categories of a categorical x, in order
+    y: np.ndarray  # (n_rows,) the value, NaN when missing
+    ok: np.ndarray  # (n_rows,) bool: status "ok" and a finite value
+    line_keys: list[str]  # keys whose value combinations are the lines
+    lines: list[tuple]  # the combinations (value indices per line key), in order
+    line_of: list[int]  # (n_rows,) each row's line
+    panel_key: str | None  # the key with one panel per value, if any
+    panel_of: list[int]  # (n_rows,) each row's panel
+    shown: dict[str, list[str]]  # key other than x -> its values' texts (with units)
 
-    * x is the first parameter whose values are all numbers (a numeric axis, lines), else
-      the first parameter (categorical ticks, markers; the ticks wrap or turn vertical so
-      that none overlap).
-    * The other parameters' value combinations are groups: one line (or marker set, side
-      by side on a categorical x) per combination, legend entries like
-      ``"model.params.m2 = 1.5 kg, task.solve.T = 2.0 s"``, values in numeric order.
-    * More than :data:`MAX_LINES` groups: one panel per value of the grouping parameter
-      with the most values (shared axes), the remaining combinations as lines.
+    @property
+    def n_panels(self) -> int:
+        return len(self.shown[self.panel_key]) if self.panel_key else 1
 
-    Failed cases (status not "ok", or no finite value) are × at the bottom of the axes,
-    at their x, labelled "failed". ``joint_units``, ``spec`` and ``joint_types`` refine
-    units (:func:`parameter_unit`).
-    """
+
+def _check_parameters(rows, parameter) -> list[str]:
     params = [parameter] if isinstance(parameter, str) else list(parameter)
     if not params or not all(isinstance(p, str) for p in params):
         raise ValueError(
@@ -147,15 +138,12 @@ def plot_sweep(
         raise ValueError("plot_sweep: rows is empty (no case summaries to plot)")
     if not all(isinstance(r, Mapping) for r in rows):
         raise ValueError("plot_sweep: rows must be dicts (case summaries)")
-    unit_kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
-    units = {p: parameter_unit(p, **unit_kw) for p in params}
+    return params
 
-    def y_of(r) -> float:
-        v = r.get(value)
-        return float(v) if _is_number(v) and math.isfinite(v) else math.nan
 
+def _group(rows: Sequence[Mapping], params: list[str], units: dict, value: str) -> _Groups:
+    """Choose the x key, the lines and the panels of a sweep (see :func:`plot_sweep`)."""
     numeric = [p for p in params if all(_is_number(r.get(p)) for r in rows)]
-    numeric_x = bool(numeric)
     # each key's distinct values in order, as (text, value), and each row's index into them
     order_of = {p: _order([r.get(p) for r in rows]) for p in params}
     at = {}
@@ -177,117 +165,205 @@ def plot_sweep(
             others = [p for p in params if p != xkey]
             panel_key = max(others, key=lambda k: len(order_of[k]))
     others = [p for p in params if p != xkey]
-    shown = {k: [format_value(v, units[k]) for _, v in order_of[k]] for k in others}  # with units
     line_keys = [k for k in others if k != panel_key]
-    line_of = [tuple(at[k][i] for k in line_keys) for i in range(len(rows))]
-    lines = sorted(set(line_of))
-    li_of = [lines.index(c) for c in line_of]
-    pi_of = at[panel_key] if panel_key else [0] * len(rows)
-    n_panels = len(shown[panel_key]) if panel_key else 1
+    combos = [tuple(at[k][i] for k in line_keys) for i in range(len(rows))]
+    lines = sorted(set(combos))
 
-    if numeric_x:
-        x = np.array([float(r.get(xkey)) for r in rows])
-        cats = None
-    else:
-        cats = [t for t, _ in order_of[xkey]]
-        x = np.array(at[xkey], dtype=float)
+    def y_of(r) -> float:
+        v = r.get(value)
+        return float(v) if _is_number(v) and math.isfinite(v) else math.nan
+
     y = np.array([y_of(r) for r in rows])
-    ok = np.array([r.get("status") == "ok" for r in rows]) & np.isfinite(y)
-    value_labels = {r.get("value_label") for r in rows if r.get("value_label")}
+    numeric_x = bool(numeric)
+    return _Groups(
+        xkey=xkey,
+        numeric_x=numeric_x,
+        x=np.array([float(r.get(xkey)) for r in rows] if numeric_x else at[xkey], dtype=float),
+        cats=None if numeric_x else [t for t, _ in order_of[xkey]],
+        y=y,
+        ok=np.array([r.get("status") == "ok" for r in rows]) & np.isfinite(y),
+        line_keys=line_keys,
+        lines=lines,
+        line_of=[lines.index(c) for c in combos],
+        panel_key=panel_key,
+        panel_of=at[panel_key] if panel_key else [0] * len(rows),
+        shown={k: [format_value(v, units[k]) for _, v in order_of[k]] for k in others},
+    )
 
-    ncol = min(math.ceil(math.sqrt(n_panels)), 4)
-    nrow = math.ceil(n_panels / ncol)
-    axes_w, axes_h = (5.5, 3.6) if n_panels == 1 else (3.3, 2.3)
-    fig = _new_figure(7, 4.5)
-    grid = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
-    panels = list(grid.ravel()[:n_panels])
-    for ax in grid.ravel()[n_panels:]:
-        ax.set_visible(False)
-    r = fig.canvas.get_renderer()
-    L = len(lines)
-    dodge = 0.0 if numeric_x or L == 1 else min(0.15, 0.6 / L)
-    handles, labels = [], []
-    for li, combo in enumerate(lines):
-        color, ls = _style(li)
-        ms = 5.0 if L == 1 else 8.0 - 4.0 * li / (L - 1)  # lines that coincide stay visible
-        mark = None
-        for pi, ax in enumerate(panels):
-            sel = np.array([a == li and b == pi for a, b in zip(li_of, pi_of)])
-            if not sel.any():
-                continue
+
+def _draw_line(panels: list, g: _Groups, li: int):
+    """Draw line ``li`` of ``g`` in each panel (its failed cases as × at the bottom); the
+    artist its legend entry shows."""
+    L = len(g.lines)
+    color, ls = _style(li)
+    ms = 5.0 if L == 1 else 8.0 - 4.0 * li / (L - 1)  # lines that coincide stay visible
+    dodge = 0.0 if g.numeric_x or L == 1 else min(0.15, 0.6 / L)
+    mark = None
+    for pi, ax in enumerate(panels):
+        sel = np.array([a == li and b == pi for a, b in zip(g.line_of, g.panel_of)])
+        if not sel.any():
+            continue
+        xg = g.x[sel] + (li - (L - 1) / 2) * dodge
+        order = np.argsort(xg, kind="stable")
+        xg, yg, okg = xg[order], g.y[sel][order], g.ok[sel][order]
+        marker = _MARKERS[li % len(_MARKERS)]
+        ls_ = ls if g.numeric_x else ""
+        (ln,) = ax.plot(xg[okg], yg[okg], marker, ls=ls_, lw=1.5, color=color, ms=ms)
+        if mark is None or (okg.any() and not len(mark.get_xdata())):
+            mark = ln  # the legend shows a line with points if there is one
+        if (~okg).any():
             bottom = blended_transform_factory(ax.transData, ax.transAxes)
-            xg = x[sel] + (li - (L - 1) / 2) * dodge
-            order = np.argsort(xg, kind="stable")
-            xg, yg, okg = xg[order], y[sel][order], ok[sel][order]
-            (ln,) = ax.plot(
-                xg[okg],
-                yg[okg],
-                _MARKERS[li % len(_MARKERS)],
-                ls=ls if numeric_x else "",
-                lw=1.5,
-                color=color,
-                ms=ms,
+            ax.plot(
+                xg[~okg],
+                np.full((~okg).sum(), 0.04),
+                "x",
+                color="C3" if L == 1 else color,
+                ms=9,
+                mew=2,
+                transform=bottom,
+                clip_on=False,
             )
-            if mark is None or (okg.any() and not len(mark.get_xdata())):
-                mark = ln  # the legend shows a line with points if there is one
-            if (~okg).any():
-                ax.plot(
-                    xg[~okg],
-                    np.full((~okg).sum(), 0.04),
-                    "x",
-                    color="C3" if L == 1 else color,
-                    ms=9,
-                    mew=2,
-                    transform=bottom,
-                    clip_on=False,
-                )
-        if line_keys:
-            label = ", ".join(f"{k} = {shown[k][c]}" for k, c in zip(line_keys, combo))
+    return mark
+
+
+def _draw_lines(fig: Figure, panels: list, g: _Groups, rows, value: str) -> tuple[list, list]:
+    """Draw every line of ``g``; the legend's (handles, labels)."""
+    value_labels = {r.get("value_label") for r in rows if r.get("value_label")}
+    L = len(g.lines)
+    handles, labels = [], []
+    for li, combo in enumerate(g.lines):
+        mark = _draw_line(panels, g, li)
+        if g.line_keys:
+            label = ", ".join(f"{k} = {g.shown[k][c]}" for k, c in zip(g.line_keys, combo))
         else:
             label = value
-        meaning = {rows[i].get("value_label") for i in range(len(rows)) if li_of[i] == li}
+        meaning = {rows[i].get("value_label") for i in range(len(rows)) if g.line_of[i] == li}
         if len(value_labels) > 1 and len(meaning) == 1 and None not in meaning:
             label += f"\n({meaning.pop()})"  # what the value means differs between groups
-        has_ok = bool(ok[np.array(li_of) == li].any())
+        has_ok = bool(g.ok[np.array(g.line_of) == li].any())
         if has_ok or L > 1:  # (with nothing but failed cases the "failed" entry says it)
             handles.append(mark)
             labels.append(label)
-    if line_keys:
-        labels = _wrap_entries(fig, labels, _LEGEND_W, r)
-    if (~ok).any():
+    if g.line_keys:
+        labels = _wrap_entries(fig, labels, _LEGEND_W, fig.canvas.get_renderer())
+    if (~g.ok).any():
         handles.append(
             Line2D([], [], ls="", marker="x", color="C3" if L == 1 else "k", ms=9, mew=2)
         )
-        labels.append(f"{FAILED_LABEL} ({int((~ok).sum())})")
+        labels.append(f"{FAILED_LABEL} ({int((~g.ok).sum())})")
+    return handles, labels
+
+
+def _y_label(rows, value: str, value_label: str | None) -> str:
+    """What the rows' value means: their common ``value_label``, else ``value_label`` or
+    ``value`` (plain ``value`` when the rows disagree)."""
+    value_labels = {r.get("value_label") for r in rows if r.get("value_label")}
     if len(value_labels) > 1:
-        ylabel = value
-    elif value_labels:
-        ylabel = next(iter(value_labels))
-    else:
-        ylabel = value_label or value
-    xlabel = parameter_label(xkey, **unit_kw)
+        return value
+    if value_labels:
+        return next(iter(value_labels))
+    return value_label or value
+
+
+def _label_panels(
+    panels: list, g: _Groups, ncol: int, axes_w: float, xlabel: str, ylabel: str
+) -> None:
+    """Grid, panel titles, axis labels and categorical ticks; y room for the failed cases."""
     for pi, ax in enumerate(panels):
         ax.grid(True, alpha=0.3)
-        if panel_key:
-            ax.set_title(f"{panel_key} = {shown[panel_key][pi]}", fontsize="medium")
+        if g.panel_key:
+            ax.set_title(f"{g.panel_key} = {g.shown[g.panel_key][pi]}", fontsize="medium")
         if pi % ncol == 0:  # the first column shows the y label
             ax.set_ylabel(ylabel)
+    r = panels[0].figure.canvas.get_renderer()
     for ax in _x_axis_below(panels, ncol, xlabel):
-        if cats is not None:
-            _fit_xticks(ax, cats, axes_w, r)
-    first = panels[0]
+        if g.cats is not None:
+            _fit_xticks(ax, g.cats, axes_w, r)
+    first, ok, y = panels[0], g.ok, g.y
     if not ok.any():
         first.set_yticks([])
         first.text(
             0.5, 0.5, "every case failed", transform=first.transAxes, ha="center", color="C3"
         )
-    elif (~ok).any():  # room for the failed marks at the bottom
+    elif (~ok).any():  # room for the failed marks at the bottom (the y axes are shared)
         lo, hi = np.min(y[ok]), np.max(y[ok])
         span = hi - lo if hi > lo else max(abs(hi), 1.0) * 0.1
         first.set_ylim(lo - 0.15 * span, hi + 0.08 * span)
-    default = f"{value} against {xkey}"
-    if panel_key:
-        default += f", one panel per {panel_key}"
+
+
+def plot_sweep(
+    rows: Sequence[Mapping[str, Any]],
+    parameter: str | Sequence[str],
+    path: str | os.PathLike | None = None,
+    *,
+    value: str = "cost",
+    value_label: str | None = None,
+    title: str | None = None,
+    joint_units: Sequence[str] | None = None,
+    spec: Mapping | None = None,
+    joint_types: Mapping[str, str] | None = None,
+) -> Figure:
+    """Cost (or another ``value`` column) against the swept parameter(s).
+
+    * x is the first parameter whose values are all numbers (a numeric axis, lines), else
+      the first parameter (categorical ticks, markers; the ticks wrap or turn vertical so
+      that none overlap).
+    * The other parameters' value combinations are groups: one line (or marker set, side
+      by side on a categorical x) per combination, legend entries like
+      ``"model.params.m2 = 1.5 kg, task.solve.T = 2.0 s"``, values in numeric order.
+    * More than :data:`MAX_LINES` groups: one panel per value of the grouping parameter
+      with the most values (shared axes), the remaining combinations as lines.
+
+    Failed cases (status not "ok", or no finite value) are × at the bottom of the axes,
+    at their x, labelled "failed".
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Case summaries: the parameter keys (values may be numbers, strings, booleans, lists
+        or tables), ``"status"`` ("ok" or not), ``value`` (a number, or None for a failed
+        case) and optionally ``"value_label"`` (what the value means in that row, e.g. the
+        objective's cost label; when the rows disagree the y label is plain ``value``).
+    parameter : str or sequence of str
+        The swept keys (dotted spec paths), each at most once.
+    path : path-like, optional
+        Where to write the figure as PNG.
+    value : str
+        The row key plotted on y.
+    value_label : str, optional
+        The y label when no row has a ``"value_label"`` (default ``value``).
+    title : str, optional
+        Replaces the default title ("cost against <x key>").
+    joint_units : sequence of str, optional
+        'rad'/'m' per joint of the robot, for the units of per-joint fields.
+    spec : mapping, optional
+        The resolved spec: tells the controller law of a swept gain.
+    joint_types : mapping of str to str, optional
+        Joint name -> "revolute"/"prismatic" (locked joints included), for the units of
+        fields named by joint; None: unknown ("rad or m"). See :func:`parameter_unit`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (also written to ``path`` when given).
+    """
+    params = _check_parameters(rows, parameter)
+    unit_kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
+    g = _group(rows, params, {p: parameter_unit(p, **unit_kw) for p in params}, value)
+    ncol = min(math.ceil(math.sqrt(g.n_panels)), 4)
+    nrow = math.ceil(g.n_panels / ncol)
+    axes_w, axes_h = (5.5, 3.6) if g.n_panels == 1 else (3.3, 2.3)
+    fig = _new_figure(7, 4.5)
+    grid = fig.subplots(nrow, ncol, sharex=True, sharey=True, squeeze=False)
+    panels = list(grid.ravel()[: g.n_panels])
+    for ax in grid.ravel()[g.n_panels :]:
+        ax.set_visible(False)
+    handles, labels = _draw_lines(fig, panels, g, rows, value)
+    xlabel = parameter_label(g.xkey, **unit_kw)
+    _label_panels(panels, g, ncol, axes_w, xlabel, _y_label(rows, value, value_label))
+    default = f"{value} against {g.xkey}"
+    if g.panel_key:
+        default += f", one panel per {g.panel_key}"
     _layout(
         fig,
         panels,
