@@ -36,8 +36,31 @@ def plot_arm(
     """Stroboscopic drawing of the arm along ``traj``: planar (x-y) when every joint origin
     stays in one z plane, a 3-D stick figure otherwise.
 
-    ``n_frames`` poses are drawn (later ones darker); the tool path goes through every
-    sample of ``traj`` (one batched kinematics call). ``p``: model parameters, if any.
+    The poses are drawn later ones darker, prismatic joints' travel dotted; the tool path
+    goes through every sample of ``traj`` (one batched kinematics call). The legend sits
+    right of the axes.
+
+    Parameters
+    ----------
+    dyn : models.Dynamics
+        The derived model (from :func:`models.derive`), n joints.
+    traj : Trajectory
+        The motion; its ``q`` (N, n) [rad or m per joint] is drawn.
+    path : path-like, optional
+        Where to write the figure as PNG.
+    n_frames : int
+        How many poses to draw (evenly spaced samples, at most N).
+    title : str, optional
+        Replaces the default title ("<model>: <k> poses").
+    subtitle : str, optional
+        A second title line, e.g. the case parameters (:func:`case_title`).
+    p : array-like, optional
+        The model's parameters, if it has any.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (also written to ``path`` when given); axes in m.
     """
     from models.dynamics import Dynamics
 

@@ -40,7 +40,18 @@ def _new_figure(w: float, h: float) -> Figure:
 
 
 def png_bytes(fig: Figure) -> bytes:
-    """``fig`` rendered as PNG."""
+    """``fig`` rendered as PNG (at its own size and dpi, after its layout).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure of this package (or any on a canvas).
+
+    Returns
+    -------
+    bytes
+        The PNG file's content.
+    """
     import io
 
     buf = io.BytesIO()
@@ -49,7 +60,20 @@ def png_bytes(fig: Figure) -> bytes:
 
 
 def save_figure(fig: Figure, path: str | os.PathLike) -> Path:
-    """Write ``fig`` as PNG atomically."""
+    """Write ``fig`` as PNG atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path-like
+        The PNG file to (over)write; it appears complete or not at all.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     atomic_write_bytes(path, png_bytes(fig))
     return path

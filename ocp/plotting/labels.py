@@ -143,7 +143,20 @@ def parameter_label(
     spec: Mapping | None = None,
     joint_types: Mapping[str, str] | None = None,
 ) -> str:
-    """Axis label of a swept spec field: ``"task.solve.T"`` -> ``"task.solve.T [s]"``."""
+    """Axis label of a swept spec field: ``"task.solve.T"`` -> ``"task.solve.T [s]"``.
+
+    Parameters
+    ----------
+    dotted : str
+        Dotted path of a spec field.
+    joint_units, spec, joint_types
+        As for :func:`parameter_unit`.
+
+    Returns
+    -------
+    str
+        ``dotted`` followed by its unit in brackets, or ``dotted`` alone when it has none.
+    """
     unit = parameter_unit(dotted, joint_units=joint_units, spec=spec, joint_types=joint_types)
     return f"{dotted} [{unit}]" if unit else dotted
 
@@ -152,9 +165,22 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
-def format_value(v, unit: str | None = None) -> str:
-    """Short text of a spec value: numbers to 4 significant digits, lists as [a, b],
-    tables as {k: v}, booleans as true/false, None as "(not set)"; ``unit`` follows numbers."""
+def format_value(v: Any, unit: str | None = None) -> str:
+    """Short text of a spec value.
+
+    Parameters
+    ----------
+    v : number, str, bool, list, dict or None
+        The value.
+    unit : str, optional
+        Follows a number or a list of numbers (e.g. ``"[0.0, 0.5] rad"``).
+
+    Returns
+    -------
+    str
+        Numbers to 4 significant digits (``-0.0`` as ``0.0``), lists as ``[a, b]``, tables
+        as ``{k: v}``, booleans as true/false, None as "(not set)".
+    """
 
     def fmt(x) -> str:
         if isinstance(x, bool):
@@ -188,8 +214,21 @@ def case_title(
     spec: Mapping | None = None,
     joint_types: Mapping[str, str] | None = None,
 ) -> str:
-    """One line naming a sweep case, e.g. ``"task.solve.T = 1.5 s, model.payload_mass = 2.0 kg"``
-    (for the ``subtitle=`` of the per-case plots); units as :func:`parameter_unit`."""
+    """One line naming a sweep case (for the ``subtitle=`` of the per-case plots).
+
+    Parameters
+    ----------
+    parameters : mapping
+        Dotted spec path -> the case's value.
+    joint_units, spec, joint_types
+        As for :func:`parameter_unit` (``joint_types`` None: fields named by joint get
+        both units).
+
+    Returns
+    -------
+    str
+        E.g. ``"task.solve.T = 1.5 s, model.payload_mass = 2.0 kg"``.
+    """
     kw = dict(joint_units=joint_units, spec=spec, joint_types=joint_types)
     return ", ".join(
         f"{k} = {format_value(v, parameter_unit(k, **kw))}" for k, v in parameters.items()

@@ -147,20 +147,41 @@ def plot_trajectory(
     path: str | os.PathLike | None = None,
     *,
     robot: Robot | None = None,
-    limits: Mapping | None = None,
+    limits: Limits | Mapping | None = None,
     fields: Sequence[str] = ("q", "qd", "tau"),
     title: str | None = None,
     subtitle: str | None = None,
 ) -> Figure:
     """Joint positions, velocities and torques against time, one panel per field.
 
-    Each joint's limits are dashed lines in the joint's colour (one legend entry). ``robot``
-    (a models.Robot) supplies the limits; ``limits`` overrides some of them, the others stay
-    the robot's: keys ``"q"``, ``"qd"``, ``"tau"`` -> (lower, upper), each side (n,), a
-    scalar or None (keep), or the :class:`ocp.Problem` keys ``q_lower``, ``q_upper``,
-    ``velocity``, ``effort`` (scalar or (n,)), e.g. ``limits=solution.problem.limits``.
-    ``title`` replaces the default title (model and source); ``subtitle`` is a second line,
-    e.g. the case parameters (:func:`case_title`).
+    Each joint's limits are dashed lines in the joint's colour (one legend entry); the
+    legend of the joints sits under the titles, outside the data.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The motion: ``t`` (N,) [s] and the fields (N, n) in SI units (rad or m per joint).
+    path : path-like, optional
+        Where to write the figure as PNG.
+    robot : models.Robot, optional
+        Supplies the limits (n joints, as ``traj``).
+    limits : models.Limits or dict, optional
+        Overrides some of the robot's limits, the others stay the robot's: a
+        :class:`models.Limits` (e.g. ``solution.problem.limits``), or a dict with keys
+        ``"q"``, ``"qd"``, ``"tau"`` -> (lower, upper), each side (n,), a scalar or None
+        (keep), or the :class:`ocp.Problem` keys ``q_lower``, ``q_upper``, ``velocity``,
+        ``effort`` (scalar or (n,), SI units).
+    fields : sequence of str
+        The fields to plot, from :data:`ocp.trajectory.FIELDS`; missing ones are skipped.
+    title : str, optional
+        Replaces the default title (model and source).
+    subtitle : str, optional
+        A second title line, e.g. the case parameters (:func:`case_title`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (also written to ``path`` when given).
     """
     fn = "plot_trajectory"
     traj = _check_traj(fn, traj)
@@ -231,8 +252,25 @@ def plot_torque_terms(
     """Stacked per-joint breakdown of τ into the ``tau_*`` terms of ``traj.extra``.
 
     Positive and negative parts stack separately (above and below zero); the black line is
-    the total τ. One legend for all joints, outside the panels. ``subtitle`` is a second
-    title line (e.g. the case parameters).
+    the total τ. One panel per joint (two columns), one legend for all joints, outside the
+    panels (in the empty cell of the grid when there is one).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The motion, carrying some of :data:`TERMS` in ``traj.extra``, each (N, n) [N·m or
+        N per joint]; ``traj.tau`` (N, n), if any, is the total.
+    path : path-like, optional
+        Where to write the figure as PNG.
+    title : str, optional
+        Replaces the default title ("torque breakdown — <model>").
+    subtitle : str, optional
+        A second title line, e.g. the case parameters (:func:`case_title`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (also written to ``path`` when given).
     """
     fn = "plot_torque_terms"
     traj = _check_traj(fn, traj)
