@@ -6,7 +6,8 @@ room for their tick labels, axis labels and titles (rotated tick labels and 3-D 
 included). :func:`_layout` adds what it cannot do: a header of title, subtitle and legend
 stacked at the top (constrained layout overlaps a suptitle, a second title line and an
 "outside upper" legend), room for a legend beside the axes whose top lines up with theirs,
-and a figure size that gives the axes their nominal size.
+and a figure size that gives the axes their nominal size. The layout is then frozen (the
+engine removed), so that saving draws a figure once.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
@@ -210,6 +212,11 @@ def _layout(
     if axes_w is not None:
         W += ncol * (axes_w - min(b.width for b in boxes) * W)
     place(W, body_h)
+    # freeze the layout at the final size: with a layout engine, saving would lay the
+    # figure out again, in an extra draw without rendering
+    fig.get_layout_engine().execute(fig)
+    with rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)
 
 
 def _legend(fig: Figure, handles: list, labels: list, ncols: int):
