@@ -23,6 +23,24 @@ if TYPE_CHECKING:
     from models.dynamics import Dynamics
 
 
+def _poses(dyn: Dynamics, traj: Trajectory, n_frames: int, p: Any):
+    """The drawn samples ``idx`` (K,), their stick figures (K, n + 2, 3) [m] (base, joint
+    origins, tool), the tool path (N, 3) [m] at every sample, and whether the motion stays in
+    one z plane."""
+    idx = np.unique(
+        np.linspace(0, traj.n_samples - 1, min(n_frames, traj.n_samples)).round().astype(int)
+    )
+    frames = dyn.forward_kinematics(traj.q[idx], p=p)  # (K, n, 4, 4)
+    tool_path = dyn.tool_pose(traj.q, p=p)[:, :3, 3]  # (N, 3): every sample
+    pts = np.concatenate(
+        [np.zeros((len(idx), 1, 3)), frames[:, :, :3, 3], tool_path[idx, None, :]], axis=1
+    )
+    stride = max(1, traj.n_samples // 200)
+    all_pts = dyn.forward_kinematics(traj.q[::stride], p=p)[:, :, :3, 3]
+    z = np.concatenate([all_pts[..., 2].ravel(), tool_path[:, 2], [0.0]])
+    return idx, pts, tool_path, bool(np.ptp(z) < 1e-9)
+
+
 def plot_arm(
     dyn: Dynamics,
     traj: Trajectory,
@@ -77,19 +95,7 @@ def plot_arm(
         raise ValueError(f"plot_arm: trajectory has {traj.n_dof} joints, the model {dyn.n_dof}")
     if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):
         raise ValueError(f"plot_arm: n_frames must be a positive integer, got {n_frames!r}")
-    idx = np.unique(
-        np.linspace(0, traj.n_samples - 1, min(n_frames, traj.n_samples)).round().astype(int)
-    )
-    q = traj.q[idx]
-    frames = dyn.forward_kinematics(q, p=p)  # (K, n, 4, 4)
-    tool_path = dyn.tool_pose(traj.q, p=p)[:, :3, 3]  # (N, 3): every sample
-    pts = np.concatenate(
-        [np.zeros((len(idx), 1, 3)), frames[:, :, :3, 3], tool_path[idx, None, :]], axis=1
-    )
-    stride = max(1, traj.n_samples // 200)
-    all_pts = dyn.forward_kinematics(traj.q[::stride], p=p)[:, :, :3, 3]
-    z = np.concatenate([all_pts[..., 2].ravel(), tool_path[:, 2], [0.0]])
-    planar = np.ptp(z) < 1e-9
+    idx, pts, tool_path, planar = _poses(dyn, traj, n_frames, p)
     shades = np.linspace(0.25, 1.0, len(idx))
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)
     sliding = [j.type == "prismatic" for j in dyn.robot.joints] + [False]
