@@ -1,0 +1,197 @@
+"""Input classification for :func:`ocp.simulation.integrators.simulate`.
+
+The checks of its arguments, the kind of torque input (none, constant, Trajectory,
+symbolic or Python callable) and the per-step call of a Python callable torque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import casadi as cs
+import numpy as np
+
+from models.dynamics import Dynamics
+from models.validation import joint_vector, positive
+from ocp.simulation.controllers import Controller
+from ocp.trajectory import Trajectory
+
+METHODS = ("cvodes", "idas", "rk", "collocation", "rk4")
+PLUGINS = ("cvodes", "idas", "rk", "collocation")
+HOLDS = ("linear", "zoh")
+
+
+class _Setup:
+    """Everything simulate() resolved from its inputs (no numeric integration yet)."""
+
+    def __init__(self):
+        self.kind = "none"  # torque kind: none | constant | trajectory | symbolic | callable
+        self.const_tau = None
+        self.tau_traj = None
+        self.callable = None
+        self.sym_expr = None  # Function (t, q, qd) -> tau for symbolic callables
+        self.controller = None
+        self.model = None
+        self.w_ctrl = np.zeros(0)
+        self.ref_fields = ()
+
+
+def _sx_torque(f: Callable, n: int, t0: float, q0, qd0):
+    """Try f with SX symbols; return a Function (t, q, qd) -> tau or None."""
+    ts, qs, qds = cs.SX.sym("t"), cs.SX.sym("q", n), cs.SX.sym("qd", n)
+    try:
+        out = f(ts, qs, qds)
+        if isinstance(out, (cs.SX, cs.DM)):
+            expr = cs.SX(out)
+        else:
+            arr = np.asarray(out, dtype=object).reshape(-1)
+            expr = cs.vertcat(*[cs.SX(e) for e in arr])
+        expr = cs.reshape(expr, -1, 1)
+        if expr.shape != (n, 1):
+            return None
+        F = cs.Function("torque", [ts, qs, qds], [expr])
+        sym_val = np.asarray(F(t0, q0, qd0)).reshape(-1)
+    except Exception:  # noqa: BLE001 - any failure means "not CasADi-compatible"
+        return None
+    try:
+        num_val = np.asarray(f(t0, np.array(q0), np.array(qd0)), dtype=float).reshape(-1)
+    except Exception:  # noqa: BLE001 - reported later by the numeric path
+        return None
+    if num_val.shape != (n,) or not np.allclose(sym_val, num_val, rtol=1e-9, atol=1e-12):
+        return None
+    return F
+
+
+def _classify_torque(st: _Setup, torque, n: int, t: np.ndarray, q0, qd0):
+    if torque is None:
+        st.kind = "none"
+    elif isinstance(torque, Trajectory):
+        if torque.tau is None:
+            raise ValueError("simulate: torque Trajectory has no tau")
+        if torque.n_dof != n:
+            raise ValueError(
+                f"simulate: torque Trajectory has {torque.n_dof} joints, the model has {n}"
+            )
+        _check_cover("torque", torque, t)
+        st.kind = "trajectory"
+        st.tau_traj = torque
+    elif callable(torque):
+        F = _sx_torque(torque, n, float(t[0]), q0, qd0)
+        if F is not None:
+            st.kind, st.sym_expr = "symbolic", F
+        else:
+            st.kind, st.callable = "callable", torque
+    else:
+        st.kind = "constant"
+        st.const_tau = joint_vector("simulate: torque", torque, n)
+
+
+def _check_cover(field: str, traj: Trajectory, t: np.ndarray):
+    tol = 1e-9 * max(1.0, abs(float(t[-1])))
+    if traj.t[0] > t[0] + tol or traj.t[-1] < t[-1] - tol:
+        raise ValueError(
+            f"simulate: {field} covers [{traj.t[0]:g}, {traj.t[-1]:g}] s but t spans "
+            f"[{t[0]:g}, {t[-1]:g}] s (it must cover the whole simulation)"
+        )
+
+
+def _call_torque(f, t, q, qd, n):
+    try:
+        out = f(float(t), q.copy(), qd.copy())
+        tau = np.asarray(out, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"simulate: torque callable failed at t = {t:.6g} s: {e}") from None
+    if tau.size == 1 and n > 1:
+        raise ValueError(f"simulate: torque callable must return shape ({n},), got a scalar")
+    if tau.shape != (n,):
+        raise ValueError(f"simulate: torque callable must return shape ({n},), got {tau.shape}")
+    if not np.all(np.isfinite(tau)):
+        raise ValueError(f"simulate: torque callable returned NaN or inf at t = {t:.6g} s: {tau}")
+    return tau
+
+
+def _check_arguments(
+    dyn, q0, qd0, t, method, rtol, atol, hold, max_step, p, options, torque, controller
+):
+    """The checked scalar and vector arguments of simulate:
+    (q0 (n,), qd0 (n,), t (N,), rtol, atol, max_step, p vector)."""
+    if not isinstance(dyn, Dynamics):
+        raise ValueError(
+            f"simulate: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+        )
+    n = dyn.n_dof
+    names = dyn.robot.joint_names
+    q0 = joint_vector("simulate: q0", q0, n, names=names)
+    qd0 = joint_vector("simulate: qd0", qd0, n, names=names)
+    t = _check_times(t)
+    if not isinstance(method, str) or method not in METHODS:
+        raise ValueError(f"simulate: unknown method {method!r} (expected one of {METHODS})")
+    rtol = positive("simulate: rtol", rtol)
+    atol = positive("simulate: atol", atol)
+    if hold not in HOLDS:
+        raise ValueError(f"simulate: hold must be one of {HOLDS}, got {hold!r}")
+    if max_step is not None:
+        max_step = positive("simulate: max_step", max_step)
+    if dyn.n_p:
+        pv = dyn.parameter_vector(p)
+    elif p is not None:
+        raise ValueError(f"simulate: model '{dyn.name}' has no parameters, but p was given")
+    else:
+        pv = np.zeros(0)
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"simulate: options must be a dict, got {type(options).__name__}")
+    if torque is not None and controller is not None:
+        raise ValueError("simulate: give torque or controller, not both")
+    return q0, qd0, t, rtol, atol, max_step, pv
+
+
+def _check_times(t) -> np.ndarray:
+    """The output times as a strictly increasing, finite (N,) float array, N >= 2."""
+    try:
+        t = np.array(t, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("simulate: t must be a numeric (N,) array of times") from None
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(
+            f"simulate: t must be a 1-D array of at least 2 times, got shape {t.shape}"
+        )
+    if not np.all(np.isfinite(t)):
+        raise ValueError("simulate: t contains NaN or inf")
+    dt = np.diff(t)
+    if not np.all(dt > 0):
+        i = int(np.flatnonzero(dt <= 0)[0])
+        raise ValueError(
+            f"simulate: t must be strictly increasing (t[{i}] = {t[i]}, t[{i + 1}] = {t[i + 1]})"
+        )
+    return t
+
+
+def _setup(dyn, pv, t, q0, qd0, torque, controller, reference) -> _Setup:
+    """The checked controller, reference and torque input of simulate, as a :class:`_Setup`."""
+    n = dyn.n_dof
+    st = _Setup()
+    if controller is not None:
+        if not isinstance(controller, Controller):
+            raise ValueError(
+                "simulate: controller must be an ocp controller (PD, GravityCompensatedPD, "
+                f"ComputedTorque), got {type(controller).__name__}"
+            )
+        if reference is None:
+            raise ValueError(f"simulate: controller {type(controller).__name__} needs a reference")
+        st.controller = controller
+        st.model, st.w_ctrl = controller.bind(dyn, pv)
+    if reference is not None:
+        if not isinstance(reference, Trajectory):
+            raise ValueError(
+                f"simulate: reference must be an ocp.Trajectory, got {type(reference).__name__}"
+            )
+        if reference.n_dof != n:
+            raise ValueError(f"simulate: reference has {reference.n_dof} joints, the model has {n}")
+        need = controller.needs if controller is not None else ("q",)
+        missing = [k for k in need if getattr(reference, k) is None]
+        if missing:
+            who = type(controller).__name__ if controller is not None else "tracking error"
+            raise ValueError(f"simulate: reference lacks {missing}, needed by {who}")
+        _check_cover("reference", reference, t)
+    _classify_torque(st, torque, n, t, q0, qd0)
+    return st
