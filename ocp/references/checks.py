@@ -1,0 +1,137 @@
+"""Checks of the inputs of :func:`~ocp.references.ruckig_profiles.reference` and
+:func:`~ocp.references.ruckig_profiles.reference_through`: the robot, the limits, the
+boundary states and the position extrema of the result."""
+
+from __future__ import annotations
+
+import numpy as np
+import ruckig
+
+from models.description import Limits
+from models.validation import joint_vector, positive
+
+SYNC = {
+    "time": ruckig.Synchronization.Time,
+    "phase": ruckig.Synchronization.Phase,
+    "time_if_necessary": ruckig.Synchronization.TimeIfNecessary,
+    "none": ruckig.Synchronization.No,
+}
+
+
+def _robot_of(robot, dyn=None):
+    if robot is not None and dyn is not None:
+        raise ValueError("give robot= or dyn=, not both")
+    robot = dyn if robot is None else robot
+    if robot is None:
+        return None
+    r = getattr(robot, "robot", robot)  # a models.Dynamics carries its Robot
+    from models.description import Robot
+
+    if not isinstance(r, Robot):
+        raise ValueError(
+            f"robot must be a models.Robot or models.Dynamics, got {type(robot).__name__}"
+        )
+    return r
+
+
+def _limits(fn, n, names, robot, v_max, a_max, j_max):
+    out = {}
+    for field, value in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):
+        if value is None:
+            if field == "v_max" and robot is not None:
+                value = robot.limits.velocity
+                bad = ~np.isfinite(value)
+                if bad.any():
+                    i = int(np.flatnonzero(bad)[0])
+                    raise ValueError(
+                        f"{fn}: v_max not given and joint '{names[i]}' has no velocity limit in the robot model"
+                    )
+            else:
+                why = (
+                    "(URDF has no acceleration or jerk limits)"
+                    if field != "v_max"
+                    else "(or pass robot= to use its velocity limits)"
+                )
+                raise ValueError(f"{fn}: {field} is required {why}")
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{fn}: {field} must be numeric, got {value!r}") from None
+        if arr.ndim == 0:
+            arr = np.full(n, float(arr))
+        if arr.shape != (n,):
+            raise ValueError(
+                f"{fn}: {field} must have shape ({n},) or be a scalar, got shape {arr.shape}"
+            )
+        for i in range(n):
+            if not (np.isfinite(arr[i]) and arr[i] > 0):
+                raise ValueError(
+                    f"{fn}: {field} for joint '{names[i]}' must be positive and finite, got {arr[i]}"
+                )
+        out[field] = arr
+    return out["v_max"], out["a_max"], out["j_max"]
+
+
+def _check_state(fn, names, what, vec, bound, bound_name):
+    for i in range(len(names)):
+        if abs(vec[i]) > bound[i] * (1 + 1e-12):
+            raise ValueError(
+                f"{fn}: {what} of joint '{names[i]}' is {vec[i]:.6g}, beyond {bound_name} = {bound[i]:.6g}"
+            )
+
+
+def _sync(fn, sync):
+    if sync not in SYNC:
+        raise ValueError(f"{fn}: sync must be one of {list(SYNC)}, got {sync!r}")
+    return SYNC[sync]
+
+
+def _check_extrema(fn, names, trs, starts, robot):
+    if robot is None:
+        return
+    lo, up = robot.limits.q_lower, robot.limits.q_upper
+    for tr, t0 in zip(trs, starts):
+        for i, e in enumerate(tr.position_extrema):
+            if e.min < lo[i] - 1e-9:
+                raise ValueError(
+                    f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.min:.6g} < lower "
+                    f"limit {lo[i]:.6g} at t = {t0 + e.t_min:.4g} s"
+                )
+            if e.max > up[i] + 1e-9:
+                raise ValueError(
+                    f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.max:.6g} > upper "
+                    f"limit {up[i]:.6g} at t = {t0 + e.t_max:.4g} s"
+                )
+
+
+def _common(fn, n, robot, v_max, a_max, j_max, sync, rate, minimum_duration):
+    names = robot.joint_names if robot is not None else [f"joint{i}" for i in range(n)]
+    if robot is not None and robot.n_dof != n:
+        raise ValueError(f"{fn}: the robot has {robot.n_dof} joints, but the positions have {n}")
+    vmax, amax, jmax = _limits(fn, n, names, robot, v_max, a_max, j_max)
+    rate = positive(f"{fn}: rate", rate)
+    if minimum_duration is not None:
+        minimum_duration = positive(f"{fn}: minimum_duration", minimum_duration, allow_zero=True)
+    return names, vmax, amax, jmax, _sync(fn, sync), rate, minimum_duration
+
+
+def _kinematic(names, robot, vmax, amax, jmax) -> Limits:
+    """The Limits a ruckig reference meets: the robot's position bounds (if any) and the
+    velocity, acceleration and jerk it was made with."""
+    base = robot.limits if robot is not None else Limits(names)
+    return base.replace(velocity=vmax, acceleration=amax, jerk=jmax, effort=None)
+
+
+def _boundary_rates(fn, names, n, vmax, amax, qd0, qdT, qdd0, qddT):
+    """Boundary velocities and accelerations as (n,) arrays, checked against the limits."""
+    out = []
+    for key, value, bound, bname in (
+        ("qd0", qd0, vmax, "v_max"),
+        ("qdT", qdT, vmax, "v_max"),
+        ("qdd0", qdd0, amax, "a_max"),
+        ("qddT", qddT, amax, "a_max"),
+    ):
+        v = joint_vector(f"{fn}: {key}", value, n, names=names)
+        _check_state(fn, names, key, v, bound, bname)
+        out.append(v)
+    return out
