@@ -1,0 +1,304 @@
+"""Time stretch of a torque table (:meth:`~ocp.tables.table.TorqueTable.fit_to_limits`).
+
+Under t → k·t a reference keeps its path and q̇ → q̇/k, q̈ → q̈/k², so with u = 1/k, at
+every sample and joint
+
+    τ(u) = g + (M q̈ + I_a q̈ + C q̇)·u² + b q̇·u + f_c tanh(q̇ u / ε).
+
+The smallest k is solved for directly, per sample and joint, vectorised (see
+:meth:`TimeStretching.stretch_factor`); then the reference is re-made with ruckig at limits
+v/k, a/k², j/k³ and its table computed anew.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from models.validation import positive
+from ocp.references.ruckig_profiles import RuckigProfiles, stretched
+from ocp.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from ocp.tables.table import TorqueTable
+
+
+@dataclass
+class TimeStretch:
+    """Result of :meth:`TorqueTable.fit_to_limits`; unpacks as ``reference, table``.
+
+    status: ``"feasible"`` (already within limits, k = 1), ``"stretched"``,
+    ``"gravity_infeasible"`` (no stretch helps; ``where`` says joint, time, torque, limit),
+    ``"passive_infeasible"``, ``"not_converged"``. ``binding``: the joint and limit kind
+    whose peak is closest to its limit, with peak, limit and ratio = peak/limit.
+    """
+
+    status: str
+    k: float
+    reference: Trajectory | None
+    table: TorqueTable | None
+    message: str
+    iterations: int = 0
+    binding: dict = field(default_factory=dict)
+    where: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("feasible", "stretched")
+
+    @property
+    def success(self) -> bool:
+        """Same as :attr:`ok`."""
+        return self.ok
+
+    def __iter__(self):
+        return iter((self.reference, self.table))
+
+
+class TimeStretching:
+    """The time-stretch methods of :class:`~ocp.tables.table.TorqueTable` (a mixin: it uses
+    the table's ``trajectory``, ``dyn``, ``p``, ``reference``, ``limits``, ``actuated``,
+    ``rate``, :meth:`check`, :meth:`binding` and :meth:`_table_of`)."""
+
+    def _friction_split(self, tr: Trajectory):
+        """(viscous part, Coulomb amplitude, ε) per sample and joint, checked against the
+        table's friction term; None if the model's friction law is not b q̇ + f_c tanh(q̇/ε)."""
+        dyn = self.dyn
+        b = np.array([j.viscous for j in dyn.robot.joints])
+        fc = np.array([j.coulomb for j in dyn.robot.joints])
+        eps = dyn.coulomb_smoothing
+        law = b * tr.qd + fc * np.tanh(tr.qd / eps)
+        scale = max(1.0, float(np.abs(tr.extra["tau_friction"]).max()))
+        if np.abs(law - tr.extra["tau_friction"]).max() > 1e-9 * scale:
+            return None
+        return b, fc, eps
+
+    def gravity_check(self, effort: np.ndarray | None = None) -> dict | None:
+        """Where gravity alone needs more than the effort limit (the worst sample), else None."""
+        tr = self.trajectory
+        lim = np.where(self.actuated, self.limits.effort if effort is None else effort, np.inf)
+        over = np.abs(tr.extra["tau_gravity"]) - lim
+        if not np.any(over > 0):
+            return None
+        i, j = np.unravel_index(int(np.argmax(over)), over.shape)
+        bad = np.flatnonzero(over[:, j] > 0)
+        return {
+            "joint": self.joint_names[j],
+            "t": float(tr.t[i]),
+            "t_first": float(tr.t[bad[0]]),
+            "t_last": float(tr.t[bad[-1]]),
+            "gravity_torque": float(tr.extra["tau_gravity"][i, j]),
+            "limit": float(self.limits.effort[j]),
+            "q": tr.q[i].tolist(),
+        }
+
+    def stretch_factor(
+        self, *, margin: float = 0.0, u_max: float = 1.0, grid: int = 64, dense: bool = True
+    ) -> float:
+        """Smallest k >= 1/u_max such that this table stretched by k (t → k t) keeps
+        |τ| <= (1 − margin)·effort limit and |q̇| <= (1 − margin)·velocity limit everywhere.
+
+        Per sample and joint, with u = 1/k, τ(u) = g + A u² + B u + f_c tanh(q̇ u/ε)
+        (A = inertial + armature + Coriolis, B = b q̇). Since |τ(0)| = |g| is below the
+        limit, the admissible u are those below the first root of |τ(u)| = limit: it is
+        bracketed on a grid of ``grid`` points in (0, u_max] and refined by bisection, all
+        vectorised over the samples whose bound |g| + |A| u_max² + |B| u_max + |f_c| can
+        reach the limit. k = max over samples and joints of 1/u (so every slower stretch
+        is feasible too). With ``dense`` the samples of a ruckig reference are joined by its
+        phase-switch times (exact evaluation there), so sharp torque peaks between samples
+        are not missed. Returns inf when gravity alone uses the (reduced) limit.
+        """
+        if self.dyn is None:
+            raise ValueError(
+                "TorqueTable.stretch_factor: needs the model (table made by ocp.feedforward)"
+            )
+        tr = self.trajectory
+        interp = tr.interpolation
+        switches = getattr(getattr(interp, "source", None), "switch_times", None)
+        if dense and switches is not None:
+            # add the reference's phase switches, where q̈ has its corners and sharp peaks
+            t = np.union1d(tr.t, switches())
+            tr = tr.sample(t[(t >= tr.t[0]) & (t <= tr.t[-1])])
+        u_star = u_max
+        vel_lim = self.limits.velocity * (1 - margin)
+        peak_v = np.abs(tr.qd).max(axis=0)
+        with np.errstate(divide="ignore"):
+            uv = np.where(peak_v > 0, vel_lim / peak_v, np.inf)
+        u_star = min(u_star, float(uv.min()))
+        L = np.where(self.actuated, self.limits.effort, np.inf) * (1 - margin)
+        G = tr.extra["tau_gravity"]
+        if np.any(np.abs(G) >= L):
+            return np.inf
+        A = tr.extra["tau_inertial"] + tr.extra["tau_armature"] + tr.extra["tau_coriolis"]
+        split = self._friction_split(tr)
+        if split is None:  # unknown friction law: treat it as viscous (∝ u)
+            Bv, Fc, c = tr.extra["tau_friction"], np.zeros_like(G), np.zeros_like(G)
+        else:
+            b, fc, eps = split
+            Bv = b * tr.qd
+            Fc = np.broadcast_to(fc, G.shape)
+            c = tr.qd / eps
+        bound = np.abs(G) + np.abs(A) * u_max**2 + np.abs(Bv) * u_max + np.abs(Fc)
+        Lb = np.broadcast_to(L, G.shape)
+        cand = bound > Lb
+        if not cand.any():
+            return 1.0 / u_star
+        g, a, bv, fcc, cc, lim = (x[cand] for x in (G, A, Bv, Fc, c, Lb))
+
+        us = u_max * np.arange(1, grid + 1) / grid
+        lo_all = np.empty(g.size)
+        chunk = max(1, 2_000_000 // grid)
+        for s in range(0, g.size, chunk):
+            sl = slice(s, s + chunk)
+            E = (
+                np.abs(
+                    g[sl, None]
+                    + a[sl, None] * us**2
+                    + bv[sl, None] * us
+                    + fcc[sl, None] * np.tanh(cc[sl, None] * us)
+                )
+                - lim[sl, None]
+            )
+            over = E > 0
+            first = np.where(over.any(1), np.argmax(over, axis=1), grid)
+            lo_all[sl] = np.where(first > 0, us[np.maximum(first - 1, 0)], 0.0)
+            lo_all[sl] = np.where(first == grid, u_max, lo_all[sl])
+        hit = lo_all < u_max
+        if hit.any():
+            lo = lo_all[hit]
+            hi = np.minimum(lo + u_max / grid, u_max)
+            sub = [x[hit] for x in (g, a, bv, fcc, cc, lim)]
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                e = (
+                    np.abs(sub[0] + sub[1] * mid**2 + sub[2] * mid + sub[3] * np.tanh(sub[4] * mid))
+                    - sub[5]
+                )
+                bad = e > 0
+                hi = np.where(bad, mid, hi)
+                lo = np.where(bad, lo, mid)
+            u_star = min(u_star, float(lo.min()))
+        return 1.0 / u_star
+
+    def _remade(self, k: float):
+        ref = self.reference if self.reference is not None else self.trajectory
+        if isinstance(ref.interpolation, RuckigProfiles) and ref.interpolation.recipe:
+            new = stretched(ref, k, robot=self.dyn.robot, rate=self.rate)
+        else:  # not a ruckig reference: scale time itself, then resample at the same rate
+            jerk = ref.extra.get("jerk")
+            new = Trajectory(
+                ref.t[0] + (ref.t - ref.t[0]) * k,
+                ref.q,
+                ref.qd / k,
+                ref.qdd / k**2,
+                joint_names=ref.joint_names,
+                joint_units=ref.joint_units,
+                interpolation=ref.interpolation
+                if isinstance(ref.interpolation, str)
+                else "hermite",
+                extra={} if jerk is None else {"jerk": jerk / k**3},
+                meta={**ref.meta, "time_stretch": k},
+            )
+            if self.rate:
+                new = new.resample(self.rate)
+        return new, self._table_of(new)
+
+    def fit_to_limits(
+        self, *, margin: float = 1e-3, tolerance: float = 5e-3, max_iter: int = 6
+    ) -> TimeStretch:
+        """Smallest uniform time stretch k >= 1 that brings the table within its effort and
+        velocity limits; returns a :class:`TimeStretch` that unpacks as (reference, table).
+
+        k comes from :meth:`stretch_factor` with the limits reduced by ``margin``; the
+        reference is re-made with ruckig at v/k, a/k², j/k³ (:func:`ocp.references.ruckig_profiles.stretched`;
+        a non-ruckig trajectory is scaled in time and resampled). The re-made table is
+        sampled at other phases than the original, so it is checked and, while it exceeds a
+        limit or its binding peak lies more than ``tolerance`` below the limit, k is refined
+        by the stretch factor of the new table (which may also be < 1), up to ``max_iter``
+        times. If gravity alone exceeds a limit no stretch helps: status
+        ``"gravity_infeasible"`` with the joint, time and gravity torque in ``where``.
+        """
+        if self.dyn is None:
+            raise ValueError("fit_to_limits: needs the model (a table made by ocp.feedforward)")
+        margin = positive("fit_to_limits: margin", margin, allow_zero=True)
+        tolerance = positive("fit_to_limits: tolerance", tolerance)
+        if margin >= tolerance:
+            raise ValueError(
+                f"fit_to_limits: margin ({margin}) must be below tolerance ({tolerance})"
+            )
+        ref = self.reference if self.reference is not None else self.trajectory
+        c = self.check()
+        if any(v["kind"] == "passive" for v in c.violations):
+            v = next(v for v in c.violations if v["kind"] == "passive")
+            return TimeStretch(
+                "passive_infeasible",
+                np.inf,
+                None,
+                None,
+                f"passive joint '{v['joint']}' would need torque {v['worst']:.4g} at t = {v['t_worst']:.4g} s; "
+                "no time stretch can help (the reference is not dynamically feasible)",
+                where=v,
+            )
+        g = self.gravity_check()
+        if g is not None:
+            return TimeStretch(
+                "gravity_infeasible",
+                np.inf,
+                None,
+                None,
+                f"no time stretch can help: gravity alone needs {g['gravity_torque']:.4g} at joint "
+                f"'{g['joint']}' (effort limit {g['limit']:.4g}) at t = {g['t']:.4g} s "
+                f"(beyond the limit from {g['t_first']:.4g} to {g['t_last']:.4g} s)",
+                where=g,
+            )
+        if c.ok:
+            return TimeStretch(
+                "feasible", 1.0, ref, self, "already within the limits", binding=self.binding()
+            )
+        k = self.stretch_factor(margin=margin)
+        if not np.isfinite(k):
+            g = self.gravity_check(self.limits.effort * (1 - margin))
+            return TimeStretch(
+                "gravity_infeasible",
+                np.inf,
+                None,
+                None,
+                f"no finite time stretch: gravity alone needs {g['gravity_torque']:.4g} at joint "
+                f"'{g['joint']}', within {100 * margin:.2g} % of its limit {g['limit']:.4g}, at t = {g['t']:.4g} s",
+                where=g,
+            )
+        k = max(k, 1.0)
+        new_ref, table = self._remade(k)
+        it = 1
+        while True:
+            c = table.check()
+            b = table.binding()
+            if c.ok and b["ratio"] >= 1 - tolerance:
+                status = "stretched"
+                break
+            if it >= max_iter:
+                status = "not_converged"
+                break
+            k_rel = table.stretch_factor(margin=margin, u_max=2.0)
+            if not np.isfinite(k_rel):
+                status = "not_converged"
+                break
+            k_new = max(1.0, k * k_rel)
+            if k_new == k and c.ok:
+                status = "stretched"
+                break
+            k = k_new
+            new_ref, table = self._remade(k)
+            it += 1
+        msg = (
+            f"stretched by k = {k:.6g}: binding {b['kind']} limit of joint '{b['joint']}' "
+            f"at {100 * b['ratio']:.3f} % ({b['peak']:.5g} of {b['limit']:.5g})"
+        )
+        if status != "stretched":
+            msg = f"not converged after {it} re-made references: " + msg + "\n" + str(c)
+        return TimeStretch(status, k, new_ref, table, msg, iterations=it, binding=b)
+
+
+__all__ = ["TimeStretch", "TimeStretching"]

@@ -1,0 +1,327 @@
+"""The feedforward torque table: :func:`feedforward` makes a :class:`TorqueTable` (τ with
+its per-term breakdown (:mod:`ocp.tables.terms`), peaks, margins, limit checks
+(:mod:`ocp.tables.verdicts`), the time stretch that fits them (:mod:`ocp.tables.stretch`)
+and exports (:mod:`ocp.tables.export`))."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from models.description import Limits
+from models.dynamics import Dynamics
+from models.validation import positive
+from ocp.limit_checks import violations
+from ocp.references.ruckig_profiles import RuckigProfiles
+from ocp.tables.stretch import TimeStretching
+from ocp.tables.terms import TERMS, UNITS, TableInterpolant, _evaluate
+from ocp.tables.verdicts import JointVerdict, LimitCheck
+from ocp.trajectory import Trajectory, certify_finite, freeze, provenance
+
+
+def feedforward(
+    dyn: Dynamics,
+    traj: Trajectory,
+    *,
+    rate: float | None = None,
+    p=None,
+    compile: bool | None = None,
+) -> TorqueTable:
+    """Feedforward torque table of ``traj`` (a reference with q, q̇, q̈) for model ``dyn``.
+
+    rate : resample ``traj`` at this rate [Hz] first (exact for ruckig references).
+    p : model parameters (``dyn.parameter_names``), vector or dict; defaults otherwise.
+    compile : evaluate generated C code (compiled once and cached per user; large tables
+        on several threads); the default. ``False`` (or no C compiler, one warning) uses
+        one batched ``Function.map`` call on the CasADi VM instead.
+
+    Returns a :class:`TorqueTable`; its trajectory has tau, the ``tau_*`` terms,
+    ``power`` = τ·q̇ (W) and the reference's jerk in ``extra``, and meta with the model name
+    and digest, limits, rate and package version.
+    """
+    if not isinstance(dyn, Dynamics):
+        raise ValueError(
+            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+        )
+    if not isinstance(traj, Trajectory):
+        raise ValueError(f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}")
+    if traj.n_dof != dyn.n_dof:
+        raise ValueError(
+            f"feedforward: traj has {traj.n_dof} joints, model '{dyn.name}' has {dyn.n_dof}"
+        )
+    missing = [k for k in ("q", "qd", "qdd") if getattr(traj, k) is None]
+    if missing:
+        raise ValueError(f"feedforward: traj lacks {missing} (a reference needs q, qd and qdd)")
+    if rate is not None:
+        rate = positive("feedforward: rate", rate)
+        traj = traj.resample(rate)
+    elif traj.n_samples > 1:  # the samples' own rate; the reference's if it agrees
+        dt = np.diff(traj.t)
+        r0 = traj.meta.get("rate")
+        if (
+            isinstance(r0, (int, float))
+            and r0 > 0
+            and 2 * np.count_nonzero(np.abs(dt * r0 - 1.0) <= 1e-7) > dt.size
+        ):  # most intervals are 1/r0, so is their median
+            rate = float(r0)
+        else:
+            rate = float(f"{1.0 / np.median(dt):.9g}")  # 250.0, not 249.99999999999977
+            if isinstance(r0, (int, float)) and abs(r0 - rate) <= 1e-6 * rate:
+                rate = float(r0)
+    else:
+        rate = traj.meta.get("rate")
+    pv = dyn.parameter_vector(p) if dyn.n_p else None
+    if p is not None and not dyn.n_p:
+        raise ValueError(f"feedforward: model '{dyn.name}' has no parameters, but p was given")
+    outs, finite = _evaluate(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
+    for a in outs:  # ours alone: the Trajectory shares them, no copies
+        freeze(a)
+    if finite:  # scanned by the compiled loop: the Trajectory need not scan them again
+        certify_finite(*outs)
+    tau, *terms, power = outs
+    robot = dyn.robot
+    extra = {k: v for k, v in traj.extra.items() if k not in (*TERMS, "power")}
+    extra.update(zip(TERMS, terms))
+    extra["power"] = power
+    meta = {
+        **traj.meta,
+        **provenance(
+            "feedforward",
+            robot,
+            reference_source=traj.meta.get("source", ""),
+            rate=rate,
+            limits=robot.limits.as_dict(),
+            reference_limits=traj.meta.get("limits"),
+            actuated=robot.actuated.tolist(),
+            units=UNITS,
+        ),
+    }
+    if dyn.n_p:
+        meta["parameters"] = dict(zip(dyn.parameter_names, pv.tolist()))
+    interp = traj.interpolation
+    if isinstance(interp, RuckigProfiles):  # exact resampling: torques anew at any time
+        interp = TableInterpolant(interp, dyn, pv, compile)
+    elif callable(interp):  # exact when the reference's interpolant gives q, q̇, q̈
+        try:
+            probe = interp(traj.t[:1])
+            exact = all(np.shape(probe.get(k)) == (1, traj.n_dof) for k in ("q", "qd", "qdd"))
+        except Exception:
+            exact = False
+        interp = TableInterpolant(interp, dyn, pv, compile) if exact else "hermite"
+    out = Trajectory(
+        traj.t,
+        traj.q,
+        traj.qd,
+        traj.qdd,
+        tau,
+        joint_names=traj.joint_names,
+        joint_units=traj.joint_units,
+        interpolation=interp,
+        extra=extra,
+        meta=meta,
+    )
+    return TorqueTable(out, dyn=dyn, p=pv, reference=traj, compile=compile)
+
+
+# ---------------------------------------------------------------------------- the table
+class TorqueTable(TimeStretching):
+    """A feedforward torque table: one :class:`Trajectory` (``table.trajectory``) with q, q̇,
+    q̈, τ and the ``tau_*`` terms, plus peaks, margins, checks, time stretch and exports.
+
+    ``dyn`` (the model that made it) is needed for :meth:`fit_to_limits` and the exact
+    resampling; a table loaded from ``.npz`` has none and can still be checked and exported.
+    """
+
+    def __init__(
+        self,
+        trajectory: Trajectory,
+        *,
+        dyn: Dynamics | None = None,
+        p=None,
+        reference=None,
+        compile: bool | None = None,
+    ):
+        if not isinstance(trajectory, Trajectory):
+            raise ValueError(
+                f"TorqueTable: trajectory must be an ocp.Trajectory, got {type(trajectory).__name__}"
+            )
+        missing = [k for k in ("q", "qd", "qdd", "tau") if getattr(trajectory, k) is None]
+        missing += [k for k in TERMS if k not in trajectory.extra]
+        if missing:
+            raise ValueError(f"TorqueTable: trajectory lacks {missing}")
+        self.trajectory = trajectory
+        self.dyn = dyn
+        self.p = p
+        self.reference = reference
+        self.compile = compile
+        n = trajectory.n_dof
+        lim = trajectory.meta.get("limits")
+        #: The :class:`models.Limits` the table is judged against.
+        self.limits = Limits.from_dict(trajectory.joint_names, lim if isinstance(lim, dict) else {})
+        self.actuated = np.array(trajectory.meta.get("actuated", [True] * n), dtype=bool)
+        self._peaks = None
+
+    # ---------------------------------------------------------------- basics
+    @property
+    def joint_names(self) -> list[str]:
+        return self.trajectory.joint_names
+
+    @property
+    def n_dof(self) -> int:
+        return self.trajectory.n_dof
+
+    @property
+    def rate(self) -> float | None:
+        return self.trajectory.meta.get("rate")
+
+    @property
+    def tau(self) -> np.ndarray:
+        return self.trajectory.tau
+
+    @property
+    def terms(self) -> dict[str, np.ndarray]:
+        return {k: self.trajectory.extra[k] for k in TERMS}
+
+    def __repr__(self) -> str:
+        tr = self.trajectory
+        return (
+            f"TorqueTable('{tr.meta.get('model', '?')}', N={tr.n_samples}, n_dof={tr.n_dof}, "
+            f"duration={tr.duration:.4g} s, rate={self.rate})"
+        )
+
+    # ---------------------------------------------------------------- peaks and margins
+    @property
+    def peaks(self) -> dict[str, np.ndarray]:
+        """Per joint (n,): ``torque`` max |τ|, ``t_torque`` its time, ``power`` max |τ·q̇|,
+        ``t_power``, ``velocity`` max |q̇|, ``t_velocity``."""
+        if self._peaks is None:
+            tr = self.trajectory
+            power = tr.extra.get("power")
+            out = {}
+            cols = np.arange(tr.n_dof)
+            for key, data in (
+                ("torque", tr.tau),
+                ("power", tr.tau * tr.qd if power is None else power),
+                ("velocity", tr.qd),
+            ):  # the largest and the smallest entry: two reads, no |x| array to write
+                hi, lo = np.argmax(data, axis=0), np.argmin(data, axis=0)
+                top, bottom = data[hi, cols], -data[lo, cols]
+                i = np.where(bottom > top, lo, hi)
+                i = np.where(bottom == top, np.minimum(lo, hi), i)  # a tie: the first sample
+                out[key] = np.maximum(top, bottom)
+                out[f"t_{key}"] = tr.t[i]
+            self._peaks = out  # the trajectory's arrays are read-only: computed once
+        return {k: v.copy() for k, v in self._peaks.items()}
+
+    @property
+    def margins(self) -> dict[str, np.ndarray]:
+        """Per joint (n,): ``effort`` = limit − peak |τ| [N·m or N] (inf if unlimited),
+        ``effort_ratio`` = 1 − peak/limit, and the same for ``velocity``."""
+        pk = self.peaks
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return {
+                "effort": self.limits.effort - pk["torque"],
+                "effort_ratio": np.where(
+                    np.isfinite(self.limits.effort), 1 - pk["torque"] / self.limits.effort, 1.0
+                ),
+                "velocity": self.limits.velocity - pk["velocity"],
+                "velocity_ratio": np.where(
+                    np.isfinite(self.limits.velocity),
+                    1 - pk["velocity"] / self.limits.velocity,
+                    1.0,
+                ),
+            }
+
+    def check(self) -> LimitCheck:
+        """Verdict per joint: ok, or which limit (effort |τ|, velocity |q̇|, a passive joint
+        that would need torque) is exceeded, by how much and when."""
+        tr = self.trajectory
+        names = self.joint_names
+        found: dict[str, list] = {}
+        for v in violations(
+            self.limits, tr.t, qd=tr.qd, tau=tr.tau, actuated=self.actuated, passive=True
+        ):
+            found.setdefault(v.joint, []).append(v)
+        pk = self.peaks
+        joints = tuple(
+            JointVerdict(
+                joint=name,
+                ok=name not in found,
+                peak_torque=float(pk["torque"][j]),
+                effort_limit=float(self.limits.effort[j]),
+                peak_velocity=float(pk["velocity"][j]),
+                velocity_limit=float(self.limits.velocity[j]),
+                violations=tuple(found.get(name, ())),
+            )
+            for j, name in enumerate(names)
+        )
+        return LimitCheck(ok=not found, joints=joints)
+
+    def binding(self) -> dict:
+        """The joint and limit kind with the largest peak/limit ratio."""
+        pk = self.peaks
+        best = {"ratio": -np.inf}
+        for kind, peak, lim in (
+            ("effort", pk["torque"], np.where(self.actuated, self.limits.effort, np.inf)),
+            ("velocity", pk["velocity"], self.limits.velocity),
+        ):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(np.isfinite(lim), peak / lim, -np.inf)
+            j = int(np.argmax(r))
+            if r[j] > best["ratio"]:
+                best = {
+                    "joint": self.joint_names[j],
+                    "kind": kind,
+                    "peak": float(peak[j]),
+                    "limit": float(lim[j]),
+                    "ratio": float(r[j]),
+                }
+        return best
+
+    def _table_of(self, reference: Trajectory) -> TorqueTable:
+        """The table of ``reference`` with this table's model, parameters and compile flag."""
+        return feedforward(self.dyn, reference, p=self.p, compile=self.compile)
+
+    # ---------------------------------------------------------------- exports
+    @property
+    def metadata(self) -> dict[str, Any]:
+        """What travels with every export: model name and digest, limits, rate, version."""
+        m = self.trajectory.meta
+        keys = (
+            "model",
+            "model_digest",
+            "limits",
+            "rate",
+            "package_version",
+            "duration",
+            "parameters",
+        )
+        return {k: m[k] for k in keys if k in m}
+
+    def to_csv(self, path):
+        """CSV: a ``#`` line of JSON metadata, a header of names with units, then columns t, q,
+        qd, qdd, tau, jerk, the ``tau_*`` terms and power (written atomically)."""
+        return self.trajectory.to_csv(path)
+
+    def save(self, path):
+        """Lossless ``.npz`` with the metadata (written atomically); see :meth:`load`."""
+        return self.trajectory.save(path)
+
+    @classmethod
+    def load(cls, path) -> TorqueTable:
+        """A table saved by :meth:`save` (no model attached: check and export only)."""
+        return cls(Trajectory.load(path))
+
+    def to_c_header(
+        self, path, name: str = "feedforward", *, terms: bool = False, dtype: str = "double"
+    ):
+        """C header with ``static const`` arrays (t, q, qd, qdd, tau; the terms if ``terms``)
+        plus the rate, dof, sample count, joint names, limits and metadata; see
+        :func:`ocp.tables.export.write_c_header`."""
+        from ocp.tables.export import write_c_header
+
+        return write_c_header(self, path, name, terms=terms, dtype=dtype)
+
+
+__all__ = ["TorqueTable", "feedforward"]
