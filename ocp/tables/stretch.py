@@ -13,16 +13,13 @@ v/k, a/k², j/k³ and its table computed anew.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from models.validation import positive
 from ocp.references.ruckig_profiles import RuckigProfiles, stretched
 from ocp.trajectory import Trajectory
-
-if TYPE_CHECKING:
-    from ocp.tables.table import TorqueTable
 
 
 @dataclass
@@ -38,7 +35,7 @@ class TimeStretch:
     status: str
     k: float
     reference: Trajectory | None
-    table: TorqueTable | None
+    table: Any  # the ocp.tables.table.TorqueTable of the reference, or None
     message: str
     iterations: int = 0
     binding: dict = field(default_factory=dict)
