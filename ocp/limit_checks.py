@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from models.description import Limits
+from models.errors import InputError
 
 __all__ = ["KINDS", "Violation", "violations"]
 
@@ -114,7 +115,12 @@ def violations(
         ``1e-9 · max(1, max |τ|)``), as kind ``"passive"``.
     """
     if not isinstance(limits, Limits):
-        raise TypeError(f"violations: limits must be a models.Limits, got {type(limits).__name__}")
+        raise InputError(
+            f"violations: limits must be a models.Limits, got {type(limits).__name__}",
+            field="violations: limits",
+            value=limits,
+            rule="a models.Limits",
+        )
     names = limits.joint_names
     n = limits.n_dof
     act = np.ones(n, dtype=bool) if actuated is None else np.asarray(actuated, dtype=bool)

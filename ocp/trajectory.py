@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from models.errors import InputError
 from models.units import JOINT_UNITS, joint_units_of_types
 from models.validation import first_nonfinite, positive
 
@@ -126,12 +127,22 @@ def _as_series(name: str, value, N: int, n: int | None) -> np.ndarray | None:
     try:
         a = _float_array(value)
     except (TypeError, ValueError):
-        raise ValueError(f"Trajectory: {name} must be numeric") from None
+        raise InputError(
+            f"Trajectory: {name} must be numeric",
+            field=f"Trajectory: {name}",
+            value=value,
+            rule="numeric",
+        ) from None
     if a.ndim == 1 and n in (None, 1) and a.shape[0] == N:
         a = a.reshape(N, 1)
     if a.ndim != 2 or a.shape[0] != N or (n is not None and a.shape[1] != n):
         want = f"({N}, {n if n is not None else 'n'})"
-        raise ValueError(f"Trajectory: {name} must have shape {want}, got {a.shape}")
+        raise InputError(
+            f"Trajectory: {name} must have shape {want}, got {a.shape}",
+            field=f"Trajectory: {name}",
+            value=a.shape,
+            rule=f"shape {want}",
+        )
     a.setflags(write=False)
     return a
 
@@ -170,15 +181,27 @@ class Trajectory:
         try:
             t = _float_array(t).reshape(-1)
         except (TypeError, ValueError):
-            raise ValueError("Trajectory: t must be numeric") from None
+            raise InputError(
+                "Trajectory: t must be numeric", field="Trajectory: t", value=t, rule="numeric"
+            ) from None
         if t.size == 0:
-            raise ValueError("Trajectory: t must not be empty")
+            raise InputError(
+                "Trajectory: t must not be empty", field="Trajectory: t", value=t, rule="not empty"
+            )
         if not np.all(np.isfinite(t)):
-            raise ValueError("Trajectory: t contains NaN or inf")
+            raise InputError(
+                "Trajectory: t contains NaN or inf",
+                field="Trajectory: t",
+                value=None,
+                rule="finite",
+            )
         if t.size > 1 and not np.all(np.diff(t) > 0):
             i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise ValueError(
-                f"Trajectory: t must be strictly increasing (t[{i}]={t[i]}, t[{i + 1}]={t[i + 1]})"
+            raise InputError(
+                f"Trajectory: t must be strictly increasing (t[{i}]={t[i]}, t[{i + 1}]={t[i + 1]})",
+                field="Trajectory: t",
+                value=i,
+                rule="strictly increasing",
             )
         t.setflags(write=False)
         N = t.size
@@ -189,19 +212,37 @@ class Trajectory:
             if arrays[name] is not None:
                 n = arrays[name].shape[1]
         if n is None:
-            raise ValueError("Trajectory: at least one of q, qd, qdd, tau must be given")
+            raise InputError(
+                "Trajectory: at least one of q, qd, qdd, tau must be given",
+                field="Trajectory: q, qd, qdd, tau",
+                value=None,
+                rule="at least one given",
+            )
         self.t = t
         self.q, self.qd, self.qdd, self.tau = (arrays[k] for k in FIELDS)
         names = list(joint_names) if joint_names is not None else [f"joint{i}" for i in range(n)]
         if len(names) != n:
-            raise ValueError(f"Trajectory: joint_names must have {n} entries, got {len(names)}")
+            raise InputError(
+                f"Trajectory: joint_names must have {n} entries, got {len(names)}",
+                field="Trajectory: joint_names",
+                value=names,
+                rule=f"{n} entries",
+            )
         if len(set(map(str, names))) != n:
             dup = next(x for x in names if list(map(str, names)).count(str(x)) > 1)
-            raise ValueError(f"Trajectory: joint_names must be unique, '{dup}' appears twice")
+            raise InputError(
+                f"Trajectory: joint_names must be unique, '{dup}' appears twice",
+                field="Trajectory: joint_names",
+                value=dup,
+                rule="unique",
+            )
         units = list(joint_units) if joint_units is not None else ["rad"] * n
         if len(units) != n or any(u not in JOINT_UNITS for u in units):
-            raise ValueError(
-                f"Trajectory: joint_units must be {n} entries of 'rad' or 'm', got {units}"
+            raise InputError(
+                f"Trajectory: joint_units must be {n} entries of 'rad' or 'm', got {units}",
+                field="Trajectory: joint_units",
+                value=units,
+                rule=f"{n} entries of 'rad' or 'm'",
             )
         self.joint_names = [str(s) for s in names]
         self.joint_units = units
@@ -209,23 +250,37 @@ class Trajectory:
             if arrays[k] is not None:
                 _check_finite(f"Trajectory: {k}", arrays[k], self.joint_names)
         if not (callable(interpolation) or interpolation in INTERPOLATIONS):
-            raise ValueError(
-                f"Trajectory: interpolation must be one of {INTERPOLATIONS} or a callable, got {interpolation!r}"
+            raise InputError(
+                f"Trajectory: interpolation must be one of {INTERPOLATIONS} or a callable, got {interpolation!r}",
+                field="Trajectory: interpolation",
+                value=interpolation,
+                rule=f"one of {INTERPOLATIONS} or a callable",
             )
         self.interpolation = interpolation
         self.extra = {}
         if extra is not None and not isinstance(extra, dict):
-            raise ValueError(
-                f"Trajectory: extra must be a dict of (N, ...) series, got {type(extra).__name__}"
+            raise InputError(
+                f"Trajectory: extra must be a dict of (N, ...) series, got {type(extra).__name__}",
+                field="Trajectory: extra",
+                value=extra,
+                rule="a dict of (N, ...) series",
             )
         for k, v in (extra or {}).items():
             try:
                 a = _float_array(v)
             except (TypeError, ValueError):
-                raise ValueError(f"Trajectory: extra '{k}' must be numeric") from None
+                raise InputError(
+                    f"Trajectory: extra '{k}' must be numeric",
+                    field=f"Trajectory: extra '{k}'",
+                    value=v,
+                    rule="numeric",
+                ) from None
             if a.shape[:1] != (N,):
-                raise ValueError(
-                    f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}"
+                raise InputError(
+                    f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}",
+                    field=f"Trajectory: extra '{k}'",
+                    value=a.shape,
+                    rule=f"{N} samples",
                 )
             a.setflags(write=False)
             _check_finite(f"Trajectory: extra '{k}'", a)
@@ -286,7 +341,12 @@ class Trajectory:
             elif k in kw:
                 kw[k] = v
             else:
-                raise ValueError(f"Trajectory.replace: unknown field '{k}'")
+                raise InputError(
+                    f"Trajectory.replace: unknown field '{k}'",
+                    field="Trajectory.replace",
+                    value=k,
+                    rule="a Trajectory field",
+                )
         return Trajectory(args["t"], *(args[k] for k in FIELDS), **kw)
 
     def __getitem__(self, index) -> Trajectory:
@@ -309,9 +369,12 @@ class Trajectory:
         """Samples with t0 <= t <= t1 [s]."""
         m = (self.t >= t0) & (self.t <= t1)
         if not m.any():
-            raise ValueError(
+            raise InputError(
                 f"Trajectory.between: no samples in [{t0:g}, {t1:g}] s (the trajectory spans "
-                f"[{self.t[0]:g}, {self.t[-1]:g}] s)"
+                f"[{self.t[0]:g}, {self.t[-1]:g}] s)",
+                field="Trajectory.between: t0, t1",
+                value=(t0, t1),
+                rule="contains samples",
             )
         return self[np.flatnonzero(m)]
 
@@ -322,22 +385,36 @@ class Trajectory:
         try:
             t_new = np.asarray(t_new, dtype=float).reshape(-1)
         except (TypeError, ValueError):
-            raise ValueError(
-                f"Trajectory.sample: t_new must be numeric times [s], got {t_new!r}"
+            raise InputError(
+                f"Trajectory.sample: t_new must be numeric times [s], got {t_new!r}",
+                field="Trajectory.sample: t_new",
+                value=t_new,
+                rule="numeric",
             ) from None
         if t_new.size == 0 or not np.all(np.isfinite(t_new)):
-            raise ValueError("Trajectory.sample: t_new must be non-empty and finite")
+            raise InputError(
+                "Trajectory.sample: t_new must be non-empty and finite",
+                field="Trajectory.sample: t_new",
+                value=None,
+                rule="non-empty and finite",
+            )
         if t_new.size > 1 and not np.all(np.diff(t_new) > 0):
             i = int(np.flatnonzero(np.diff(t_new) <= 0)[0])
-            raise ValueError(
+            raise InputError(
                 f"Trajectory.sample: t_new must be strictly increasing (t_new[{i}]={t_new[i]:g}, "
-                f"t_new[{i + 1}]={t_new[i + 1]:g})"
+                f"t_new[{i + 1}]={t_new[i + 1]:g})",
+                field="Trajectory.sample: t_new",
+                value=i,
+                rule="strictly increasing",
             )
         tol = 1e-9 * max(1.0, abs(self.t[-1]))
         if t_new.min() < self.t[0] - tol or t_new.max() > self.t[-1] + tol:
-            raise ValueError(
+            raise InputError(
                 f"Trajectory.sample: t_new spans [{t_new.min():g}, {t_new.max():g}] s, outside "
-                f"the trajectory's [{self.t[0]:g}, {self.t[-1]:g}] s"
+                f"the trajectory's [{self.t[0]:g}, {self.t[-1]:g}] s",
+                field="Trajectory.sample: t_new",
+                value=(float(t_new.min()), float(t_new.max())),
+                rule="within the trajectory's time span",
             )
         t_new = np.clip(t_new, self.t[0], self.t[-1])
         if callable(self.interpolation):
@@ -451,8 +528,11 @@ class Trajectory:
                 extra = {k: z[f"extra__{k}"] for k in header.get("extra", [])}
                 t = z["t"]
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            raise ValueError(
-                f"Trajectory.load: '{path}' is not a saved Trajectory (.npz from Trajectory.save)"
+            raise InputError(
+                f"Trajectory.load: '{path}' is not a saved Trajectory (.npz from Trajectory.save)",
+                field="Trajectory.load: path",
+                value=str(path),
+                rule="a .npz from Trajectory.save",
             ) from None
         return cls(
             t,
@@ -593,7 +673,12 @@ def provenance(source: str, robot=None, **details: Any) -> dict:
     'simulate'
     """
     if source not in SOURCES:
-        raise ValueError(f"provenance: source must be one of {list(SOURCES)}, got {source!r}")
+        raise InputError(
+            f"provenance: source must be one of {list(SOURCES)}, got {source!r}",
+            field="provenance: source",
+            value=source,
+            rule=f"one of {list(SOURCES)}",
+        )
     meta: dict[str, Any] = {"source": source}
     if robot is not None:
         meta["model"] = robot.name

@@ -8,6 +8,7 @@ import numpy as np
 import ruckig
 
 from models.description import Limits
+from models.errors import InputError
 from models.validation import joint_vector, positive
 
 SYNC = {
@@ -20,7 +21,12 @@ SYNC = {
 
 def _robot_of(robot, dyn=None):
     if robot is not None and dyn is not None:
-        raise ValueError("give robot= or dyn=, not both")
+        raise InputError(
+            "give robot= or dyn=, not both",
+            field="robot, dyn",
+            value=None,
+            rule="robot= or dyn=, not both",
+        )
     robot = dyn if robot is None else robot
     if robot is None:
         return None
@@ -28,8 +34,11 @@ def _robot_of(robot, dyn=None):
     from models.description import Robot
 
     if not isinstance(r, Robot):
-        raise ValueError(
-            f"robot must be a models.Robot or models.Dynamics, got {type(robot).__name__}"
+        raise InputError(
+            f"robot must be a models.Robot or models.Dynamics, got {type(robot).__name__}",
+            field="robot",
+            value=robot,
+            rule="a models.Robot or models.Dynamics",
         )
     return r
 
@@ -43,8 +52,11 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
                 bad = ~np.isfinite(value)
                 if bad.any():
                     i = int(np.flatnonzero(bad)[0])
-                    raise ValueError(
-                        f"{fn}: v_max not given and joint '{names[i]}' has no velocity limit in the robot model"
+                    raise InputError(
+                        f"{fn}: v_max not given and joint '{names[i]}' has no velocity limit in the robot model",
+                        field=f"{fn}: v_max",
+                        value=None,
+                        rule="required without a robot velocity limit",
                     )
             else:
                 why = (
@@ -52,21 +64,37 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
                     if field != "v_max"
                     else "(or pass robot= to use its velocity limits)"
                 )
-                raise ValueError(f"{fn}: {field} is required {why}")
+                raise InputError(
+                    f"{fn}: {field} is required {why}",
+                    field=f"{fn}: {field}",
+                    value=None,
+                    rule="required",
+                )
         try:
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"{fn}: {field} must be numeric, got {value!r}") from None
+            raise InputError(
+                f"{fn}: {field} must be numeric, got {value!r}",
+                field=f"{fn}: {field}",
+                value=value,
+                rule="numeric",
+            ) from None
         if arr.ndim == 0:
             arr = np.full(n, float(arr))
         if arr.shape != (n,):
-            raise ValueError(
-                f"{fn}: {field} must have shape ({n},) or be a scalar, got shape {arr.shape}"
+            raise InputError(
+                f"{fn}: {field} must have shape ({n},) or be a scalar, got shape {arr.shape}",
+                field=f"{fn}: {field}",
+                value=arr,
+                rule=f"shape ({n},) or a scalar",
             )
         for i in range(n):
             if not (np.isfinite(arr[i]) and arr[i] > 0):
-                raise ValueError(
-                    f"{fn}: {field} for joint '{names[i]}' must be positive and finite, got {arr[i]}"
+                raise InputError(
+                    f"{fn}: {field} for joint '{names[i]}' must be positive and finite, got {arr[i]}",
+                    field=f"{fn}: {field} for joint '{names[i]}'",
+                    value=float(arr[i]),
+                    rule="positive and finite",
                 )
         out[field] = arr
     return out["v_max"], out["a_max"], out["j_max"]
@@ -75,14 +103,22 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
 def _check_state(fn, names, what, vec, bound, bound_name):
     for i in range(len(names)):
         if abs(vec[i]) > bound[i] * (1 + 1e-12):
-            raise ValueError(
-                f"{fn}: {what} of joint '{names[i]}' is {vec[i]:.6g}, beyond {bound_name} = {bound[i]:.6g}"
+            raise InputError(
+                f"{fn}: {what} of joint '{names[i]}' is {vec[i]:.6g}, beyond {bound_name} = {bound[i]:.6g}",
+                field=f"{fn}: {what} of joint '{names[i]}'",
+                value=float(vec[i]),
+                rule=f"|{what}| <= {bound_name}",
             )
 
 
 def _sync(fn, sync):
     if sync not in SYNC:
-        raise ValueError(f"{fn}: sync must be one of {list(SYNC)}, got {sync!r}")
+        raise InputError(
+            f"{fn}: sync must be one of {list(SYNC)}, got {sync!r}",
+            field=f"{fn}: sync",
+            value=sync,
+            rule=f"one of {list(SYNC)}",
+        )
     return SYNC[sync]
 
 
@@ -93,21 +129,32 @@ def _check_extrema(fn, names, trs, starts, robot):
     for tr, t0 in zip(trs, starts):
         for i, e in enumerate(tr.position_extrema):
             if e.min < lo[i] - 1e-9:
-                raise ValueError(
+                raise InputError(
                     f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.min:.6g} < lower "
-                    f"limit {lo[i]:.6g} at t = {t0 + e.t_min:.4g} s"
+                    f"limit {lo[i]:.6g} at t = {t0 + e.t_min:.4g} s",
+                    field=f"{fn}: reference, joint '{names[i]}'",
+                    value=float(e.min),
+                    rule="q >= lower position limit",
                 )
             if e.max > up[i] + 1e-9:
-                raise ValueError(
+                raise InputError(
                     f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.max:.6g} > upper "
-                    f"limit {up[i]:.6g} at t = {t0 + e.t_max:.4g} s"
+                    f"limit {up[i]:.6g} at t = {t0 + e.t_max:.4g} s",
+                    field=f"{fn}: reference, joint '{names[i]}'",
+                    value=float(e.max),
+                    rule="q <= upper position limit",
                 )
 
 
 def _common(fn, n, robot, v_max, a_max, j_max, sync, rate, minimum_duration):
     names = robot.joint_names if robot is not None else [f"joint{i}" for i in range(n)]
     if robot is not None and robot.n_dof != n:
-        raise ValueError(f"{fn}: the robot has {robot.n_dof} joints, but the positions have {n}")
+        raise InputError(
+            f"{fn}: the robot has {robot.n_dof} joints, but the positions have {n}",
+            field=f"{fn}: positions",
+            value=n,
+            rule=f"{robot.n_dof} joints, as the robot",
+        )
     vmax, amax, jmax = _limits(fn, n, names, robot, v_max, a_max, j_max)
     rate = positive(f"{fn}: rate", rate)
     if minimum_duration is not None:

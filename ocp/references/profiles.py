@@ -8,6 +8,7 @@ import functools
 import numpy as np
 
 from models.description import Limits
+from models.errors import InputError
 
 
 # ---------------------------------------------------------------------------- evaluation
@@ -31,7 +32,12 @@ class RuckigProfiles:
 
     def __init__(self, trajectories: list, starts=None):
         if not trajectories:
-            raise ValueError("RuckigProfiles: needs at least one ruckig trajectory")
+            raise InputError(
+                "RuckigProfiles: needs at least one ruckig trajectory",
+                field="RuckigProfiles: trajectories",
+                value=trajectories,
+                rule="at least one",
+            )
         n = trajectories[0].degrees_of_freedom
         S = len(trajectories)
         self.n_dof = n
@@ -53,10 +59,20 @@ class RuckigProfiles:
         for s, tr in enumerate(trajectories):
             sections = tr.profiles
             if len(sections) != 1:  # only intermediate_positions make more; never used
-                raise ValueError("RuckigProfiles: expected single-section ruckig trajectories")
+                raise InputError(
+                    "RuckigProfiles: expected single-section ruckig trajectories",
+                    field="RuckigProfiles: trajectories",
+                    value=len(sections),
+                    rule="single-section",
+                )
             profs = sections[0]
             if any(prof.accel.duration > 0 for prof in profs):  # pragma: no cover
-                raise ValueError("RuckigProfiles: accel post-profiles are not supported")
+                raise InputError(
+                    "RuckigProfiles: accel post-profiles are not supported",
+                    field="RuckigProfiles: trajectories",
+                    value=None,
+                    rule="no accel post-profiles",
+                )
             self.t_sum[s] = np.cumsum([prof.t for prof in profs], axis=1)
             for name in ("j", "p", "v", "a"):
                 getattr(self, name)[s] = [getattr(prof, name) for prof in profs]

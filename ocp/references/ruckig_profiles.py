@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
 from models.validation import joint_batch, joint_vector, positive, within_limits
 from ocp.references.checks import SYNC as SYNC
 from ocp.references.checks import (
@@ -209,13 +210,23 @@ def _waypoints(fn: str, waypoints, robot) -> np.ndarray:
     try:
         W = np.array(waypoints, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{fn}: waypoints must be numeric") from None
+        raise InputError(
+            f"{fn}: waypoints must be numeric",
+            field=f"{fn}: waypoints",
+            value=waypoints,
+            rule="numeric",
+        ) from None
     if W.ndim == 1:
         W = W[:, None]
     n = W.shape[1] if W.ndim == 2 else 0
     W = joint_batch(f"{fn}: waypoints", W, n if robot is None else robot.n_dof)
     if W.shape[0] < 2:
-        raise ValueError(f"{fn}: waypoints needs at least 2 rows, got {W.shape[0]}")
+        raise InputError(
+            f"{fn}: waypoints needs at least 2 rows, got {W.shape[0]}",
+            field=f"{fn}: waypoints",
+            value=W.shape[0],
+            rule="at least 2 rows",
+        )
     return W
 
 
@@ -278,7 +289,12 @@ def reference_through(
     W = _waypoints(fn, waypoints, robot)
     n = W.shape[1]
     if mode not in MODES:
-        raise ValueError(f"{fn}: mode must be one of {MODES}, got {mode!r}")
+        raise InputError(
+            f"{fn}: mode must be one of {MODES}, got {mode!r}",
+            field=f"{fn}: mode",
+            value=mode,
+            rule=f"one of {MODES}",
+        )
     velocity_scale = positive(f"{fn}: velocity_scale", velocity_scale)
     names, vmax, amax, jmax, sync_e, rate, _ = _common(
         fn, n, robot, v_max, a_max, j_max, sync, rate, None
@@ -352,8 +368,11 @@ def stretched(traj, k: float, robot=None, rate: float | None = None):
     """
     prof = getattr(traj, "interpolation", None)
     if not isinstance(prof, RuckigProfiles) or prof.recipe is None:
-        raise ValueError(
-            "stretched: the trajectory was not made by ocp.reference/reference_through"
+        raise InputError(
+            "stretched: the trajectory was not made by ocp.reference/reference_through",
+            field="stretched: traj",
+            value=None,
+            rule="made by ocp.reference/reference_through",
         )
     recipe, lim = prof.recipe, prof.limits
     k = positive("stretched: k", k)

@@ -6,6 +6,8 @@ import re
 
 import ruckig
 
+from models.errors import InputError
+
 
 def _translate(msg: str, names) -> str:
     msg = " ".join(str(msg).replace("[ruckig]", "").split())
@@ -42,12 +44,22 @@ def _solve(
     try:
         otg.validate_input(inp, True, True)
     except ruckig.RuckigError as e:
-        raise ValueError(f"{fn}: ruckig rejected the input: {_translate(e, names)}") from None
+        raise InputError(
+            f"{fn}: ruckig rejected the input: {_translate(e, names)}",
+            field=fn,
+            value=None,
+            rule="accepted by ruckig",
+        ) from None
     tr = ruckig.Trajectory(n)
     try:
         result = otg.calculate(inp, tr)
     except ruckig.RuckigError as e:
-        raise ValueError(f"{fn}: ruckig failed: {_translate(e, names)}") from None
+        raise InputError(
+            f"{fn}: ruckig failed: {_translate(e, names)}",
+            field=fn,
+            value=None,
+            rule="solvable by ruckig",
+        ) from None
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):  # pragma: no cover
         # never seen after validate_input (20,000 random inputs); a safety net that names
         # the joint(s) that cannot reach the target on their own
@@ -79,5 +91,10 @@ def _solve(
                     f"v_max={vmax[i]:.6g}, a_max={amax[i]:.6g}, j_max={jmax[i]:.6g})"
                 )
         who = "; ".join(culprits) if culprits else "the joints cannot be synchronised"
-        raise ValueError(f"{fn}: ruckig found no trajectory ({result.name}): {who}")
+        raise InputError(
+            f"{fn}: ruckig found no trajectory ({result.name}): {who}",
+            field=fn,
+            value=result.name,
+            rule="reachable within the limits",
+        )
     return tr

@@ -22,6 +22,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from models.errors import InputError
 from models.validation import joint_batch, joint_vector
 
 
@@ -29,15 +30,33 @@ def _gain(cls: str, field: str, value: Any) -> np.ndarray:
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"{cls}: {field} must be a number or an (n,) vector, got {value!r}"
+        raise InputError(
+            f"{cls}: {field} must be a number or an (n,) vector, got {value!r}",
+            field=f"{cls}: {field}",
+            value=value,
+            rule="a number or an (n,) vector",
         ) from None
     if a.ndim > 1 or a.size == 0:
-        raise ValueError(f"{cls}: {field} must be a scalar or an (n,) vector, got shape {a.shape}")
+        raise InputError(
+            f"{cls}: {field} must be a scalar or an (n,) vector, got shape {a.shape}",
+            field=f"{cls}: {field}",
+            value=a,
+            rule="a scalar or an (n,) vector",
+        )
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{cls}: {field} must be finite, got {a.tolist()}")
+        raise InputError(
+            f"{cls}: {field} must be finite, got {a.tolist()}",
+            field=f"{cls}: {field}",
+            value=a.tolist(),
+            rule="finite",
+        )
     if np.any(a < 0):
-        raise ValueError(f"{cls}: {field} must be >= 0, got {a.tolist()}")
+        raise InputError(
+            f"{cls}: {field} must be >= 0, got {a.tolist()}",
+            field=f"{cls}: {field}",
+            value=a.tolist(),
+            rule=">= 0",
+        )
     a.setflags(write=False)
     return a
 
@@ -59,18 +78,36 @@ class Controller:
             from models.dynamics import Dynamics
 
             if not isinstance(model, Dynamics):
-                raise ValueError(
-                    f"{name}: model must be a models.Dynamics (from models.derive), got {type(model).__name__}"
+                raise InputError(
+                    f"{name}: model must be a models.Dynamics (from models.derive), got {type(model).__name__}",
+                    field=f"{name}: model",
+                    value=model,
+                    rule="a models.Dynamics",
                 )
             if not self.uses_model:
-                raise ValueError(f"{name}: takes no model")
+                raise InputError(
+                    f"{name}: takes no model",
+                    field=f"{name}: model",
+                    value=model,
+                    rule="none (the law uses no model)",
+                )
         self.model = model
         self.p = None
         if p is not None:
             if model is None:
-                raise ValueError(f"{name}: p (model parameters) given without a model")
+                raise InputError(
+                    f"{name}: p (model parameters) given without a model",
+                    field=f"{name}: p",
+                    value=p,
+                    rule="only with a model",
+                )
             if model.n_p == 0:
-                raise ValueError(f"{name}: model '{model.name}' has no parameters, but p was given")
+                raise InputError(
+                    f"{name}: model '{model.name}' has no parameters, but p was given",
+                    field=f"{name}: p",
+                    value=p,
+                    rule="only for a model with parameters",
+                )
             self.p = model.parameter_vector(p)
 
     def __repr__(self) -> str:
@@ -87,8 +124,11 @@ class Controller:
         Kd = joint_vector(f"{name}: Kd", self.Kd, n)
         model = self.model if self.model is not None else plant
         if model.n_dof != n:
-            raise ValueError(
-                f"{name}: model '{model.name}' has {model.n_dof} joints, the plant '{plant.name}' has {n}"
+            raise InputError(
+                f"{name}: model '{model.name}' has {model.n_dof} joints, the plant '{plant.name}' has {n}",
+                field=f"{name}: model",
+                value=model.n_dof,
+                rule=f"{n} joints, as the plant",
             )
         if self.p is not None:
             pm = np.asarray(self.p, dtype=float)
@@ -139,9 +179,12 @@ class Controller:
         N = max(a.shape[0] for a in args)
         for field, a in zip(("q", "qd", "qr", "qdr", "qddr"), args):
             if a.shape[0] not in (1, N):
-                raise ValueError(
+                raise InputError(
                     f"{type(self).__name__}.evaluate: {field} has {a.shape[0]} samples, "
-                    f"the others {N}"
+                    f"the others {N}",
+                    field=f"{type(self).__name__}.evaluate: {field}",
+                    value=a.shape[0],
+                    rule=f"1 or {N} samples",
                 )
         args = [np.broadcast_to(a, (N, n)).T for a in args]
         out = np.asarray(f.map(N)(*args, w)).T

@@ -6,6 +6,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from models.errors import RobotOcpError
+
 
 class State(NamedTuple):
     """A state at time ``t`` [s]: q, q̇ (n,)."""
@@ -15,10 +17,10 @@ class State(NamedTuple):
     qd: np.ndarray
 
 
-class SimulationError(ValueError):
+class SimulationError(RobotOcpError, ValueError):
     """The integration diverged (non-finite state) or the integrator failed.
 
-    A ValueError because divergence is caused by the inputs (too large a step, torque or
+    A :class:`models.errors.RobotOcpError`, and a ValueError because divergence is caused by the inputs (too large a step, torque or
     gain for the model), like any other unusable input. ``t`` [s] is the time it happened
     (for a failed adaptive integrator: the end of the first failing grid interval) and
     ``last_state`` the last good :class:`State` (t, q, qd).

@@ -12,6 +12,7 @@ import casadi as cs
 import numpy as np
 
 from models.dynamics import Dynamics
+from models.errors import InputError
 from models.validation import joint_vector, positive
 from ocp.simulation.controllers import Controller
 from ocp.trajectory import Trajectory
@@ -67,10 +68,18 @@ def _classify_torque(st: _Setup, torque, n: int, t: np.ndarray, q0, qd0):
         st.kind = "none"
     elif isinstance(torque, Trajectory):
         if torque.tau is None:
-            raise ValueError("simulate: torque Trajectory has no tau")
+            raise InputError(
+                "simulate: torque Trajectory has no tau",
+                field="simulate: torque",
+                value=torque,
+                rule="a Trajectory with tau",
+            )
         if torque.n_dof != n:
-            raise ValueError(
-                f"simulate: torque Trajectory has {torque.n_dof} joints, the model has {n}"
+            raise InputError(
+                f"simulate: torque Trajectory has {torque.n_dof} joints, the model has {n}",
+                field="simulate: torque",
+                value=torque.n_dof,
+                rule=f"{n} joints, as the model",
             )
         _check_cover("torque", torque, t)
         st.kind = "trajectory"
@@ -89,9 +98,12 @@ def _classify_torque(st: _Setup, torque, n: int, t: np.ndarray, q0, qd0):
 def _check_cover(field: str, traj: Trajectory, t: np.ndarray):
     tol = 1e-9 * max(1.0, abs(float(t[-1])))
     if traj.t[0] > t[0] + tol or traj.t[-1] < t[-1] - tol:
-        raise ValueError(
+        raise InputError(
             f"simulate: {field} covers [{traj.t[0]:g}, {traj.t[-1]:g}] s but t spans "
-            f"[{t[0]:g}, {t[-1]:g}] s (it must cover the whole simulation)"
+            f"[{t[0]:g}, {t[-1]:g}] s (it must cover the whole simulation)",
+            field=f"simulate: {field}",
+            value=(float(traj.t[0]), float(traj.t[-1])),
+            rule="covers t",
         )
 
 
@@ -100,13 +112,33 @@ def _call_torque(f, t, q, qd, n):
         out = f(float(t), q.copy(), qd.copy())
         tau = np.asarray(out, dtype=float).reshape(-1)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"simulate: torque callable failed at t = {t:.6g} s: {e}") from None
+        raise InputError(
+            f"simulate: torque callable failed at t = {t:.6g} s: {e}",
+            field="simulate: torque",
+            value=float(t),
+            rule="a callable that works at every step",
+        ) from None
     if tau.size == 1 and n > 1:
-        raise ValueError(f"simulate: torque callable must return shape ({n},), got a scalar")
+        raise InputError(
+            f"simulate: torque callable must return shape ({n},), got a scalar",
+            field="simulate: torque",
+            value=tau,
+            rule=f"returns shape ({n},)",
+        )
     if tau.shape != (n,):
-        raise ValueError(f"simulate: torque callable must return shape ({n},), got {tau.shape}")
+        raise InputError(
+            f"simulate: torque callable must return shape ({n},), got {tau.shape}",
+            field="simulate: torque",
+            value=tau,
+            rule=f"returns shape ({n},)",
+        )
     if not np.all(np.isfinite(tau)):
-        raise ValueError(f"simulate: torque callable returned NaN or inf at t = {t:.6g} s: {tau}")
+        raise InputError(
+            f"simulate: torque callable returned NaN or inf at t = {t:.6g} s: {tau}",
+            field="simulate: torque",
+            value=tau,
+            rule="returns finite values",
+        )
     return tau
 
 
@@ -116,8 +148,11 @@ def _check_arguments(
     """The checked scalar and vector arguments of simulate:
     (q0 (n,), qd0 (n,), t (N,), rtol, atol, max_step, p vector)."""
     if not isinstance(dyn, Dynamics):
-        raise ValueError(
-            f"simulate: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+        raise InputError(
+            f"simulate: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
+            field="simulate: dyn",
+            value=dyn,
+            rule="a models.Dynamics",
         )
     n = dyn.n_dof
     names = dyn.robot.joint_names
@@ -125,23 +160,48 @@ def _check_arguments(
     qd0 = joint_vector("simulate: qd0", qd0, n, names=names)
     t = _check_times(t)
     if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(f"simulate: unknown method {method!r} (expected one of {METHODS})")
+        raise InputError(
+            f"simulate: unknown method {method!r} (expected one of {METHODS})",
+            field="simulate: method",
+            value=method,
+            rule=f"one of {METHODS}",
+        )
     rtol = positive("simulate: rtol", rtol)
     atol = positive("simulate: atol", atol)
     if hold not in HOLDS:
-        raise ValueError(f"simulate: hold must be one of {HOLDS}, got {hold!r}")
+        raise InputError(
+            f"simulate: hold must be one of {HOLDS}, got {hold!r}",
+            field="simulate: hold",
+            value=hold,
+            rule=f"one of {HOLDS}",
+        )
     if max_step is not None:
         max_step = positive("simulate: max_step", max_step)
     if dyn.n_p:
         pv = dyn.parameter_vector(p)
     elif p is not None:
-        raise ValueError(f"simulate: model '{dyn.name}' has no parameters, but p was given")
+        raise InputError(
+            f"simulate: model '{dyn.name}' has no parameters, but p was given",
+            field="simulate: p",
+            value=p,
+            rule="only for a model with parameters",
+        )
     else:
         pv = np.zeros(0)
     if options is not None and not isinstance(options, dict):
-        raise ValueError(f"simulate: options must be a dict, got {type(options).__name__}")
+        raise InputError(
+            f"simulate: options must be a dict, got {type(options).__name__}",
+            field="simulate: options",
+            value=options,
+            rule="a dict",
+        )
     if torque is not None and controller is not None:
-        raise ValueError("simulate: give torque or controller, not both")
+        raise InputError(
+            "simulate: give torque or controller, not both",
+            field="simulate: torque, controller",
+            value=None,
+            rule="not both",
+        )
     return q0, qd0, t, rtol, atol, max_step, pv
 
 
@@ -150,18 +210,31 @@ def _check_times(t) -> np.ndarray:
     try:
         t = np.array(t, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError("simulate: t must be a numeric (N,) array of times") from None
+        raise InputError(
+            "simulate: t must be a numeric (N,) array of times",
+            field="simulate: t",
+            value=t,
+            rule="numeric",
+        ) from None
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(
-            f"simulate: t must be a 1-D array of at least 2 times, got shape {t.shape}"
+        raise InputError(
+            f"simulate: t must be a 1-D array of at least 2 times, got shape {t.shape}",
+            field="simulate: t",
+            value=t.shape,
+            rule="1-D, at least 2 times",
         )
     if not np.all(np.isfinite(t)):
-        raise ValueError("simulate: t contains NaN or inf")
+        raise InputError(
+            "simulate: t contains NaN or inf", field="simulate: t", value=None, rule="finite"
+        )
     dt = np.diff(t)
     if not np.all(dt > 0):
         i = int(np.flatnonzero(dt <= 0)[0])
-        raise ValueError(
-            f"simulate: t must be strictly increasing (t[{i}] = {t[i]}, t[{i + 1}] = {t[i + 1]})"
+        raise InputError(
+            f"simulate: t must be strictly increasing (t[{i}] = {t[i]}, t[{i + 1}] = {t[i + 1]})",
+            field="simulate: t",
+            value=i,
+            rule="strictly increasing",
         )
     return t
 
@@ -172,26 +245,47 @@ def _setup(dyn, pv, t, q0, qd0, torque, controller, reference) -> _Setup:
     st = _Setup()
     if controller is not None:
         if not isinstance(controller, Controller):
-            raise ValueError(
+            raise InputError(
                 "simulate: controller must be an ocp controller (PD, GravityCompensatedPD, "
-                f"ComputedTorque), got {type(controller).__name__}"
+                f"ComputedTorque), got {type(controller).__name__}",
+                field="simulate: controller",
+                value=controller,
+                rule="an ocp controller",
             )
         if reference is None:
-            raise ValueError(f"simulate: controller {type(controller).__name__} needs a reference")
+            raise InputError(
+                f"simulate: controller {type(controller).__name__} needs a reference",
+                field="simulate: reference",
+                value=None,
+                rule="required with a controller",
+            )
         st.controller = controller
         st.model, st.w_ctrl = controller.bind(dyn, pv)
     if reference is not None:
         if not isinstance(reference, Trajectory):
-            raise ValueError(
-                f"simulate: reference must be an ocp.Trajectory, got {type(reference).__name__}"
+            raise InputError(
+                f"simulate: reference must be an ocp.Trajectory, got {type(reference).__name__}",
+                field="simulate: reference",
+                value=reference,
+                rule="an ocp.Trajectory",
             )
         if reference.n_dof != n:
-            raise ValueError(f"simulate: reference has {reference.n_dof} joints, the model has {n}")
+            raise InputError(
+                f"simulate: reference has {reference.n_dof} joints, the model has {n}",
+                field="simulate: reference",
+                value=reference.n_dof,
+                rule=f"{n} joints, as the model",
+            )
         need = controller.needs if controller is not None else ("q",)
         missing = [k for k in need if getattr(reference, k) is None]
         if missing:
             who = type(controller).__name__ if controller is not None else "tracking error"
-            raise ValueError(f"simulate: reference lacks {missing}, needed by {who}")
+            raise InputError(
+                f"simulate: reference lacks {missing}, needed by {who}",
+                field="simulate: reference",
+                value=missing,
+                rule=f"has the fields {who} needs",
+            )
         _check_cover("reference", reference, t)
     _classify_torque(st, torque, n, t, q0, qd0)
     return st

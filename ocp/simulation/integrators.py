@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.dynamics import Dynamics, NonFiniteResult
+from models.errors import InputError
 from ocp.simulation.backends import _run_callable, _run_plugin, _run_rk4
 from ocp.simulation.controllers import Controller
 from ocp.simulation.errors import SimulationError, State, _diverged
@@ -148,7 +149,12 @@ def simulate(
         else:
             X = _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts)
     except RuntimeError as e:  # a CasADi error we did not anticipate: never a bare traceback
-        raise ValueError(f"simulate: integration with '{method}' failed: {e}") from None
+        raise InputError(
+            f"simulate: integration with '{method}' failed: {e}",
+            field="simulate: method",
+            value=method,
+            rule="integrates without a CasADi error",
+        ) from None
 
     # ---- outputs at the requested times (batched)
     Xs = X[idx]

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from models.errors import InputError
 from ocp.trajectory import atomic_write_text
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -84,9 +85,19 @@ def write_c_header(
     dtype : ``"double"`` or ``"float"`` for the arrays.
     """
     if not isinstance(name, str) or not _IDENT.match(name) or name in _C_KEYWORDS:
-        raise ValueError(f"to_c_header: name must be a C identifier, got {name!r}")
+        raise InputError(
+            f"to_c_header: name must be a C identifier, got {name!r}",
+            field="to_c_header: name",
+            value=name,
+            rule="a C identifier",
+        )
     if dtype not in ("double", "float"):
-        raise ValueError(f"to_c_header: dtype must be 'double' or 'float', got {dtype!r}")
+        raise InputError(
+            f"to_c_header: dtype must be 'double' or 'float', got {dtype!r}",
+            field="to_c_header: dtype",
+            value=dtype,
+            rule="'double' or 'float'",
+        )
     suffix = "f" if dtype == "float" else ""
     tr = table.trajectory
     N, n = tr.n_samples, tr.n_dof

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from models.errors import InputError
 from models.validation import positive
 from ocp.references.ruckig_profiles import RuckigProfiles, stretched
 from ocp.trajectory import Trajectory
@@ -108,8 +109,11 @@ class TimeStretching:
         are not missed. Returns inf when gravity alone uses the (reduced) limit.
         """
         if self.dyn is None:
-            raise ValueError(
-                "TorqueTable.stretch_factor: needs the model (table made by ocp.feedforward)"
+            raise InputError(
+                "TorqueTable.stretch_factor: needs the model (table made by ocp.feedforward)",
+                field="TorqueTable.stretch_factor: dyn",
+                value=None,
+                rule="a table made by ocp.feedforward",
             )
         tr = self.trajectory
         interp = tr.interpolation
@@ -218,12 +222,20 @@ class TimeStretching:
         ``"gravity_infeasible"`` with the joint, time and gravity torque in ``where``.
         """
         if self.dyn is None:
-            raise ValueError("fit_to_limits: needs the model (a table made by ocp.feedforward)")
+            raise InputError(
+                "fit_to_limits: needs the model (a table made by ocp.feedforward)",
+                field="fit_to_limits: dyn",
+                value=None,
+                rule="a table made by ocp.feedforward",
+            )
         margin = positive("fit_to_limits: margin", margin, allow_zero=True)
         tolerance = positive("fit_to_limits: tolerance", tolerance)
         if margin >= tolerance:
-            raise ValueError(
-                f"fit_to_limits: margin ({margin}) must be below tolerance ({tolerance})"
+            raise InputError(
+                f"fit_to_limits: margin ({margin}) must be below tolerance ({tolerance})",
+                field="fit_to_limits: margin",
+                value=margin,
+                rule="< tolerance",
             )
         ref = self.reference if self.reference is not None else self.trajectory
         c = self.check()

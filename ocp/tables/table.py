@@ -11,6 +11,7 @@ import numpy as np
 
 from models.description import Limits
 from models.dynamics import Dynamics
+from models.errors import InputError
 from models.validation import positive
 from ocp.limit_checks import violations
 from ocp.references.ruckig_profiles import RuckigProfiles
@@ -41,18 +42,34 @@ def feedforward(
     and digest, limits, rate and package version.
     """
     if not isinstance(dyn, Dynamics):
-        raise ValueError(
-            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+        raise InputError(
+            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
+            field="feedforward: dyn",
+            value=dyn,
+            rule="a models.Dynamics",
         )
     if not isinstance(traj, Trajectory):
-        raise ValueError(f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}")
+        raise InputError(
+            f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}",
+            field="feedforward: traj",
+            value=traj,
+            rule="an ocp.Trajectory",
+        )
     if traj.n_dof != dyn.n_dof:
-        raise ValueError(
-            f"feedforward: traj has {traj.n_dof} joints, model '{dyn.name}' has {dyn.n_dof}"
+        raise InputError(
+            f"feedforward: traj has {traj.n_dof} joints, model '{dyn.name}' has {dyn.n_dof}",
+            field="feedforward: traj",
+            value=traj.n_dof,
+            rule=f"{dyn.n_dof} joints, as the model",
         )
     missing = [k for k in ("q", "qd", "qdd") if getattr(traj, k) is None]
     if missing:
-        raise ValueError(f"feedforward: traj lacks {missing} (a reference needs q, qd and qdd)")
+        raise InputError(
+            f"feedforward: traj lacks {missing} (a reference needs q, qd and qdd)",
+            field="feedforward: traj",
+            value=missing,
+            rule="has q, qd and qdd",
+        )
     if rate is not None:
         rate = positive("feedforward: rate", rate)
         traj = traj.resample(rate)
@@ -73,7 +90,12 @@ def feedforward(
         rate = traj.meta.get("rate")
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:
-        raise ValueError(f"feedforward: model '{dyn.name}' has no parameters, but p was given")
+        raise InputError(
+            f"feedforward: model '{dyn.name}' has no parameters, but p was given",
+            field="feedforward: p",
+            value=p,
+            rule="only for a model with parameters",
+        )
     outs, finite = _evaluate(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
     for a in outs:  # ours alone: the Trajectory shares them, no copies
         freeze(a)
@@ -143,13 +165,21 @@ class TorqueTable(TimeStretching):
         compile: bool | None = None,
     ):
         if not isinstance(trajectory, Trajectory):
-            raise ValueError(
-                f"TorqueTable: trajectory must be an ocp.Trajectory, got {type(trajectory).__name__}"
+            raise InputError(
+                f"TorqueTable: trajectory must be an ocp.Trajectory, got {type(trajectory).__name__}",
+                field="TorqueTable: trajectory",
+                value=trajectory,
+                rule="an ocp.Trajectory",
             )
         missing = [k for k in ("q", "qd", "qdd", "tau") if getattr(trajectory, k) is None]
         missing += [k for k in TERMS if k not in trajectory.extra]
         if missing:
-            raise ValueError(f"TorqueTable: trajectory lacks {missing}")
+            raise InputError(
+                f"TorqueTable: trajectory lacks {missing}",
+                field="TorqueTable: trajectory",
+                value=missing,
+                rule="has q, qd, qdd, tau and the terms",
+            )
         self.trajectory = trajectory
         self.dyn = dyn
         self.p = p

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.dynamics import Dynamics
+from models.errors import InputError
 from ocp.tables.table import TorqueTable
 from ocp.trajectory import Trajectory
 
@@ -38,14 +39,20 @@ def _gains(gains):
         try:
             return gains["Kp"], gains["Kd"]
         except KeyError:
-            raise ValueError(
-                f"track: gains must have keys 'Kp' and 'Kd', got {sorted(gains)}"
+            raise InputError(
+                f"track: gains must have keys 'Kp' and 'Kd', got {sorted(gains)}",
+                field="track: gains",
+                value=sorted(gains),
+                rule="keys 'Kp' and 'Kd'",
             ) from None
     try:
         Kp, Kd = gains
     except (TypeError, ValueError):
-        raise ValueError(
-            f"track: gains must be (Kp, Kd) or {{'Kp': ..., 'Kd': ...}}, got {gains!r}"
+        raise InputError(
+            f"track: gains must be (Kp, Kd) or {{'Kp': ..., 'Kd': ...}}, got {gains!r}",
+            field="track: gains",
+            value=gains,
+            rule="(Kp, Kd) or {'Kp': ..., 'Kd': ...}",
         ) from None
     return Kp, Kd
 
@@ -78,18 +85,36 @@ def track(
     from ocp.simulation.integrators import simulate
 
     if not isinstance(table, TorqueTable):
-        raise ValueError(f"track: table must be an ocp.TorqueTable, got {type(table).__name__}")
+        raise InputError(
+            f"track: table must be an ocp.TorqueTable, got {type(table).__name__}",
+            field="track: table",
+            value=table,
+            rule="an ocp.TorqueTable",
+        )
     if not isinstance(dyn_true, Dynamics):
-        raise ValueError(
-            f"track: dyn_true must be a models.Dynamics, got {type(dyn_true).__name__}"
+        raise InputError(
+            f"track: dyn_true must be a models.Dynamics, got {type(dyn_true).__name__}",
+            field="track: dyn_true",
+            value=dyn_true,
+            rule="a models.Dynamics",
         )
     if controller not in CONTROLLERS:
-        raise ValueError(f"track: controller must be one of {CONTROLLERS}, got {controller!r}")
+        raise InputError(
+            f"track: controller must be one of {CONTROLLERS}, got {controller!r}",
+            field="track: controller",
+            value=controller,
+            rule=f"one of {CONTROLLERS}",
+        )
     Kp, Kd = _gains(gains)
     model = model if model is not None else table.dyn
     ref = table.trajectory
     if ref.n_samples < 2:
-        raise ValueError("track: the table needs at least 2 samples")
+        raise InputError(
+            "track: the table needs at least 2 samples",
+            field="track: table",
+            value=ref.n_samples,
+            rule="at least 2 samples",
+        )
     cls = {"computed_torque": ComputedTorque, "pd": PD, "gravity_pd": GravityCompensatedPD}[
         controller
     ]
