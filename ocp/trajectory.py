@@ -14,7 +14,7 @@ import os
 import tempfile
 import weakref
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -162,18 +162,27 @@ class Trajectory:
         producer (e.g. collocation polynomials, ruckig profiles).
     extra : further (N, ...) series, e.g. ``jerk`` or torque terms.
     meta : free-form JSON-serialisable metadata (model name, source, ...).
+
+    Units are SI: t [s]; q [rad or m], q̇ [rad/s or m/s], q̈ [rad/s² or m/s²] per
+    ``joint_units``; tau [N·m or N]. Arrays are stored read-only.
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) for a bad shape, non-finite value, non-increasing t, unknown
+        interpolation or bad names/units, naming the field.
     """
 
     def __init__(
         self,
-        t,
-        q=None,
-        qd=None,
-        qdd=None,
-        tau=None,
+        t: ArrayLike,
+        q: ArrayLike | None = None,
+        qd: ArrayLike | None = None,
+        qdd: ArrayLike | None = None,
+        tau: ArrayLike | None = None,
         *,
-        joint_names=None,
-        joint_units=None,
+        joint_names: Sequence[str] | None = None,
+        joint_units: Sequence[str] | None = None,
         interpolation: str | Callable = "hermite",
         extra: dict[str, Any] | None = None,
         meta: dict[str, Any] | None = None,

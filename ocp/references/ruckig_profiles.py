@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from models.errors import InputError
 from models.validation import joint_batch, joint_vector, positive, within_limits
@@ -40,7 +41,7 @@ from ocp.references.profiles import _KERNEL_SOURCE as _KERNEL_SOURCE
 from ocp.references.profiles import RuckigProfiles
 from ocp.references.profiles import _kernel as _kernel
 from ocp.references.solve import _solve
-from ocp.trajectory import freeze, provenance, uniform_times
+from ocp.trajectory import Trajectory, freeze, provenance, uniform_times
 
 MODES = ("stop", "pass")
 
@@ -85,28 +86,33 @@ def _build(fn, trs, names, robot, rate, meta, recipe, limits) -> Any:
 
 
 def reference(
-    q0,
-    qT,
+    q0: ArrayLike,
+    qT: ArrayLike,
     *,
-    v_max=None,
-    a_max=None,
-    j_max=None,
-    qd0=0.0,
-    qdT=0.0,
-    qdd0=0.0,
-    qddT=0.0,
+    v_max: ArrayLike | None = None,
+    a_max: ArrayLike | None = None,
+    j_max: ArrayLike | None = None,
+    qd0: ArrayLike = 0.0,
+    qdT: ArrayLike = 0.0,
+    qdd0: ArrayLike = 0.0,
+    qddT: ArrayLike = 0.0,
     sync: str = "time",
     minimum_duration: float | None = None,
     rate: float = 1000.0,
     discrete: bool = False,
-    robot=None,
-    dyn=None,
-):
+    robot: Any = None,
+    dyn: Any = None,
+) -> Trajectory:
     """Time-optimal jerk-limited motion from (q0, q̇0, q̈0) to (qT, q̇T, q̈T).
 
-    q0, qT : (n,) positions [rad or m]. qd0, qdT, qdd0, qddT : (n,) or scalars.
-    v_max, a_max, j_max : (n,) or scalar limits (> 0). ``v_max`` defaults to the robot's
-        velocity limits; ``a_max`` and ``j_max`` are required.
+    Parameters
+    ----------
+    q0, qT : (n,) start and target positions [rad or m].
+    v_max, a_max, j_max : (n,) or scalar limits (> 0) [rad/s, rad/s², rad/s³ or m/s...].
+        ``v_max`` defaults to the robot's velocity limits; ``a_max`` and ``j_max`` are
+        required.
+    qd0, qdT : (n,) or scalar start and target velocities [rad/s or m/s] (default 0).
+    qdd0, qddT : (n,) or scalar start and target accelerations [rad/s² or m/s²] (default 0).
     sync : ``"time"`` (all joints end together), ``"phase"`` (straight line in joint space
         when possible), ``"time_if_necessary"`` or ``"none"`` (each joint as fast as it can).
     minimum_duration : lower bound on the duration [s].
@@ -116,9 +122,22 @@ def reference(
         default v_max; positions and the whole reference are checked against its position
         limits.
 
-    Returns a Trajectory (N, n) with q, qd, qdd, ``extra["jerk"]`` and exact
-    ``interpolation`` (a :class:`RuckigProfiles`); ``meta["duration"]`` is ruckig's.
-    Raises ValueError naming the joint and the limit for invalid or unreachable input.
+    Returns
+    -------
+    Trajectory
+        (N, n) samples with q, qd, qdd, ``extra["jerk"]`` and exact ``interpolation`` (a
+        :class:`RuckigProfiles`); ``meta["duration"]`` [s] is ruckig's.
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) naming the joint and the limit for invalid or unreachable input.
+
+    Examples
+    --------
+    >>> ref = reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0)
+    >>> ref.q.shape, round(ref.duration, 3)
+    ((1701, 2), 1.7)
     """
     fn = "ocp.reference"
     robot = _robot_of(robot, dyn)
@@ -258,31 +277,49 @@ def _pass_states(fn, names, W, vmax, amax, jmax, sync_e, rate, velocity_scale) -
 
 
 def reference_through(
-    waypoints,
+    waypoints: ArrayLike,
     *,
-    v_max=None,
-    a_max=None,
-    j_max=None,
-    qd0=0.0,
-    qdT=0.0,
-    qdd0=0.0,
-    qddT=0.0,
+    v_max: ArrayLike | None = None,
+    a_max: ArrayLike | None = None,
+    j_max: ArrayLike | None = None,
+    qd0: ArrayLike = 0.0,
+    qdT: ArrayLike = 0.0,
+    qdd0: ArrayLike = 0.0,
+    qddT: ArrayLike = 0.0,
     mode: str = "stop",
     velocity_scale: float = 1.0,
     sync: str = "time",
     rate: float = 1000.0,
     discrete: bool = False,
-    robot=None,
-    dyn=None,
-):
-    """A motion through ``waypoints`` (K, n), K >= 2, chaining state-to-state ruckig segments.
+    robot: Any = None,
+    dyn: Any = None,
+) -> Trajectory:
+    """A motion through ``waypoints``, chaining state-to-state ruckig segments.
 
-    ``mode="stop"`` (default) comes to rest (q̇ = q̈ = 0) at every interior waypoint.
-    ``mode="pass"`` passes through them with the velocities of :func:`pass_velocities`
-    (``velocity_scale`` scales them) and zero acceleration. Never uses ruckig's
-    ``intermediate_positions``. Other arguments as in :func:`reference` (``qd0``/``qdd0`` at
-    the first waypoint, ``qdT``/``qddT`` at the last). ``meta["segment_durations"]`` lists
-    the segment durations; ``meta["waypoint_velocities"]`` the velocities used.
+    Never uses ruckig's ``intermediate_positions``.
+
+    Parameters
+    ----------
+    waypoints : (K, n) positions [rad or m], K >= 2 (a (K,) array for one joint).
+    mode : ``"stop"`` (default) comes to rest (q̇ = q̈ = 0) at every interior waypoint;
+        ``"pass"`` passes through them with the velocities of :func:`pass_velocities` and
+        zero acceleration.
+    velocity_scale : factor (> 0) on the ``"pass"`` velocities.
+    qd0, qdd0 : (n,) or scalar velocity [rad/s or m/s] and acceleration at the first
+        waypoint; qdT, qddT the same at the last (default 0).
+    v_max, a_max, j_max, sync, rate, discrete, robot, dyn : as in :func:`reference`.
+
+    Returns
+    -------
+    Trajectory
+        (N, n) samples as from :func:`reference`; ``meta["segment_durations"]`` lists the
+        K − 1 segment durations [s], ``meta["waypoint_velocities"]`` the (K, n) velocities
+        used.
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) naming the waypoint, joint or limit for invalid or unreachable input.
     """
     fn = "ocp.reference_through"
     robot = _robot_of(robot, dyn)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -66,7 +66,7 @@ def simulate(
     qd0: ArrayLike,
     t: ArrayLike,
     *,
-    torque: Any = None,
+    torque: ArrayLike | Trajectory | Callable | None = None,
     controller: Controller | None = None,
     reference: Trajectory | None = None,
     method: str = "cvodes",
@@ -74,7 +74,7 @@ def simulate(
     atol: float = 1e-10,
     hold: str = "linear",
     max_step: float | None = None,
-    p: Any = None,
+    p: ArrayLike | dict | None = None,
     options: dict | None = None,
     compiled: bool | None = None,
 ) -> Trajectory:
@@ -117,8 +117,17 @@ def simulate(
 
     Raises
     ------
-    ValueError for bad inputs (naming the field); :class:`SimulationError` (a ValueError)
-    when the state becomes non-finite or the integrator fails, naming the time.
+    models.errors.InputError
+        (a ValueError) for bad inputs, naming the field.
+    SimulationError
+        (a RobotOcpError and ValueError) when the state becomes non-finite or the
+        integrator fails, naming the time.
+
+    Examples
+    --------
+    >>> dyn = models.derive(models.planar_2r())  # import models, numpy as np
+    >>> simulate(dyn, [0.3, -0.2], 0.0, np.linspace(0.0, 1.0, 101)).q.shape
+    (101, 2)
     """
     wall0 = time.perf_counter()
     q0, qd0, t, rtol, atol, max_step, pv = _check_arguments(

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from models.description import Limits
 from models.dynamics import Dynamics
@@ -26,20 +27,39 @@ def feedforward(
     traj: Trajectory,
     *,
     rate: float | None = None,
-    p=None,
+    p: ArrayLike | dict | None = None,
     compile: bool | None = None,
 ) -> TorqueTable:
     """Feedforward torque table of ``traj`` (a reference with q, q̇, q̈) for model ``dyn``.
 
+    Parameters
+    ----------
+    dyn : the model, a :class:`models.Dynamics` with n joints.
+    traj : the reference, a :class:`Trajectory` with q, qd, qdd (N, n) [rad, rad/s,
+        rad/s² or m, m/s, m/s²].
     rate : resample ``traj`` at this rate [Hz] first (exact for ruckig references).
     p : model parameters (``dyn.parameter_names``), vector or dict; defaults otherwise.
     compile : evaluate generated C code (compiled once and cached per user; large tables
         on several threads); the default. ``False`` (or no C compiler, one warning) uses
         one batched ``Function.map`` call on the CasADi VM instead.
 
-    Returns a :class:`TorqueTable`; its trajectory has tau, the ``tau_*`` terms,
-    ``power`` = τ·q̇ (W) and the reference's jerk in ``extra``, and meta with the model name
-    and digest, limits, rate and package version.
+    Returns
+    -------
+    TorqueTable
+        Its trajectory has tau (N, n) [N·m or N], the ``tau_*`` terms (N, n), ``power`` =
+        τ·q̇ (N, n) [W] and the reference's jerk in ``extra``, and meta with the model name
+        and digest, limits, rate and package version.
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) for a bad model, reference, rate or p, naming the field.
+
+    Examples
+    --------
+    >>> ref = ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0)
+    >>> feedforward(models.derive(models.planar_2r()), ref).tau.shape
+    (1701, 2)
     """
     if not isinstance(dyn, Dynamics):
         raise InputError(
@@ -151,8 +171,24 @@ class TorqueTable(TimeStretching):
     """A feedforward torque table: one :class:`Trajectory` (``table.trajectory``) with q, q̇,
     q̈, τ and the ``tau_*`` terms, plus peaks, margins, checks, time stretch and exports.
 
-    ``dyn`` (the model that made it) is needed for :meth:`fit_to_limits` and the exact
-    resampling; a table loaded from ``.npz`` has none and can still be checked and exported.
+    Usually made by :func:`feedforward`.
+
+    Parameters
+    ----------
+    trajectory : a Trajectory with q, qd, qdd, tau (N, n) and the :data:`TERMS` (N, n)
+        [N·m or N] in ``extra``; ``meta["limits"]`` and ``meta["actuated"]`` give the
+        limits and actuated joints it is judged against.
+    dyn : the model that made it, needed for :meth:`fit_to_limits` and the exact
+        resampling; a table loaded from ``.npz`` has none and can still be checked and
+        exported.
+    p : (n_p,) model parameters the table was made with (None: the model's defaults).
+    reference : the reference the table was made from (default: ``trajectory`` itself).
+    compile : as for :func:`feedforward`, used when the table is made again.
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) when ``trajectory`` is not a Trajectory or lacks a field.
     """
 
     def __init__(
@@ -160,10 +196,10 @@ class TorqueTable(TimeStretching):
         trajectory: Trajectory,
         *,
         dyn: Dynamics | None = None,
-        p=None,
-        reference=None,
+        p: np.ndarray | None = None,
+        reference: Trajectory | None = None,
         compile: bool | None = None,
-    ):
+    ) -> None:
         if not isinstance(trajectory, Trajectory):
             raise InputError(
                 f"TorqueTable: trajectory must be an ocp.Trajectory, got {type(trajectory).__name__}",

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from models.dynamics import Dynamics
 from models.errors import InputError
@@ -60,26 +62,40 @@ def _gains(gains):
 def track(
     dyn_true: Dynamics,
     table: TorqueTable,
-    gains,
+    gains: tuple | dict,
     controller: str = "computed_torque",
     model: Dynamics | None = None,
     *,
-    q0=None,
-    qd0=None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
     method: str = "cvodes",
-    p=None,
-    **simulate_options,
+    p: ArrayLike | dict | None = None,
+    **simulate_options: Any,
 ) -> Tracking:
     """Simulate ``dyn_true`` under a feedback law following ``table``'s reference.
 
-    gains : (Kp, Kd) or {"Kp": ..., "Kd": ...}, scalars or (n,) (see :mod:`ocp.controllers`).
+    Parameters
+    ----------
+    dyn_true : the plant, a :class:`models.Dynamics` with the table's n joints.
+    table : the :class:`TorqueTable` whose trajectory (N >= 2 samples) is the reference.
+    gains : (Kp, Kd) or {"Kp": ..., "Kd": ...}, scalars or (n,) [1/s², 1/s for computed
+        torque; N·m/rad, N·m·s/rad for the PD laws] (see :mod:`ocp.simulation.controllers`).
     controller : ``"computed_torque"`` (τ = M̂(q̈_r + Kd ė + Kp e) + n̂ with ``model``),
         ``"pd"`` or ``"gravity_pd"``.
     model : the controller's (nominal) model; default the table's model.
-    q0, qd0 : initial state; default the reference's first sample.
+    q0, qd0 : (n,) initial state [rad, rad/s or m, m/s]; default the reference's first sample.
     method, p, simulate_options : passed to :func:`ocp.simulate` (p: plant parameters).
 
-    Returns a :class:`Tracking` with RMS and max tracking error per joint.
+    Returns
+    -------
+    Tracking
+        The simulated trajectory (N, n) and, per joint (n,), RMS and max |q_r − q|
+        [rad or m] and the time of the max [s].
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) for a bad table, plant, controller or gains, naming the field.
     """
     from ocp.simulation.controllers import PD, ComputedTorque, GravityCompensatedPD
     from ocp.simulation.integrators import simulate
