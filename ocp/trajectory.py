@@ -147,6 +147,61 @@ def _as_series(name: str, value, N: int, n: int | None) -> np.ndarray | None:
     return a
 
 
+def _joint_labels(joint_names, joint_units, n: int) -> tuple[list, list]:
+    """Checked joint names and units of an n-joint Trajectory (defaults joint0.., rad)."""
+    names = list(joint_names) if joint_names is not None else [f"joint{i}" for i in range(n)]
+    if len(names) != n:
+        raise InputError(
+            f"Trajectory: joint_names must have {n} entries, got {len(names)}",
+            field="Trajectory: joint_names",
+            value=names,
+            rule=f"{n} entries",
+        )
+    if len(set(map(str, names))) != n:
+        dup = next(x for x in names if list(map(str, names)).count(str(x)) > 1)
+        raise InputError(
+            f"Trajectory: joint_names must be unique, '{dup}' appears twice",
+            field="Trajectory: joint_names",
+            value=dup,
+            rule="unique",
+        )
+    units = list(joint_units) if joint_units is not None else ["rad"] * n
+    if len(units) != n or any(u not in JOINT_UNITS for u in units):
+        raise InputError(
+            f"Trajectory: joint_units must be {n} entries of 'rad' or 'm', got {units}",
+            field="Trajectory: joint_units",
+            value=units,
+            rule=f"{n} entries of 'rad' or 'm'",
+        )
+    return names, units
+
+
+def _extra_series(extra: dict | None, N: int) -> dict[str, np.ndarray]:
+    """The checked, read-only (N, ...) ``extra`` series of a Trajectory."""
+    out = {}
+    for k, v in (extra or {}).items():
+        try:
+            a = _float_array(v)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"Trajectory: extra '{k}' must be numeric",
+                field=f"Trajectory: extra '{k}'",
+                value=v,
+                rule="numeric",
+            ) from None
+        if a.shape[:1] != (N,):
+            raise InputError(
+                f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}",
+                field=f"Trajectory: extra '{k}'",
+                value=a.shape,
+                rule=f"{N} samples",
+            )
+        a.setflags(write=False)
+        _check_finite(f"Trajectory: extra '{k}'", a)
+        out[k] = a
+    return out
+
+
 class Trajectory:
     """Samples of a joint-space motion.
 
@@ -229,30 +284,7 @@ class Trajectory:
             )
         self.t = t
         self.q, self.qd, self.qdd, self.tau = (arrays[k] for k in FIELDS)
-        names = list(joint_names) if joint_names is not None else [f"joint{i}" for i in range(n)]
-        if len(names) != n:
-            raise InputError(
-                f"Trajectory: joint_names must have {n} entries, got {len(names)}",
-                field="Trajectory: joint_names",
-                value=names,
-                rule=f"{n} entries",
-            )
-        if len(set(map(str, names))) != n:
-            dup = next(x for x in names if list(map(str, names)).count(str(x)) > 1)
-            raise InputError(
-                f"Trajectory: joint_names must be unique, '{dup}' appears twice",
-                field="Trajectory: joint_names",
-                value=dup,
-                rule="unique",
-            )
-        units = list(joint_units) if joint_units is not None else ["rad"] * n
-        if len(units) != n or any(u not in JOINT_UNITS for u in units):
-            raise InputError(
-                f"Trajectory: joint_units must be {n} entries of 'rad' or 'm', got {units}",
-                field="Trajectory: joint_units",
-                value=units,
-                rule=f"{n} entries of 'rad' or 'm'",
-            )
+        names, units = _joint_labels(joint_names, joint_units, n)
         self.joint_names = [str(s) for s in names]
         self.joint_units = units
         for k in FIELDS:  # after the names, so that the error can name the joint
@@ -266,7 +298,6 @@ class Trajectory:
                 rule=f"one of {INTERPOLATIONS} or a callable",
             )
         self.interpolation = interpolation
-        self.extra = {}
         if extra is not None and not isinstance(extra, dict):
             raise InputError(
                 f"Trajectory: extra must be a dict of (N, ...) series, got {type(extra).__name__}",
@@ -274,26 +305,7 @@ class Trajectory:
                 value=extra,
                 rule="a dict of (N, ...) series",
             )
-        for k, v in (extra or {}).items():
-            try:
-                a = _float_array(v)
-            except (TypeError, ValueError):
-                raise InputError(
-                    f"Trajectory: extra '{k}' must be numeric",
-                    field=f"Trajectory: extra '{k}'",
-                    value=v,
-                    rule="numeric",
-                ) from None
-            if a.shape[:1] != (N,):
-                raise InputError(
-                    f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}",
-                    field=f"Trajectory: extra '{k}'",
-                    value=a.shape,
-                    rule=f"{N} samples",
-                )
-            a.setflags(write=False)
-            _check_finite(f"Trajectory: extra '{k}'", a)
-            self.extra[k] = a
+        self.extra = _extra_series(extra, N)
         self.meta = dict(meta or {})
 
     # ------------------------------------------------------------------ basics

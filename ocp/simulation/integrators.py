@@ -180,22 +180,27 @@ def simulate(
     except NonFiniteResult as e:
         raise _diverged(method, t, Xs, e.sample, n, "the acceleration became non-finite") from None
 
-    meta = provenance(
+    meta = _meta(dyn, st, method, rtol, atol, max_step, hold, pv, grid.size - 1, meta_compiled)
+    return _result(dyn, t, q, qd, qdd, tau, tau_raw, reference, meta, wall0)
+
+
+def _meta(dyn, st, method, rtol, atol, max_step, hold, pv, n_steps, compiled) -> dict:
+    """The provenance of a simulated Trajectory (before its reports are added)."""
+    return provenance(
         "simulate",
         dyn.robot,
         method=method,
         rtol=rtol if method in ("cvodes", "idas") else None,
         atol=atol if method in ("cvodes", "idas") else None,
         max_step=max_step,
-        n_steps=int(grid.size - 1),
-        compiled=meta_compiled,
+        n_steps=int(n_steps),
+        compiled=compiled,
         torque="controller" if st.controller is not None else st.kind,
         hold=hold if st.kind == "trajectory" else None,
         controller=st.controller.describe() if st.controller is not None else None,
         p=pv.tolist(),
         parameter_names=list(dyn.parameter_names),
     )
-    return _result(dyn, t, q, qd, qdd, tau, tau_raw, reference, meta, wall0)
 
 
 def _integrator_options(method, options, rtol, atol, max_step, kind) -> dict:

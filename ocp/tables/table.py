@@ -61,53 +61,8 @@ def feedforward(
     >>> feedforward(models.derive(models.planar_2r()), ref).tau.shape
     (1701, 2)
     """
-    if not isinstance(dyn, Dynamics):
-        raise InputError(
-            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
-            field="feedforward: dyn",
-            value=dyn,
-            rule="a models.Dynamics",
-        )
-    if not isinstance(traj, Trajectory):
-        raise InputError(
-            f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}",
-            field="feedforward: traj",
-            value=traj,
-            rule="an ocp.Trajectory",
-        )
-    if traj.n_dof != dyn.n_dof:
-        raise InputError(
-            f"feedforward: traj has {traj.n_dof} joints, model '{dyn.name}' has {dyn.n_dof}",
-            field="feedforward: traj",
-            value=traj.n_dof,
-            rule=f"{dyn.n_dof} joints, as the model",
-        )
-    missing = [k for k in ("q", "qd", "qdd") if getattr(traj, k) is None]
-    if missing:
-        raise InputError(
-            f"feedforward: traj lacks {missing} (a reference needs q, qd and qdd)",
-            field="feedforward: traj",
-            value=missing,
-            rule="has q, qd and qdd",
-        )
-    if rate is not None:
-        rate = positive("feedforward: rate", rate)
-        traj = traj.resample(rate)
-    elif traj.n_samples > 1:  # the samples' own rate; the reference's if it agrees
-        dt = np.diff(traj.t)
-        r0 = traj.meta.get("rate")
-        if (
-            isinstance(r0, (int, float))
-            and r0 > 0
-            and 2 * np.count_nonzero(np.abs(dt * r0 - 1.0) <= 1e-7) > dt.size
-        ):  # most intervals are 1/r0, so is their median
-            rate = float(r0)
-        else:
-            rate = float(f"{1.0 / np.median(dt):.9g}")  # 250.0, not 249.99999999999977
-            if isinstance(r0, (int, float)) and abs(r0 - rate) <= 1e-6 * rate:
-                rate = float(r0)
-    else:
-        rate = traj.meta.get("rate")
+    _check_reference(dyn, traj)
+    traj, rate = _table_rate(traj, rate)
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:
         raise InputError(
@@ -141,16 +96,7 @@ def feedforward(
     }
     if dyn.n_p:
         meta["parameters"] = dict(zip(dyn.parameter_names, pv.tolist()))
-    interp = traj.interpolation
-    if isinstance(interp, RuckigProfiles):  # exact resampling: torques anew at any time
-        interp = TableInterpolant(interp, dyn, pv, compile)
-    elif callable(interp):  # exact when the reference's interpolant gives q, q̇, q̈
-        try:
-            probe = interp(traj.t[:1])
-            exact = all(np.shape(probe.get(k)) == (1, traj.n_dof) for k in ("q", "qd", "qdd"))
-        except Exception:
-            exact = False
-        interp = TableInterpolant(interp, dyn, pv, compile) if exact else "hermite"
+    interp = _interpolant(traj, dyn, pv, compile)
     out = Trajectory(
         traj.t,
         traj.q,
@@ -164,6 +110,79 @@ def feedforward(
         meta=meta,
     )
     return TorqueTable(out, dyn=dyn, p=pv, reference=traj, compile=compile)
+
+
+def _check_reference(dyn, traj) -> None:
+    """The checks of feedforward's model and reference."""
+    if not isinstance(dyn, Dynamics):
+        raise InputError(
+            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
+            field="feedforward: dyn",
+            value=dyn,
+            rule="a models.Dynamics",
+        )
+    if not isinstance(traj, Trajectory):
+        raise InputError(
+            f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}",
+            field="feedforward: traj",
+            value=traj,
+            rule="an ocp.Trajectory",
+        )
+    if traj.n_dof != dyn.n_dof:
+        raise InputError(
+            f"feedforward: traj has {traj.n_dof} joints, model '{dyn.name}' has {dyn.n_dof}",
+            field="feedforward: traj",
+            value=traj.n_dof,
+            rule=f"{dyn.n_dof} joints, as the model",
+        )
+    missing = [k for k in ("q", "qd", "qdd") if getattr(traj, k) is None]
+    if missing:
+        raise InputError(
+            f"feedforward: traj lacks {missing} (a reference needs q, qd and qdd)",
+            field="feedforward: traj",
+            value=missing,
+            rule="has q, qd and qdd",
+        )
+
+
+def _table_rate(traj: Trajectory, rate: float | None) -> tuple[Trajectory, float | None]:
+    """The reference resampled at ``rate`` [Hz] if given, and the table's rate: the given
+    one, the samples' own (the reference's if it agrees) or the reference's meta rate."""
+    if rate is not None:
+        rate = positive("feedforward: rate", rate)
+        traj = traj.resample(rate)
+    elif traj.n_samples > 1:  # the samples' own rate; the reference's if it agrees
+        dt = np.diff(traj.t)
+        r0 = traj.meta.get("rate")
+        if (
+            isinstance(r0, (int, float))
+            and r0 > 0
+            and 2 * np.count_nonzero(np.abs(dt * r0 - 1.0) <= 1e-7) > dt.size
+        ):  # most intervals are 1/r0, so is their median
+            rate = float(r0)
+        else:
+            rate = float(f"{1.0 / np.median(dt):.9g}")  # 250.0, not 249.99999999999977
+            if isinstance(r0, (int, float)) and abs(r0 - rate) <= 1e-6 * rate:
+                rate = float(r0)
+    else:
+        rate = traj.meta.get("rate")
+    return traj, rate
+
+
+def _interpolant(traj: Trajectory, dyn, pv, compile):
+    """The table's interpolation: a :class:`TableInterpolant` (torques anew at any time)
+    when the reference's is exact, else ``"hermite"``."""
+    interp = traj.interpolation
+    if isinstance(interp, RuckigProfiles):  # exact resampling: torques anew at any time
+        interp = TableInterpolant(interp, dyn, pv, compile)
+    elif callable(interp):  # exact when the reference's interpolant gives q, q̇, q̈
+        try:
+            probe = interp(traj.t[:1])
+            exact = all(np.shape(probe.get(k)) == (1, traj.n_dof) for k in ("q", "qd", "qdd"))
+        except Exception:
+            exact = False
+        interp = TableInterpolant(interp, dyn, pv, compile) if exact else "hermite"
+    return interp
 
 
 # ---------------------------------------------------------------------------- the table
