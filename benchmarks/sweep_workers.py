@@ -34,7 +34,7 @@ GOAL = 0.6
 
 def run(workers: int, out: Path) -> tuple[float, int, int]:
     """(wall time [s], cases, NLP builds) of one ``ocp run``."""
-    cmd = [sys.executable, "-m", "ocp.cli", "run", str(SPEC), "--out", str(out)]
+    cmd = [sys.executable, "-m", "ocp", "run", str(SPEC), "--out", str(out)]
     t0 = time.perf_counter()
     subprocess.run(
         [*cmd, "--workers", str(workers)], check=True, stdout=subprocess.DEVNULL, cwd=ROOT

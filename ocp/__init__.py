@@ -39,8 +39,8 @@ _EXPORTS = {
     "TorqueTable": "ocp.tables.torque_table",
     "track": "ocp.tables.torque_table",
     # experiments
-    "run_experiment": "ocp.experiments",
-    "load_spec": "ocp.spec",
+    "run_experiment": "ocp.experiments.runner",
+    "load_spec": "ocp.experiments.validation",
 }
 
 __all__ = sorted(_EXPORTS)

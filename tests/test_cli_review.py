@@ -10,10 +10,10 @@ from types import SimpleNamespace
 
 import pytest
 
-import ocp.experiments
-from ocp.cli import main
+import ocp.experiments.runner
+from ocp.experiments.cli import main
 from ocp.experiments import case_id
-from ocp.spec import SpecError, load_spec, validate
+from ocp.experiments import SpecError, load_spec, validate
 
 UR5 = Path(__file__).resolve().parents[1] / "examples" / "robots" / "ur5_robot.urdf"
 
@@ -64,7 +64,7 @@ def no_work(monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("run_experiment was called: the spec should have been refused")
 
-    monkeypatch.setattr(ocp.experiments, "run_experiment", refuse)
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", refuse)
 
 
 def write(tmp_path, text, name="spec.toml") -> Path:
@@ -374,7 +374,7 @@ def test_negative_joint_values_on_the_command_line(tmp_path, monkeypatch, capsys
         seen["spec"] = spec
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
-    monkeypatch.setattr(ocp.experiments, "run_experiment", fake)
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
     out = str(tmp_path / "o")
     argv = ["solve", "planar_2r", "--q0", "-1.57,0", "--qT", "0,-0.5", "--T", "1"]
     assert main([*argv, "--qd0", "-.1", "--out", out]) == 0
@@ -578,7 +578,7 @@ def test_non_utf8_spec_names_the_file(tmp_path, capsys):
 
 
 def test_report_keeps_messages_and_counts_skipped_apart(capsys):
-    from ocp.cli import _report
+    from ocp.experiments.cli import _report
 
     long = "the solver gave up: " + "very " * 40 + "long message; hint: try a longer T"
     rows = [
@@ -609,7 +609,7 @@ def test_solve_flags_and_default_workers(tmp_path, monkeypatch):
         seen.update(kw, spec=spec)
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
-    monkeypatch.setattr(ocp.experiments, "run_experiment", fake)
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0}, raising=False)
     argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", "--qdT", "0.5"]
     argv += ["--velocity", "2,3", "--solver", "fatrop", "--max-iter", "50"]
@@ -628,7 +628,7 @@ def test_retry_failed_is_passed_on(tmp_path, monkeypatch):
         seen.update(kw)
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
-    monkeypatch.setattr(ocp.experiments, "run_experiment", fake)
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
     spec = write(tmp_path, SOLVE)
     assert main(["run", str(spec), "--out", str(tmp_path / "o"), "--retry-failed"]) == 0
     assert seen["retry_failed"] is True
@@ -638,14 +638,14 @@ def test_interrupt_exits_130_with_one_line(tmp_path, monkeypatch, capsys):
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ocp.experiments, "run_experiment", interrupted)
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", interrupted)
     assert main(["run", str(write(tmp_path, SOLVE)), "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err
     assert err == "interrupted: rerun the same command to resume; finished cases are kept\n"
 
 
 def test_python_hints_become_spec_syntax():
-    from ocp.spec import _spec_syntax
+    from ocp.experiments.validation import _spec_syntax
 
     msg = "from_urdf: ...; lock it with locked={'wrist_3_joint': value} or choose another tip"
     assert "locked = { wrist_3_joint = VALUE }" in _spec_syntax(msg)

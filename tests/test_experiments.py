@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from ocp.experiments import run_experiment
-from ocp.spec import load_spec, validate
+from ocp.experiments import load_spec, validate
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -120,7 +120,7 @@ grid = { "task.solve.T" = [0.05, 1.5] }
         [
             sys.executable,
             "-m",
-            "ocp.cli",
+            "ocp",
             "run",
             str(p),
             "--out",
@@ -144,7 +144,7 @@ def test_sigkill_then_resume(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "ocp.cli",
+        "ocp",
         "run",
         str(spec_path),
         "--out",
@@ -248,7 +248,7 @@ def test_example_ur5_feedforward(tmp_path):
 
 def test_default_experiment_cli(tmp_path):
     r = subprocess.run(
-        [sys.executable, "-m", "ocp.cli", "run", "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "ocp", "run", "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         timeout=600,

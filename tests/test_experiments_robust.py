@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-import ocp.experiments as ex
+import ocp.experiments.executors as ex
 from ocp.experiments import case_id, run_experiment
-from ocp.spec import validate
+from ocp.experiments import validate
 
 from .test_experiments import case_dirs, spec_file, sweep_spec
 
@@ -93,7 +93,7 @@ def _alive(pid: int) -> bool:
 
 
 def _start(spec: Path, out: Path, workers: int) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "ocp.cli", "run", str(spec), "--out", str(out)]
+    cmd = [sys.executable, "-m", "ocp", "run", str(spec), "--out", str(out)]
     return subprocess.Popen(
         [*cmd, "--workers", str(workers)],
         stdout=subprocess.PIPE,

@@ -10,7 +10,7 @@ from matplotlib.transforms import Bbox
 import models
 import ocp
 from ocp import plotting
-from ocp.spec import SCHEMA, _Check
+from ocp.experiments.schema import SCHEMA, _Check
 from tests.robots import panda, ur5
 
 

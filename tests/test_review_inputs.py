@@ -233,14 +233,14 @@ def _spec(kind: str, opts: dict, **model) -> dict:
     ],
 )
 def test_spec_vectors_must_fit_the_model(kind, opts, key):
-    from ocp.spec import SpecError, validate
+    from ocp.experiments import SpecError, validate
 
     with pytest.raises(SpecError, match=rf"{key}.*expected 2 values, one per joint of planar_2r"):
         validate(_spec(kind, opts))
 
 
 def test_spec_bad_model_parameter_is_a_spec_error():
-    from ocp.spec import SpecError, validate
+    from ocp.experiments import SpecError, validate
 
     spec = _spec("solve", {"T": 1.0, "q0": [0, 0], "qT": [1, 1]}, params={"m1": -1.0})
     with pytest.raises(SpecError, match=r"model.params.m1: planar_2r: m1 must be > 0, got -1"):
@@ -248,7 +248,7 @@ def test_spec_bad_model_parameter_is_a_spec_error():
 
 
 def test_cli_shape_mismatch_exits_2(tmp_path, capsys):
-    from ocp.cli import main
+    from ocp.experiments.cli import main
 
     argv = ["solve", "planar_2r", "--q0", "0", "--qT", "1,1", "--T", "1", "--out", str(tmp_path)]
     assert main(argv) == 2
@@ -259,7 +259,7 @@ def test_cli_shape_mismatch_exits_2(tmp_path, capsys):
 
 
 def test_cli_show_prints_unlimited_bounds_as_inf(capsys):
-    from ocp.cli import main
+    from ocp.experiments.cli import main
 
     assert main(["show", "cart_pole"]) == 0
     out = capsys.readouterr().out
@@ -284,7 +284,7 @@ def test_spec_feedforward_track_runs(tmp_path):
 
 
 def test_spec_track_payload_error_needs_a_payload():
-    from ocp.spec import SpecError, validate
+    from ocp.experiments import SpecError, validate
 
     opts = {"q0": [0, 0], "qT": [1, 1], "v_max": 1, "a_max": 1, "j_max": 1}
     with pytest.raises(SpecError, match=r"track.payload_error: needs model.payload_mass"):
@@ -328,7 +328,7 @@ def test_plotting_checks_its_arguments(arm):
 
 
 def test_cli_rejects_flags_that_do_not_apply(capsys):
-    from ocp.cli import main
+    from ocp.experiments.cli import main
 
     assert main(["show", "planar_2r", "--tip", "link2"]) == 2
     assert "--tip applies to URDF models" in capsys.readouterr().err

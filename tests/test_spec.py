@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from ocp.spec import SpecError, load_spec, validate
+from ocp.experiments import SpecError, load_spec, validate
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -31,7 +31,7 @@ def write(tmp_path, text, name="spec.toml"):
 
 def run_cli(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "ocp.cli", *args],
+        [sys.executable, "-m", "ocp", *args],
         capture_output=True,
         text=True,
         cwd=cwd,

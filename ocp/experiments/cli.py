@@ -1,4 +1,4 @@
-"""The ``ocp`` command.
+"""The ``ocp`` command (also ``python -m ocp``).
 
     ocp run [SPEC.toml] [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume/--no-resume]
             [--retry-failed]
@@ -29,7 +29,10 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+
+
 INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
 
 
@@ -324,7 +327,7 @@ def first_sentence(doc: str) -> str:
 
 def _print_models() -> None:
     from models.catalogue import CATALOGUE
-    from ocp.spec import builtin_parameters
+    from ocp.experiments.schema import builtin_parameters
 
     print(
         "Built-in models: a spec's model.builtin, with params = { NAME = VALUE, ... }"
@@ -346,7 +349,7 @@ def _print_models() -> None:
 
 
 def _show(args) -> None:
-    from ocp.spec import check_model
+    from ocp.experiments.validation import check_model
 
     _, robot = check_model(_model_section(args), "ocp show")
     if args.equations or args.latex:
@@ -465,7 +468,7 @@ def _flag_of(key: str) -> str | None:
 
 
 def _usage_message(e: Exception, shortcut: bool) -> str:
-    from ocp.spec import SpecError
+    from ocp.experiments.schema import SpecError
 
     msg = str(e)
     if shortcut and isinstance(e, SpecError):
@@ -499,7 +502,7 @@ def _wrap(text: str, indent: str) -> list[str]:
 
 
 def _report(result, retry_failed: bool = False) -> int:
-    from ocp.spec import case_label
+    from ocp.experiments.forms import case_label
 
     rows = result.rows
     n_new = len(rows) - result.n_skipped
@@ -537,7 +540,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(_join_negative_values(parser, argv))  # exits 2 on bad arguments
-    from ocp.spec import SpecError, load_spec, validate
+    from ocp.experiments.schema import SpecError
+    from ocp.experiments.validation import load_spec, validate
 
     shortcut = args.command in ("show", "solve", "feedforward", "simulate")
     try:
@@ -555,7 +559,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.spec:
                 spec = load_spec(args.spec)
             else:
-                from ocp.experiments import default_spec
+                from ocp.experiments.validation import default_spec
 
                 spec = default_spec()
         else:
@@ -565,11 +569,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
 
-    from ocp.experiments import _available_cores, run_experiment
+    from ocp.experiments import runner
+    from ocp.experiments.executors import _available_cores
 
     kw = {"retry_failed": True} if args.retry_failed else {}
     try:
-        result = run_experiment(
+        result = runner.run_experiment(
             spec,
             out,
             workers=args.workers if args.workers is not None else _available_cores(),
@@ -604,7 +609,3 @@ def _entry() -> int:
     except BrokenPipeError:  # e.g. `ocp show ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
-
-
-if __name__ == "__main__":
-    sys.exit(_entry())

@@ -1,0 +1,189 @@
+"""What a run reports: summary.csv, manifest.json, the sweep plot and the run result."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import platform
+import sys
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ocp.experiments.adapter import build_robot
+from ocp.experiments.schema import get_dotted
+from ocp.experiments.store import STATUS_OK, _read_json
+from ocp.experiments.validation import Spec
+from ocp.trajectory import _json_default, atomic_write_text
+
+
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {}
+    for pkg in ("robot-ocp", "casadi", "numpy", "ruckig", "matplotlib", "sympy"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+@dataclass
+class ExperimentResult:
+    """What :func:`run_experiment` did: rows (one per case), counts and the output folder."""
+
+    out_dir: Path
+    rows: list
+    n_ok: int
+    n_failed: int
+    n_skipped: int
+
+    @property
+    def success(self) -> bool:
+        return self.n_failed == 0
+
+
+def _finish(
+    out: Path,
+    spec: Spec,
+    all_cases: list,
+    started: str,
+    n_skipped: int,
+    workers,
+    scheduler,
+    interrupted,
+) -> ExperimentResult:
+    cases_dir = out / "cases"
+    rows = []
+    for c in all_cases:
+        row = _read_json(cases_dir / c.case_id / "summary.json")
+        if row is not None:
+            # Label the case by this spec's sweep: another spec sharing the folder may
+            # have recorded the same case under its own parameters.
+            row["parameters"] = c.overrides
+            rows.append(row)
+    _write_summary_csv(out / "summary.csv", rows, spec)
+    n_ok = sum(r.get("status") == STATUS_OK for r in rows)
+    n_failed = len(rows) - n_ok
+    sweep_keys = _sweep_keys(spec)
+    if sweep_keys and "sweep" in spec.data.get("outputs", {}).get("plots", []) and len(rows) > 1:
+        _sweep_plot(out, rows, sweep_keys, spec)
+    else:  # an earlier run's plot would now mislead
+        (out / "sweep.png").unlink(missing_ok=True)
+    first_started = (_read_json(out / "manifest.json") or {}).get("first_started", started)
+    manifest = {
+        "spec": spec.data,
+        "source": spec.source,
+        "versions": _versions(),
+        "python": sys.version,
+        "platform": platform.platform(),
+        "first_started": first_started,
+        "started": started,
+        "finished": datetime.now(timezone.utc).isoformat(),
+        "interrupted": interrupted,
+        "n_cases": len(all_cases),
+        "n_ok": n_ok,
+        "n_failed": n_failed,
+        "n_skipped": n_skipped,
+        "workers": workers if not scheduler else None,
+        "scheduler": scheduler,
+    }
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2, default=_json_default))
+    return ExperimentResult(out, rows, n_ok, n_failed, n_skipped)
+
+
+def _sweep_keys(spec: Spec) -> list[str]:
+    sweep = spec.data.get("sweep") or {}
+    if "grid" in sweep:
+        return list(sweep["grid"])
+    keys: list[str] = []
+    for c in sweep.get("cases", []):
+        keys += [k for k in c if k not in keys]
+    return keys
+
+
+def _scalar(v):
+    return v if isinstance(v, (int, float, str)) or v is None else json.dumps(v)
+
+
+def _write_summary_csv(path: Path, rows: list, spec: Spec) -> None:
+    keys = _sweep_keys(spec)
+    cols = [
+        "case_id",
+        *keys,
+        "status",
+        "cost",
+        "iterations",
+        "T",
+        "build_time",
+        "solve_time",
+        "wall_time",
+        "elapsed",
+        "rebuilt",
+        "worker_pid",
+        "message",
+    ]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for r in rows:
+        params = r.get("parameters", {})
+        w.writerow(
+            [
+                _scalar(params.get(c, get_dotted(r.get("spec", {}), c)))
+                if c in keys
+                else _scalar(r.get(c))
+                for c in cols
+            ]
+        )
+    atomic_write_text(path, buf.getvalue())
+
+
+def _cost_label(task: dict) -> str:
+    """What the ``cost`` column means for a task section (a spec's or a case's), with units."""
+    kind = task["kind"]
+    objective = task.get(kind, {}).get("objective", "torque")
+    if kind != "solve":  # feedforward and simulate cases report ∫ τᵀτ dt
+        return "cost ∫ τᵀτ dt [(N·m)²·s]"
+    labels = {
+        "torque": "cost ∫ τᵀWτ dt [(N·m)²·s]",
+        "time": "cost: final time T [s]",
+        "acceleration": "cost ∫ q̈ᵀWq̈ dt [(rad/s²)²·s]",
+        "jerk": "cost ∫ |d q̈/dt|² dt [(rad/s³)²·s]",
+        "power": "cost ∫ (τᵀq̇)² dt [W²·s]",
+        "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
+    }
+    if isinstance(objective, str):
+        return labels.get(objective, f"cost ({objective})")
+    return f"cost (weighted sum of {', '.join(objective)})"
+
+
+def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
+    """Draw ``sweep.png``: the cost against the swept keys."""
+    from ocp import plotting
+    from ocp.trajectory import joint_units_of
+
+    flat = []
+    for r in rows:
+        case_spec = r.get("spec") or {}
+        d = {k: r.get("parameters", {}).get(k, get_dotted(case_spec, k)) for k in keys}
+        d.update(
+            status=r.get("status"),
+            cost=r.get("cost"),
+            value_label=_cost_label(case_spec.get("task") or spec.data["task"]),
+        )
+        flat.append(d)
+    try:
+        units = joint_units_of(build_robot(rows[0]["spec"]["model"]))
+    except Exception:  # a model that no longer builds (an error case): units unknown
+        units = None
+    plotting.plot_sweep(
+        flat,
+        keys,
+        out / "sweep.png",
+        value_label=_cost_label(spec.data["task"]),
+        joint_units=units,
+        spec=rows[0].get("spec"),
+    )

@@ -1,0 +1,103 @@
+"""Running an experiment spec: its cases, locally or on Dask, resumable; failing cases are
+recorded with their status and message, and the sweep carries on."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ocp.experiments.executors import _available_cores, _iter_dask, _iter_local
+from ocp.experiments.report import ExperimentResult, _finish
+from ocp.experiments.store import STATUS_OK, CaseTask, _as_written, _done, _write_case, case_id
+from ocp.experiments.validation import Spec, default_spec, load_spec, validate
+
+
+def run_experiment(
+    spec: Spec | dict | str | os.PathLike | None = None,
+    out_dir: str | os.PathLike | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = True,
+    retry_failed: bool = False,
+    progress: bool | None = None,
+) -> ExperimentResult:
+    """Run every case of ``spec`` (a Spec, a spec dict, a TOML path, or None for the default).
+
+    Results go to ``out_dir`` (default ``out/<spec name>``): ``cases/<id>/``, ``summary.csv``
+    and ``manifest.json``. ``workers`` local processes (default: the cores this process may
+    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``). With ``resume`` a case
+    already recorded is skipped, unless it failed and ``retry_failed`` is set. On Ctrl-C,
+    ``summary.csv`` and ``manifest.json`` are written for the cases finished so far before
+    the KeyboardInterrupt propagates.
+    """
+    if spec is None:
+        spec = default_spec()
+    elif isinstance(spec, dict):
+        spec = validate(spec)
+    elif not isinstance(spec, Spec):
+        spec = load_spec(spec)
+    if workers is None:
+        workers = _available_cores()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
+    cases_dir = out / "cases"
+    try:
+        cases_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(
+            f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        ) from None
+    for stale in cases_dir.glob(".staging-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    for stale in cases_dir.glob(".trash-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    started = datetime.now(timezone.utc).isoformat()
+
+    all_cases = []
+    seen = set()
+    for overrides, resolved in spec.cases():
+        cid = case_id(resolved)
+        if cid in seen:
+            continue
+        seen.add(cid)
+        all_cases.append(CaseTask(cid, _as_written(overrides), resolved))
+    todo = [c for c in all_cases if not (resume and _done(cases_dir, c.case_id, retry_failed))]
+    n_skipped = len(all_cases) - len(todo)
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=len(all_cases), initial=n_skipped, disable=not progress, unit="case", desc=spec.name
+    )
+    n_done_ok = n_done_failed = 0
+    iterator = _iter_dask(todo, scheduler) if scheduler else _iter_local(todo, workers)
+    interrupted = False
+    try:
+        for outcome in iterator:
+            _write_case(cases_dir, outcome)
+            if outcome.summary.get("status") == STATUS_OK:
+                n_done_ok += 1
+            else:
+                n_done_failed += 1
+            bar.update(1)
+            bar.set_postfix(
+                done=n_done_ok,
+                failed=n_done_failed,
+                remaining=len(todo) - n_done_ok - n_done_failed,
+            )
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        iterator.close()
+        bar.close()
+        # Also on Ctrl-C: the summary and manifest describe the cases finished so far.
+        result = _finish(out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted)
+    return result

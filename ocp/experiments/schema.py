@@ -1,0 +1,664 @@
+"""The spec schema and its checker: SpecError, the field checks, SCHEMA, built-in
+parameters, and the checked, normalised spec (defaults filled in) without its sweep.
+
+Layout (see ``examples/*.toml``)::
+
+    name = "2r_horizon_sweep"
+    [model]            # builtin = "planar_2r" + params, or urdf = "robot.urdf" + base/tip/locked
+    [task]             # kind = "solve" | "feedforward" | "simulate", options in [task.<kind>]
+    [sweep]            # grid = {"task.solve.T" = [1, 2]} or cases = [{...}, ...]
+    [outputs]          # plots = [...], formats = [...]
+
+Numbers in real-valued fields become floats (``T = 2`` and ``T = 2.0`` are the same case)
+and ``outputs.plots``/``outputs.formats`` are sorted sets. Nothing in a spec is executed
+as code. This module imports nothing from the rest of ocp.experiments but its TOML forms.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from models.catalogue import CATALOGUE
+from ocp.collocation.problem import OBJECTIVE_TERMS
+from ocp.experiments.forms import _fmt, _got, _suggest, _toml, toml_key, toml_value
+
+#: Work-size bounds (a spec beyond them is an error, not an hour of swapping).
+MAX_SAMPLES = 1_000_000  # samples of one trajectory or table (rate × duration)
+
+
+MAX_INTERVALS = 10_000  # task.solve.N
+
+
+MAX_RATE = 1e6  # Hz
+
+
+MAX_CASES = 100_000  # cases of one sweep
+
+
+class SpecError(ValueError):
+    """A spec that cannot run. ``str(err)`` is 'FILE: KEY.PATH: message'; the parts are
+    ``err.source``, ``err.key`` and ``err.detail``."""
+
+    def __init__(self, source: str, key: str, message: str):
+        self.source, self.key, self.detail = source, key, message
+        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
+
+
+class _Check:
+    """A leaf of the schema: ``check(value) -> normalised value`` or raise ``_Bad``.
+
+    ``entries`` says whether a sweep may address the value's entries by dotted path:
+    "list" (``task.solve.q0.1``) or "table" (``model.viscous.joint1``); ``item`` checks
+    one entry. ``required`` fields must be present when their table is."""
+
+    def __init__(self, expected: str, fn, default=None, *, item=None, entries=None, required=False):
+        self.expected, self.fn, self.default = expected, fn, default
+        self.item, self.entries, self.required = item, entries, required
+
+    def __call__(self, v):
+        return self.fn(v)
+
+
+class _Bad(Exception):
+    """A value that fails its check: ``_Bad(why)`` says which part and why; ``sub`` and
+    ``check`` name the failing entry of a table and what that entry expects."""
+
+    def __init__(self, why: str | None = None, *, sub: str | None = None, check=None):
+        super().__init__(*([why] if why else []))
+        self.sub, self.check = sub, check
+
+
+def _fail(src: str, key: str, chk: _Check, v, e: Exception):
+    """The SpecError for value ``v`` at ``key`` failing ``chk`` (raised as ``e``)."""
+    if isinstance(e, _Bad) and e.sub is not None:
+        entry = v.get(e.sub) if isinstance(v, dict) else None
+        return _fail(src, f"{key}.{toml_key(e.sub)}", e.check, entry, _Bad())
+    why = f" ({e.args[0]})" if isinstance(e, _Bad) and e.args else ""
+    return SpecError(src, key, f"expected {chk.expected}, {_got(v)}{why}")
+
+
+def _number(lo=None, hi=None, *, strict_lo=False, integer=False):
+    def fn(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise _Bad
+        if integer and not isinstance(v, int):
+            raise _Bad
+        if not math.isfinite(v):
+            raise _Bad
+        if lo is not None and (v < lo or (strict_lo and v == lo)):
+            raise _Bad
+        if hi is not None and v > hi:
+            raise _Bad
+        return v if integer else float(v)
+
+    return fn
+
+
+def _range_text(lo, hi, strict_lo) -> str:
+    rng = ""
+    if lo is not None:
+        rng += f" {'>' if strict_lo else '>='} {_fmt(lo)}"
+    if hi is not None:
+        rng += f"{' and' if rng else ''} <= {_fmt(hi)}"
+    return rng
+
+
+def num(lo=None, hi=None, *, strict_lo=False, integer=False, default=None) -> _Check:
+    kind = "an integer" if integer else "a number"
+    return _Check(
+        kind + _range_text(lo, hi, strict_lo),
+        _number(lo, hi, strict_lo=strict_lo, integer=integer),
+        default,
+    )
+
+
+def vec(*, allow_scalar=False, allow_none=False, default=None, lo=None, strict_lo=False) -> _Check:
+    number = _number(lo, strict_lo=strict_lo)
+
+    def item(x):
+        if allow_none and isinstance(x, str) and x.lower() in ("free", "nan"):
+            return None
+        return number(x)
+
+    def fn(v):
+        if allow_scalar and not isinstance(v, list):
+            return number(v)
+        if not isinstance(v, list) or not v:
+            raise _Bad
+        out = []
+        for i, x in enumerate(v):
+            try:
+                out.append(item(x))
+            except _Bad:
+                raise _Bad(f"entry {i} is {toml_value(x)}") from None
+        return out
+
+    each = "a number" + _range_text(lo, None, strict_lo)
+    what = "a list of numbers" + (" or a number" if allow_scalar else "")
+    if allow_none:
+        what += ' ("free" marks a free entry)'
+    if lo is not None:
+        what += f", each{_range_text(lo, None, strict_lo)}"
+    each_check = _Check(each + (' or "free"' if allow_none else ""), item)
+    return _Check(what, fn, default, item=each_check, entries="list")
+
+
+def choice(*options, default=None, required=False) -> _Check:
+    def fn(v):
+        if not isinstance(v, str) or v not in options:
+            raise _Bad
+        return v
+
+    expected = "one of " + ", ".join(_toml(o) for o in options)
+    return _Check(expected, fn, default, required=required)
+
+
+def boolean(default=None) -> _Check:
+    def fn(v):
+        if not isinstance(v, bool):
+            raise _Bad
+        return v
+
+    return _Check("true or false", fn, default)
+
+
+def string(default=None) -> _Check:
+    def fn(v):
+        if not isinstance(v, str) or not v:
+            raise _Bad
+        return v
+
+    return _Check("a non-empty string", fn, default)
+
+
+_FILE_NAME = re.compile(r"\w[\w.+-]*")
+
+
+def _file_name(v):
+    if not isinstance(v, str) or len(v) > 100 or not _FILE_NAME.fullmatch(v):
+        raise _Bad
+    return v
+
+
+def str_set(options=None, default=None) -> _Check:
+    """A list of strings used as a set: normalised to sorted, without repeats."""
+
+    def fn(v):
+        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+            raise _Bad
+        if options is not None:
+            for x in v:
+                if x not in options:
+                    raise _Bad(f"{_toml(x)} is not one of them{_suggest(x, options)}")
+        return sorted(set(v))
+
+    what = "a list of strings" + (f" from {_toml(list(options))}" if options else "")
+    return _Check(what, fn, default)
+
+
+def table_of(check: _Check, default=None) -> _Check:
+    """A table with free string keys whose values pass ``check``."""
+
+    def fn(v):
+        if not isinstance(v, dict):
+            raise _Bad
+        out = {}
+        for k, x in v.items():
+            try:
+                out[k] = check(x)
+            except _Bad:
+                raise _Bad(sub=k, check=check) from None
+        return out
+
+    return _Check(
+        f"a table {{ name = {check.expected} }}", fn, default, item=check, entries="table"
+    )
+
+
+def horizon(v):
+    if isinstance(v, list):
+        if len(v) != 2:
+            raise _Bad
+        lo, hi = (_number(0, strict_lo=True)(x) for x in v)
+        if lo > hi:
+            raise _Bad("T_min > T_max")
+        return [lo, hi]
+    return _number(0, strict_lo=True)(v)
+
+
+def objective(v):
+    terms = tuple(OBJECTIVE_TERMS)
+    if isinstance(v, str):
+        if v not in terms:
+            raise _Bad
+        return v
+    if isinstance(v, dict) and v:
+        out = {}
+        for k, w in v.items():
+            if k not in terms:
+                raise _Bad(f"unknown term {toml_key(k)}{_suggest(k, terms)}")
+            try:
+                out[k] = NONNEG(w)
+            except _Bad:
+                raise _Bad(sub=k, check=NONNEG) from None
+        return out
+    raise _Bad
+
+
+def scalar_or_joint_table(v):
+    return table_of(NONNEG)(v) if isinstance(v, dict) else NONNEG(v)
+
+
+def builtin_params(v):
+    if not isinstance(v, dict):
+        raise _Bad
+    return v  # checked against the built-in's signature by _check_builtin_params
+
+
+NONNEG = num(0)
+
+
+OBJECTIVE = _Check(
+    f"an objective name ({', '.join(_toml(t) for t in OBJECTIVE_TERMS)}) or a table of weights",
+    objective,
+    "torque",
+    item=NONNEG,
+    entries="table",
+)
+
+
+FRICTION = _Check(
+    "a number >= 0 or a table { joint = number }",
+    scalar_or_joint_table,
+    item=NONNEG,
+    entries="table",
+)
+
+
+PARAMS = _Check("a table of the built-in's parameters", builtin_params, entries="table")
+
+
+_VECTOR = vec()
+
+
+WAYPOINTS = _Check(
+    "a list of at least 2 joint vectors",
+    lambda v: [_VECTOR(w) for w in _list(v, 2)],
+    item=_VECTOR,
+    entries="list",
+)
+
+
+RATE = num(0, MAX_RATE, strict_lo=True, default=1000.0)
+
+
+def _gain() -> _Check:
+    return vec(allow_scalar=True, lo=0)
+
+
+def _ruckig_limit() -> _Check:
+    return vec(allow_scalar=True, lo=0, strict_lo=True)
+
+
+SCHEMA: dict[str, Any] = {
+    "name": _Check(
+        'a plain file name (letters, digits, ".", "_", "+", "-"; it names the output folder)',
+        _file_name,
+    ),
+    "description": string(),
+    "seed": num(0, integer=True, default=0),
+    "model": {
+        "builtin": choice(*sorted(CATALOGUE)),
+        "params": PARAMS,  # validated against the constructor signature
+        "urdf": string(),
+        "base": string(),
+        "tip": string(),
+        "locked": table_of(num()),
+        "payload_mass": num(0),
+        "viscous": FRICTION,
+        "coulomb": FRICTION,
+        "armature": FRICTION,
+        "compile": boolean(False),
+    },
+    "task": {
+        "kind": choice("solve", "feedforward", "simulate"),
+        "solve": {
+            "T": _Check("a number > 0 or [T_min, T_max]", horizon),
+            "q0": vec(allow_none=True),
+            "qT": vec(allow_none=True),
+            "qd0": vec(allow_scalar=True, allow_none=True, default=0.0),
+            "qdT": vec(allow_scalar=True, allow_none=True, default=0.0),
+            "objective": OBJECTIVE,
+            "method": choice("trapezoidal", "hermite_simpson", "radau", default="hermite_simpson"),
+            "N": num(1, MAX_INTERVALS, integer=True, default=25),
+            "degree": num(1, 9, integer=True, default=3),
+            "formulation": choice("inverse", "forward", default="inverse"),
+            "solver": choice("ipopt", "fatrop", default="ipopt"),
+            "max_iter": num(1, 1_000_000, integer=True, default=1000),
+            "limits": {
+                "q_lower": vec(allow_scalar=True),
+                "q_upper": vec(allow_scalar=True),
+                "velocity": vec(allow_scalar=True, lo=0, strict_lo=True),
+                "effort": vec(allow_scalar=True, lo=0, strict_lo=True),
+            },
+            "verify": boolean(False),
+            "feedforward": boolean(False),
+            "rate": RATE,
+        },
+        "feedforward": {
+            "q0": vec(),
+            "qT": vec(),
+            "waypoints": WAYPOINTS,
+            "v_max": _ruckig_limit(),
+            "a_max": _ruckig_limit(),
+            "j_max": _ruckig_limit(),
+            "rate": RATE,
+            "fit_to_limits": boolean(False),
+            "track": {"Kp": _gain(), "Kd": _gain(), "payload_error": num(0)},
+        },
+        "simulate": {
+            "q0": vec(),
+            "qd0": vec(allow_scalar=True, default=0.0),
+            "duration": num(0, strict_lo=True),
+            "rate": RATE,
+            "method": choice("cvodes", "idas", "rk", "collocation", "rk4", default="cvodes"),
+            "torque": vec(allow_scalar=True),
+            "controller": {
+                "type": choice("pd", "gravity_pd", "computed_torque", required=True),
+                "Kp": _gain(),
+                "Kd": _gain(),
+            },
+            "reference": {
+                "qT": vec(),
+                "v_max": _ruckig_limit(),
+                "a_max": _ruckig_limit(),
+                "j_max": _ruckig_limit(),
+            },
+        },
+    },
+    "sweep": {"grid": "sweep-grid", "cases": "sweep-cases"},
+    "outputs": {
+        "plots": str_set(
+            ("trajectory", "arm", "terms", "sweep"), default=["arm", "sweep", "terms", "trajectory"]
+        ),
+        "formats": str_set(("npz", "csv", "c_header"), default=["csv", "npz"]),
+    },
+}
+
+
+#: Fields a sweep may not vary, and why.
+_NOT_SWEEPABLE = {
+    "task.kind": "each task kind has its own options; write one spec per task kind",
+    "name": "it names the experiment and its output folder, not a case",
+    "description": "it describes the experiment, not a case",
+}
+
+
+def _list(v, at_least: int = 1):
+    if not isinstance(v, list) or len(v) < at_least:
+        raise _Bad
+    return v
+
+
+def _schema_at(path: list[str]):
+    node: Any = SCHEMA
+    for k in path:
+        if not isinstance(node, dict) or k not in node:
+            return None
+        node = node[k]
+    return node
+
+
+def _walk(src: str, data: Any, node: dict, path: list[str], swept=frozenset()) -> dict:
+    if not isinstance(data, dict):
+        raise SpecError(src, ".".join(path), f"expected a table, {_got(data)}")
+    out = {}
+    for k, v in data.items():
+        key = ".".join([*path, toml_key(k)])
+        if k not in node:
+            raise SpecError(src, key, f"unknown key{_suggest(k, node)}")
+        sub = node[k]
+        if isinstance(sub, dict):
+            out[k] = _walk(src, v, sub, [*path, k], swept)
+        else:
+            try:
+                out[k] = sub(v)
+            except (_Bad, TypeError, ValueError) as e:
+                raise _fail(src, key, sub, v, e) from None
+    for k, sub in node.items():
+        dotted = ".".join([*path, k])
+        if isinstance(sub, _Check) and sub.required and k not in data and dotted not in swept:
+            raise SpecError(src, dotted, f"missing: expected {sub.expected}")
+    return out
+
+
+def _param_check(name: str, p: inspect.Parameter) -> _Check:
+    """What a built-in's constructor parameter accepts, from its annotation or default."""
+    ann = p.annotation if isinstance(p.annotation, str) else getattr(p.annotation, "__name__", "")
+    ann = ann.replace(" ", "")
+    default = p.default
+    if ann == "bool" or isinstance(default, bool):
+        return boolean()
+    if ann == "int" or (ann == "" and isinstance(default, int)):
+        return num(integer=True)
+    if ann == "float":
+        return num()
+    if ann in ("str", "str|None", "Optional[str]") or isinstance(default, str):
+        return string()
+    if isinstance(default, float):  # e.g. masses=1.0: one number, or one per joint
+        return vec(allow_scalar=True)
+    if isinstance(default, (tuple, list)):  # a sweep of an entry starts from the default
+        return vec(default=list(default))
+
+    def anything(v):
+        if isinstance(v, dict):
+            raise _Bad
+        if isinstance(v, list):
+            return vec()(v)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return _number()(v) if isinstance(v, float) else v
+        return v
+
+    return _Check(
+        "a number, a list of numbers, a string or true/false",
+        anything,
+        item=num(),
+        entries="list",
+    )
+
+
+def _builtin_signature(builtin: str) -> dict[str, inspect.Parameter]:
+    sig = inspect.signature(CATALOGUE[builtin])
+    return {
+        n: p
+        for n, p in sig.parameters.items()
+        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    }
+
+
+def builtin_parameters(builtin: str) -> list[str]:
+    """The parameters of a built-in model as a spec writes them: 'm1 = 1.0', or
+    'n (required, an integer)' for one without a default."""
+    out = []
+    for k, p in _builtin_signature(builtin).items():
+        if p.default is inspect.Parameter.empty:
+            out.append(f"{k} (required, {_param_check(k, p).expected})")
+        elif p.default is None:
+            out.append(f"{k} (optional, {_param_check(k, p).expected})")
+        else:
+            out.append(f"{k} = {toml_value(p.default)}")
+    return out
+
+
+def _check_builtin_params(src: str, builtin: str, params: dict, swept) -> dict:
+    allowed = _builtin_signature(builtin)
+    out = {}
+    for k, v in params.items():
+        key = f"model.params.{toml_key(k)}"
+        if k not in allowed:
+            raise SpecError(src, key, f"unknown parameter of {builtin}{_suggest(k, allowed)}")
+        chk = _param_check(k, allowed[k])
+        try:
+            out[k] = chk(v)
+        except (_Bad, TypeError, ValueError) as e:
+            raise _fail(src, key, chk, v, e) from None
+    for k, p in allowed.items():
+        if p.default is inspect.Parameter.empty and k not in out:
+            if f"model.params.{k}" in swept or "model.params" in swept:
+                continue
+            chk = _param_check(k, p)
+            raise SpecError(
+                src, f"model.params.{toml_key(k)}", f"missing: {builtin} needs {k} ({chk.expected})"
+            )
+    return out
+
+
+def get_dotted(d: dict, dotted: str, default=None):
+    """``d[a][b][c]`` for "a.b.c" (a numeric part indexes a list), or ``default``."""
+    node: Any = d
+    for p in dotted.split("."):
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and p.isdigit() and int(p) < len(node):
+            node = node[int(p)]
+        else:
+            return default
+    return node
+
+
+def _resolve(src: str, base_dir: Path, raw: dict, swept) -> dict:
+    """The checked, normalised spec ``raw`` (without its sweep), defaults filled in.
+    Fields in ``swept`` may be missing (the sweep gives them)."""
+    out = _walk(src, raw, {k: v for k, v in SCHEMA.items() if k != "sweep"}, [], swept)
+
+    def is_swept(path: str) -> bool:
+        return any(s == path or s.startswith(path + ".") for s in swept)
+
+    model = out.get("model")
+    if model is None:
+        if not (is_swept("model.builtin") or is_swept("model.urdf")):
+            raise SpecError(src, "model", "missing: give model.builtin or model.urdf")
+        model = {}
+    if "builtin" in model and "urdf" in model:
+        raise SpecError(src, "model", "give exactly one of model.builtin or model.urdf, not both")
+    if not ({"builtin", "urdf"} & set(model)) and not (
+        is_swept("model.builtin") or is_swept("model.urdf")
+    ):
+        raise SpecError(src, "model", "give model.builtin or model.urdf")
+    if "builtin" in model:
+        model["params"] = _check_builtin_params(
+            src, model["builtin"], model.get("params", {}), swept
+        )
+        if not model["params"]:
+            del model["params"]
+    elif "params" in model and not is_swept("model.builtin"):
+        raise SpecError(src, "model.params", "only valid with model.builtin")
+    if "urdf" in model:
+        path = (base_dir / model["urdf"]).resolve()
+        if not path.is_file():
+            what = "is a folder, not a file" if path.is_dir() else "not found"
+            raise SpecError(
+                src, "model.urdf", f"model file {what}: {_toml(model['urdf'])} (looked at {path})"
+            )
+        model["urdf"] = str(path)
+    elif not is_swept("model.urdf"):
+        for k in ("base", "tip", "locked"):
+            if k in model:
+                raise SpecError(src, f"model.{k}", "only valid with model.urdf")
+
+    task = out.get("task")
+    kinds = ", ".join(_toml(k) for k in ("solve", "feedforward", "simulate"))
+    if task is None or "kind" not in task:
+        raise SpecError(src, "task.kind", f"missing: expected one of {kinds}")
+    kind = task["kind"]
+    for other in ("solve", "feedforward", "simulate"):
+        if other != kind and other in task:
+            raise SpecError(
+                src,
+                f"task.{other}",
+                f"options for {_toml(other)} given, but task.kind is {_toml(kind)}",
+            )
+    opts = task.setdefault(kind, {})
+    pre = f"task.{kind}"
+    required = {
+        "solve": ("T", "q0", "qT"),
+        "feedforward": ("v_max", "a_max", "j_max"),
+        "simulate": ("q0", "duration"),
+    }
+    for r in required[kind]:
+        if r not in opts and f"{pre}.{r}" not in swept:
+            raise SpecError(src, f"{pre}.{r}", "missing required field")
+    if kind == "solve":
+        obj = opts.get("objective", "torque")
+        has_time = obj == "time" or (isinstance(obj, dict) and "time" in obj)
+        if has_time and "T" in opts and not isinstance(opts["T"], list) and f"{pre}.T" not in swept:
+            raise SpecError(
+                src,
+                f"{pre}.objective",
+                f"the {_toml('time')} objective needs a free horizon T = [T_min, T_max], "
+                f"got T = {toml_value(opts['T'])}",
+            )
+    if kind == "feedforward":
+        given = {k for k in ("q0", "qT", "waypoints") if k in opts or is_swept(f"{pre}.{k}")}
+        if "waypoints" in given and given & {"q0", "qT"}:
+            raise SpecError(src, pre, "give q0 and qT, or waypoints, not both")
+        if "waypoints" not in given and given != {"q0", "qT"}:
+            missing = "qT" if "q0" in given else "q0"
+            raise SpecError(src, f"{pre}.{missing}", "missing: give q0 and qT, or waypoints")
+    if kind == "simulate":
+        if "torque" in opts and "controller" in opts:
+            raise SpecError(src, pre, "give torque or controller, not both")
+        if "reference" in opts and "controller" not in opts and not is_swept(f"{pre}.controller"):
+            raise SpecError(
+                src,
+                f"{pre}.reference",
+                "a reference needs a controller to follow it: add [task.simulate.controller]",
+            )
+    # defaults
+    for k, chk in SCHEMA["task"][kind].items():
+        if isinstance(chk, _Check) and chk.default is not None and k not in opts:
+            opts[k] = copy.deepcopy(chk.default)
+    outs = out.setdefault("outputs", {})
+    for k, chk in SCHEMA["outputs"].items():
+        outs.setdefault(k, copy.deepcopy(chk.default))
+    explicit = (
+        raw.get("outputs", {}).get("plots", []) if isinstance(raw.get("outputs"), dict) else []
+    )
+    if "terms" in explicit and not is_swept(f"{pre}.feedforward"):
+        if not (kind == "feedforward" or (kind == "solve" and opts.get("feedforward"))):
+            raise SpecError(
+                src,
+                "outputs.plots",
+                f'"terms" (the torque-term breakdown) needs a feedforward table: '
+                f'task.kind = "feedforward", or task.solve.feedforward = true; '
+                f"the task is {_toml(kind)}" + (" without feedforward" if kind == "solve" else ""),
+            )
+    out.setdefault("seed", 0)
+    out["model"] = model
+    return out
+
+
+DEFAULT_SPEC: dict = {
+    "name": "default_2r",
+    "description": "The lecture's planar 2R arm: a minimum-torque swing, its feedforward table and plots.",
+    "model": {"builtin": "planar_2r"},
+    "task": {
+        "kind": "solve",
+        "solve": {
+            "T": 2.0,
+            "q0": [-1.5707963267948966, 0.0],
+            "qT": [0.5235987755982988, 1.0471975511965976],
+            "method": "hermite_simpson",
+            "N": 40,
+            "verify": True,
+            "feedforward": True,
+            "rate": 1000.0,
+        },
+    },
+    "outputs": {"plots": ["trajectory", "arm", "terms"], "formats": ["npz", "csv", "c_header"]},
+}

@@ -1,0 +1,155 @@
+"""Case identity and case folders: case ids, atomic case writing, the resume scan and the
+per-case summaries.
+
+Each case's results are written as soon as the case finishes, into ``DIR/cases/<case-id>/``
+by staging a sibling folder and renaming it into place (atomic on POSIX), so a case folder
+is either complete or absent. The case id is a hash of the case's resolved spec; a rerun
+skips every case whose folder exists.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import uuid
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ocp.trajectory import _json_default
+
+STATUS_OK = "ok"
+
+
+def _canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, default=_json_default, separators=(",", ":"))
+
+
+def _file_digest(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:  # reported when the case builds its model
+        return f"unreadable:{path}"
+
+
+def _model_identity(model: dict) -> dict:
+    """The model section with a URDF path replaced by the file's content hash: editing
+    the file changes the case, moving the project folder does not."""
+    if "urdf" not in model:
+        return model
+    m = {k: v for k, v in model.items() if k != "urdf"}
+    m["urdf_sha256"] = _file_digest(model["urdf"])
+    return m
+
+
+def case_id(resolved: dict) -> str:
+    """Hash of a case's resolved spec (model, task, outputs); a URDF counts by content."""
+    core = {k: resolved.get(k) for k in ("model", "task", "outputs", "seed")}
+    if isinstance(core["model"], dict):
+        core["model"] = _model_identity(core["model"])
+    return hashlib.sha256(_canonical(core).encode()).hexdigest()[:12]
+
+
+@dataclass
+class CaseTask:
+    """What a worker needs to run one case (picklable)."""
+
+    case_id: str
+    overrides: dict
+    resolved: dict
+
+
+@dataclass
+class CaseOutcome:
+    """A finished case: its summary and its files (name -> bytes), written by the driver."""
+
+    case_id: str
+    summary: dict
+    files: dict = field(default_factory=dict)
+
+
+def _json_safe(obj):
+    return json.loads(
+        json.dumps(
+            obj, default=lambda o: _json_default(o) if not hasattr(o, "__dict__") else vars(o)
+        )
+    )
+
+
+def _new_summary(task: CaseTask) -> dict:
+    return {
+        "case_id": task.case_id,
+        "parameters": task.overrides,
+        "task": task.resolved["task"]["kind"],
+        "status": "failed",
+        "message": "",
+        "cost": None,
+        "started": datetime.now(timezone.utc).isoformat(),
+        "worker_pid": os.getpid(),
+    }
+
+
+def _outcome(task: CaseTask, summary: dict, files: dict, elapsed: float) -> CaseOutcome:
+    summary["elapsed"] = elapsed
+    summary["finished"] = datetime.now(timezone.utc).isoformat()
+    summary["spec"] = task.resolved
+    summary["files"] = sorted(files)  # what a complete case folder holds (resume checks)
+    files["summary.json"] = json.dumps(
+        _json_safe(summary), indent=2, default=_json_default
+    ).encode()
+    return CaseOutcome(task.case_id, _json_safe(summary), files)
+
+
+def _error_outcome(task: CaseTask, message: str) -> CaseOutcome:
+    """A case that ended without a result of its own (its worker died, say)."""
+    summary = _new_summary(task)
+    summary.update(status="error", message=message, worker_pid=None)
+    return _outcome(task, summary, {}, 0.0)
+
+
+def _write_case(cases_dir: Path, outcome: CaseOutcome) -> None:
+    final = cases_dir / outcome.case_id
+    staging = cases_dir / f".staging-{outcome.case_id}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+    staging.mkdir(parents=True)
+    for name, data in outcome.files.items():
+        with open(staging / name, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+    if final.exists():  # --no-resume: replace the old result
+        trash = cases_dir / f".trash-{outcome.case_id}-{uuid.uuid4().hex[:6]}"
+        os.rename(final, trash)
+        os.rename(staging, final)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.rename(staging, final)
+
+
+def _read_json(path: Path) -> dict | None:
+    """The JSON object in ``path``, or None if it is missing or damaged."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
+    """Is case ``cid`` recorded, whole (a readable summary and every file it lists), and,
+    with ``retry_failed``, recorded as ok? A damaged case folder is run again."""
+    folder = cases_dir / cid
+    summary = _read_json(folder / "summary.json")
+    if summary is None or not all((folder / f).is_file() for f in summary.get("files", [])):
+        return False
+    return summary.get("status") == STATUS_OK or not retry_failed
+
+
+def _as_written(v):
+    """Sweep values as a spec writes them, for labels: a free value is "free", not null."""
+    if isinstance(v, dict):
+        return {k: _as_written(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_as_written(x) for x in v]
+    return "free" if v is None else v
