@@ -1,8 +1,10 @@
 """The one spec -> objects adapter: a (validated) spec section becomes a models.Robot,
 its Dynamics and parameter vector, an ocp.Problem, a ruckig reference or a controller.
 
-Worker processes keep the models they built (module-level caches), so a sweep builds
-each model once per worker.
+Only this module builds robots from a spec's ``[model]`` section. Robots and Dynamics
+are cached per process, keyed by the model section with a URDF counted by its content
+(editing the file is a new key, moving the project folder is not), so a sweep builds
+each model once per worker and the validation's dry build and the run share them.
 """
 
 from __future__ import annotations
@@ -13,47 +15,87 @@ import numpy as np
 
 from ocp.experiments.store import _canonical, _model_identity
 
+#: Model-section keys that are joint values applied to a built robot (by joint name).
+FRICTION_KEYS = ("viscous", "coulomb", "armature")
+#: Controller gains when a spec gives none, and a simulate reference's ruckig limits.
+DEFAULT_GAINS = {"Kp": 100.0, "Kd": 20.0}
+DEFAULT_REFERENCE_LIMITS = {"v_max": 1.0, "a_max": 2.0, "j_max": 10.0}
+
+_ROBOTS: dict[str, Any] = {}
 _DYNAMICS: dict[str, Any] = {}
 
 
 def _model_key(model: dict) -> str:
+    """The cache key of a model's Dynamics (the payload mass stays a parameter)."""
     m = {k: v for k, v in _model_identity(model).items() if k != "payload_mass"}
     m["has_payload"] = "payload_mass" in model
     return _canonical(m)
 
 
-def build_robot(model: dict):
-    """A models.Robot from a (validated) model spec section."""
-    import models
-    from models.catalogue import CATALOGUE
+def _robot_key(model: dict) -> str:
+    core = {k: v for k, v in model.items() if k not in ("payload_mass", "compile")}
+    return _canonical(_model_identity(core))
 
-    if "builtin" in model:
-        params = dict(model.get("params", {}))
-        fn = CATALOGUE[model["builtin"]]
-        robot = fn(**params)
-    else:
-        robot = models.from_urdf(
-            model["urdf"], base=model.get("base"), tip=model.get("tip"), locked=model.get("locked")
-        )
-    for key in ("viscous", "coulomb", "armature"):
-        if key not in model:
-            continue
-        value = model[key]
-        if isinstance(value, dict):
-            for jname, v in value.items():
-                robot = robot.replace_joint(jname, **{key: v})
+
+def base_robot(model: dict):
+    """The robot of a model section without its friction tables (cached): what the
+    catalogue or the URDF gives, with the section's locked joints frozen."""
+    bare = {k: v for k, v in model.items() if k not in FRICTION_KEYS}
+    key = _robot_key(bare)
+    robot = _ROBOTS.get(key)
+    if robot is None:
+        import models
+        from models.catalogue import CATALOGUE
+
+        if "builtin" in bare:
+            robot = CATALOGUE[bare["builtin"]](**dict(bare.get("params", {})))
         else:
-            robot = robot.with_joint_values(**{key: value})
+            robot = models.from_urdf(
+                bare["urdf"], base=bare.get("base"), tip=bare.get("tip"), locked=bare.get("locked")
+            )
+        _ROBOTS[key] = robot
     return robot
+
+
+def build_robot(model: dict):
+    """A models.Robot from a (validated) model spec section (cached)."""
+    key = _robot_key(model)
+    robot = _ROBOTS.get(key)
+    if robot is None:
+        robot = base_robot(model)
+        for fk in FRICTION_KEYS:
+            if fk not in model:
+                continue
+            value = model[fk]
+            if isinstance(value, dict):
+                for jname, v in value.items():
+                    robot = robot.replace_joint(jname, **{fk: v})
+            else:
+                robot = robot.with_joint_values(**{fk: value})
+        _ROBOTS[key] = robot
+    return robot
+
+
+def joint_types(model: dict | None) -> dict[str, str]:
+    """Joint name -> "revolute" or "prismatic" for the moving joints of a model section,
+    locked ones included (from the robot before locking); {} when it does not build."""
+    if not isinstance(model, dict) or not ({"builtin", "urdf"} & set(model)):
+        return {}
+    unlocked = {k: v for k, v in model.items() if k not in ("locked", *FRICTION_KEYS)}
+    try:
+        robot = base_robot(unlocked)
+    except Exception:  # a model that no longer builds (an error case): unknown
+        return {}
+    return {j.name: j.type for j in robot.joints}
 
 
 def build_dynamics(model: dict):
     """Dynamics for a model spec, cached per process (payload mass stays a parameter)."""
-    import models
-
     key = _model_key(model)
     dyn = _DYNAMICS.get(key)
     if dyn is None:
+        import models
+
         robot = build_robot(model)
         params = {"payload_mass": float(model["payload_mass"])} if "payload_mass" in model else None
         dyn = models.derive(robot, parameters=params)
@@ -63,12 +105,11 @@ def build_dynamics(model: dict):
     return dyn
 
 
-def _p_of(dyn, model: dict):
-    return (
-        dyn.parameter_vector(payload_mass=model["payload_mass"])
-        if "payload_mass" in model
-        else None
-    )
+def _p_of(dyn, model: dict, extra_payload: float = 0.0):
+    """The parameter vector of the section's payload (None without one)."""
+    if "payload_mass" not in model:
+        return None
+    return dyn.parameter_vector(payload_mass=model["payload_mass"] + extra_payload)
 
 
 def _free(v):
@@ -77,7 +118,96 @@ def _free(v):
     return np.nan if v is None else v
 
 
-def _held(reference, t: np.ndarray):
+def solve_horizon(o: dict):
+    """``task.solve.T`` as ocp.Problem takes it: a number, or (T_min, T_max)."""
+    return tuple(o["T"]) if isinstance(o["T"], list) else o["T"]
+
+
+def solve_limits(o: dict) -> dict | None:
+    """``task.solve.limits`` as arrays (None when the spec gives none: the robot's)."""
+    return {k: np.asarray(v, dtype=float) for k, v in o.get("limits", {}).items()} or None
+
+
+def solve_boundary(o: dict) -> dict:
+    """The boundary states of ``task.solve`` ("free" entries as NaN)."""
+    return {k: _free(o[k]) for k in ("q0", "qT", "qd0", "qdT")}
+
+
+def build_problem(dyn, model: dict, o: dict):
+    """The ocp.Problem of a ``task.solve`` section (cheap: no NLP is built)."""
+    import ocp
+
+    return ocp.Problem(
+        dyn,
+        T=solve_horizon(o),
+        objective=o["objective"],
+        limits=solve_limits(o),
+        p=_p_of(dyn, model),
+        **solve_boundary(o),
+    )
+
+
+def build_method(o: dict):
+    """The collocation method of a ``task.solve`` section."""
+    import ocp
+
+    if o["method"] == "radau":
+        return ocp.Radau(N=o["N"], degree=o["degree"])
+    cls = {"trapezoidal": ocp.Trapezoidal, "hermite_simpson": ocp.HermiteSimpson}[o["method"]]
+    return cls(N=o["N"])
+
+
+def build_feedforward_reference(dyn, o: dict):
+    """The ruckig reference of a ``task.feedforward`` section (not yet resampled)."""
+    import ocp
+
+    kw = dict(v_max=o["v_max"], a_max=o["a_max"], j_max=o["j_max"], dyn=dyn)
+    if "waypoints" in o:
+        return ocp.reference_through(np.asarray(o["waypoints"], dtype=float), **kw)
+    return ocp.reference(np.asarray(o["q0"], dtype=float), np.asarray(o["qT"], dtype=float), **kw)
+
+
+def simulate_times(o: dict) -> np.ndarray:
+    """The output grid of a ``task.simulate`` section: duration at rate, from 0."""
+    dt = 1.0 / o["rate"]
+    return np.arange(int(round(o["duration"] / dt)) + 1) * dt
+
+
+def build_controller(dyn, controller: dict):
+    """The controller of ``task.simulate.controller``."""
+    import ocp
+
+    Kp = controller.get("Kp", DEFAULT_GAINS["Kp"])
+    Kd = controller.get("Kd", DEFAULT_GAINS["Kd"])
+    kind = controller["type"]
+    if kind == "pd":
+        return ocp.PD(Kp, Kd)
+    cls = {"gravity_pd": ocp.GravityCompensatedPD, "computed_torque": ocp.ComputedTorque}[kind]
+    return cls(Kp, Kd, model=dyn)
+
+
+def build_simulate_reference(dyn, o: dict):
+    """The ruckig reference a simulate controller follows, from q0 to reference.qT (q0 by
+    default: hold), not yet put on the output grid."""
+    import ocp
+
+    r = o.get("reference", {})
+    lim = {k: r.get(k, v) for k, v in DEFAULT_REFERENCE_LIMITS.items()}
+    qT = np.asarray(r.get("qT", o["q0"]), dtype=float)
+    return ocp.reference(np.asarray(o["q0"], dtype=float), qT, dyn=dyn, **lim)
+
+
+def build_tracking_controller(dyn, model: dict, track: dict):
+    """``task.feedforward.track``'s computed-torque controller, whose model carries the
+    spec's payload."""
+    import ocp
+
+    Kp = track.get("Kp", DEFAULT_GAINS["Kp"])
+    Kd = track.get("Kd", DEFAULT_GAINS["Kd"])
+    return ocp.ComputedTorque(Kp, Kd, model=dyn, p=_p_of(dyn, model))
+
+
+def held(reference, t: np.ndarray):
     """``reference`` on the grid ``t`` (n_t,), holding its final state once it has ended
     (a set-point after the motion), as a controller's reference does."""
     from ocp.trajectory import Trajectory

@@ -17,7 +17,23 @@ from typing import Any
 
 import numpy as np
 
-from ocp.experiments.adapter import _free, _held, _model_key, _p_of, build_dynamics
+from ocp.experiments.adapter import (
+    _model_key,
+    _p_of,
+    build_controller,
+    build_dynamics,
+    build_feedforward_reference,
+    build_method,
+    build_problem,
+    build_simulate_reference,
+    build_tracking_controller,
+    held,
+    joint_types,
+    simulate_times,
+    solve_boundary,
+    solve_horizon,
+    solve_limits,
+)
 from ocp.experiments.store import (
     STATUS_OK,
     CaseOutcome,
@@ -80,7 +96,10 @@ def _subtitle(task: CaseTask, dyn) -> str | None:
     from ocp.trajectory import joint_units_of
 
     return plotting.case_title(
-        task.overrides, joint_units=joint_units_of(dyn.robot), spec=task.resolved
+        task.overrides,
+        joint_units=joint_units_of(dyn.robot),
+        spec=task.resolved,
+        joint_types=joint_types(task.resolved["model"]),
     )
 
 
@@ -111,45 +130,43 @@ def _solve_structure_key(model: dict, o: dict) -> str:
     return _canonical(s)
 
 
-def _run_solve(
-    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
-) -> None:
+def _solved(dyn, model: dict, o: dict, summary: dict):
+    """The case's Solution: a new NLP, or the worker's NLP of the same structure re-solved
+    with this case's values."""
     import ocp
 
-    methods = {
-        "trapezoidal": ocp.Trapezoidal,
-        "hermite_simpson": ocp.HermiteSimpson,
-        "radau": ocp.Radau,
-    }
-    p = _p_of(dyn, model)
-    T = tuple(o["T"]) if isinstance(o["T"], list) else o["T"]
-    limits = {k: np.asarray(v, dtype=float) for k, v in o.get("limits", {}).items()} or None
-    boundary = dict(q0=_free(o["q0"]), qT=_free(o["qT"]), qd0=_free(o["qd0"]), qdT=_free(o["qdT"]))
     key = _solve_structure_key(model, o)
-    t0 = time.perf_counter()
     cached = _SOLUTIONS.get(key)
     if cached is not None:
         # Same NLP, new parameters, and the same initial guess as a fresh solve (the
         # straight line): a case's result depends on the case alone, not on which case
         # its worker solved before.
-        sol = cached.resolve(T=T, p=p, limits=limits, initial_guess=None, **boundary)
+        sol = cached.resolve(
+            T=solve_horizon(o),
+            p=_p_of(dyn, model),
+            limits=solve_limits(o),
+            initial_guess=None,
+            **solve_boundary(o),
+        )
         summary["rebuilt"] = False
     else:
-        problem = ocp.Problem(dyn, T=T, objective=o["objective"], limits=limits, p=p, **boundary)
-        method = (
-            methods[o["method"]](N=o["N"], degree=o["degree"])
-            if o["method"] == "radau"
-            else methods[o["method"]](N=o["N"])
-        )
         sol = ocp.solve(
-            problem,
-            method=method,
+            build_problem(dyn, model, o),
+            method=build_method(o),
             formulation=o["formulation"],
             solver=o["solver"],
             options={"max_iter": o["max_iter"]},
         )
         summary["rebuilt"] = True
     _SOLUTIONS[key] = sol
+    return sol
+
+
+def _run_solve(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
+    t0 = time.perf_counter()
+    sol = _solved(dyn, model, o, summary)
     summary["wall_time"] = time.perf_counter() - t0
     summary.update(
         status=STATUS_OK if sol.success else "failed",
@@ -187,15 +204,20 @@ def _run_solve(
         limits=sol.problem.limits if o.get("limits") else None,
     )
     if o.get("feedforward"):
-        table = (
-            ocp.feedforward(dyn, traj.resample(o["rate"]), p=p)
-            if p is not None
-            else ocp.feedforward(dyn, traj.resample(o["rate"]))
-        )
+        table = _feedforward(dyn, model, traj.resample(o["rate"]))
         _table_files(table, outputs["formats"], files)
         if "terms" in outputs["plots"]:
             _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
         summary["feedforward"] = _verdict(table)
+
+
+def _feedforward(dyn, model: dict, reference):
+    import ocp
+
+    p = _p_of(dyn, model)
+    return (
+        ocp.feedforward(dyn, reference, p=p) if p is not None else ocp.feedforward(dyn, reference)
+    )
 
 
 def _as_dict(v) -> dict:
@@ -215,19 +237,9 @@ def _verdict(table) -> dict:
 def _run_feedforward(
     dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
 ) -> None:
-    import ocp
-
-    p = _p_of(dyn, model)
-    kw = dict(v_max=o["v_max"], a_max=o["a_max"], j_max=o["j_max"], dyn=dyn)
     t0 = time.perf_counter()
-    if "waypoints" in o:
-        ref = ocp.reference_through(np.asarray(o["waypoints"], dtype=float), **kw)
-    else:
-        ref = ocp.reference(
-            np.asarray(o["q0"], dtype=float), np.asarray(o["qT"], dtype=float), **kw
-        )
-    ref = ref.resample(o["rate"])
-    table = ocp.feedforward(dyn, ref, p=p) if p is not None else ocp.feedforward(dyn, ref)
+    ref = build_feedforward_reference(dyn, o).resample(o["rate"])
+    table = _feedforward(dyn, model, ref)
     status, message = STATUS_OK, "feasible"
     if o.get("fit_to_limits"):
         fit = table.fit_to_limits()
@@ -264,13 +276,7 @@ def _track(dyn, model: dict, o: dict, reference) -> dict:
     import ocp
 
     err = float(o.get("payload_error", 0.0))
-    p_model = _p_of(dyn, model)
-    p_true = (
-        dyn.parameter_vector(payload_mass=model["payload_mass"] + err)
-        if "payload_mass" in model
-        else None
-    )
-    ctrl = ocp.ComputedTorque(o.get("Kp", 100.0), o.get("Kd", 20.0), model=dyn, p=p_model)
+    ctrl = build_tracking_controller(dyn, model, o)
     sim = ocp.simulate(
         dyn,
         reference.q[0],
@@ -278,7 +284,7 @@ def _track(dyn, model: dict, o: dict, reference) -> dict:
         reference.t,
         controller=ctrl,
         reference=reference,
-        p=p_true,
+        p=_p_of(dyn, model, extra_payload=err),
     )
     return {"controller": "computed_torque", "payload_error": err, **sim.meta["tracking_error"]}
 
@@ -290,35 +296,15 @@ def _run_simulate(
 
     p = _p_of(dyn, model)
     n = dyn.n_dof
-    dt = 1.0 / o["rate"]
-    t = np.arange(int(round(o["duration"] / dt)) + 1) * dt
+    t = simulate_times(o)
     kw: dict = {"method": o["method"]}
     if p is not None:
         kw["p"] = p
     if "torque" in o:
         kw["torque"] = np.broadcast_to(np.asarray(o["torque"], dtype=float), (n,)).copy()
-    reference = None
     if "controller" in o:
-        c = o["controller"]
-        Kp, Kd = c.get("Kp", 100.0), c.get("Kd", 20.0)
-        cls = {
-            "pd": ocp.PD,
-            "gravity_pd": ocp.GravityCompensatedPD,
-            "computed_torque": ocp.ComputedTorque,
-        }[c["type"]]
-        kw["controller"] = cls(Kp, Kd) if c["type"] == "pd" else cls(Kp, Kd, model=dyn)
-        r = o.get("reference", {})
-        qT = np.asarray(r.get("qT", o["q0"]), dtype=float)
-        reference = ocp.reference(
-            np.asarray(o["q0"], dtype=float),
-            qT,
-            v_max=r.get("v_max", 1.0),
-            a_max=r.get("a_max", 2.0),
-            j_max=r.get("j_max", 10.0),
-            dyn=dyn,
-        )
-        reference = _held(reference, t)
-        kw["reference"] = reference
+        kw["controller"] = build_controller(dyn, o["controller"])
+        kw["reference"] = held(build_simulate_reference(dyn, o), t)
     t0 = time.perf_counter()
     sim = ocp.simulate(
         dyn,

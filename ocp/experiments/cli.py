@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from models.errors import InputError
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
@@ -48,8 +50,8 @@ def _interrupted(e: KeyboardInterrupt) -> int:
     return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
 
 
-class UsageError(ValueError):
-    """Bad arguments (exit code 2)."""
+class UsageError(InputError):
+    """Bad arguments (exit code 2); ``field`` names the flag or argument where known."""
 
 
 def _floats(text: str) -> list[float]:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ocp.experiments.adapter import build_robot
+from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
 from ocp.experiments.store import STATUS_OK, _read_json
 from ocp.experiments.validation import Spec
@@ -175,8 +175,9 @@ def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
             value_label=_cost_label(case_spec.get("task") or spec.data["task"]),
         )
         flat.append(d)
+    model = (rows[0].get("spec") or {}).get("model")
     try:
-        units = joint_units_of(build_robot(rows[0]["spec"]["model"]))
+        units = joint_units_of(build_robot(model))
     except Exception:  # a model that no longer builds (an error case): units unknown
         units = None
     plotting.plot_sweep(
@@ -186,4 +187,5 @@ def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
         value_label=_cost_label(spec.data["task"]),
         joint_units=units,
         spec=rows[0].get("spec"),
+        joint_types=joint_types(model),
     )

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from models.catalogue import CATALOGUE
+from models.errors import InputError, RobotOcpError
 from ocp.collocation.problem import OBJECTIVE_TERMS
 from ocp.experiments.forms import _fmt, _got, _suggest, _toml, toml_key, toml_value
 
@@ -40,13 +41,20 @@ MAX_RATE = 1e6  # Hz
 MAX_CASES = 100_000  # cases of one sweep
 
 
-class SpecError(ValueError):
+class SpecError(InputError):
     """A spec that cannot run. ``str(err)`` is 'FILE: KEY.PATH: message'; the parts are
-    ``err.source``, ``err.key`` and ``err.detail``."""
+    ``err.source``, ``err.key`` and ``err.detail``. As an InputError, ``err.field`` is the
+    key path (``"task.solve.q0"``; the spec file itself when empty), ``err.rule`` the
+    message and ``err.value`` the offending value where it is known."""
 
-    def __init__(self, source: str, key: str, message: str):
+    def __init__(self, source: str, key: str, message: str, *, value: Any = None):
         self.source, self.key, self.detail = source, key, message
-        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
+        super().__init__(
+            f"{source}: {key}: {message}" if key else f"{source}: {message}",
+            field=key or source,
+            value=value,
+            rule=message,
+        )
 
 
 class _Check:
@@ -64,7 +72,7 @@ class _Check:
         return self.fn(v)
 
 
-class _Bad(Exception):
+class _Bad(RobotOcpError):
     """A value that fails its check: ``_Bad(why)`` says which part and why; ``sub`` and
     ``check`` name the failing entry of a table and what that entry expects."""
 

@@ -17,6 +17,7 @@ import re
 from typing import Any
 
 from models.catalogue import CATALOGUE
+from models.errors import RobotOcpError
 from ocp.experiments.forms import _got, _suggest, _toml, toml_key, toml_value
 from ocp.experiments.schema import (
     _NOT_SWEEPABLE,
@@ -34,7 +35,7 @@ from ocp.experiments.schema import (
 )
 
 
-class _PathError(Exception):
+class _PathError(RobotOcpError):
     pass
 
 
@@ -213,7 +214,7 @@ def _check_sweep_value(dotted: str, value, builtin: str | None = None):
         raise _PathError(f"{err.key}: {err.detail}") from None
 
 
-class _Twice(Exception):
+class _Twice(RobotOcpError):
     """A dotted path given twice in one table (as nested tables and as a quoted key)."""
 
 

@@ -18,7 +18,16 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from ocp.experiments.adapter import build_robot
+from ocp.experiments.adapter import (
+    FRICTION_KEYS,
+    base_robot,
+    build_controller,
+    build_dynamics,
+    build_feedforward_reference,
+    build_problem,
+    build_robot,
+    build_simulate_reference,
+)
 from ocp.experiments.forms import (
     _fmt,
     _got,
@@ -68,9 +77,6 @@ _JOINT_FIELDS = {
 }
 
 
-_FRICTION_KEYS = ("viscous", "coulomb", "armature")
-
-
 def _model_error_key(model: dict, msg: str) -> str:
     """The key path a model-building error is about (its message names the field)."""
     if "builtin" in model:
@@ -97,18 +103,10 @@ def _spec_syntax(msg: str) -> str:
     return re.sub(r"locked=\{'([^']*)': value\}", r"locked = { \1 = VALUE }", msg)
 
 
-def _robot_of(src: str, model: dict, cache: dict):
-    core = {k: v for k, v in model.items() if k not in ("payload_mass", "compile")}
-    key = json.dumps(core, sort_keys=True)
-    if key in cache:
-        return cache[key]
-    bare = {k: v for k, v in core.items() if k not in _FRICTION_KEYS}
-    try:
-        robot = build_robot(bare)
-    except (ValueError, FileNotFoundError, TypeError) as e:
-        raise SpecError(src, _model_error_key(bare, str(e)), _spec_syntax(str(e))) from None
+def _check_friction_joints(src: str, model: dict, robot) -> None:
+    """The joints the friction tables name are joints of the robot, and not locked ones."""
     locked = model.get("locked") if isinstance(model.get("locked"), dict) else {}
-    for fk in _FRICTION_KEYS:
+    for fk in FRICTION_KEYS:
         for j in model.get(fk) if isinstance(model.get(fk), dict) else ():
             if j in robot.joint_names:
                 continue
@@ -125,13 +123,21 @@ def _robot_of(src: str, model: dict, cache: dict):
                 f"model.{fk}.{toml_key(j)}",
                 f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
             )
-    if core != bare:  # the friction tables, on a robot built again with them
-        try:
-            robot = build_robot(core)
-        except (ValueError, TypeError) as e:
-            raise SpecError(src, "model", _spec_syntax(str(e))) from None
-    cache[key] = robot
-    return robot
+
+
+def _robot_of(src: str, model: dict):
+    """The model section's robot, built by the adapter (cached there); a model that does
+    not build is a SpecError at the key its message names."""
+    bare = {k: v for k, v in model.items() if k not in FRICTION_KEYS}
+    try:
+        robot = base_robot(model)
+    except (ValueError, FileNotFoundError, TypeError) as e:
+        raise SpecError(src, _model_error_key(bare, str(e)), _spec_syntax(str(e))) from None
+    _check_friction_joints(src, model, robot)
+    try:
+        return build_robot(model)
+    except (ValueError, TypeError) as e:
+        raise SpecError(src, "model", _spec_syntax(str(e))) from None
 
 
 def check_model(
@@ -141,7 +147,7 @@ def check_model(
     normalised table and the models.Robot, or raises :class:`SpecError` naming the key."""
     spec = {"model": model, "task": {"kind": "simulate", "simulate": {"q0": [0.0], "duration": 1}}}
     out = _resolve(source, Path(base_dir), spec, frozenset())
-    return out["model"], _robot_of(source, out["model"], {})
+    return out["model"], _robot_of(source, out["model"])
 
 
 def _per_joint(v, n: int):
@@ -175,18 +181,9 @@ def _check_samples(src: str, key: str, rate: float, duration: float, what: str) 
         )
 
 
-def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
-    """Build the case's robot (no dynamics) and check the task against it: per-joint
-    lengths, limits, passive joints and the work size, so that a spec that cannot run is
-    a spec error (exit 2), not a failed case."""
-    import numpy as np
-
-    model = resolved["model"]
-    robot = _robot_of(src, model, robots)
-    n, names = robot.n_dof, robot.joint_names
-    kind = resolved["task"]["kind"]
-    opts = resolved["task"][kind]
-    pre = f"task.{kind}"
+def _check_lengths(src: str, kind: str, opts: dict, robot) -> None:
+    """Every per-joint field has one value per joint (or one for all where it may)."""
+    n, names, pre = robot.n_dof, robot.joint_names, f"task.{kind}"
     for dotted, scalar_ok in _JOINT_FIELDS[kind]:
         v = get_dotted(opts, dotted)
         if v is None or (scalar_ok and not isinstance(v, list)):
@@ -206,101 +203,185 @@ def _check_against_model(src: str, resolved: dict, robots: dict) -> None:
                 f"expected {_values(n)}, one per joint of {robot.name} {_toml(names)}, {_got(w)}",
             )
 
-    def within(field: str, q, lo, hi, source: str) -> None:
-        q = _per_joint(q, n)
-        for i in range(n):
-            if not np.isnan(q[i]) and (q[i] < lo[i] - 1e-9 or q[i] > hi[i] + 1e-9):
-                raise SpecError(
-                    src,
-                    field,
-                    f"joint {_toml(names[i])} value {_fmt(q[i])} is outside its limits "
-                    f"[{_fmt(lo[i])}, {_fmt(hi[i])}] ({source})",
-                )
 
-    if kind == "solve":
-        lim = opts.get("limits", {})
-        lo = _per_joint(lim["q_lower"], n) if "q_lower" in lim else robot.limits.q_lower
-        hi = _per_joint(lim["q_upper"], n) if "q_upper" in lim else robot.limits.q_upper
-        for i in np.flatnonzero(lo > hi):
-            key = f"{pre}.limits.{'q_lower' if 'q_lower' in lim else 'q_upper'}"
-            raise SpecError(
-                src,
-                key,
-                f"joint {_toml(names[i])} has q_lower {_fmt(lo[i])} > q_upper {_fmt(hi[i])}",
-            )
-        origin = (
-            f"{pre}.limits" if {"q_lower", "q_upper"} & set(lim) else f"the limits of {robot.name}"
-        )
-        for f in ("q0", "qT"):
-            within(f"{pre}.{f}", opts[f], lo, hi, origin)
-        vel = _per_joint(lim["velocity"], n) if "velocity" in lim else robot.limits.velocity
-        vorigin = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
-        for f in ("qd0", "qdT"):
-            within(f"{pre}.{f}", opts[f], -vel, vel, vorigin)
-        T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
-        if opts.get("feedforward"):
-            _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
-        if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
-            rate = min(opts["rate"], 200.0)
-            _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
-    elif kind == "feedforward":
-        origin = f"the limits of {robot.name}"
-        points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
-        for f in ("q0", "qT"):
-            if f in opts:
-                within(f"{pre}.{f}", opts[f], robot.limits.q_lower, robot.limits.q_upper, origin)
-        for i, w in enumerate(opts.get("waypoints") or []):
-            within(f"{pre}.waypoints[{i}]", w, robot.limits.q_lower, robot.limits.q_upper, origin)
-        T_min = _min_duration(points, opts["v_max"], opts["a_max"], opts["j_max"])
-        _check_samples(
-            src, f"{pre}.rate", opts["rate"], T_min, f"a motion of {T_min:.3g} s or more"
-        )
-        track = opts.get("track")
-        if track and track.get("payload_error") and "payload_mass" not in model:
-            raise SpecError(
-                src,
-                f"{pre}.track.payload_error",
-                "needs model.payload_mass (the payload the controller's model assumes)",
-            )
+# ---------------------------------------------------------------------- the dry build
+_LIB_FIELD = re.compile(r"^[\w. ]+?: ((?:[A-Za-z_]\w*)(?:\[[^\]]*\])?)(?=: )")
+_QUOTED = re.compile(r"'([^']*)'")
+_WHOLE_FLOAT = re.compile(r"(?<![\w.])(-?\d+)\.0(?![\d.])")
+
+
+def _library_field(e: Exception) -> str | None:
+    """What a library error is about, as the library names it: the InputError's field
+    ("Problem: limits['q_lower']"), else the field its message starts with ("Problem: q0:
+    ..."), as a dotted path below the task ("limits.q_lower", "q0", "waypoints[1]")."""
+    fld = getattr(e, "field", None)
+    if isinstance(fld, str) and fld:
+        fld = fld.split(": ", 1)[-1]
     else:
-        n_steps = int(round(opts["duration"] * opts["rate"]))
-        if n_steps < 1:
+        m = _LIB_FIELD.match(str(e))
+        fld = m.group(1) if m else None
+    if fld is None:
+        return None
+    return re.sub(r"\[\s*['\"]([^'\"\]]*)['\"]\s*\]", r".\1", fld)
+
+
+def _library_detail(e: Exception) -> str:
+    """A library message in spec syntax: without its 'Function: field:' prefix, names in
+    TOML quotes and whole numbers without '.0'."""
+    msg = str(e)
+    m = _LIB_FIELD.match(msg)
+    msg = msg[m.end() + 2 :] if m else msg.split(": ", 1)[-1]
+    msg = _QUOTED.sub(lambda q: _toml(q.group(1)), msg)
+    return _WHOLE_FLOAT.sub(r"\1", msg)
+
+
+def _dry_error(src: str, pre: str, e: Exception, keys: dict, origins: dict) -> SpecError:
+    """The SpecError of a dry-build error ``e``: at the spec key of the library's field
+    (``keys`` maps library fields to spec paths below ``pre``; the rest are the same),
+    a limit violation saying whose limits (``origins``, by library field)."""
+    fld = _library_field(e)
+    detail = _library_detail(e)
+    if "is outside its limits" in detail and fld in origins:
+        detail += f" ({origins[fld]})"
+    key = f"{pre}.{keys.get(fld, fld)}" if fld else pre
+    return SpecError(src, key, detail, value=getattr(e, "value", None))
+
+
+def _dynamics_or_none(model: dict):
+    """The model's Dynamics from the adapter (cached: the run reuses it), or None when it
+    cannot be derived (the run then reports that as the case's error)."""
+    try:
+        return build_dynamics(model)
+    except Exception:
+        return None
+
+
+def _dry_solve(src: str, resolved: dict, robot) -> None:
+    """Build the case's ocp.Problem as the run will (no NLP): its limit, boundary and
+    objective checks are the spec's, mapped to task.solve keys."""
+    model, opts, pre = resolved["model"], resolved["task"]["solve"], "task.solve"
+    lim = opts.get("limits", {})
+    position = (
+        f"{pre}.limits" if {"q_lower", "q_upper"} & set(lim) else f"the limits of {robot.name}"
+    )
+    speed = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
+    origins = {"q0": position, "qT": position, "qd0": speed, "qdT": speed}
+    # a bound the spec does not set is the robot's: the spec's own bound is at fault
+    keys = {
+        f"limits.{a}": f"limits.{b}"
+        for a, b in (("q_lower", "q_upper"), ("q_upper", "q_lower"))
+        if a not in lim and b in lim
+    }
+    dyn = _dynamics_or_none(model)
+    try:
+        if dyn is not None:
+            build_problem(dyn, model, opts)
+    except ValueError as e:
+        raise _dry_error(src, pre, e, keys, origins) from None
+    T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
+    if opts.get("feedforward"):
+        _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
+    if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
+        rate = min(opts["rate"], 200.0)
+        _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
+
+
+def _limit_violation(e: Exception) -> bool:
+    return "is outside its limits" in str(e)
+
+
+def _dry_feedforward(src: str, resolved: dict, robot) -> None:
+    """Build the case's ruckig reference as the run will: positions outside the robot's
+    limits are spec errors (other ruckig failures are the case's, reported by the run)."""
+    model, opts, pre = resolved["model"], resolved["task"]["feedforward"], "task.feedforward"
+    origin = f"the limits of {robot.name}"
+    dyn = _dynamics_or_none(model)
+    try:
+        if dyn is not None:
+            build_feedforward_reference(dyn, opts)
+    except ValueError as e:
+        fld = _library_field(e) or ""
+        if _limit_violation(e):
+            raise _dry_error(src, pre, e, {}, {fld: origin}) from None
+    # The work size before any sample is made: ruckig's duration is at least this bound.
+    points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
+    T_min = _min_duration(points, opts["v_max"], opts["a_max"], opts["j_max"])
+    _check_samples(src, f"{pre}.rate", opts["rate"], T_min, f"a motion of {T_min:.3g} s or more")
+    track = opts.get("track")
+    if track and track.get("payload_error") and "payload_mass" not in model:
+        raise SpecError(
+            src,
+            f"{pre}.track.payload_error",
+            "needs model.payload_mass (the payload the controller's model assumes)",
+        )
+
+
+def _check_passive_torque(src: str, opts: dict, robot) -> None:
+    """A constant torque on a passive joint is 0 (ocp.simulate checks it only while it
+    runs, so the spec checks it before)."""
+    import numpy as np
+
+    if "torque" not in opts:
+        return
+    tau = opts["torque"]
+    for i in np.flatnonzero(~robot.actuated):
+        value = tau[i] if isinstance(tau, list) else tau
+        if value != 0:
+            hint = (
+                ""
+                if isinstance(tau, list)
+                else " (one number applies to every joint; give one per joint, 0 for passive ones)"
+            )
             raise SpecError(
                 src,
-                f"{pre}.rate",
-                f"{_fmt(opts['duration'])} s at {_fmt(opts['rate'])} Hz is not one time step "
-                "(duration × rate must be >= 1)",
+                "task.simulate.torque",
+                f"joint {_toml(robot.joint_names[i])} is passive (no actuator): its torque "
+                f"must be 0, got {_fmt(value)}{hint}",
             )
-        _check_samples(
-            src, f"{pre}.rate", opts["rate"], opts["duration"], f"{_fmt(opts['duration'])} s"
+
+
+def _dry_simulate(src: str, resolved: dict, robot) -> None:
+    """The work size, passive torques, and the controller and its ruckig reference built
+    as the run will (positions outside the robot's limits are spec errors)."""
+    model, opts, pre = resolved["model"], resolved["task"]["simulate"], "task.simulate"
+    n_steps = int(round(opts["duration"] * opts["rate"]))
+    if n_steps < 1:
+        raise SpecError(
+            src,
+            f"{pre}.rate",
+            f"{_fmt(opts['duration'])} s at {_fmt(opts['rate'])} Hz is not one time step "
+            "(duration × rate must be >= 1)",
         )
-        if "torque" in opts:
-            tau = opts["torque"]
-            for i in np.flatnonzero(~robot.actuated):
-                value = tau[i] if isinstance(tau, list) else tau
-                if value != 0:
-                    hint = (
-                        ""
-                        if isinstance(tau, list)
-                        else " (one number applies to every joint; give one per joint, 0 for passive ones)"
-                    )
-                    raise SpecError(
-                        src,
-                        f"{pre}.torque",
-                        f"joint {_toml(names[i])} is passive (no actuator): its torque must be 0, "
-                        f"got {_fmt(value)}{hint}",
-                    )
-        if "controller" in opts:  # the controller follows a ruckig reference within the limits
-            origin = f"the limits of {robot.name}"
-            within(f"{pre}.q0", opts["q0"], robot.limits.q_lower, robot.limits.q_upper, origin)
-            if "qT" in opts.get("reference", {}):
-                within(
-                    f"{pre}.reference.qT",
-                    opts["reference"]["qT"],
-                    robot.limits.q_lower,
-                    robot.limits.q_upper,
-                    origin,
-                )
+    _check_samples(
+        src, f"{pre}.rate", opts["rate"], opts["duration"], f"{_fmt(opts['duration'])} s"
+    )
+    _check_passive_torque(src, opts, robot)
+    if "controller" not in opts:
+        return
+    dyn = _dynamics_or_none(model)
+    if dyn is None:
+        return
+    origin = f"the limits of {robot.name}"
+    try:
+        build_controller(dyn, opts["controller"])
+        build_simulate_reference(dyn, opts)
+    except ValueError as e:
+        if _limit_violation(e):
+            keys = {"qT": "reference.qT"}
+            raise _dry_error(src, pre, e, keys, {"q0": origin, "qT": origin}) from None
+
+
+_DRY_BUILDS = {"solve": _dry_solve, "feedforward": _dry_feedforward, "simulate": _dry_simulate}
+
+
+def _check_against_model(src: str, resolved: dict) -> None:
+    """Build the case's robot and dry-build its task through the adapter as the run will
+    (no NLP, no solve, no simulation), so that a spec that cannot run is a spec error
+    (exit 2), not a failed case."""
+    robot = _robot_of(src, resolved["model"])
+    kind = resolved["task"]["kind"]
+    _check_lengths(src, kind, resolved["task"][kind], robot)
+    _DRY_BUILDS[kind](src, resolved, robot)
 
 
 def load_spec(path: str | os.PathLike) -> Spec:
@@ -339,7 +420,6 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
         keys, combos, places = _validate_sweep(source, data["sweep"], raw)
     swept = frozenset(keys)
     base = _resolve(source, base_dir, raw, swept)
-    robots: dict[str, Any] = {}
     cases: list = []
     ids: dict[str, int] = {}  # case id -> index: a case given twice is an error
     for combo, (where, name) in zip(combos, places):
@@ -353,7 +433,7 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
                     raise SpecError(source, where[dotted], str(e)) from None
         try:
             resolved = _resolve(source, base_dir, case_raw, frozenset()) if combo else base
-            _check_against_model(source, resolved, robots)
+            _check_against_model(source, resolved)
         except SpecError as e:
             raise SpecError(e.source, e.key, e.detail + label) from None
         overrides = {d: get_dotted(resolved, d) for d in combo}
