@@ -25,12 +25,16 @@ from pathlib import Path
 import numpy as np
 
 from models.errors import InputError
+from models.units import PARAMETER_UNITS, POSITION_UNIT, joint_unit, quantity_unit
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+
+#: Units of a per-joint option on a mix of revolute and prismatic joints ("N*m or N").
+_BOTH = {q: quantity_unit(q, ["rad", "m"]) for q in ("effort", "velocity")}
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
@@ -225,13 +229,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--formulation", default="inverse", choices=["inverse", "forward"])
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
     p.add_argument("--max-iter", type=int, default=1000, help="solver iterations (default 1000)")
-    p.add_argument("--effort", type=_floats, help="torque limits [N*m or N], one or per joint")
     p.add_argument(
-        "--velocity", type=_floats, help="velocity limits [rad/s or m/s], one or per joint"
+        "--effort", type=_floats, help=f"torque limits [{_BOTH['effort']}], one or per joint"
+    )
+    p.add_argument(
+        "--velocity", type=_floats, help=f"velocity limits [{_BOTH['velocity']}], one or per joint"
     )
     p.add_argument("--q-lower", type=_floats, help="lower position limits, one or per joint")
     p.add_argument("--q-upper", type=_floats, help="upper position limits, one or per joint")
-    p.add_argument("--payload", type=float, help="payload mass [kg] at the tool")
+    p.add_argument(
+        "--payload",
+        type=float,
+        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
+    )
     p.add_argument("--feedforward", action="store_true", help="also write the feedforward table")
     p.add_argument("--rate", type=float, default=1000.0, help="feedforward table rate [Hz]")
     _add_run_args(p)
@@ -250,7 +260,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="stretch time to fit the effort limits",
     )
-    p.add_argument("--payload", type=float, help="payload mass [kg] at the tool")
+    p.add_argument(
+        "--payload",
+        type=float,
+        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
+    )
     _add_run_args(p)
 
     p = sub.add_parser("simulate", help="simulate the robot under a constant torque")
@@ -270,7 +284,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--method", default="cvodes", choices=["cvodes", "idas", "rk", "collocation", "rk4"]
     )
-    p.add_argument("--payload", type=float, help="payload mass [kg] at the tool")
+    p.add_argument(
+        "--payload",
+        type=float,
+        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
+    )
     _add_run_args(p)
     return parser
 
@@ -366,7 +384,8 @@ def _show(args) -> None:
     )
     print("joints:")
     for j in robot.joints:
-        unit, force = ("m", "N") if j.type == "prismatic" else ("rad", "N*m")
+        unit = POSITION_UNIT[j.type]
+        speed, force = joint_unit("qd", unit), joint_unit("tau", unit)
         lim = j.limits
 
         def bound(v, default: str) -> str:
@@ -376,7 +395,7 @@ def _show(args) -> None:
             f"  {j.name:<20} {j.type:<9} axis {np.round(j.axis, 6).tolist()}  origin xyz {(np.round(j.origin_xyz, 6) + 0.0).tolist()}"
             f" rpy {(np.round(j.origin_rpy, 6) + 0.0).tolist()}\n"
             f"  {'':<20} limits: q [{bound(lim.lower, '-inf')}, {bound(lim.upper, 'inf')}] {unit},"
-            f" |qd| <= {bound(lim.velocity, 'inf')} {unit}/s, |tau| <= {bound(lim.effort, 'inf')} {force};"
+            f" |qd| <= {bound(lim.velocity, 'inf')} {speed}, |tau| <= {bound(lim.effort, 'inf')} {force};"
             f" viscous {j.viscous:g}, coulomb {j.coulomb:g} {force}, armature {j.armature:g}"
             f"{'' if j.actuated else '  (passive)'}"
         )

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from models.units import PARAMETER_UNITS, display_unit, joint_unit
 from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
 from ocp.experiments.store import STATUS_OK, _read_json
@@ -141,22 +142,32 @@ def _write_summary_csv(path: Path, rows: list, spec: Spec) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def _unit(quantity: str) -> str:
+    """A revolute joint's unit of ``quantity`` as figures show it (from models.units)."""
+    return display_unit(joint_unit(quantity, "rad"))
+
+
+def _cost_labels() -> dict:
+    tau, qdd, jerk = _unit("tau"), _unit("qdd"), _unit("jerk")
+    power, T = _unit("power"), PARAMETER_UNITS["T"]
+    return {
+        "torque": f"cost ∫ τᵀWτ dt [({tau})²·{T}]",
+        "time": f"cost: final time T [{T}]",
+        "acceleration": f"cost ∫ q̈ᵀWq̈ dt [({qdd})²·{T}]",
+        "jerk": f"cost ∫ |d q̈/dt|² dt [({jerk})²·{T}]",
+        "power": f"cost ∫ (τᵀq̇)² dt [{power}²·{T}]",
+        "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
+    }
+
+
 def _cost_label(task: dict) -> str:
     """What the ``cost`` column means for a task section (a spec's or a case's), with units."""
     kind = task["kind"]
     objective = task.get(kind, {}).get("objective", "torque")
     if kind != "solve":  # feedforward and simulate cases report ∫ τᵀτ dt
-        return "cost ∫ τᵀτ dt [(N·m)²·s]"
-    labels = {
-        "torque": "cost ∫ τᵀWτ dt [(N·m)²·s]",
-        "time": "cost: final time T [s]",
-        "acceleration": "cost ∫ q̈ᵀWq̈ dt [(rad/s²)²·s]",
-        "jerk": "cost ∫ |d q̈/dt|² dt [(rad/s³)²·s]",
-        "power": "cost ∫ (τᵀq̇)² dt [W²·s]",
-        "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
-    }
+        return f"cost ∫ τᵀτ dt [({_unit('tau')})²·{PARAMETER_UNITS['T']}]"
     if isinstance(objective, str):
-        return labels.get(objective, f"cost ({objective})")
+        return _cost_labels().get(objective, f"cost ({objective})")
     return f"cost (weighted sum of {', '.join(objective)})"
 
 
