@@ -25,7 +25,7 @@ _EXPORTS = {
     "SpecError": "ocp.experiments.schema",
     "DEFAULT_SPEC": "ocp.experiments.schema",
     "get_dotted": "ocp.experiments.schema",
-    "builtin_parameters": "ocp.experiments.schema",
+    "builtin_parameters": "ocp.experiments.model_params",
     "case_label": "ocp.experiments.forms",
     "toml_key": "ocp.experiments.forms",
     "toml_value": "ocp.experiments.forms",

@@ -13,7 +13,6 @@ Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is p
 
 from __future__ import annotations
 
-import argparse
 import gc
 import inspect
 import os
@@ -24,17 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from models.errors import InputError
-from models.units import PARAMETER_UNITS, POSITION_UNIT, joint_unit, quantity_unit
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
-
-#: Units of a per-joint option on a mix of revolute and prismatic joints ("N*m or N").
-_BOTH = {q: quantity_unit(q, ["rad", "m"]) for q in ("effort", "velocity")}
+from models.units import POSITION_UNIT, joint_unit
+from ocp.experiments.arguments import (  # noqa: F401 (UsageError: part of the command's API)
+    UsageError,
+    _flag_of,
+    _join_negative_values,
+    _model_section,
+    _shortcut_spec,
+    build_parser,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
@@ -52,280 +49,6 @@ def _on_sigterm(signum, frame):
 
 def _interrupted(e: KeyboardInterrupt) -> int:
     return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
-
-
-class UsageError(InputError):
-    """Bad arguments (exit code 2); ``field`` names the flag or argument where known."""
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        vals = [float(x) for x in text.replace(",", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected numbers separated by commas, e.g. 0.5,-1.2, got {text!r}"
-        ) from None
-    if not vals:
-        raise argparse.ArgumentTypeError("expected at least one number")
-    return vals
-
-
-def _one_or_many(v: list[float]):
-    return v[0] if len(v) == 1 else v
-
-
-def _kv(text: str) -> tuple[str, object]:
-    """NAME=VALUE; VALUE is read as a TOML value (1, 2.5, true, [1, 2], "text"), and a
-    bare word that is no TOML value is a string."""
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    k, v = (x.strip() for x in text.split("=", 1))
-    if not k:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r} (no NAME)")
-    try:
-        return k, tomllib.loads(f"v = {v}")["v"]
-    except tomllib.TOMLDecodeError:
-        pass
-    try:
-        return k, float(v)  # e.g. .5, which TOML does not read
-    except ValueError:
-        return k, v
-
-
-def _model_section(args) -> dict:
-    from models.catalogue import CATALOGUE
-
-    target = args.model
-    model: dict = {}
-    if target in CATALOGUE:
-        model["builtin"] = target
-        for flag in ("base", "tip", "lock"):
-            if getattr(args, flag, None):
-                raise UsageError(f"--{flag} applies to URDF models, not to the built-in '{target}'")
-        if args.param:
-            model["params"] = dict(args.param)
-    elif target.endswith(".urdf") or Path(target).is_file():
-        if args.param:
-            raise UsageError(
-                "--param sets built-in constructor arguments; for a URDF use --base, --tip, --lock"
-            )
-        model["urdf"] = str(Path(target).resolve())
-        for k in ("base", "tip"):
-            if getattr(args, k, None):
-                model[k] = getattr(args, k)
-        if getattr(args, "lock", None):
-            for k, v in args.lock:
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise UsageError(f"--lock {k}={v}: the value must be a number [rad or m]")
-            model["locked"] = {k: float(v) for k, v in args.lock}
-    else:
-        raise UsageError(
-            f"model: unknown model '{target}' (built-ins: {', '.join(sorted(CATALOGUE))}; "
-            "or give a .urdf path)"
-        )
-    if getattr(args, "payload", None) is not None:
-        model["payload_mass"] = args.payload
-    return model
-
-
-def _add_model_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("model", help="a built-in model name (see `ocp models`) or a URDF file")
-    p.add_argument(
-        "--param",
-        type=_kv,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="built-in constructor parameter, e.g. --param m1=2 (repeatable)",
-    )
-    p.add_argument("--base", help="URDF: base link of the chain")
-    p.add_argument("--tip", help="URDF: tip link of the chain")
-    p.add_argument(
-        "--lock",
-        type=_kv,
-        action="append",
-        default=[],
-        metavar="JOINT=VALUE",
-        help="URDF: freeze a joint at a value (repeatable)",
-    )
-
-
-def _add_run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", help="output folder (default: out/<spec name>)")
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="local worker processes (default: the cores this process may use)",
-    )
-    p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
-    p.add_argument(
-        "--resume",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="skip cases already done in the output folder (default: on)",
-    )
-    p.add_argument(
-        "--retry-failed",
-        action="store_true",
-        help="with --resume, rerun the cases recorded as failed (the ok ones are kept)",
-    )
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar (default: only when stderr is a terminal)",
-    )
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``ocp`` command (sub-commands run, models, show, solve,
-    feedforward, simulate)."""
-    parser = argparse.ArgumentParser(
-        prog="ocp",
-        description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
-        epilog="Exit codes: 0 success, 1 some case failed, 2 bad spec or arguments, "
-        "130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
-    p = sub.add_parser(
-        "run",
-        help="run an experiment spec (no SPEC: the built-in default experiment)",
-        description="Run a TOML experiment spec. Without SPEC, runs the built-in default: "
-        "the lecture's 2R arm, a minimum-torque swing, its feedforward table and plots.",
-    )
-    p.add_argument("spec", nargs="?", help="experiment spec (TOML)")
-    _add_run_args(p)
-
-    sub.add_parser("models", help="list the built-in models and their parameters")
-
-    p = sub.add_parser("show", help="print a model's joints, limits and inertial parameters")
-    _add_model_args(p)
-    p.add_argument(
-        "--equations", action="store_true", help="print the closed-form equations of motion"
-    )
-    p.add_argument("--latex", action="store_true", help="print the equations as LaTeX")
-
-    vector = "comma-separated, one per joint"
-    p = sub.add_parser("solve", help="one optimal-control solve")
-    _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help=f"start configuration ({vector})")
-    p.add_argument("--qT", type=_floats, required=True, help="goal configuration")
-    p.add_argument(
-        "--T", type=_floats, required=True, help="horizon [s], or T_min,T_max for a free horizon"
-    )
-    p.add_argument("--qd0", type=_floats, help="start velocities, one or per joint (default 0)")
-    p.add_argument("--qdT", type=_floats, help="goal velocities, one or per joint (default 0)")
-    p.add_argument(
-        "--objective", default="torque", help="torque, time, power, abs_power, acceleration or jerk"
-    )
-    p.add_argument(
-        "--method", default="hermite_simpson", choices=["trapezoidal", "hermite_simpson", "radau"]
-    )
-    p.add_argument("--N", type=int, default=25, help="number of mesh intervals (default 25)")
-    p.add_argument("--degree", type=int, default=3, help="Radau degree, 1-9 (default 3)")
-    p.add_argument("--formulation", default="inverse", choices=["inverse", "forward"])
-    p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
-    p.add_argument("--max-iter", type=int, default=1000, help="solver iterations (default 1000)")
-    p.add_argument(
-        "--effort", type=_floats, help=f"torque limits [{_BOTH['effort']}], one or per joint"
-    )
-    p.add_argument(
-        "--velocity", type=_floats, help=f"velocity limits [{_BOTH['velocity']}], one or per joint"
-    )
-    p.add_argument("--q-lower", type=_floats, help="lower position limits, one or per joint")
-    p.add_argument("--q-upper", type=_floats, help="upper position limits, one or per joint")
-    p.add_argument(
-        "--payload",
-        type=float,
-        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
-    )
-    p.add_argument("--feedforward", action="store_true", help="also write the feedforward table")
-    p.add_argument("--rate", type=float, default=1000.0, help="feedforward table rate [Hz]")
-    _add_run_args(p)
-
-    p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")
-    _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help=f"start configuration ({vector})")
-    p.add_argument("--qT", type=_floats, required=True, help="goal configuration")
-    p.add_argument("--v-max", type=_floats, required=True, help="velocity limits, one or per joint")
-    p.add_argument("--a-max", type=_floats, required=True, help="acceleration limits")
-    p.add_argument("--j-max", type=_floats, required=True, help="jerk limits")
-    p.add_argument("--rate", type=float, default=1000.0, help="table rate [Hz]")
-    p.add_argument(
-        "--fit",
-        "--fit-to-limits",
-        action="store_true",
-        help="stretch time to fit the effort limits",
-    )
-    p.add_argument(
-        "--payload",
-        type=float,
-        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
-    )
-    _add_run_args(p)
-
-    p = sub.add_parser("simulate", help="simulate the robot under a constant torque")
-    _add_model_args(p)
-    p.add_argument("--q0", type=_floats, required=True, help=f"initial configuration ({vector})")
-    p.add_argument(
-        "--qd0",
-        type=_floats,
-        default=[0.0],
-        help="initial velocities, one or per joint (default 0)",
-    )
-    p.add_argument("--duration", type=float, required=True, help="[s]")
-    p.add_argument("--rate", type=float, default=1000.0, help="output rate [Hz]")
-    p.add_argument(
-        "--torque", type=_floats, help="constant torque, one or per joint (default: passive)"
-    )
-    p.add_argument(
-        "--method", default="cvodes", choices=["cvodes", "idas", "rk", "collocation", "rk4"]
-    )
-    p.add_argument(
-        "--payload",
-        type=float,
-        help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
-    )
-    _add_run_args(p)
-    return parser
-
-
-def _value_options(parser: argparse.ArgumentParser) -> set[str]:
-    """The option strings (of every sub-command) that take a value."""
-    out: set[str] = set()
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for p in action.choices.values():
-                out |= _value_options(p)
-        elif action.option_strings and action.nargs != 0:
-            out.update(action.option_strings)
-    return out
-
-
-_NEGATIVE = re.compile(r"-(\d|\.\d|inf\b|nan\b)", re.IGNORECASE)
-
-
-def _join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
-    """``--q0 -1.57,0`` -> ``--q0=-1.57,0``: argparse would take a value that starts with
-    '-' (and is not one plain number) for an option."""
-    takes_value = _value_options(parser)
-    out: list[str] = []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        if a == "--":
-            out += argv[i:]
-            break
-        if a in takes_value and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
-            out.append(f"{a}={argv[i + 1]}")
-            i += 2
-            continue
-        out.append(a)
-        i += 1
-    return out
 
 
 _SENTENCE_END = re.compile(
@@ -347,7 +70,7 @@ def first_sentence(doc: str) -> str:
 
 def _print_models() -> None:
     from models.catalogue import CATALOGUE
-    from ocp.experiments.schema import builtin_parameters
+    from ocp.experiments.model_params import builtin_parameters
 
     print(
         "Built-in models: a spec's model.builtin, with params = { NAME = VALUE, ... }"
@@ -406,86 +129,6 @@ def _show(args) -> None:
             f"  {lk.name:<20} mass {lk.mass:.6g} kg  com {np.round(lk.com, 6).tolist()} m  inertia"
             f" [Ixx Iyy Izz Ixy Ixz Iyz] = {np.round([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]], 8).tolist()} kg*m^2"
         )
-
-
-def _shortcut_spec(args) -> dict:
-    model = _model_section(args)
-    cmd = args.command
-    if cmd == "solve":
-        o = {
-            "T": _one_or_many(args.T),
-            "q0": args.q0,
-            "qT": args.qT,
-            "objective": args.objective,
-            "method": args.method,
-            "N": args.N,
-            "degree": args.degree,
-            "formulation": args.formulation,
-            "solver": args.solver,
-            "max_iter": args.max_iter,
-            "feedforward": bool(args.feedforward),
-            "rate": args.rate,
-            "verify": True,
-        }
-        for k in ("qd0", "qdT"):
-            if getattr(args, k) is not None:
-                o[k] = _one_or_many(getattr(args, k))
-        limits = {
-            k: _one_or_many(getattr(args, k))
-            for k in ("effort", "velocity", "q_lower", "q_upper")
-            if getattr(args, k) is not None
-        }
-        if limits:
-            o["limits"] = limits
-    elif cmd == "feedforward":
-        o = {
-            "q0": args.q0,
-            "qT": args.qT,
-            "v_max": _one_or_many(args.v_max),
-            "a_max": _one_or_many(args.a_max),
-            "j_max": _one_or_many(args.j_max),
-            "rate": args.rate,
-            "fit_to_limits": bool(args.fit),
-        }
-    else:
-        o = {
-            "q0": args.q0,
-            "qd0": _one_or_many(args.qd0),
-            "duration": args.duration,
-            "rate": args.rate,
-            "method": args.method,
-        }
-        if args.torque:
-            o["torque"] = _one_or_many(args.torque)
-    name = re.sub(r"[^\w.+-]", "_", f"{cmd}_{Path(args.model).stem}")
-    plots = ["trajectory", "arm"] + (
-        ["terms"] if cmd == "feedforward" or getattr(args, "feedforward", False) else []
-    )
-    formats = ["npz", "csv"] + (["c_header"] if cmd == "feedforward" else [])
-    return {
-        "name": name,
-        "model": model,
-        "task": {"kind": cmd, cmd: o},
-        "outputs": {"plots": plots, "formats": formats},
-    }
-
-
-def _flag_of(key: str) -> str | None:
-    """The command-line flag that sets spec field ``key`` in the one-off commands."""
-    parts = key.split(".")
-    if parts[:2] == ["model", "params"] and len(parts) > 2:
-        return f"--param {parts[2]}=VALUE"
-    if parts[:2] == ["model", "locked"] and len(parts) > 2:
-        return f"--lock {parts[2]}=VALUE"
-    if key in ("model.base", "model.tip"):
-        return "--" + parts[1]
-    if key == "model.payload_mass":
-        return "--payload"
-    if key.startswith("model"):
-        return "MODEL"
-    if parts[0] == "task" and len(parts) >= 3:
-        return "--" + parts[-1].replace("_", "-")
-    return None
 
 
 def _usage_message(e: Exception, shortcut: bool) -> str:

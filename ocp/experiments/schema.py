@@ -16,11 +16,8 @@ as code. This module imports nothing from the rest of ocp.experiments but its TO
 
 from __future__ import annotations
 
-import copy
-import inspect
 import math
 import re
-from pathlib import Path
 from typing import Any
 
 from models.catalogue import CATALOGUE
@@ -445,87 +442,6 @@ def _walk(src: str, data: Any, node: dict, path: list[str], swept=frozenset()) -
     return out
 
 
-def _param_check(name: str, p: inspect.Parameter) -> _Check:
-    """What a built-in's constructor parameter accepts, from its annotation or default."""
-    ann = p.annotation if isinstance(p.annotation, str) else getattr(p.annotation, "__name__", "")
-    ann = ann.replace(" ", "")
-    default = p.default
-    if ann == "bool" or isinstance(default, bool):
-        return boolean()
-    if ann == "int" or (ann == "" and isinstance(default, int)):
-        return num(integer=True)
-    if ann == "float":
-        return num()
-    if ann in ("str", "str|None", "Optional[str]") or isinstance(default, str):
-        return string()
-    if isinstance(default, float):  # e.g. masses=1.0: one number, or one per joint
-        return vec(allow_scalar=True)
-    if isinstance(default, (tuple, list)):  # a sweep of an entry starts from the default
-        return vec(default=list(default))
-
-    def anything(v):
-        if isinstance(v, dict):
-            raise _Bad
-        if isinstance(v, list):
-            return vec()(v)
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            return _number()(v) if isinstance(v, float) else v
-        return v
-
-    return _Check(
-        "a number, a list of numbers, a string or true/false",
-        anything,
-        item=num(),
-        entries="list",
-    )
-
-
-def _builtin_signature(builtin: str) -> dict[str, inspect.Parameter]:
-    sig = inspect.signature(CATALOGUE[builtin])
-    return {
-        n: p
-        for n, p in sig.parameters.items()
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    }
-
-
-def builtin_parameters(builtin: str) -> list[str]:
-    """The parameters of a built-in model as a spec writes them: 'm1 = 1.0', or
-    'n (required, an integer)' for one without a default."""
-    out = []
-    for k, p in _builtin_signature(builtin).items():
-        if p.default is inspect.Parameter.empty:
-            out.append(f"{k} (required, {_param_check(k, p).expected})")
-        elif p.default is None:
-            out.append(f"{k} (optional, {_param_check(k, p).expected})")
-        else:
-            out.append(f"{k} = {toml_value(p.default)}")
-    return out
-
-
-def _check_builtin_params(src: str, builtin: str, params: dict, swept) -> dict:
-    allowed = _builtin_signature(builtin)
-    out = {}
-    for k, v in params.items():
-        key = f"model.params.{toml_key(k)}"
-        if k not in allowed:
-            raise SpecError(src, key, f"unknown parameter of {builtin}{_suggest(k, allowed)}")
-        chk = _param_check(k, allowed[k])
-        try:
-            out[k] = chk(v)
-        except (_Bad, TypeError, ValueError) as e:
-            raise _fail(src, key, chk, v, e) from None
-    for k, p in allowed.items():
-        if p.default is inspect.Parameter.empty and k not in out:
-            if f"model.params.{k}" in swept or "model.params" in swept:
-                continue
-            chk = _param_check(k, p)
-            raise SpecError(
-                src, f"model.params.{toml_key(k)}", f"missing: {builtin} needs {k} ({chk.expected})"
-            )
-    return out
-
-
 def get_dotted(d: dict, dotted: str, default=None):
     """``d[a][b][c]`` for "a.b.c" (a numeric part indexes a list), or ``default``."""
     node: Any = d
@@ -537,118 +453,6 @@ def get_dotted(d: dict, dotted: str, default=None):
         else:
             return default
     return node
-
-
-def _resolve(src: str, base_dir: Path, raw: dict, swept) -> dict:
-    """The checked, normalised spec ``raw`` (without its sweep), defaults filled in.
-    Fields in ``swept`` may be missing (the sweep gives them)."""
-    out = _walk(src, raw, {k: v for k, v in SCHEMA.items() if k != "sweep"}, [], swept)
-
-    def is_swept(path: str) -> bool:
-        return any(s == path or s.startswith(path + ".") for s in swept)
-
-    model = out.get("model")
-    if model is None:
-        if not (is_swept("model.builtin") or is_swept("model.urdf")):
-            raise SpecError(src, "model", "missing: give model.builtin or model.urdf")
-        model = {}
-    if "builtin" in model and "urdf" in model:
-        raise SpecError(src, "model", "give exactly one of model.builtin or model.urdf, not both")
-    if not ({"builtin", "urdf"} & set(model)) and not (
-        is_swept("model.builtin") or is_swept("model.urdf")
-    ):
-        raise SpecError(src, "model", "give model.builtin or model.urdf")
-    if "builtin" in model:
-        model["params"] = _check_builtin_params(
-            src, model["builtin"], model.get("params", {}), swept
-        )
-        if not model["params"]:
-            del model["params"]
-    elif "params" in model and not is_swept("model.builtin"):
-        raise SpecError(src, "model.params", "only valid with model.builtin")
-    if "urdf" in model:
-        path = (base_dir / model["urdf"]).resolve()
-        if not path.is_file():
-            what = "is a folder, not a file" if path.is_dir() else "not found"
-            raise SpecError(
-                src, "model.urdf", f"model file {what}: {_toml(model['urdf'])} (looked at {path})"
-            )
-        model["urdf"] = str(path)
-    elif not is_swept("model.urdf"):
-        for k in ("base", "tip", "locked"):
-            if k in model:
-                raise SpecError(src, f"model.{k}", "only valid with model.urdf")
-
-    task = out.get("task")
-    kinds = ", ".join(_toml(k) for k in ("solve", "feedforward", "simulate"))
-    if task is None or "kind" not in task:
-        raise SpecError(src, "task.kind", f"missing: expected one of {kinds}")
-    kind = task["kind"]
-    for other in ("solve", "feedforward", "simulate"):
-        if other != kind and other in task:
-            raise SpecError(
-                src,
-                f"task.{other}",
-                f"options for {_toml(other)} given, but task.kind is {_toml(kind)}",
-            )
-    opts = task.setdefault(kind, {})
-    pre = f"task.{kind}"
-    required = {
-        "solve": ("T", "q0", "qT"),
-        "feedforward": ("v_max", "a_max", "j_max"),
-        "simulate": ("q0", "duration"),
-    }
-    for r in required[kind]:
-        if r not in opts and f"{pre}.{r}" not in swept:
-            raise SpecError(src, f"{pre}.{r}", "missing required field")
-    if kind == "solve":
-        obj = opts.get("objective", "torque")
-        has_time = obj == "time" or (isinstance(obj, dict) and "time" in obj)
-        if has_time and "T" in opts and not isinstance(opts["T"], list) and f"{pre}.T" not in swept:
-            raise SpecError(
-                src,
-                f"{pre}.objective",
-                f"the {_toml('time')} objective needs a free horizon T = [T_min, T_max], "
-                f"got T = {toml_value(opts['T'])}",
-            )
-    if kind == "feedforward":
-        given = {k for k in ("q0", "qT", "waypoints") if k in opts or is_swept(f"{pre}.{k}")}
-        if "waypoints" in given and given & {"q0", "qT"}:
-            raise SpecError(src, pre, "give q0 and qT, or waypoints, not both")
-        if "waypoints" not in given and given != {"q0", "qT"}:
-            missing = "qT" if "q0" in given else "q0"
-            raise SpecError(src, f"{pre}.{missing}", "missing: give q0 and qT, or waypoints")
-    if kind == "simulate":
-        if "torque" in opts and "controller" in opts:
-            raise SpecError(src, pre, "give torque or controller, not both")
-        if "reference" in opts and "controller" not in opts and not is_swept(f"{pre}.controller"):
-            raise SpecError(
-                src,
-                f"{pre}.reference",
-                "a reference needs a controller to follow it: add [task.simulate.controller]",
-            )
-    # defaults
-    for k, chk in SCHEMA["task"][kind].items():
-        if isinstance(chk, _Check) and chk.default is not None and k not in opts:
-            opts[k] = copy.deepcopy(chk.default)
-    outs = out.setdefault("outputs", {})
-    for k, chk in SCHEMA["outputs"].items():
-        outs.setdefault(k, copy.deepcopy(chk.default))
-    explicit = (
-        raw.get("outputs", {}).get("plots", []) if isinstance(raw.get("outputs"), dict) else []
-    )
-    if "terms" in explicit and not is_swept(f"{pre}.feedforward"):
-        if not (kind == "feedforward" or (kind == "solve" and opts.get("feedforward"))):
-            raise SpecError(
-                src,
-                "outputs.plots",
-                f'"terms" (the torque-term breakdown) needs a feedforward table: '
-                f'task.kind = "feedforward", or task.solve.feedforward = true; '
-                f"the task is {_toml(kind)}" + (" without feedforward" if kind == "solve" else ""),
-            )
-    out.setdefault("seed", 0)
-    out["model"] = model
-    return out
 
 
 DEFAULT_SPEC: dict = {

@@ -19,6 +19,7 @@ from typing import Any
 from models.catalogue import CATALOGUE
 from models.errors import RobotOcpError
 from ocp.experiments.forms import _got, _suggest, _toml, toml_key, toml_value
+from ocp.experiments.model_params import _builtin_signature, _param_check
 from ocp.experiments.schema import (
     _NOT_SWEEPABLE,
     MAX_CASES,
@@ -26,10 +27,8 @@ from ocp.experiments.schema import (
     SCHEMA,
     SpecError,
     _Bad,
-    _builtin_signature,
     _Check,
     _fail,
-    _param_check,
     _schema_at,
     get_dotted,
 )
