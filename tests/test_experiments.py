@@ -11,8 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from ocp.experiments import run_experiment
-from ocp.experiments import load_spec, validate
+from ocp.experiments import load_spec, run_experiment, validate
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -13,8 +13,7 @@ from pathlib import Path
 import pytest
 
 import ocp.experiments.executors as ex
-from ocp.experiments import case_id, run_experiment
-from ocp.experiments import validate
+from ocp.experiments import case_id, run_experiment, validate
 
 from .test_experiments import case_dirs, spec_file, sweep_spec
 

@@ -1,0 +1,133 @@
+"""ocp.experiments.cli and arguments: ocp show, --out, negative values on the command line,
+the report, ocp models, the run flags and interrupts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import ocp.experiments.runner
+from ocp.experiments.cli import main
+from tests.experiments_helpers import (
+    SOLVE,
+    cli_refused,
+    no_work,  # noqa: F401 (the autouse fixture)
+    write,
+)
+
+
+def test_show_validates_like_run(capsys):
+    cli_refused(
+        capsys,
+        ["show", "planar_nr"],
+        "ocp show: model.params.n: missing: planar_nr needs n (an integer)",
+        "--param n=VALUE",
+    )
+    cli_refused(
+        capsys,
+        ["show", "planar_2r", "--param", "bogus=1"],
+        "model.params.bogus: unknown parameter of planar_2r",
+    )
+    cli_refused(
+        capsys,
+        ["show", "planar_2r", "--param", "m1=heavy"],
+        'model.params.m1: expected a number, got "heavy"',
+    )
+
+
+def test_out_that_is_a_file_or_cannot_be_created_exits_2(tmp_path, capsys):
+    spec = write(tmp_path, SOLVE)
+    (tmp_path / "afile").write_text("x")
+    cli_refused(
+        capsys,
+        ["run", str(spec), "--out", str(tmp_path / "afile")],
+        "afile: exists and is not a folder",
+    )
+    cli_refused(
+        capsys,
+        ["run", str(spec), "--out", str(tmp_path / "afile" / "sub")],
+        "cannot create the folder",
+    )
+
+
+def test_negative_joint_values_on_the_command_line(tmp_path, monkeypatch, capsys):
+    seen = {}
+
+    def fake(spec, out, **kw):
+        seen["spec"] = spec
+        return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+    out = str(tmp_path / "o")
+    argv = ["solve", "planar_2r", "--q0", "-1.57,0", "--qT", "0,-0.5", "--T", "1"]
+    assert main([*argv, "--qd0", "-.1", "--out", out]) == 0
+    solve = seen["spec"].data["task"]["solve"]
+    assert solve["q0"] == [-1.57, 0.0] and solve["qT"] == [0.0, -0.5] and solve["qd0"] == -0.1
+    assert main(["solve", "planar_2r", "--q0=-1,0", "--qT", "0,0", "--T", "1", "--out", out]) == 0
+    assert seen["spec"].data["task"]["solve"]["q0"] == [-1.0, 0.0]
+
+
+def test_report_keeps_messages_and_counts_skipped_apart(capsys):
+    from ocp.experiments.cli import _report
+
+    long = "the solver gave up: " + "very " * 40 + "long message; hint: try a longer T"
+    rows = [
+        {"case_id": "a1", "status": "ok", "cost": 1.5, "parameters": {"task.solve.T": 1.0}},
+        {"case_id": "b2", "status": "failed", "cost": 9.0, "message": long, "parameters": {}},
+    ]
+    res = SimpleNamespace(rows=rows, n_ok=1, n_failed=1, n_skipped=2, out_dir=Path("o"))
+    assert _report(res) == 1
+    cap = capsys.readouterr()
+    assert "2 case(s): 1 ok, 1 failed (0 run now, 2 skipped: already done" in cap.out
+    assert "hint: try a longer T" in cap.out.replace("\n      ", " ")
+    assert "task.solve.T = 1.0" in cap.out  # parameters in TOML syntax
+    assert "--retry-failed reruns them" in cap.err
+
+
+def test_models_shows_first_sentences(capsys):
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    assert "Planar n-link revolute arm in the x-y plane, gravity along -y.\n" in out
+    assert "relative to link 1.\n" in out  # planar_2r's sentence in full
+    assert "n (required, an integer)" in out and "friction = false" in out
+
+
+def test_solve_flags_and_default_workers(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(spec, out, **kw):
+        seen.update(kw, spec=spec)
+        return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0}, raising=False)
+    argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", "--qdT", "0.5"]
+    argv += ["--velocity", "2,3", "--solver", "fatrop", "--max-iter", "50"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+    solve = seen["spec"].data["task"]["solve"]
+    assert solve["qdT"] == 0.5 and solve["limits"] == {"velocity": [2.0, 3.0]}
+    assert solve["solver"] == "fatrop" and solve["max_iter"] == 50
+    assert seen["workers"] == 1 and "retry_failed" not in seen
+
+
+def test_retry_failed_is_passed_on(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(spec, out, **kw):
+        seen.update(kw)
+        return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+    spec = write(tmp_path, SOLVE)
+    assert main(["run", str(spec), "--out", str(tmp_path / "o"), "--retry-failed"]) == 0
+    assert seen["retry_failed"] is True
+
+
+def test_interrupt_exits_130_with_one_line(tmp_path, monkeypatch, capsys):
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", interrupted)
+    assert main(["run", str(write(tmp_path, SOLVE)), "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err
+    assert err == "interrupted: rerun the same command to resume; finished cases are kept\n"

@@ -1,0 +1,96 @@
+"""ocp.experiments.schema (and resolve, forms): fields that would be ignored, the name,
+messages in TOML syntax, unreadable specs and SpecError's parts."""
+
+from __future__ import annotations
+
+import pytest
+
+from ocp.experiments import SpecError, load_spec, validate
+from ocp.experiments.cli import main
+from tests.experiments_helpers import (
+    SIMULATE,
+    SOLVE,
+    UR5,
+    no_work,  # noqa: F401 (the autouse fixture)
+    refused,
+    write,
+)
+
+
+def test_fields_that_would_be_ignored_are_errors(tmp_path, capsys):
+    refused(
+        tmp_path,
+        capsys,
+        SIMULATE + "[task.simulate.reference]\nqT = [1.0]\n",
+        "task.simulate.reference: a reference needs a controller",
+    )
+    ff = """
+[model]
+builtin = "planar_2r"
+[task]
+kind = "feedforward"
+[task.feedforward]
+q0 = [0.0, 0.0]
+qT = [0.5, 0.5]
+waypoints = [[0.0, 0.0], [1.0, 1.0]]
+v_max = 1
+a_max = 1
+j_max = 1
+"""
+    refused(tmp_path, capsys, ff, "task.feedforward: give q0 and qT, or waypoints, not both")
+    refused(
+        tmp_path,
+        capsys,
+        SOLVE + '[outputs]\nplots = ["terms", "trajectory"]\n',
+        'outputs.plots: "terms" (the torque-term breakdown) needs a feedforward table',
+    )
+    with_table = SOLVE.replace("N = 5", "N = 5\nfeedforward = true")
+    assert load_spec(write(tmp_path, with_table + '[outputs]\nplots = ["terms"]\n'))
+
+
+def test_name_must_be_a_plain_file_name(tmp_path, capsys):
+    refused(
+        tmp_path,
+        capsys,
+        'name = "../../../escaped"\n' + SOLVE,
+        "name: expected a plain file name",
+        'got "../../../escaped"',
+    )
+
+
+def test_messages_use_toml_syntax(tmp_path, capsys):
+    err = refused(tmp_path, capsys, SOLVE.replace("N = 5", "N = true"), "got true")
+    assert "True" not in err
+    err = refused(
+        tmp_path,
+        capsys,
+        SOLVE.replace("[task]", f'urdf = "{UR5}"\n[task]')
+        .replace('builtin = "planar_2r"\n', "")
+        .replace("[task]", 'locked = { elbow_joint = "zero" }\n[task]'),
+        'model.locked.elbow_joint: expected a number, got "zero"',
+    )
+    assert "{'" not in err
+    err = refused(tmp_path, capsys, "seed = [1]\n" + SOLVE, "seed: expected an integer >= 0")
+    assert "got a list [1]" in err
+    err = refused(tmp_path, capsys, "sweep = 3\n" + SOLVE, "sweep: expected a table", "got 3")
+    assert "got int" not in err
+
+
+def test_bad_table_entry_with_a_dot_in_its_key_shows_its_value():
+    with pytest.raises(SpecError) as e:
+        validate({"model": {"builtin": "planar_2r", "viscous": {"a.b": "x"}}})
+    assert e.value.key == 'model.viscous."a.b"' and e.value.detail.endswith('got "x"')
+
+
+def test_non_utf8_spec_names_the_file(tmp_path, capsys):
+    path = tmp_path / "binary.toml"
+    path.write_bytes(b"\xff\xfe name = 1")
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "not a UTF-8 text file" in err
+
+
+def test_spec_error_attributes():
+    with pytest.raises(SpecError) as e:
+        validate({"model": {"builtin": "planar_2r"}, "task": {"kind": "solve", "solve": {}}})
+    assert e.value.key == "task.solve.T" and e.value.detail == "missing required field"
