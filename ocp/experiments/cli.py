@@ -273,3 +273,7 @@ def _entry() -> int:
     except BrokenPipeError:  # e.g. `ocp show ... | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(_entry())

@@ -365,6 +365,9 @@ def _dry_simulate(src: str, resolved: dict, robot) -> None:
     origin = f"the limits of {robot.name}"
     try:
         build_controller(dyn, opts["controller"])
+    except ValueError:  # not a spec check today: the run reports it as the case's error
+        pass
+    try:
         build_simulate_reference(dyn, opts)
     except ValueError as e:
         if _limit_violation(e):
