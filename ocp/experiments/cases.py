@@ -1,0 +1,356 @@
+"""Running one case: solve, feedforward or simulate, its files and its figures.
+
+Worker processes keep the NLPs they built (a module-level cache), so a sweep builds each
+NLP once per worker and re-solves it with new parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import traceback
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ocp.experiments.adapter import (
+    _model_key,
+    _p_of,
+    build_controller,
+    build_dynamics,
+    build_feedforward_reference,
+    build_method,
+    build_problem,
+    build_simulate_reference,
+    build_tracking_controller,
+    held,
+    joint_types,
+    simulate_times,
+    solve_boundary,
+    solve_horizon,
+    solve_limits,
+)
+from ocp.experiments.store import (
+    STATUS_OK,
+    CaseOutcome,
+    CaseTask,
+    _canonical,
+    _json_safe,
+    _new_summary,
+    _outcome,
+)
+
+_SOLUTIONS: dict[str, Any] = {}
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and np.isfinite(v) else None
+
+
+def _written(write) -> dict:
+    """{file name: bytes} of the files ``write(folder)`` writes into a private temporary
+    folder (the exporters write files; the driver writes the case folder atomically)."""
+    tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f".ocp-{uuid.uuid4().hex}"
+    tmp.mkdir(parents=True, mode=0o700)
+    try:
+        write(tmp)
+        return {f.name: f.read_bytes() for f in tmp.iterdir()}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _trajectory_files(traj, name: str, formats) -> dict:
+    def write(folder: Path) -> None:
+        if "npz" in formats:
+            traj.save(folder / f"{name}.npz")
+        if "csv" in formats:
+            traj.to_csv(folder / f"{name}.csv")
+
+    return _written(write)
+
+
+def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None:
+    """The case's figures (``plots`` names), named by ``subtitle`` (the case's sweep values);
+    ``limits`` (the problem's own, if any) are drawn on the trajectory plot."""
+    from ocp import plotting
+
+    kw = {"subtitle": subtitle or None}
+    if "trajectory" in plots:
+        files["trajectory.png"] = plotting.png_bytes(
+            plotting.plot_trajectory(traj, robot=dyn.robot, limits=limits, **kw)
+        )
+    if "arm" in plots and traj.q is not None:
+        files["arm.png"] = plotting.png_bytes(plotting.plot_arm(dyn, traj, **kw))
+    if "terms" in plots and any(k in traj.extra for k in plotting.TERMS):
+        files["terms.png"] = plotting.png_bytes(plotting.plot_torque_terms(traj, **kw))
+
+
+def _subtitle(task: CaseTask, dyn) -> str | None:
+    if not task.overrides:
+        return None
+    from ocp import plotting
+    from ocp.trajectory import joint_units_of
+
+    return plotting.case_title(
+        task.overrides,
+        joint_units=joint_units_of(dyn.robot),
+        spec=task.resolved,
+        joint_types=joint_types(task.resolved["model"]),
+    )
+
+
+def _table_files(table, formats, files: dict) -> None:
+    def write(folder: Path) -> None:
+        if "csv" in formats:
+            table.to_csv(folder / "table.csv")
+        if "npz" in formats:
+            table.save(folder / "table.npz")
+        if "c_header" in formats:
+            table.to_c_header(folder / "table.h", "feedforward_table")
+
+    files.update(_written(write))
+
+
+def _solve_structure_key(model: dict, o: dict) -> str:
+    s = {
+        "model": _model_key(model),
+        "free_T": isinstance(o["T"], list),
+        "objective": sorted(o["objective"]) if isinstance(o["objective"], dict) else o["objective"],
+        "free": {
+            k: [x is None for x in o[k]] if isinstance(o[k], list) else o[k] is None
+            for k in ("q0", "qT", "qd0", "qdT")
+        },
+        **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
+        "limits": sorted(o.get("limits", {})),
+    }
+    return _canonical(s)
+
+
+def _solved(dyn, model: dict, o: dict, summary: dict):
+    """The case's Solution: a new NLP, or the worker's NLP of the same structure re-solved
+    with this case's values."""
+    import ocp
+
+    key = _solve_structure_key(model, o)
+    cached = _SOLUTIONS.get(key)
+    if cached is not None:
+        # Same NLP, new parameters, and the same initial guess as a fresh solve (the
+        # straight line): a case's result depends on the case alone, not on which case
+        # its worker solved before.
+        sol = cached.resolve(
+            T=solve_horizon(o),
+            p=_p_of(dyn, model),
+            limits=solve_limits(o),
+            initial_guess=None,
+            **solve_boundary(o),
+        )
+        summary["rebuilt"] = False
+    else:
+        sol = ocp.solve(
+            build_problem(dyn, model, o),
+            method=build_method(o),
+            formulation=o["formulation"],
+            solver=o["solver"],
+            options={"max_iter": o["max_iter"]},
+        )
+        summary["rebuilt"] = True
+    _SOLUTIONS[key] = sol
+    return sol
+
+
+def _run_solve(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
+    t0 = time.perf_counter()
+    sol = _solved(dyn, model, o, summary)
+    summary["wall_time"] = time.perf_counter() - t0
+    summary.update(
+        status=STATUS_OK if sol.success else "failed",
+        solver_status=str(sol.status),
+        message=sol.message,
+        cost=_finite(sol.cost) if sol.success else None,  # a failed case has no cost
+        iterations=int(sol.iterations) if sol.iterations is not None else None,
+        build_time=float(sol.stats.get("build_time", 0.0)),
+        solve_time=float(sol.stats.get("solve_time", 0.0)),
+        T=float(sol.trajectory.duration) if sol.trajectory is not None else None,
+    )
+    if not sol.success:
+        summary["last_iterate_cost"] = _finite(sol.cost)
+    if not sol.success or sol.trajectory is None:
+        return
+    traj = sol.trajectory
+    if o.get("verify"):
+        v = sol.verify()
+        summary["verify"] = {
+            k: (float(x) if isinstance(x, (int, float, np.floating)) else x)
+            for k, x in _as_dict(v).items()
+        }
+    files.update(
+        _trajectory_files(traj.replace(interpolation="hermite"), "trajectory", outputs["formats"])
+    )
+    # At most 200 Hz and 2000 samples: enough for a figure, whatever the horizon.
+    plot_rate = min(o["rate"], 200.0, 2000.0 / traj.duration) if traj.duration > 0 else 0
+    plot_traj = traj.resample(plot_rate) if traj.duration > 0 else traj
+    _plots(
+        dyn,
+        plot_traj,
+        [p for p in outputs["plots"] if p != "terms"],
+        files,
+        subtitle=subtitle,
+        limits=sol.problem.limits if o.get("limits") else None,
+    )
+    if o.get("feedforward"):
+        table = _feedforward(dyn, model, traj.resample(o["rate"]))
+        _table_files(table, outputs["formats"], files)
+        if "terms" in outputs["plots"]:
+            _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
+        summary["feedforward"] = _verdict(table)
+
+
+def _feedforward(dyn, model: dict, reference):
+    import ocp
+
+    p = _p_of(dyn, model)
+    return (
+        ocp.feedforward(dyn, reference, p=p) if p is not None else ocp.feedforward(dyn, reference)
+    )
+
+
+def _as_dict(v) -> dict:
+    if isinstance(v, dict):
+        return v
+    if hasattr(v, "__dict__"):
+        return {k: x for k, x in vars(v).items() if not k.startswith("_")}
+    return {"result": v}
+
+
+def _verdict(table) -> dict:
+    check = table.check()
+    ok = bool(getattr(check, "ok", check.get("ok") if isinstance(check, dict) else False))
+    return {"ok": ok, "check": _json_safe(_as_dict(check))}
+
+
+def _run_feedforward(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
+    t0 = time.perf_counter()
+    ref = build_feedforward_reference(dyn, o).resample(o["rate"])
+    table = _feedforward(dyn, model, ref)
+    status, message = STATUS_OK, "feasible"
+    if o.get("fit_to_limits"):
+        fit = table.fit_to_limits()
+        if getattr(fit, "success", True) is False:
+            status, message = "failed", fit.message
+        else:
+            ref, table = fit.reference, fit.table
+            summary["stretch"] = float(fit.k)
+    verdict = _verdict(table)
+    if status == STATUS_OK and not verdict["ok"]:
+        status, message = (
+            "failed",
+            "feedforward table exceeds limits: " + json.dumps(verdict["check"])[:500],
+        )
+    tt = table.trajectory
+    if "track" in o:
+        summary["tracking"] = _track(dyn, model, o["track"], tt)
+    summary.update(
+        status=status,
+        message=message,
+        cost=float(np.trapezoid(np.sum(tt.tau**2, axis=1), tt.t)),
+        T=tt.duration,
+        wall_time=time.perf_counter() - t0,
+        feedforward=verdict,
+    )
+    _table_files(table, outputs["formats"], files)
+    _plots(dyn, tt[:: max(1, tt.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
+
+
+def _track(dyn, model: dict, o: dict, reference) -> dict:
+    """Computed-torque tracking of the table's reference (``task.feedforward.track``): the
+    controller's model carries the spec's payload, the simulated robot ``payload_error`` kg
+    more. Returns the tracking-error report of :func:`ocp.simulate`."""
+    import ocp
+
+    err = float(o.get("payload_error", 0.0))
+    ctrl = build_tracking_controller(dyn, model, o)
+    sim = ocp.simulate(
+        dyn,
+        reference.q[0],
+        reference.qd[0],
+        reference.t,
+        controller=ctrl,
+        reference=reference,
+        p=_p_of(dyn, model, extra_payload=err),
+    )
+    return {"controller": "computed_torque", "payload_error": err, **sim.meta["tracking_error"]}
+
+
+def _run_simulate(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
+    import ocp
+
+    p = _p_of(dyn, model)
+    n = dyn.n_dof
+    t = simulate_times(o)
+    kw: dict = {"method": o["method"]}
+    if p is not None:
+        kw["p"] = p
+    if "torque" in o:
+        kw["torque"] = np.broadcast_to(np.asarray(o["torque"], dtype=float), (n,)).copy()
+    if "controller" in o:
+        kw["controller"] = build_controller(dyn, o["controller"])
+        kw["reference"] = held(build_simulate_reference(dyn, o), t)
+    t0 = time.perf_counter()
+    sim = ocp.simulate(
+        dyn,
+        np.asarray(o["q0"], dtype=float),
+        np.broadcast_to(np.asarray(o["qd0"], dtype=float), (n,)).copy(),
+        t,
+        **kw,
+    )
+    summary.update(
+        status=STATUS_OK, message="simulated", wall_time=time.perf_counter() - t0, T=sim.duration
+    )
+    if "tracking_error" in sim.meta:
+        summary["tracking_error"] = sim.meta["tracking_error"]
+    if sim.meta.get("limit_violations"):
+        summary["limit_violations"] = sim.meta["limit_violations"]
+    summary["cost"] = (
+        float(np.trapezoid(np.sum(sim.tau**2, axis=1), sim.t)) if sim.tau is not None else None
+    )
+    files.update(_trajectory_files(sim, "trajectory", outputs["formats"]))
+    _plots(dyn, sim[:: max(1, sim.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
+
+
+_RUNNERS = {"solve": _run_solve, "feedforward": _run_feedforward, "simulate": _run_simulate}
+
+
+def run_case(task: CaseTask) -> CaseOutcome:
+    """Run one case in this process. Never raises: errors become a failed outcome."""
+    resolved = task.resolved
+    kind = resolved["task"]["kind"]
+    summary = _new_summary(task)
+    files: dict = {}
+    t0 = time.perf_counter()
+    try:
+        dyn = build_dynamics(resolved["model"])
+        _RUNNERS[kind](
+            dyn,
+            resolved["model"],
+            resolved["task"][kind],
+            resolved["outputs"],
+            summary,
+            files,
+            subtitle=_subtitle(task, dyn),
+        )
+    except Exception as e:  # recorded, the sweep carries on
+        summary["status"] = "error"
+        summary["message"] = f"{type(e).__name__}: {e}"
+        summary["traceback"] = traceback.format_exc(limit=8)
+        files = {}
+    return _outcome(task, summary, files, time.perf_counter() - t0)

@@ -1,0 +1,279 @@
+"""The ``ocp`` command (also ``python -m ocp``).
+
+    ocp run [SPEC.toml] [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume/--no-resume]
+            [--retry-failed]
+    ocp models
+    ocp show MODEL_OR_URDF [--equations] [--latex]
+    ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
+
+Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed),
+2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
+(SIGTERM); a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import gc
+import inspect
+import os
+import re
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+from models.units import POSITION_UNIT, joint_unit
+from ocp.experiments.arguments import (  # noqa: F401 (UsageError: part of the command's API)
+    UsageError,
+    _flag_of,
+    _join_negative_values,
+    _model_section,
+    _shortcut_spec,
+    build_parser,
+)
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+
+
+INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``timeout``, a batch scheduler, ``kill``): stops a run the way Ctrl-C does."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    return EXIT_TERMINATED if isinstance(e, Terminated) else EXIT_INTERRUPTED
+
+
+_SENTENCE_END = re.compile(
+    r"(?<!\b[A-Z])(?<!\bpp)(?<!\bProc)(?<!\bvs)(?<!e\.g)(?<!i\.e)[.!?](?=\s|$)"
+)
+
+
+def first_sentence(doc: str) -> str:
+    """The first sentence of a docstring (paragraphs joined until one ends)."""
+    text = ""
+    for para in re.split(r"\n\s*\n", inspect.cleandoc(doc or "")):
+        text = f"{text} {' '.join(para.split())}".strip()
+        m = _SENTENCE_END.search(text)
+        if m:
+            text = text[: m.end()]
+            break
+    return text.replace("``", "")
+
+
+def _print_models() -> None:
+    from models.catalogue import CATALOGUE
+    from ocp.experiments.model_params import builtin_parameters
+
+    print(
+        "Built-in models: a spec's model.builtin, with params = { NAME = VALUE, ... }"
+        " (on the command line: --param NAME=VALUE)"
+    )
+    for name, fn in sorted(CATALOGUE.items()):
+        params = builtin_parameters(name)
+        print(name)
+        for line in textwrap.wrap(first_sentence(fn.__doc__), 88):
+            print(f"    {line}")
+        line = "    params:"
+        for i, item in enumerate(params or ["none"]):  # wrap between parameters only
+            item += "," if i < len(params) - 1 else ""
+            if len(line) + 1 + len(item) > 92 and line.strip() != "params:":
+                print(line)
+                line = "     "
+            line += " " + item
+        print(line)
+
+
+def _show(args) -> None:
+    from ocp.experiments.validation import check_model
+
+    _, robot = check_model(_model_section(args), "ocp show")
+    if args.equations or args.latex:
+        import models
+
+        eq = models.equations(robot)
+        print(eq.latex() if args.latex else eq.text())
+        return
+    print(f"robot: {robot.name}   dof: {robot.n_dof}   total mass: {robot.total_mass:.6g} kg")
+    print(
+        f"gravity: {robot.gravity.tolist()} m/s^2   tool: xyz {(np.round(robot.tool_xyz, 6) + 0.0).tolist()} rpy {(np.round(robot.tool_rpy, 6) + 0.0).tolist()}"
+    )
+    print("joints:")
+    for j in robot.joints:
+        unit = POSITION_UNIT[j.type]
+        speed, force = joint_unit("qd", unit), joint_unit("tau", unit)
+        lim = j.limits
+
+        def bound(v, default: str) -> str:
+            return default if v is None else f"{v:g}"
+
+        print(
+            f"  {j.name:<20} {j.type:<9} axis {np.round(j.axis, 6).tolist()}  origin xyz {(np.round(j.origin_xyz, 6) + 0.0).tolist()}"
+            f" rpy {(np.round(j.origin_rpy, 6) + 0.0).tolist()}\n"
+            f"  {'':<20} limits: q [{bound(lim.lower, '-inf')}, {bound(lim.upper, 'inf')}] {unit},"
+            f" |qd| <= {bound(lim.velocity, 'inf')} {speed}, |tau| <= {bound(lim.effort, 'inf')} {force};"
+            f" viscous {j.viscous:g}, coulomb {j.coulomb:g} {force}, armature {j.armature:g}"
+            f"{'' if j.actuated else '  (passive)'}"
+        )
+    print("links:")
+    for lk in robot.links:
+        I = lk.inertia
+        print(
+            f"  {lk.name:<20} mass {lk.mass:.6g} kg  com {np.round(lk.com, 6).tolist()} m  inertia"
+            f" [Ixx Iyy Izz Ixy Ixz Iyz] = {np.round([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]], 8).tolist()} kg*m^2"
+        )
+
+
+def _usage_message(e: Exception, shortcut: bool) -> str:
+    from ocp.experiments.schema import SpecError
+
+    msg = str(e)
+    if shortcut and isinstance(e, SpecError):
+        msg = re.sub(r"locked = \{ (\S+) = VALUE \}", r"--lock \1=VALUE", msg)
+        flag = _flag_of(e.key)
+        if flag and not e.detail.startswith("unknown"):
+            msg += f" (set with {flag})"
+    return msg
+
+
+def _out_dir(args, spec) -> Path:
+    """The output folder, created now so that a bad one is an argument error (exit 2)."""
+    out = Path(args.out) if args.out else Path("out") / spec.name
+    what = f"--out {args.out}" if args.out else f"output folder {out} (choose one with --out)"
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{what}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{what}: cannot create the folder ({e.strerror or e})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UsageError(f"{what}: the folder is not writable")
+    return out
+
+
+def _wrap(text: str, indent: str) -> list[str]:
+    lines = []
+    for para in str(text).splitlines() or [""]:
+        lines += textwrap.wrap(para, 100, initial_indent=indent, subsequent_indent=indent) or []
+    return lines
+
+
+def _report(result, retry_failed: bool = False) -> int:
+    from ocp.experiments.forms import case_label
+
+    rows = result.rows
+    n_new = len(rows) - result.n_skipped
+    head = f"{len(rows)} case(s): {result.n_ok} ok, {result.n_failed} failed"
+    if result.n_skipped:
+        head += f" ({n_new} run now, {result.n_skipped} skipped: already done in an earlier run)"
+    print(f"{head}  ->  {result.out_dir}")
+    for r in rows:
+        cost = r.get("cost")  # a failed solve's last iterate has a cost that means nothing
+        ok = r.get("status") == "ok"
+        cost_s = f"{cost:.6g}" if ok and isinstance(cost, (int, float)) else "-"
+        params = case_label(r.get("parameters") or {})
+        line = f"  {r.get('case_id')}  {r.get('status', '?'):<7} cost {cost_s:<12} {params}"
+        message = str(r.get("message") or "")
+        if message and len(line) + 2 + len(message) <= 100 and "\n" not in message:
+            print(f"{line}  {message}")
+        else:
+            print(line.rstrip())
+            for text in _wrap(message, "      ") if message else []:
+                print(text)
+    if result.n_failed:
+        # with --retry-failed nothing failed was skipped; else some failures may be old ones
+        hint = "; --retry-failed reruns them" if result.n_skipped and not retry_failed else ""
+        print(
+            f"error: {result.n_failed} case(s) failed (see {result.out_dir / 'summary.csv'}){hint}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``ocp`` command with ``argv`` (default ``sys.argv[1:]``); returns the exit
+    code (0 ok, 1 some case failed, 2 bad spec or arguments, 130 interrupted)."""
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_negative_values(parser, argv))  # exits 2 on bad arguments
+    from ocp.experiments.schema import SpecError
+    from ocp.experiments.validation import load_spec, validate
+
+    shortcut = args.command in ("show", "solve", "feedforward", "simulate")
+    try:
+        if args.command == "models":
+            _print_models()
+            return EXIT_OK
+        if args.command == "show":
+            _show(args)
+            return EXIT_OK
+        if args.workers is not None and args.workers < 1:
+            raise UsageError(f"--workers must be >= 1, got {args.workers}")
+        if args.retry_failed and not args.resume:
+            raise UsageError("--retry-failed needs --resume (--no-resume reruns every case)")
+        if args.command == "run":
+            if args.spec:
+                spec = load_spec(args.spec)
+            else:
+                from ocp.experiments.validation import default_spec
+
+                spec = default_spec()
+        else:
+            spec = validate(_shortcut_spec(args), f"ocp {args.command}")
+        out = _out_dir(args, spec)
+    except (SpecError, ValueError, FileNotFoundError) as e:
+        print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
+        return EXIT_USAGE
+
+    from ocp.experiments import runner
+    from ocp.experiments.executors import _available_cores
+
+    kw = {"retry_failed": True} if args.retry_failed else {}
+    try:
+        result = runner.run_experiment(
+            spec,
+            out,
+            workers=args.workers if args.workers is not None else _available_cores(),
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=args.progress,
+            **kw,
+        )
+    except KeyboardInterrupt as e:
+        print(INTERRUPTED, file=sys.stderr)
+        return _interrupted(e)
+    except (SpecError, ValueError, OSError) as e:
+        print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
+        return EXIT_USAGE
+    return _report(result, args.retry_failed)
+
+
+def _entry() -> int:
+    import signal
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        code = main()
+        # Everything is written and closed. Exempt the live objects from the collections
+        # at interpreter shutdown, which would otherwise take ~0.13 s walking CasADi and
+        # matplotlib objects that the OS reclaims anyway.
+        gc.freeze()
+        return code
+    except KeyboardInterrupt as e:  # outside a run (e.g. while importing or validating)
+        print("interrupted", file=sys.stderr)
+        return _interrupted(e)
+    except BrokenPipeError:  # e.g. `ocp show ... | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(_entry())

@@ -1,0 +1,478 @@
+"""Validating a spec: the schema, then every case of its sweep as a whole spec, checked
+against its model by a dry build through the adapter. Every error names the file, the key
+path, what was expected and what was given (in TOML syntax).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from ocp.experiments.adapter import (
+    FRICTION_KEYS,
+    base_robot,
+    build_controller,
+    build_dynamics,
+    build_feedforward_reference,
+    build_problem,
+    build_robot,
+    build_simulate_reference,
+)
+from ocp.experiments.forms import (
+    _fmt,
+    _got,
+    _suggest,
+    _toml,
+    _values,
+    case_label,
+    toml_key,
+    toml_value,
+)
+from ocp.experiments.resolve import _resolve
+from ocp.experiments.schema import DEFAULT_SPEC, MAX_SAMPLES, SpecError, get_dotted
+from ocp.experiments.store import case_id
+from ocp.experiments.sweep import _apply, _builtin_of, _PathError, _validate_sweep
+
+
+@dataclass
+class Spec:
+    """A validated experiment: the normalised spec dict, its source and its cases."""
+
+    data: dict
+    source: str
+    base_dir: Path
+    _cases: list | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def name(self) -> str:
+        return self.data.get("name") or Path(self.source).stem
+
+    def cases(self) -> list[tuple[dict, dict]]:
+        """[(overrides, resolved spec)] for every case of the sweep (one case if none).
+        ``overrides`` maps each swept dotted path to its (normalised) value in the case."""
+        if self._cases is None:
+            self._cases = validate(self.data, self.source, self.base_dir)._cases
+        return [(dict(o), copy.deepcopy(r)) for o, r in self._cases]
+
+
+#: Per-joint fields of each task: (dotted path below task.<kind>, a scalar broadcasts).
+_JOINT_FIELDS = {
+    "solve": [("q0", False), ("qT", False), ("qd0", True), ("qdT", True)]
+    + [(f"limits.{k}", True) for k in ("q_lower", "q_upper", "velocity", "effort")],
+    "feedforward": [("q0", False), ("qT", False)]
+    + [(k, True) for k in ("v_max", "a_max", "j_max", "track.Kp", "track.Kd")],
+    "simulate": [("q0", False), ("qd0", True), ("torque", True)]
+    + [(f"controller.{k}", True) for k in ("Kp", "Kd")]
+    + [("reference.qT", False)]
+    + [(f"reference.{k}", True) for k in ("v_max", "a_max", "j_max")],
+}
+
+
+def _model_error_key(model: dict, msg: str) -> str:
+    """The key path a model-building error is about (its message names the field)."""
+    if "builtin" in model:
+        params = model.get("params") or {}
+        m = re.match(r"\w+: (\w+)", msg)  # catalogue style: "planar_nr: masses must ..."
+        if m and m.group(1) in params:
+            return f"model.params.{m.group(1)}"
+        for name in params:
+            if re.search(rf"\b{re.escape(name)}\b", msg):
+                return f"model.params.{toml_key(name)}"
+        return "model.params" if params else "model.builtin"
+    m = re.search(r"locked(?: joint '|\[')([^']*)'", msg)
+    if m and m.group(1) in (model.get("locked") or {}):
+        return f"model.locked.{toml_key(m.group(1))}"
+    if "tip" in model and re.search(r"\btip\b", msg):
+        return "model.tip"
+    if "base" in model and re.search(r"\bbase\b", msg):
+        return "model.base"
+    return "model.urdf"
+
+
+def _spec_syntax(msg: str) -> str:
+    """Python-API hints in a library message, in spec (TOML) syntax."""
+    return re.sub(r"locked=\{'([^']*)': value\}", r"locked = { \1 = VALUE }", msg)
+
+
+def _check_friction_joints(src: str, model: dict, robot) -> None:
+    """The joints the friction tables name are joints of the robot, and not locked ones."""
+    locked = model.get("locked") if isinstance(model.get("locked"), dict) else {}
+    for fk in FRICTION_KEYS:
+        for j in model.get(fk) if isinstance(model.get(fk), dict) else ():
+            if j in robot.joint_names:
+                continue
+            if j in locked:
+                raise SpecError(
+                    src,
+                    f"model.{fk}.{toml_key(j)}",
+                    f"joint {_toml(j)} is locked (model.locked.{toml_key(j)} = "
+                    f"{toml_value(locked[j])}): it does not move, so it has no {fk} "
+                    f"value; drop model.{fk}.{toml_key(j)} or unlock the joint",
+                )
+            raise SpecError(
+                src,
+                f"model.{fk}.{toml_key(j)}",
+                f"unknown joint of {robot.name}{_suggest(j, robot.joint_names)}",
+            )
+
+
+def _robot_of(src: str, model: dict):
+    """The model section's robot, built by the adapter (cached there); a model that does
+    not build is a SpecError at the key its message names."""
+    bare = {k: v for k, v in model.items() if k not in FRICTION_KEYS}
+    try:
+        robot = base_robot(model)
+    except (ValueError, FileNotFoundError, TypeError) as e:
+        raise SpecError(src, _model_error_key(bare, str(e)), _spec_syntax(str(e))) from None
+    _check_friction_joints(src, model, robot)
+    try:
+        return build_robot(model)
+    except (ValueError, TypeError) as e:
+        raise SpecError(src, "model", _spec_syntax(str(e))) from None
+
+
+def check_model(
+    model: dict, source: str = "<spec>", base_dir: str | os.PathLike = "."
+) -> tuple[dict, Any]:
+    """Validate a spec's ``[model]`` table alone and build its robot: returns the
+    normalised table and the models.Robot, or raises :class:`SpecError` naming the key."""
+    spec = {"model": model, "task": {"kind": "simulate", "simulate": {"q0": [0.0], "duration": 1}}}
+    out = _resolve(source, Path(base_dir), spec, frozenset())
+    return out["model"], _robot_of(source, out["model"])
+
+
+def _per_joint(v, n: int):
+    import numpy as np
+
+    a = np.array([np.nan if x is None else x for x in v] if isinstance(v, list) else v, float)
+    return np.broadcast_to(a, (n,))
+
+
+def _min_duration(points, v_max, a_max, j_max) -> float:
+    """A lower bound [s] of a rest-to-rest motion through ``points`` (k, n) within the
+    velocity, acceleration and jerk limits: per joint, distance D needs D/v, 2√(D/a) and
+    ∛(32 D/j) (the most a profile from rest to rest covers in time T is vT, aT²/4, jT³/32)."""
+    import numpy as np
+
+    P = np.asarray(points, dtype=float)
+    n = P.shape[1]
+    D = np.abs(np.diff(P, axis=0)).sum(axis=0)
+    v, a, j = (_per_joint(x, n) for x in (v_max, a_max, j_max))
+    return float(np.max(np.maximum.reduce([D / v, 2 * np.sqrt(D / a), np.cbrt(32 * D / j)])))
+
+
+def _check_samples(src: str, key: str, rate: float, duration: float, what: str) -> None:
+    n = int(round(duration * rate)) + 1
+    if n > MAX_SAMPLES:
+        raise SpecError(
+            src,
+            key,
+            f"{what} at {_fmt(rate)} Hz gives {n} samples or more; at most {MAX_SAMPLES} "
+            "(lower the rate or shorten the motion)",
+        )
+
+
+def _check_lengths(src: str, kind: str, opts: dict, robot) -> None:
+    """Every per-joint field has one value per joint (or one for all where it may)."""
+    n, names, pre = robot.n_dof, robot.joint_names, f"task.{kind}"
+    for dotted, scalar_ok in _JOINT_FIELDS[kind]:
+        v = get_dotted(opts, dotted)
+        if v is None or (scalar_ok and not isinstance(v, list)):
+            continue
+        if not isinstance(v, list) or len(v) != n:
+            raise SpecError(
+                src,
+                f"{pre}.{dotted}",
+                f"expected {_values(n)}, one per joint of {robot.name} {_toml(names)}"
+                f"{' (or one number for all)' if scalar_ok else ''}, {_got(v)}",
+            )
+    for i, w in enumerate(opts.get("waypoints") or []):
+        if len(w) != n:
+            raise SpecError(
+                src,
+                f"{pre}.waypoints[{i}]",
+                f"expected {_values(n)}, one per joint of {robot.name} {_toml(names)}, {_got(w)}",
+            )
+
+
+# ---------------------------------------------------------------------- the dry build
+_LIB_FIELD = re.compile(r"^[\w. ]+?: ((?:[A-Za-z_]\w*)(?:\[[^\]]*\])?)(?=: )")
+_QUOTED = re.compile(r"'([^']*)'")
+_WHOLE_FLOAT = re.compile(r"(?<![\w.])(-?\d+)\.0(?![\d.])")
+
+
+def _library_field(e: Exception) -> str | None:
+    """What a library error is about, as the library names it: the InputError's field
+    ("Problem: limits['q_lower']"), else the field its message starts with ("Problem: q0:
+    ..."), as a dotted path below the task ("limits.q_lower", "q0", "waypoints[1]")."""
+    fld = getattr(e, "field", None)
+    if isinstance(fld, str) and fld:
+        fld = fld.split(": ", 1)[-1]
+    else:
+        m = _LIB_FIELD.match(str(e))
+        fld = m.group(1) if m else None
+    if fld is None:
+        return None
+    return re.sub(r"\[\s*['\"]([^'\"\]]*)['\"]\s*\]", r".\1", fld)
+
+
+def _library_detail(e: Exception) -> str:
+    """A library message in spec syntax: without its 'Function: field:' prefix, names in
+    TOML quotes and whole numbers without '.0'."""
+    msg = str(e)
+    m = _LIB_FIELD.match(msg)
+    msg = msg[m.end() + 2 :] if m else msg.split(": ", 1)[-1]
+    msg = _QUOTED.sub(lambda q: _toml(q.group(1)), msg)
+    return _WHOLE_FLOAT.sub(r"\1", msg)
+
+
+def _dry_error(src: str, pre: str, e: Exception, keys: dict, origins: dict) -> SpecError:
+    """The SpecError of a dry-build error ``e``: at the spec key of the library's field
+    (``keys`` maps library fields to spec paths below ``pre``; the rest are the same),
+    a limit violation saying whose limits (``origins``, by library field)."""
+    fld = _library_field(e)
+    detail = _library_detail(e)
+    if "is outside its limits" in detail and fld in origins:
+        detail += f" ({origins[fld]})"
+    key = f"{pre}.{keys.get(fld, fld)}" if fld else pre
+    return SpecError(src, key, detail, value=getattr(e, "value", None))
+
+
+def _dynamics_or_none(model: dict):
+    """The model's Dynamics from the adapter (cached: the run reuses it), or None when it
+    cannot be derived (the run then reports that as the case's error)."""
+    try:
+        return build_dynamics(model)
+    except Exception:
+        return None
+
+
+def _dry_solve(src: str, resolved: dict, robot) -> None:
+    """Build the case's ocp.Problem as the run will (no NLP): its limit, boundary and
+    objective checks are the spec's, mapped to task.solve keys."""
+    model, opts, pre = resolved["model"], resolved["task"]["solve"], "task.solve"
+    lim = opts.get("limits", {})
+    position = (
+        f"{pre}.limits" if {"q_lower", "q_upper"} & set(lim) else f"the limits of {robot.name}"
+    )
+    speed = f"{pre}.limits.velocity" if "velocity" in lim else f"the limits of {robot.name}"
+    origins = {"q0": position, "qT": position, "qd0": speed, "qdT": speed}
+    # a bound the spec does not set is the robot's: the spec's own bound is at fault
+    keys = {
+        f"limits.{a}": f"limits.{b}"
+        for a, b in (("q_lower", "q_upper"), ("q_upper", "q_lower"))
+        if a not in lim and b in lim
+    }
+    dyn = _dynamics_or_none(model)
+    try:
+        if dyn is not None:
+            build_problem(dyn, model, opts)
+    except ValueError as e:
+        raise _dry_error(src, pre, e, keys, origins) from None
+    T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
+    if opts.get("feedforward"):
+        _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
+    if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
+        rate = min(opts["rate"], 200.0)
+        _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
+
+
+def _limit_violation(e: Exception) -> bool:
+    return "is outside its limits" in str(e)
+
+
+def _dry_feedforward(src: str, resolved: dict, robot) -> None:
+    """Build the case's ruckig reference as the run will: positions outside the robot's
+    limits are spec errors (other ruckig failures are the case's, reported by the run)."""
+    model, opts, pre = resolved["model"], resolved["task"]["feedforward"], "task.feedforward"
+    origin = f"the limits of {robot.name}"
+    dyn = _dynamics_or_none(model)
+    try:
+        if dyn is not None:
+            build_feedforward_reference(dyn, opts)
+    except ValueError as e:
+        fld = _library_field(e) or ""
+        if _limit_violation(e):
+            raise _dry_error(src, pre, e, {}, {fld: origin}) from None
+    # The work size before any sample is made: ruckig's duration is at least this bound.
+    points = opts.get("waypoints") or [opts["q0"], opts["qT"]]
+    T_min = _min_duration(points, opts["v_max"], opts["a_max"], opts["j_max"])
+    _check_samples(src, f"{pre}.rate", opts["rate"], T_min, f"a motion of {T_min:.3g} s or more")
+    track = opts.get("track")
+    if track and track.get("payload_error") and "payload_mass" not in model:
+        raise SpecError(
+            src,
+            f"{pre}.track.payload_error",
+            "needs model.payload_mass (the payload the controller's model assumes)",
+        )
+
+
+def _check_passive_torque(src: str, opts: dict, robot) -> None:
+    """A constant torque on a passive joint is 0 (ocp.simulate checks it only while it
+    runs, so the spec checks it before)."""
+    import numpy as np
+
+    if "torque" not in opts:
+        return
+    tau = opts["torque"]
+    for i in np.flatnonzero(~robot.actuated):
+        value = tau[i] if isinstance(tau, list) else tau
+        if value != 0:
+            hint = (
+                ""
+                if isinstance(tau, list)
+                else " (one number applies to every joint; give one per joint, 0 for passive ones)"
+            )
+            raise SpecError(
+                src,
+                "task.simulate.torque",
+                f"joint {_toml(robot.joint_names[i])} is passive (no actuator): its torque "
+                f"must be 0, got {_fmt(value)}{hint}",
+            )
+
+
+def _dry_simulate(src: str, resolved: dict, robot) -> None:
+    """The work size, passive torques, and the controller and its ruckig reference built
+    as the run will (positions outside the robot's limits are spec errors)."""
+    model, opts, pre = resolved["model"], resolved["task"]["simulate"], "task.simulate"
+    n_steps = int(round(opts["duration"] * opts["rate"]))
+    if n_steps < 1:
+        raise SpecError(
+            src,
+            f"{pre}.rate",
+            f"{_fmt(opts['duration'])} s at {_fmt(opts['rate'])} Hz is not one time step "
+            "(duration × rate must be >= 1)",
+        )
+    _check_samples(
+        src, f"{pre}.rate", opts["rate"], opts["duration"], f"{_fmt(opts['duration'])} s"
+    )
+    _check_passive_torque(src, opts, robot)
+    if "controller" not in opts:
+        return
+    dyn = _dynamics_or_none(model)
+    if dyn is None:
+        return
+    origin = f"the limits of {robot.name}"
+    try:
+        build_controller(dyn, opts["controller"])
+    except ValueError:  # not a spec check today: the run reports it as the case's error
+        pass
+    try:
+        build_simulate_reference(dyn, opts)
+    except ValueError as e:
+        if _limit_violation(e):
+            keys = {"qT": "reference.qT"}
+            raise _dry_error(src, pre, e, keys, {"q0": origin, "qT": origin}) from None
+
+
+_DRY_BUILDS = {"solve": _dry_solve, "feedforward": _dry_feedforward, "simulate": _dry_simulate}
+
+
+def _check_against_model(src: str, resolved: dict) -> None:
+    """Build the case's robot and dry-build its task through the adapter as the run will
+    (no NLP, no solve, no simulation), so that a spec that cannot run is a spec error
+    (exit 2), not a failed case."""
+    robot = _robot_of(src, resolved["model"])
+    kind = resolved["task"]["kind"]
+    _check_lengths(src, kind, resolved["task"][kind], robot)
+    _DRY_BUILDS[kind](src, resolved, robot)
+
+
+def load_spec(path: str | os.PathLike) -> Spec:
+    """Read and validate a TOML spec file (raises :class:`SpecError`)."""
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise SpecError(
+            src, "", "spec file not found" + (" (it is a folder)" if path.is_dir() else "")
+        )
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(src, "", f"not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise SpecError(
+            src, "", f"not a UTF-8 text file (byte {e.start}: {e.reason}); a spec is TOML text"
+        ) from None
+    except OSError as e:
+        raise SpecError(src, "", f"cannot read the spec file ({e.strerror or e})") from None
+    return validate(data, src, path.parent)
+
+
+def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = ".") -> Spec:
+    """Validate a parsed spec dict; returns a :class:`Spec` or raises :class:`SpecError`.
+
+    The spec is checked, then every case of its sweep as a whole spec (model built, vectors,
+    limits and work size checked against it); an error in a case names the case."""
+    base_dir = Path(base_dir)
+    if not isinstance(data, dict):
+        raise SpecError(source, "", f"expected a table of spec keys, {_got(data)}")
+    raw = {k: v for k, v in data.items() if k != "sweep"}
+    keys, combos, places = [], [{}], [({}, "")]
+    if "sweep" in data:
+        keys, combos, places = _validate_sweep(source, data["sweep"], raw)
+    swept = frozenset(keys)
+    base = _resolve(source, base_dir, raw, swept)
+    cases: list = []
+    ids: dict[str, int] = {}  # case id -> index: a case given twice is an error
+    for combo, (where, name) in zip(combos, places):
+        label = f" (in {name} {case_label(combo)})" if combo else ""
+        if combo:
+            case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
+            for dotted, value in combo.items():
+                try:
+                    _apply(case_raw, dotted, copy.deepcopy(value), builtin)
+                except _PathError as e:
+                    raise SpecError(source, where[dotted], str(e)) from None
+        try:
+            resolved = _resolve(source, base_dir, case_raw, frozenset()) if combo else base
+            _check_against_model(source, resolved)
+        except SpecError as e:
+            raise SpecError(e.source, e.key, e.detail + label) from None
+        overrides = {d: get_dotted(resolved, d) for d in combo}
+        if combo:
+            cid = case_id(resolved)
+            if cid in ids:
+                j = ids[cid]
+                if "cases" in data["sweep"]:
+                    raise SpecError(
+                        source,
+                        f"sweep.cases[{len(cases)}]",
+                        f"{case_label(combo)} repeats sweep.cases[{j}] ({case_label(combos[j])}): "
+                        "both resolve to the same case; give each case once",
+                    )
+                raise SpecError(
+                    source,
+                    "sweep.grid",
+                    f"the cases {case_label(combos[j])} and {case_label(combo)} resolve to the "
+                    "same case; give each value once",
+                )
+            ids[cid] = len(cases)
+        cases.append((overrides, copy.deepcopy(resolved)))
+    if keys:
+        if "grid" in data["sweep"]:
+            grid: dict[str, list] = {k: [] for k in keys}
+            for o, _ in cases:
+                for k in keys:
+                    if o[k] not in grid[k]:
+                        grid[k].append(o[k])
+            base["sweep"] = {"grid": grid}
+        else:
+            base["sweep"] = {"cases": [o for o, _ in cases]}
+    return Spec(base, source, base_dir, cases)
+
+
+def default_spec() -> Spec:
+    """The built-in default experiment (needs no files)."""
+    return validate(json.loads(json.dumps(DEFAULT_SPEC)), "<built-in default experiment>")
