@@ -240,7 +240,7 @@ def within_limits(
         if q[i] < lower[i] - 1e-9 or q[i] > upper[i] + 1e-9:
             raise InputError(
                 f"{field}: joint '{name}' value {q[i]:.6g} is outside its limits [{lower[i]:.6g}, {upper[i]:.6g}]",
-                field=f"{field}: joint '{name}'",
+                field=field,
                 value=float(q[i]),
                 rule=f"must lie within [{lower[i]:.6g}, {upper[i]:.6g}]",
             )
