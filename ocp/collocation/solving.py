@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from models.errors import InputError
-from models.units import POSITION_UNIT, display_unit, joint_unit
+from ocp.collocation.diagnosis import _message, diagnose
+from ocp.collocation.guesses import _check_guess, _guess_values
 from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
 from ocp.collocation.problem import Problem
 from ocp.collocation.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
@@ -28,23 +29,6 @@ from ocp.trajectory import Trajectory, joint_units_of, provenance
 
 _CACHE: OrderedDict = OrderedDict()
 CACHE_SIZE = 16
-
-_IPOPT_WORDS = {
-    "Solve_Succeeded": "solved",
-    "Solved_To_Acceptable_Level": "solved to the acceptable tolerance",
-    "Infeasible_Problem_Detected": "infeasible",
-    "Restoration_Failed": "infeasible",
-    "Search_Direction_Becomes_Too_Small": "stalled: the search direction became too small",
-    "Diverging_Iterates": "diverged: the iterates grew without bound",
-    "User_Requested_Stop": "stopped on request",
-    "Feasible_Point_Found": "stopped at a feasible point",
-    "Maximum_Iterations_Exceeded": "not converged within the iteration limit (options={'max_iter': ...})",
-    "Maximum_CpuTime_Exceeded": "not converged within the time limit",
-    "Maximum_WallTime_Exceeded": "not converged within the time limit",
-    "Error_In_Step_Computation": "numerical failure in the step computation",
-    "Not_Enough_Degrees_Of_Freedom": "over-constrained: fewer free variables than equality constraints",
-    "Invalid_Number_Detected": "a NaN or inf appeared while evaluating the model",
-}
 
 
 def clear_cache() -> None:
@@ -343,100 +327,6 @@ def _option_error(solver: str, options: dict, error: RuntimeError) -> InputError
     )
 
 
-def _fill_free(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """Boundary positions with free entries filled for the initial guess."""
-    lim = problem.limits
-    lo, up = lim.q_lower, lim.q_upper
-    both = np.isfinite(lo) & np.isfinite(up)
-    mid = np.clip(0.0, lo, up)
-    mid[both] = 0.5 * (lo[both] + up[both])
-    q0 = np.array(problem.q0, dtype=float)
-    qT = np.array(problem.qT, dtype=float)
-    q0 = np.where(np.isnan(q0), np.where(np.isnan(qT), mid, qT), q0)
-    qT = np.where(np.isnan(qT), q0, qT)
-    return q0, qT
-
-
-def _guess_values(
-    problem: Problem, tr: Transcription, guess: Trajectory | None
-) -> tuple[float, dict, dict]:
-    """(T, nodes, points) of the initial guess (see Transcription.pack)."""
-    dyn = problem.dyn
-    pkw = {"p": problem.p} if dyn.n_p else {}
-    N = tr.method.N
-    c = tr.method.points
-    m = c.size
-    n = problem.n
-    lo, hi = problem.T_bounds
-    if guess is None:
-        T = problem.T_guess
-    else:
-        T = float(np.clip(guess.duration, lo, hi)) if problem.free_T else problem.T
-    h = T / N
-    t_nodes = np.arange(N + 1) * h
-    t_pts = ((np.arange(N)[:, None] + c[None, :]) * h).reshape(-1)
-    t_all = np.concatenate([t_nodes, t_pts])
-    if guess is None:
-        q0, qT = _fill_free(problem)
-        s = (t_all / T)[:, None]
-        q = q0 + (qT - q0) * s
-        qd = np.broadcast_to((qT - q0) / T, q.shape).copy()
-        qdd = np.zeros_like(q)
-        tau = dyn.inverse_dynamics(q, qd, qdd, **pkw)
-    else:
-        r = guess.duration / T
-        if guess.qd is None or guess.qdd is None:
-            qd_g = guess.qd if guess.qd is not None else np.gradient(guess.q, guess.t, axis=0)
-            qdd_g = guess.qdd if guess.qdd is not None else np.gradient(qd_g, guess.t, axis=0)
-            guess = guess.replace(qd=qd_g, qdd=qdd_g, tau=None)
-        tu, inv = np.unique(np.clip(t_all * r, 0.0, guess.duration), return_inverse=True)
-        g = guess.sample(guess.t[0] + tu)
-        q, qd, qdd = g.q[inv], g.qd[inv] * r, g.qdd[inv] * r * r
-        if g.tau is not None and abs(r - 1.0) < 1e-12:
-            tau = g.tau[inv]
-        else:
-            tau = dyn.inverse_dynamics(q, qd, qdd, **pkw)
-    nn = N + 1
-    nodes = {"q": q[:nn], "qd": qd[:nn], "qdd": qdd[:nn], "tau": tau[:nn]}
-    points = {
-        k: v[nn:].reshape(N, m, n) for k, v in (("q", q), ("qd", qd), ("qdd", qdd), ("tau", tau))
-    }
-    return T, nodes, points
-
-
-def _check_guess(problem: Problem, guess: Any) -> Trajectory | None:
-    """``guess`` when it can seed ``problem`` (None stays None); raise otherwise."""
-    if guess is None:
-        return None
-    field = "solve: initial_guess"
-    if not isinstance(guess, Trajectory):
-        raise InputError(
-            f"solve: initial_guess must be None or an ocp.Trajectory, got {type(guess).__name__}",
-            field=field,
-            value=guess,
-            rule="must be None or an ocp.Trajectory",
-        )
-    if guess.q is None:
-        raise InputError(
-            "solve: initial_guess must have q", field=field, value=guess, rule="must have q"
-        )
-    if guess.n_dof != problem.n:
-        raise InputError(
-            f"solve: initial_guess has {guess.n_dof} joints, the problem {problem.n}",
-            field=field,
-            value=guess.n_dof,
-            rule=f"must have {problem.n} joints",
-        )
-    if guess.n_samples < 2 or guess.duration <= 0:
-        raise InputError(
-            "solve: initial_guess must span a positive duration (>= 2 samples)",
-            field=field,
-            value=guess.duration,
-            rule="must span a positive duration (>= 2 samples)",
-        )
-    return guess
-
-
 def _trajectory(problem: Problem, tr: Transcription, vals: dict, meta: dict) -> Trajectory:
     """The solution at the collocation points, sampled by the method's polynomials."""
     method = tr.method
@@ -478,83 +368,6 @@ def _trajectory(problem: Problem, tr: Transcription, vals: dict, meta: dict) -> 
         interpolation=poly,
         meta=meta,
     )
-
-
-def diagnose(problem: Problem) -> list[str]:
-    """Plain-words reasons a problem may be infeasible (cheap checks, no solve).
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem to look at.
-
-    Returns
-    -------
-    list of str
-        The definite reasons first (a joint that must move faster than its velocity limit
-        allows), then observations that make a problem hard without making it infeasible
-        (a torque limit below the gravity torque at a boundary pose, where the arm can pass
-        at rest but not stay). Empty when nothing was found.
-    """
-    definite, notes = _diagnose(problem)
-    return definite + notes
-
-
-def _diagnose(problem: Problem) -> tuple[list[str], list[str]]:
-    """(definite, notes) of :func:`diagnose`."""
-    dyn = problem.dyn
-    robot = problem.robot
-    lim = problem.limits
-    names = robot.joint_names
-    act = robot.actuated
-    definite, notes = [], []
-    pkw = {"p": problem.p} if dyn.n_p else {}
-    if not problem.free_T:
-        q0, qT = problem.q0, problem.qT
-        d = np.abs(qT - q0)
-        for i in np.flatnonzero(np.isfinite(d) & (d > lim.velocity * problem.T)):
-            definite.append(
-                f"joint '{names[i]}' must move {d[i]:.4g} in T = {problem.T:.4g} s, more than its "
-                f"velocity limit {lim.velocity[i]:.4g} allows"
-            )
-    for label, q in (("q0", problem.q0), ("qT", problem.qT)):
-        if np.isnan(q).any():
-            continue
-        g = dyn.gravity(q, **pkw)
-        for i in np.flatnonzero(act & (np.abs(g) > lim.effort)):
-            u = display_unit(joint_unit("tau", POSITION_UNIT[robot.joints[i].type]))
-            notes.append(
-                f"joint '{names[i]}' torque limit {lim.effort[i]:.4g} {u} is below the gravity "
-                f"torque at {label} ({abs(g[i]):.4g} {u}): the arm can pass {label} at rest but "
-                "not stay there"
-            )
-    return definite, notes
-
-
-def _message(problem: Problem, solver: str, status: str, success: bool, iterations: int) -> str:
-    """The plain-words message of a finished solve (with :func:`diagnose`'s reasons)."""
-    if success:
-        return _IPOPT_WORDS.get(status, "solved") if solver == "ipopt" else "solved"
-    if solver == "ipopt":
-        words = _IPOPT_WORDS.get(status, f"failed ({status})")
-        tag = f"IPOPT: {status}, {iterations} iterations"
-    else:
-        words = "infeasible" if status.startswith("SOLVER_RET_INFEASIBLE") else "not solved"
-        tag = f"fatrop: {status}, {iterations} iterations"
-    definite, notes = _diagnose(problem)
-    note = f"; note: {'; '.join(notes)}" if notes else ""
-    if words == "infeasible":
-        if definite:
-            return f"infeasible: {'; '.join(definite)} ({tag}){note}"
-        hint = (
-            f"; with the horizon fixed at T = {problem.T:.4g} s it may be too short for the "
-            "torque limits, try a longer T or a free horizon T=(T_min, T_max)"
-            if not problem.free_T
-            else ""
-        )
-        return f"infeasible: no motion satisfies the limits and constraints ({tag}){hint}{note}"
-    extra = f"; possible cause: {'; '.join(definite)}" if definite else ""
-    return f"{words} ({tag}){extra}{note}"
 
 
 def _stats_timings(st: dict) -> tuple[float, dict]:

@@ -16,7 +16,7 @@ from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
 from ocp.experiments.store import STATUS_OK, _read_json
 from ocp.experiments.validation import Spec
-from ocp.trajectory import _json_default, atomic_write_text
+from ocp.files import _json_default, atomic_write_text
 
 
 def _versions() -> dict:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from ocp.trajectory import _json_default
+from ocp.files import _json_default
 
 STATUS_OK = "ok"
 

@@ -23,7 +23,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
 
-from ocp.trajectory import Trajectory, atomic_write_bytes
+from ocp.files import atomic_write_bytes
+from ocp.trajectory import Trajectory
 
 _DPI = 100
 _PAD = 0.1  # figure edge padding [in]

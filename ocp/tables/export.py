@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from models.errors import InputError
-from ocp.trajectory import atomic_write_text
+from ocp.files import atomic_write_text
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _C_KEYWORDS = {
