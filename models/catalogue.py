@@ -45,24 +45,14 @@ def planar_nr(
     I = m l²/12 about z).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise InputError(
-            f"planar_nr: n must be a positive integer, got {n!r}",
-            field="planar_nr: n",
-            value=n,
-            rule="must be a positive integer",
-        )
+        raise InputError.broken("planar_nr: n", n, "must be a positive integer")
     masses = _per_joint("planar_nr", "masses", masses, n)
     lengths = _per_joint("planar_nr", "lengths", lengths, n)
     for i in range(n):
         _check_positive("planar_nr", **{f"masses[{i}]": masses[i], f"lengths[{i}]": lengths[i]})
     _check_nonnegative("planar_nr", g=g)
     if inertia not in ("point", "rod"):
-        raise InputError(
-            f"planar_nr: inertia must be 'point' or 'rod', got {inertia!r}",
-            field="planar_nr: inertia",
-            value=inertia,
-            rule="must be 'point' or 'rod'",
-        )
+        raise InputError.broken("planar_nr: inertia", inertia, "must be 'point' or 'rod'")
     joints, links = [], []
     for i in range(n):
         xyz = (lengths[i - 1], 0.0, 0.0) if i > 0 else (0.0, 0.0, 0.0)
@@ -221,26 +211,16 @@ def random_chain(
     centres of mass and physically valid inertias. ``prismatic_fraction`` of the joints
     (rounded, at least one if > 0) are prismatic."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise InputError(
-            f"random_chain: n must be a positive integer, got {n!r}",
-            field="random_chain: n",
-            value=n,
-            rule="must be a positive integer",
-        )
+        raise InputError.broken("random_chain: n", n, "must be a positive integer")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(
-            f"random_chain: seed must be a non-negative integer, got {seed!r}",
-            field="random_chain: seed",
-            value=seed,
-            rule="must be a non-negative integer",
-        )
+        raise InputError.broken("random_chain: seed", seed, "must be a non-negative integer")
     _check_nonnegative("random_chain", prismatic_fraction=prismatic_fraction)
     if prismatic_fraction > 1:
-        raise InputError(
-            f"random_chain: prismatic_fraction must lie in [0, 1], got {prismatic_fraction}",
-            field="random_chain: prismatic_fraction",
-            value=prismatic_fraction,
-            rule="must lie in [0, 1]",
+        raise InputError.broken(
+            "random_chain: prismatic_fraction",
+            prismatic_fraction,
+            "must lie in [0, 1]",
+            got=prismatic_fraction,
         )
     seeds = np.random.SeedSequence(seed)
     rng = np.random.default_rng(seeds)  # the same stream as default_rng(seed)
@@ -301,11 +281,8 @@ def scaled(robot: Robot, *, length: float = 1.0, mass: float = 1.0, time: float 
     ε is scaled too: by 1/s for revolute joints and by λ/s for prismatic ones.
     """
     if not isinstance(robot, Robot):
-        raise InputError(
-            f"scaled: robot must be a models.Robot, got {type(robot).__name__}",
-            field="scaled: robot",
-            value=robot,
-            rule="must be a models.Robot",
+        raise InputError.broken(
+            "scaled: robot", robot, "must be a models.Robot", got=type(robot).__name__
         )
     _check_positive("scaled", length=length, mass=mass, time=time)
     lam, mu, s = float(length), float(mass), float(time)

@@ -252,18 +252,12 @@ class Equations:
 def _check_request(robot: Robot, coulomb_smoothing: float) -> None:
     """The guards that need no derivation: a Robot, ε > 0 and at most :data:`MAX_DOF` joints."""
     if not isinstance(robot, Robot):
-        raise InputError(
-            f"equations: robot must be a models.Robot, got {type(robot).__name__}",
-            field="equations: robot",
-            value=robot,
-            rule="must be a models.Robot",
+        raise InputError.broken(
+            "equations: robot", robot, "must be a models.Robot", got=type(robot).__name__
         )
     if not (np.isfinite(coulomb_smoothing) and coulomb_smoothing > 0):
-        raise InputError(
-            f"equations: coulomb_smoothing must be > 0, got {coulomb_smoothing}",
-            field="equations: coulomb_smoothing",
-            value=coulomb_smoothing,
-            rule="must be > 0",
+        raise InputError.broken(
+            "equations: coulomb_smoothing", coulomb_smoothing, "must be > 0", got=coulomb_smoothing
         )
     n = robot.n_dof
     if n > MAX_DOF:

@@ -388,12 +388,7 @@ class Joint:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise InputError(
-                f"joint name must be a non-empty string, got {self.name!r}",
-                field="joint name",
-                value=self.name,
-                rule="must be a non-empty string",
-            )
+            raise InputError.broken("joint name", self.name, "must be a non-empty string")
         what = f"joint '{self.name}'"
         if not isinstance(self.type, str) or self.type not in JOINT_TYPES:
             raise InputError(
@@ -405,18 +400,15 @@ class Joint:
         axis = finite_vector(f"{what}: axis", self.axis, 3)
         norm = float(np.linalg.norm(axis))
         if norm < 1e-12:
-            raise InputError(
-                f"{what}: axis must be non-zero, got {axis.tolist()}",
-                field=f"{what}: axis",
-                value=axis.tolist(),
-                rule="must be non-zero",
+            raise InputError.broken(
+                f"{what}: axis", axis.tolist(), "must be non-zero", got=axis.tolist()
             )
         if abs(norm - 1.0) > _AXIS_TOL:
-            raise InputError(
-                f"{what}: axis must be a unit vector, got {axis.tolist()} with norm {norm:.6g}",
-                field=f"{what}: axis",
-                value=axis.tolist(),
-                rule="must be a unit vector",
+            raise InputError.broken(
+                f"{what}: axis",
+                axis.tolist(),
+                "must be a unit vector",
+                got=f"{axis.tolist()} with norm {norm:.6g}",
             )
         object.__setattr__(self, "axis", _frozen(axis / norm))
         object.__setattr__(
@@ -426,11 +418,11 @@ class Joint:
             self, "origin_rpy", finite_vector(f"{what}: origin_rpy", self.origin_rpy, 3)
         )
         if not isinstance(self.limits, JointLimits):
-            raise InputError(
-                f"{what}: limits must be a models.JointLimits, got {type(self.limits).__name__}",
-                field=f"{what}: limits",
-                value=self.limits,
-                rule="must be a models.JointLimits",
+            raise InputError.broken(
+                f"{what}: limits",
+                self.limits,
+                "must be a models.JointLimits",
+                got=type(self.limits).__name__,
             )
         object.__setattr__(self, "limits", self.limits.validated(what))
         for k in ("viscous", "coulomb", "armature"):
@@ -438,12 +430,7 @@ class Joint:
                 self, k, finite_number(f"{what}: {k}", getattr(self, k), minimum=0.0)
             )
         if not isinstance(self.actuated, (bool, np.bool_)):
-            raise InputError(
-                f"{what}: actuated must be True or False, got {self.actuated!r}",
-                field=f"{what}: actuated",
-                value=self.actuated,
-                rule="must be True or False",
-            )
+            raise InputError.broken(f"{what}: actuated", self.actuated, "must be True or False")
         object.__setattr__(self, "actuated", bool(self.actuated))
 
 
@@ -459,45 +446,27 @@ class Link:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise InputError(
-                f"link name must be a non-empty string, got {self.name!r}",
-                field="link name",
-                value=self.name,
-                rule="must be a non-empty string",
-            )
+            raise InputError.broken("link name", self.name, "must be a non-empty string")
         what = f"link '{self.name}'"
         mass = finite_number(f"{what}: mass", self.mass)
         if mass < 0:
-            raise InputError(
-                f"{what}: mass must be >= 0, got {mass}",
-                field=f"{what}: mass",
-                value=mass,
-                rule="must be >= 0",
-            )
+            raise InputError.broken(f"{what}: mass", mass, "must be >= 0", got=mass)
         object.__setattr__(self, "mass", mass)
         object.__setattr__(self, "com", finite_vector(f"{what}: com", self.com, 3))
         try:
             inertia = np.asarray(self.inertia, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(
-                f"{what}: inertia must be numeric, got {self.inertia!r}",
-                field=f"{what}: inertia",
-                value=self.inertia,
-                rule="must be numeric",
-            ) from None
+            raise InputError.broken(f"{what}: inertia", self.inertia, "must be numeric") from None
         if inertia.shape != (3, 3):
-            raise InputError(
-                f"{what}: inertia must have shape (3, 3), got shape {inertia.shape}",
-                field=f"{what}: inertia",
-                value=self.inertia,
-                rule="must have shape (3, 3)",
+            raise InputError.broken(
+                f"{what}: inertia",
+                self.inertia,
+                "must have shape (3, 3)",
+                got=f"shape {inertia.shape}",
             )
         if not np.all(np.isfinite(inertia)):
-            raise InputError(
-                f"{what}: inertia must be finite, got {inertia.tolist()}",
-                field=f"{what}: inertia",
-                value=inertia.tolist(),
-                rule="must be finite",
+            raise InputError.broken(
+                f"{what}: inertia", inertia.tolist(), "must be finite", got=inertia.tolist()
             )
         # relative tolerances (inertias of small links are ~1e-6 kg·m²), plus a tiny floor
         scale = float(np.abs(inertia).max()) + 1e-300
@@ -549,21 +518,13 @@ class Robot:
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
-            raise InputError(
-                f"robot name must be a non-empty string, got {self.name!r}",
-                field="robot name",
-                value=self.name,
-                rule="must be a non-empty string",
-            )
+            raise InputError.broken("robot name", self.name, "must be a non-empty string")
         what = f"robot '{self.name}'"
         for key in ("joints", "links"):
             v = getattr(self, key)
             if isinstance(v, (Joint, Link, str)) or not hasattr(v, "__iter__"):
-                raise InputError(
-                    f"{what}: {key} must be a sequence, got {type(v).__name__}",
-                    field=f"{what}: {key}",
-                    value=v,
-                    rule="must be a sequence",
+                raise InputError.broken(
+                    f"{what}: {key}", v, "must be a sequence", got=type(v).__name__
                 )
         joints, links = tuple(self.joints), tuple(self.links)
         if len(joints) == 0:
@@ -582,19 +543,13 @@ class Robot:
             )
         for j in joints:
             if not isinstance(j, Joint):
-                raise InputError(
-                    f"{what}: joints must be models.Joint, got {type(j).__name__}",
-                    field=f"{what}: joints",
-                    value=j,
-                    rule="must be models.Joint",
+                raise InputError.broken(
+                    f"{what}: joints", j, "must be models.Joint", got=type(j).__name__
                 )
         for lk in links:
             if not isinstance(lk, Link):
-                raise InputError(
-                    f"{what}: links must be models.Link, got {type(lk).__name__}",
-                    field=f"{what}: links",
-                    value=lk,
-                    rule="must be models.Link",
+                raise InputError.broken(
+                    f"{what}: links", lk, "must be models.Link", got=type(lk).__name__
                 )
         for kind, items in (("joint", joints), ("link", links)):
             seen = set()

@@ -48,55 +48,29 @@ def _row(i: int, r) -> DHRow:
             )
         r = DHRow(**r)
     if not isinstance(r, DHRow):
-        raise InputError(
-            f"from_dh: row {i} must be a DHRow or dict, got {type(r).__name__}",
-            field=f"from_dh: row {i}",
-            value=r,
-            rule="must be a DHRow or dict",
+        raise InputError.broken(
+            f"from_dh: row {i}", r, "must be a DHRow or dict", got=type(r).__name__
         )
     for k in ("a", "alpha", "d", "theta"):
         v = getattr(r, k)
         try:
             v = float(v)
         except (TypeError, ValueError):
-            raise InputError(
-                f"from_dh: row {i}: {k} must be a number, got {v!r}",
-                field=f"from_dh: row {i}: {k}",
-                value=v,
-                rule="must be a number",
-            ) from None
+            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be a number") from None
         if not np.isfinite(v):
-            raise InputError(
-                f"from_dh: row {i}: {k} must be finite, got {v}",
-                field=f"from_dh: row {i}: {k}",
-                value=v,
-                rule="must be finite",
-            )
+            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be finite", got=v)
     for k, shape in (("com", (3,)), ("inertia", (3, 3))):
         v = getattr(r, k)
         try:
             a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(
-                f"from_dh: row {i}: {k} must be numeric, got {v!r}",
-                field=f"from_dh: row {i}: {k}",
-                value=v,
-                rule="must be numeric",
-            ) from None
+            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be numeric") from None
         if a.shape != shape:
-            raise InputError(
-                f"from_dh: row {i}: {k} must have shape {shape}, got {a.shape}",
-                field=f"from_dh: row {i}: {k}",
-                value=v,
-                rule=f"must have shape {shape}",
+            raise InputError.broken(
+                f"from_dh: row {i}: {k}", v, f"must have shape {shape}", got=a.shape
             )
         if not np.all(np.isfinite(a)):
-            raise InputError(
-                f"from_dh: row {i}: {k} must be finite, got {a.tolist()}",
-                field=f"from_dh: row {i}: {k}",
-                value=v,
-                rule="must be finite",
-            )
+            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be finite", got=a.tolist())
     if r.type not in ("revolute", "prismatic"):
         raise InputError(
             f"from_dh: row {i}: unknown joint type {r.type!r} (expected 'revolute' or 'prismatic')",
@@ -150,19 +124,11 @@ def from_dh(
     (2, ['joint1', 'joint2'])
     """
     if not isinstance(convention, str) or convention not in ("standard", "modified"):
-        raise InputError(
-            f"from_dh: convention must be 'standard' or 'modified', got {convention!r}",
-            field="from_dh: convention",
-            value=convention,
-            rule="must be 'standard' or 'modified'",
+        raise InputError.broken(
+            "from_dh: convention", convention, "must be 'standard' or 'modified'"
         )
     if isinstance(rows, (str, bytes, dict, DHRow)) or not hasattr(rows, "__iter__"):
-        raise InputError(
-            f"from_dh: rows must be a sequence of DHRow or dict, got {rows!r}",
-            field="from_dh: rows",
-            value=rows,
-            rule="must be a sequence of DHRow or dict",
-        )
+        raise InputError.broken("from_dh: rows", rows, "must be a sequence of DHRow or dict")
     rows = [_row(i, r) for i, r in enumerate(rows, start=1)]
     if not rows:
         raise InputError(

@@ -347,11 +347,11 @@ class Dynamics:
                         rule=f"must have {N} samples like the other arguments",
                     )
             else:
-                raise InputError(
-                    f"{name}: {iname} must have shape ({size},) or (N, {size}), got {a.shape}",
-                    field=f"{name}: {iname}",
-                    value=a.shape,
-                    rule=f"must have shape ({size},) or (N, {size})",
+                raise InputError.broken(
+                    f"{name}: {iname}",
+                    a.shape,
+                    f"must have shape ({size},) or (N, {size})",
+                    got=a.shape,
                 )
             names = self.robot.joint_names if size == self.n_dof else None
             first_nonfinite(f"{name}: {iname}", a, names)

@@ -14,6 +14,12 @@ Examples
 ...                field="link 'upper_arm': inertia", value=None, rule="positive definite")
 >>> isinstance(e, ValueError), e.field
 (True, "link 'upper_arm': inertia")
+
+Most messages read ``"<field> <rule>, got <value>"``; :meth:`InputError.broken` builds those:
+
+>>> e = InputError.broken("Problem: T", -1.0, "must be > 0")
+>>> str(e), e.field, e.value, e.rule
+('Problem: T must be > 0, got -1.0', 'Problem: T', -1.0, 'must be > 0')
 """
 
 from __future__ import annotations
@@ -21,6 +27,8 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = ["RobotOcpError", "InputError"]
+
+_REPR: Any = object()  # default of InputError.broken(got=...): show repr(value)
 
 
 class RobotOcpError(Exception):
@@ -45,3 +53,13 @@ class InputError(RobotOcpError, ValueError):
         self.field = field
         self.value = value
         self.rule = rule
+
+    @classmethod
+    def broken(cls, field: str, value: Any, rule: str, *, got: Any = _REPR) -> InputError:
+        """The InputError ``f"{field} {rule}, got {got}"`` about ``field``, ``value`` and ``rule``.
+
+        ``got`` is what the message shows after "got" (formatted with ``str``, e.g.
+        ``type(value).__name__`` or ``f"shape {a.shape}"``); by default ``repr(value)``.
+        """
+        shown = f"{value!r}" if got is _REPR else f"{got}"
+        return cls(f"{field} {rule}, got {shown}", field=field, value=value, rule=rule)

@@ -290,11 +290,8 @@ def _checked_request(
 ) -> tuple[dict[str, float], float]:
     """The checked inputs of :func:`derive`: (parameter defaults, ε)."""
     if not isinstance(robot, Robot):
-        raise InputError(
-            f"derive: robot must be a models.Robot, got {type(robot).__name__}",
-            field="derive: robot",
-            value=robot,
-            rule="must be a models.Robot",
+        raise InputError.broken(
+            "derive: robot", robot, "must be a models.Robot", got=type(robot).__name__
         )
     if parameters is not None and not isinstance(parameters, Mapping):
         raise InputError(
@@ -377,11 +374,8 @@ def derive(
         K, P = energies(robot, q, qd, payload_mass=payload)
         ex = motion_expressions(K, P, friction, q, qd, qdd)
     else:
-        raise InputError(
-            f"derive: gravity_form must be 'base_acceleration' or 'potential', got {gravity_form!r}",
-            field="derive: gravity_form",
-            value=gravity_form,
-            rule="must be 'base_acceleration' or 'potential'",
+        raise InputError.broken(
+            "derive: gravity_form", gravity_form, "must be 'base_acceleration' or 'potential'"
         )
 
     _add_kinematics(ex, robot, q, tau_in)

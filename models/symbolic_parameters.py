@@ -148,11 +148,8 @@ def default_symbols(robot: Robot) -> dict[str, list[tuple[str, float]]]:
     For ``planar_2r`` that is m1, m2, L1, L2 and g, the lecture's symbols.
     """
     if not isinstance(robot, Robot):
-        raise InputError(
-            f"default_symbols: robot must be a models.Robot, got {type(robot).__name__}",
-            field="default_symbols: robot",
-            value=robot,
-            rule="must be a models.Robot",
+        raise InputError.broken(
+            "default_symbols: robot", robot, "must be a models.Robot", got=type(robot).__name__
         )
     spec: dict[str, list[tuple[str, float]]] = {}
     n = robot.n_dof
@@ -205,12 +202,7 @@ def normalise_symbols(
     if symbols is None:
         symbols = default_symbols(robot)
     if not isinstance(symbols, Mapping):
-        raise InputError(
-            f"equations: symbols must be a dict name -> field(s), got {symbols!r}",
-            field="equations: symbols",
-            value=symbols,
-            rule="must be a dict name -> field(s)",
-        )
+        raise InputError.broken("equations: symbols", symbols, "must be a dict name -> field(s)")
     out = []
     reserved = {str(s) for syms in joint_symbols(robot) for s in syms}
     for name, spec in symbols.items():
@@ -250,18 +242,15 @@ def normalise_symbols(
                 try:
                     factor = float(factor)
                 except (TypeError, ValueError):
-                    raise InputError(
-                        f"equations: symbols['{name}']: factor must be a number, got {factor!r}",
-                        field=f"equations: symbols['{name}']: factor",
-                        value=factor,
-                        rule="must be a number",
+                    raise InputError.broken(
+                        f"equations: symbols['{name}']: factor", factor, "must be a number"
                     ) from None
                 if not (math.isfinite(factor) and factor != 0):
-                    raise InputError(
-                        f"equations: symbols['{name}']: factor must be finite and nonzero, got {factor}",
-                        field=f"equations: symbols['{name}']: factor",
-                        value=factor,
-                        rule="must be finite and nonzero",
+                    raise InputError.broken(
+                        f"equations: symbols['{name}']: factor",
+                        factor,
+                        "must be finite and nonzero",
+                        got=factor,
                     )
             else:
                 text, factor = it, 1.0

@@ -43,11 +43,11 @@ def _read_source(path_or_string: Any) -> tuple[str | bytes, str]:
     if isinstance(path_or_string, os.PathLike):
         path_or_string = os.fspath(path_or_string)
     if not isinstance(path_or_string, str):
-        raise InputError(
-            f"from_urdf: path_or_string must be a path or URDF text, got {type(path_or_string).__name__}",
-            field="from_urdf: path_or_string",
-            value=path_or_string,
-            rule="must be a path or URDF text",
+        raise InputError.broken(
+            "from_urdf: path_or_string",
+            path_or_string,
+            "must be a path or URDF text",
+            got=type(path_or_string).__name__,
         )
     if path_or_string.lstrip().startswith("<"):
         return path_or_string, "<string>"
@@ -155,11 +155,11 @@ def _origin(obj) -> tuple[np.ndarray, np.ndarray]:
 
 def _finite(what: str, v: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(v)):
-        raise InputError(
-            f"from_urdf: {what} must be finite, got {np.asarray(v).tolist()}",
-            field=f"from_urdf: {what}",
-            value=np.asarray(v).tolist(),
-            rule="must be finite",
+        raise InputError.broken(
+            f"from_urdf: {what}",
+            np.asarray(v).tolist(),
+            "must be finite",
+            got=np.asarray(v).tolist(),
         )
     return v
 
@@ -241,11 +241,8 @@ def _axis(j) -> np.ndarray:
     _finite(f"joint '{j.name}' axis", a)
     norm = np.linalg.norm(a)
     if norm < 1e-12:
-        raise InputError(
-            f"from_urdf: joint '{j.name}': axis must be non-zero, got {a.tolist()}",
-            field=f"from_urdf: joint '{j.name}': axis",
-            value=a.tolist(),
-            rule="must be non-zero",
+        raise InputError.broken(
+            f"from_urdf: joint '{j.name}': axis", a.tolist(), "must be non-zero", got=a.tolist()
         )
     return a / norm
 
@@ -266,11 +263,8 @@ def _limits(j, raw_joint) -> JointLimits:
             return None
         v = float(v)
         if v < 0:
-            raise InputError(
-                f"from_urdf: joint '{j.name}': limit {key} must be >= 0, got {v}",
-                field=f"from_urdf: joint '{j.name}': limit {key}",
-                value=v,
-                rule="must be >= 0",
+            raise InputError.broken(
+                f"from_urdf: joint '{j.name}': limit {key}", v, "must be >= 0", got=v
             )
         return v if v > 0 else None  # 0 means "not given" in many hand-written URDFs
 
@@ -394,11 +388,11 @@ class _Tree:
 def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarray]:
     """T_origin · motion(value) of every locked joint, after checking name, type and value."""
     if locked is not None and not isinstance(locked, Mapping):
-        raise InputError(
-            f"from_urdf: locked must be a dict {{joint name: value}}, got {type(locked).__name__}",
-            field="from_urdf: locked",
-            value=locked,
-            rule="must be a dict {joint name: value}",
+        raise InputError.broken(
+            "from_urdf: locked",
+            locked,
+            "must be a dict {joint name: value}",
+            got=type(locked).__name__,
         )
     lock_T: dict[str, np.ndarray] = {}
     movable = sorted(n for n, j in tree.joints.items() if j.type in _MOVING)
@@ -422,18 +416,12 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
         try:
             value = float(value)
         except (TypeError, ValueError):
-            raise InputError(
-                f"from_urdf: locked['{name}'] must be a number, got {value!r}",
-                field=f"from_urdf: locked['{name}']",
-                value=value,
-                rule="must be a number",
+            raise InputError.broken(
+                f"from_urdf: locked['{name}']", value, "must be a number"
             ) from None
         if not np.isfinite(value):
-            raise InputError(
-                f"from_urdf: locked['{name}'] must be finite, got {value}",
-                field=f"from_urdf: locked['{name}']",
-                value=value,
-                rule="must be finite",
+            raise InputError.broken(
+                f"from_urdf: locked['{name}']", value, "must be finite", got=value
             )
         lim = _limits(j, raw_joints.get(name))
         lo = -np.inf if lim.lower is None else lim.lower

@@ -45,21 +45,11 @@ def joint_vector(
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be numeric, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be numeric",
-        ) from None
+        raise InputError.broken(field, value, "must be numeric") from None
     if a.ndim == 0 and allow_scalar:
         a = np.full(n, float(a))
     if a.shape != (n,):
-        raise InputError(
-            f"{field} must have shape ({n},), got shape {a.shape}",
-            field=field,
-            value=value,
-            rule=f"must have shape ({n},)",
-        )
+        raise InputError.broken(field, value, f"must have shape ({n},)", got=f"shape {a.shape}")
     if allow_inf:
         if np.isnan(a).any():
             i = int(np.flatnonzero(np.isnan(a))[0])
@@ -88,26 +78,11 @@ def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be numeric, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be numeric",
-        ) from None
+        raise InputError.broken(field, value, "must be numeric") from None
     if a.shape != (size,):
-        raise InputError(
-            f"{field} must have shape ({size},), got shape {a.shape}",
-            field=field,
-            value=value,
-            rule=f"must have shape ({size},)",
-        )
+        raise InputError.broken(field, value, f"must have shape ({size},)", got=f"shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise InputError(
-            f"{field} must be finite, got {a.tolist()}",
-            field=field,
-            value=a.tolist(),
-            rule="must be finite",
-        )
+        raise InputError.broken(field, a.tolist(), "must be finite", got=a.tolist())
     a.setflags(write=False)
     return a
 
@@ -117,23 +92,11 @@ def finite_number(field: str, value: Any, *, minimum: float | None = None) -> fl
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be a number, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be a number",
-        ) from None
+        raise InputError.broken(field, value, "must be a number") from None
     if not np.isfinite(v):
-        raise InputError(
-            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
-        )
+        raise InputError.broken(field, v, "must be finite", got=v)
     if minimum is not None and v < minimum:
-        raise InputError(
-            f"{field} must be >= {minimum}, got {v}",
-            field=field,
-            value=v,
-            rule=f"must be >= {minimum}",
-        )
+        raise InputError.broken(field, v, f"must be >= {minimum}", got=v)
     return v
 
 
@@ -173,21 +136,11 @@ def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = No
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be numeric, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be numeric",
-        ) from None
+        raise InputError.broken(field, value, "must be numeric") from None
     if a.ndim == 1 and a.shape[0] == n:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != n:
-        raise InputError(
-            f"{field} must have shape (N, {n}), got shape {a.shape}",
-            field=field,
-            value=value,
-            rule=f"must have shape (N, {n})",
-        )
+        raise InputError.broken(field, value, f"must have shape (N, {n})", got=f"shape {a.shape}")
     first_nonfinite(field, a, names)
     return a
 
@@ -199,25 +152,13 @@ def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: boo
     ``allow_zero`` admits 0, ``allow_inf`` admits +inf. Returns the float.
     """
     if isinstance(value, (str, bytes, bool, np.bool_)):
-        raise InputError(
-            f"{field} must be a number, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be a number",
-        )
+        raise InputError.broken(field, value, "must be a number")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be a number, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be a number",
-        ) from None
+        raise InputError.broken(field, value, "must be a number") from None
     if np.isnan(v) or (np.isinf(v) and not allow_inf):
-        raise InputError(
-            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
-        )
+        raise InputError.broken(field, v, "must be finite", got=v)
     if v < 0 or (v == 0 and not allow_zero):
         raise InputError(
             f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}",
@@ -258,25 +199,13 @@ PARAMETER_MINIMUM = {"payload_mass": 0.0}
 def check_parameter(field: str, name: str, value: Any) -> float:
     """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
     if isinstance(value, (str, bytes, bool)):
-        raise InputError(
-            f"{field} must be a number, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be a number",
-        )
+        raise InputError.broken(field, value, "must be a number")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{field} must be a number, got {value!r}",
-            field=field,
-            value=value,
-            rule="must be a number",
-        ) from None
+        raise InputError.broken(field, value, "must be a number") from None
     if not np.isfinite(v):
-        raise InputError(
-            f"{field} must be finite, got {v}", field=field, value=v, rule="must be finite"
-        )
+        raise InputError.broken(field, v, "must be finite", got=v)
     lo = PARAMETER_MINIMUM.get(name)
     if lo is not None and v < lo:
         raise InputError(

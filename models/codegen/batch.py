@@ -139,12 +139,7 @@ class BatchFunction:
             return 1
         want = default_threads() if threads is None else int(threads)
         if want < 1:
-            raise InputError(
-                f"{self.name}: threads must be >= 1, got {threads}",
-                field=f"{self.name}: threads",
-                value=threads,
-                rule="must be >= 1",
-            )
+            raise InputError.broken(f"{self.name}: threads", threads, "must be >= 1", got=threads)
         # the package's value, so that setting models.codegen.MIN_THREAD_WORK takes effect
         min_work = sys.modules[__package__].MIN_THREAD_WORK
         return max(1, min(want, N, (N * self.cost) // min_work))

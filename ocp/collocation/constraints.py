@@ -78,36 +78,18 @@ def _when(
         try:
             t = float(t)
         except (TypeError, ValueError):
-            raise InputError(
-                f"{cls}: t must be a number [s], got {t!r}",
-                field=f"{cls}: t",
-                value=t,
-                rule="must be a number [s]",
-            ) from None
+            raise InputError.broken(f"{cls}: t", t, "must be a number [s]") from None
         if not np.isfinite(t) or t < 0:
-            raise InputError(
-                f"{cls}: t must be finite and >= 0, got {t}",
-                field=f"{cls}: t",
-                value=t,
-                rule="must be finite and >= 0",
-            )
+            raise InputError.broken(f"{cls}: t", t, "must be finite and >= 0", got=t)
         return t, None
     try:
         fraction = float(fraction)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{cls}: fraction must be a number in [0, 1], got {fraction!r}",
-            field=f"{cls}: fraction",
-            value=fraction,
-            rule="must be a number in [0, 1]",
+        raise InputError.broken(
+            f"{cls}: fraction", fraction, "must be a number in [0, 1]"
         ) from None
     if not (0.0 <= fraction <= 1.0):
-        raise InputError(
-            f"{cls}: fraction must lie in [0, 1], got {fraction}",
-            field=f"{cls}: fraction",
-            value=fraction,
-            rule="must lie in [0, 1]",
-        )
+        raise InputError.broken(f"{cls}: fraction", fraction, "must lie in [0, 1]", got=fraction)
     return None, fraction
 
 
@@ -153,20 +135,12 @@ class Waypoint:
                     rule="must have one entry per value of q",
                 )
             if len(set(joints)) != len(joints):
-                raise InputError(
-                    f"Waypoint: joints must not repeat, got {list(joints)}",
-                    field="Waypoint: joints",
-                    value=joints,
-                    rule="must not repeat",
+                raise InputError.broken(
+                    "Waypoint: joints", joints, "must not repeat", got=list(joints)
                 )
             for j in joints:
                 if not isinstance(j, (str, int, np.integer)) or isinstance(j, bool):
-                    raise InputError(
-                        f"Waypoint: joints must be names or indices, got {j!r}",
-                        field="Waypoint: joints",
-                        value=j,
-                        rule="must be names or indices",
-                    )
+                    raise InputError.broken("Waypoint: joints", j, "must be names or indices")
             object.__setattr__(self, "joints", joints)
 
 

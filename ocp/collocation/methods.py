@@ -168,12 +168,7 @@ class Radau(Method):
             or not isinstance(degree, (int, np.integer))
             or not 1 <= degree <= 9
         ):
-            raise InputError(
-                f"Radau: degree must be an integer in 1..9, got {degree!r}",
-                field="Radau: degree",
-                value=degree,
-                rule="must be an integer in 1..9",
-            )
+            raise InputError.broken("Radau: degree", degree, "must be an integer in 1..9")
         self.degree = int(degree)
 
     @cached_property

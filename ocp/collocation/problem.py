@@ -69,11 +69,8 @@ def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
     try:
         a = np.array([np.nan if v is None else v for v in value], dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"Problem: {field} must be numeric (None or NaN for free entries), got {value!r}",
-            field=f"Problem: {field}",
-            value=value,
-            rule="must be numeric (None or NaN for free entries)",
+        raise InputError.broken(
+            f"Problem: {field}", value, "must be numeric (None or NaN for free entries)"
         ) from None
     if a.shape != (n,):
         raise InputError(
@@ -84,11 +81,11 @@ def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
         )
     if np.isinf(a).any():
         i = int(np.flatnonzero(np.isinf(a))[0])
-        raise InputError(
-            f"Problem: {field} must be finite or free (None/NaN), got {a[i]} at joint '{names[i]}'",
-            field=f"Problem: {field}",
-            value=float(a[i]),
-            rule="must be finite or free (None/NaN)",
+        raise InputError.broken(
+            f"Problem: {field}",
+            float(a[i]),
+            "must be finite or free (None/NaN)",
+            got=f"{a[i]} at joint '{names[i]}'",
         )
     a.setflags(write=False)
     return a
@@ -319,23 +316,22 @@ class Problem:
         try:
             constraints = tuple(constraints or ())
         except TypeError:
-            raise InputError(
-                f"Problem: constraints must be a list, got {type(constraints).__name__}",
-                field="Problem: constraints",
-                value=constraints,
-                rule="must be a list",
+            raise InputError.broken(
+                "Problem: constraints",
+                constraints,
+                "must be a list",
+                got=type(constraints).__name__,
             ) from None
         tool = any(isinstance(c, (ToolPosition, ToolBox)) for c in constraints)
         fixed_axes = tool_axes(self.dyn)[1] if tool else None  # once, not per constraint
         resolved = []
         for i, c in enumerate(constraints):
             if not isinstance(c, CONSTRAINTS):
-                raise InputError(
-                    f"Problem: constraints[{i}] must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox, "
-                    f"got {type(c).__name__}",
-                    field=f"Problem: constraints[{i}]",
-                    value=c,
-                    rule="must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
+                raise InputError.broken(
+                    f"Problem: constraints[{i}]",
+                    c,
+                    "must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
+                    got=type(c).__name__,
                 )
             resolved.append(self._resolve(i, c, fixed_axes))
         return tuple(constraints), tuple(resolved)
@@ -382,11 +378,11 @@ class Problem:
         names = self.dyn.robot.joint_names
         if c.joints is None:
             if c.q.size != self.n:
-                raise InputError(
-                    f"Problem: {what}: q must have {self.n} entries (or give joints), got {c.q.size}",
-                    field=f"Problem: {what}: q",
-                    value=c.q,
-                    rule=f"must have {self.n} entries (or give joints)",
+                raise InputError.broken(
+                    f"Problem: {what}: q",
+                    c.q,
+                    f"must have {self.n} entries (or give joints)",
+                    got=c.q.size,
                 )
             return tuple(range(self.n))
         idx = []

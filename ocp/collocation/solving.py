@@ -184,12 +184,10 @@ class Solution:
         problem = self.problem.replace(**changes)
         if isinstance(initial_guess, str):
             if initial_guess not in ("auto", "previous"):
-                raise InputError(
-                    f"Solution.resolve: initial_guess must be 'auto', 'previous', None or a "
-                    f"Trajectory, got {initial_guess!r}",
-                    field="Solution.resolve: initial_guess",
-                    value=initial_guess,
-                    rule="must be 'auto', 'previous', None or a Trajectory",
+                raise InputError.broken(
+                    "Solution.resolve: initial_guess",
+                    initial_guess,
+                    "must be 'auto', 'previous', None or a Trajectory",
                 )
             same = all(
                 np.array_equal(getattr(problem, k), getattr(self.problem, k), equal_nan=True)
@@ -237,11 +235,10 @@ class Solution:
             or not isinstance(points_per_interval, (int, np.integer))
             or points_per_interval < 1
         ):
-            raise InputError(
-                f"Solution.verify: points_per_interval must be an integer >= 1, got {points_per_interval!r}",
-                field="Solution.verify: points_per_interval",
-                value=points_per_interval,
-                rule="must be an integer >= 1",
+            raise InputError.broken(
+                "Solution.verify: points_per_interval",
+                points_per_interval,
+                "must be an integer >= 1",
             )
         traj = self.trajectory
         poly = traj.interpolation
@@ -294,11 +291,11 @@ def _check_options(options, solver: str) -> dict:
     if options is None:
         return {}
     if not isinstance(options, dict):
-        raise InputError(
-            f"solve: options must be a dict of solver options, got {type(options).__name__}",
-            field="solve: options",
-            value=options,
-            rule="must be a dict of solver options",
+        raise InputError.broken(
+            "solve: options",
+            options,
+            "must be a dict of solver options",
+            got=type(options).__name__,
         )
     out = {}
     for k, v in options.items():
@@ -461,36 +458,21 @@ def solve(
 def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any) -> Method:
     """The method to use (HermiteSimpson(N=25) by default); raise on a wrong input."""
     if not isinstance(problem, Problem):
-        raise InputError(
-            f"solve: problem must be an ocp.Problem, got {type(problem).__name__}",
-            field="solve: problem",
-            value=problem,
-            rule="must be an ocp.Problem",
+        raise InputError.broken(
+            "solve: problem", problem, "must be an ocp.Problem", got=type(problem).__name__
         )
     if method is None:
         method = HermiteSimpson(N=25)
     if not isinstance(method, Method):
-        raise InputError(
-            f"solve: method must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree), "
-            f"got {method!r}",
-            field="solve: method",
-            value=method,
-            rule="must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree)",
+        raise InputError.broken(
+            "solve: method",
+            method,
+            "must be ocp.Trapezoidal(N), ocp.HermiteSimpson(N) or ocp.Radau(N, degree)",
         )
     if formulation not in FORMULATIONS:
-        raise InputError(
-            f"solve: formulation must be one of {FORMULATIONS}, got {formulation!r}",
-            field="solve: formulation",
-            value=formulation,
-            rule=f"must be one of {FORMULATIONS}",
-        )
+        raise InputError.broken("solve: formulation", formulation, f"must be one of {FORMULATIONS}")
     if solver not in SOLVERS:
-        raise InputError(
-            f"solve: solver must be one of {SOLVERS}, got {solver!r}",
-            field="solve: solver",
-            value=solver,
-            rule=f"must be one of {SOLVERS}",
-        )
+        raise InputError.broken("solve: solver", solver, f"must be one of {SOLVERS}")
     return method
 
 
