@@ -10,6 +10,7 @@ import numpy as np
 from models.description import Joint, JointLimits, Link, Robot
 from models.errors import InputError
 from models.spatial import homogeneous, matrix_to_rpy, rot_x, rot_z
+from models.validation import finite_number
 
 
 @dataclass(frozen=True)
@@ -52,13 +53,7 @@ def _row(i: int, r) -> DHRow:
             f"from_dh: row {i}", r, "must be a DHRow or dict", got=type(r).__name__
         )
     for k in ("a", "alpha", "d", "theta"):
-        v = getattr(r, k)
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be a number") from None
-        if not np.isfinite(v):
-            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be finite", got=v)
+        finite_number(f"from_dh: row {i}: {k}", getattr(r, k))
     for k, shape in (("com", (3,)), ("inertia", (3, 3))):
         v = getattr(r, k)
         try:

@@ -30,6 +30,7 @@ import numpy as np
 from models.description import Joint, JointLimits, Link, Robot
 from models.errors import InputError
 from models.spatial import axis_angle, homogeneous, matrix_to_rpy, rpy_to_matrix, transform
+from models.validation import finite_number
 
 _MOVING = ("revolute", "continuous", "prismatic")
 _MAX_BYTES = 64 * 1024 * 1024
@@ -413,16 +414,7 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
                 value=j.type,
                 rule="must be revolute, continuous or prismatic",
             )
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise InputError.broken(
-                f"from_urdf: locked['{name}']", value, "must be a number"
-            ) from None
-        if not np.isfinite(value):
-            raise InputError.broken(
-                f"from_urdf: locked['{name}']", value, "must be finite", got=value
-            )
+        value = finite_number(f"from_urdf: locked['{name}']", value)
         lim = _limits(j, raw_joints.get(name))
         lo = -np.inf if lim.lower is None else lim.lower
         up = np.inf if lim.upper is None else lim.upper

@@ -14,6 +14,14 @@ def _where(i: int, names: Sequence[str] | None) -> str:
     return f"joint '{names[i]}'" if names is not None else f"index {i}"
 
 
+def _array(field: str, value: Any) -> np.ndarray:
+    """``value`` as a new float array, or an InputError naming ``field``."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError.broken(field, value, "must be numeric") from None
+
+
 def joint_vector(
     field: str,
     value: Any,
@@ -42,10 +50,7 @@ def joint_vector(
     -------
     numpy.ndarray, (n,)
     """
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be numeric") from None
+    a = _array(field, value)
     if a.ndim == 0 and allow_scalar:
         a = np.full(n, float(a))
     if a.shape != (n,):
@@ -75,10 +80,7 @@ def joint_vector(
 def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
     """``value`` as a finite, read-only (size,) float array, or an InputError naming ``field``
     (e.g. ``"joint 'elbow': origin_xyz"``)."""
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be numeric") from None
+    a = _array(field, value)
     if a.shape != (size,):
         raise InputError.broken(field, value, f"must have shape ({size},)", got=f"shape {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -87,14 +89,28 @@ def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
     return a
 
 
-def finite_number(field: str, value: Any, *, minimum: float | None = None) -> float:
-    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``."""
+#: What :func:`positive` refuses as a number although ``float()`` takes it (``T="2"`` or
+#: ``rate=True`` are mistakes).
+_NOT_NUMBERS = (str, bytes, bool, np.bool_)
+
+
+def _number(field: str, value: Any, *, refuse: tuple = (), allow_inf: bool = False) -> float:
+    """``value`` as a float, not NaN (nor ±inf unless ``allow_inf``), or an InputError naming
+    ``field``; instances of ``refuse`` are "not a number" even when ``float()`` takes them."""
+    if isinstance(value, refuse):
+        raise InputError.broken(field, value, "must be a number")
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise InputError.broken(field, value, "must be a number") from None
-    if not np.isfinite(v):
+    if np.isnan(v) or (np.isinf(v) and not allow_inf):
         raise InputError.broken(field, v, "must be finite", got=v)
+    return v
+
+
+def finite_number(field: str, value: Any, *, minimum: float | None = None) -> float:
+    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``."""
+    v = _number(field, value)
     if minimum is not None and v < minimum:
         raise InputError.broken(field, v, f"must be >= {minimum}", got=v)
     return v
@@ -133,10 +149,7 @@ def joint_batch(field: str, value: Any, n: int, names: Sequence[str] | None = No
     ``field`` names the value in messages; ``names`` (n,) the joints of bad entries.
     Raises InputError for non-numeric values, a wrong shape or NaN/inf entries.
     """
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be numeric") from None
+    a = _array(field, value)
     if a.ndim == 1 and a.shape[0] == n:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != n:
@@ -151,21 +164,9 @@ def positive(field: str, value: Any, *, allow_zero: bool = False, allow_inf: boo
     Strings and booleans are not numbers here (``T="2"`` or ``rate=True`` are mistakes).
     ``allow_zero`` admits 0, ``allow_inf`` admits +inf. Returns the float.
     """
-    if isinstance(value, (str, bytes, bool, np.bool_)):
-        raise InputError.broken(field, value, "must be a number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be a number") from None
-    if np.isnan(v) or (np.isinf(v) and not allow_inf):
-        raise InputError.broken(field, v, "must be finite", got=v)
+    v = _number(field, value, refuse=_NOT_NUMBERS, allow_inf=allow_inf)
     if v < 0 or (v == 0 and not allow_zero):
-        raise InputError(
-            f"{field} must be {'>= 0' if allow_zero else '> 0'}, got {v}",
-            field=field,
-            value=v,
-            rule="must be >= 0" if allow_zero else "must be > 0",
-        )
+        raise InputError.broken(field, v, "must be >= 0" if allow_zero else "must be > 0", got=v)
     return v
 
 
@@ -198,14 +199,7 @@ PARAMETER_MINIMUM = {"payload_mass": 0.0}
 
 def check_parameter(field: str, name: str, value: Any) -> float:
     """``value`` of model parameter ``name`` as a float, finite and >= its minimum."""
-    if isinstance(value, (str, bytes, bool)):
-        raise InputError.broken(field, value, "must be a number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be a number") from None
-    if not np.isfinite(v):
-        raise InputError.broken(field, v, "must be finite", got=v)
+    v = _number(field, value, refuse=(str, bytes, bool))  # (a numpy bool is taken as 0 or 1)
     lo = PARAMETER_MINIMUM.get(name)
     if lo is not None and v < lo:
         raise InputError(
