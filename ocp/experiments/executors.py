@@ -10,6 +10,7 @@ import sys
 import uuid
 from pathlib import Path
 
+from models.errors import InputError
 from ocp.experiments.adapter import build_dynamics
 from ocp.experiments.cases import run_case
 from ocp.experiments.store import CaseOutcome, CaseTask, _error_outcome
@@ -204,14 +205,20 @@ def _iter_dask(tasks, scheduler: str):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise ValueError(
-            "--scheduler needs dask and distributed: pip install 'robot-ocp[dask]'"
+        raise InputError(
+            "--scheduler needs dask and distributed: pip install 'robot-ocp[dask]'",
+            field="scheduler",
+            value=scheduler,
+            rule="needs dask and distributed installed",
         ) from None
     try:
         client = Client(scheduler, timeout="10s")
     except (OSError, TimeoutError) as e:
-        raise ValueError(
-            f"scheduler {scheduler}: cannot connect to a Dask scheduler ({e})"
+        raise InputError(
+            f"scheduler {scheduler}: cannot connect to a Dask scheduler ({e})",
+            field="scheduler",
+            value=scheduler,
+            rule="must be the address of a running Dask scheduler",
         ) from None
     with client:
         futures = {

@@ -9,6 +9,7 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
+from models.errors import InputError
 from ocp.experiments.executors import _available_cores, _iter_dask, _iter_local
 from ocp.experiments.report import ExperimentResult, _finish
 from ocp.experiments.store import STATUS_OK, CaseTask, _as_written, _done, _write_case, case_id
@@ -43,14 +44,17 @@ def run_experiment(
     if workers is None:
         workers = _available_cores()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        raise InputError.broken("workers", workers, "must be a positive integer")
     out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
     cases_dir = out / "cases"
     try:
         cases_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise ValueError(
-            f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        raise InputError(
+            f"out_dir '{out}': cannot create the output folder ({e.strerror or e})",
+            field="out_dir",
+            value=str(out),
+            rule="must be a folder that can be created",
         ) from None
     for stale in cases_dir.glob(".staging-*"):
         shutil.rmtree(stale, ignore_errors=True)

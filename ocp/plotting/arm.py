@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from models.errors import InputError
 from ocp.plotting.figures import (
     _check_text,
     _check_traj,
@@ -84,17 +85,30 @@ def plot_arm(
 
     fn = "plot_arm"
     if not isinstance(dyn, Dynamics):
-        raise ValueError(
-            f"plot_arm: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}"
+        raise InputError.broken(
+            "plot_arm: dyn",
+            dyn,
+            "must be a models.Dynamics (from models.derive)",
+            got=type(dyn).__name__,
         )
     traj = _check_traj(fn, traj)
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
     if traj.q is None:
-        raise ValueError("plot_arm: the trajectory has no q")
+        raise InputError(
+            "plot_arm: the trajectory has no q",
+            field="plot_arm: traj",
+            value=traj,
+            rule="must have q",
+        )
     if traj.n_dof != dyn.n_dof:
-        raise ValueError(f"plot_arm: trajectory has {traj.n_dof} joints, the model {dyn.n_dof}")
+        raise InputError(
+            f"plot_arm: trajectory has {traj.n_dof} joints, the model {dyn.n_dof}",
+            field="plot_arm: traj",
+            value=traj.n_dof,
+            rule=f"must have the model's {dyn.n_dof} joints",
+        )
     if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):
-        raise ValueError(f"plot_arm: n_frames must be a positive integer, got {n_frames!r}")
+        raise InputError.broken("plot_arm: n_frames", n_frames, "must be a positive integer")
     idx, pts, tool_path, planar = _poses(dyn, traj, n_frames, p)
     shades = np.linspace(0.25, 1.0, len(idx))
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)

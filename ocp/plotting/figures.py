@@ -23,6 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
 
+from models.errors import InputError
 from ocp.files import atomic_write_bytes
 from ocp.trajectory import Trajectory
 
@@ -84,13 +85,17 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> Path:
 
 def _check_traj(fn: str, traj) -> Trajectory:
     if not isinstance(traj, Trajectory):
-        raise ValueError(f"{fn}: traj must be an ocp.Trajectory, got {type(traj).__name__}")
+        raise InputError.broken(
+            f"{fn}: traj", traj, "must be an ocp.Trajectory", got=type(traj).__name__
+        )
     return traj
 
 
 def _check_text(fn: str, name: str, v) -> str | None:
     if v is not None and not isinstance(v, str):
-        raise ValueError(f"{fn}: {name} must be a string or None, got {type(v).__name__}")
+        raise InputError.broken(
+            f"{fn}: {name}", v, "must be a string or None", got=type(v).__name__
+        )
     return v or None
 
 

@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
+from models.errors import InputError
 from ocp.plotting.figures import (
     _extent,
     _layout,
@@ -129,15 +130,31 @@ class _Groups:
 def _check_parameters(rows, parameter) -> list[str]:
     params = [parameter] if isinstance(parameter, str) else list(parameter)
     if not params or not all(isinstance(p, str) for p in params):
-        raise ValueError(
-            f"plot_sweep: parameter must be a dotted path or a list of them, got {parameter!r}"
+        raise InputError.broken(
+            "plot_sweep: parameter", parameter, "must be a dotted path or a list of them"
         )
     if len(set(params)) != len(params):
-        raise ValueError(f"plot_sweep: parameter names a key twice: {params}")
+        raise InputError(
+            f"plot_sweep: parameter names a key twice: {params}",
+            field="plot_sweep: parameter",
+            value=params,
+            rule="must not name a key twice",
+        )
     if not rows:
-        raise ValueError("plot_sweep: rows is empty (no case summaries to plot)")
-    if not all(isinstance(r, Mapping) for r in rows):
-        raise ValueError("plot_sweep: rows must be dicts (case summaries)")
+        raise InputError(
+            "plot_sweep: rows is empty (no case summaries to plot)",
+            field="plot_sweep: rows",
+            value=rows,
+            rule="must not be empty",
+        )
+    not_dicts = [r for r in rows if not isinstance(r, Mapping)]
+    if not_dicts:
+        raise InputError(
+            "plot_sweep: rows must be dicts (case summaries)",
+            field="plot_sweep: rows",
+            value=not_dicts[0],
+            rule="must be dicts (case summaries)",
+        )
     return params
 
 

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from models.description import Limits
+from models.errors import InputError
 from models.units import display_unit, joint_unit
 from models.validation import joint_vector
 from ocp.plotting.figures import (
@@ -63,7 +64,9 @@ def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence
     if not limits:
         return out
     if not isinstance(limits, Mapping):
-        raise ValueError(f"plot_trajectory: limits must be a dict, got {type(limits).__name__}")
+        raise InputError.broken(
+            "plot_trajectory: limits", limits, "must be a dict", got=type(limits).__name__
+        )
     inf = np.full(n, np.inf)
 
     def vec(key, v):
@@ -92,8 +95,8 @@ def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence
             try:
                 lo, up = v
             except (TypeError, ValueError):
-                raise ValueError(
-                    f"plot_trajectory: limits['{key}'] must be a pair (lower, upper), got {v!r}"
+                raise InputError.broken(
+                    f"plot_trajectory: limits['{key}']", v, "must be a pair (lower, upper)"
                 ) from None
             out[key] = (
                 side(key, 0) if lo is None else vec(f"{key}'][0", lo),
@@ -101,7 +104,12 @@ def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence
             )
         else:
             known = [*FIELDS, *problem]
-            raise ValueError(f"plot_trajectory: unknown limits key '{key}' (known: {known})")
+            raise InputError(
+                f"plot_trajectory: unknown limits key '{key}' (known: {known})",
+                field="plot_trajectory: limits",
+                value=key,
+                rule=f"keys must be one of {known}",
+            )
     return out
 
 
@@ -188,13 +196,22 @@ def plot_trajectory(
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
     bad = [f for f in fields if f not in FIELDS]
     if isinstance(fields, str) or bad:
-        raise ValueError(f"plot_trajectory: fields must be a list from {FIELDS}, got {fields!r}")
-    fields = [f for f in fields if getattr(traj, f, None) is not None]
-    if not fields:
-        raise ValueError("plot_trajectory: the trajectory has none of the requested fields")
+        raise InputError.broken("plot_trajectory: fields", fields, f"must be a list from {FIELDS}")
+    present = [f for f in fields if getattr(traj, f, None) is not None]
+    if not present:
+        raise InputError(
+            "plot_trajectory: the trajectory has none of the requested fields",
+            field="plot_trajectory: fields",
+            value=fields,
+            rule="must name a field the trajectory has",
+        )
+    fields = present
     if robot is not None and robot.n_dof != traj.n_dof:
-        raise ValueError(
-            f"plot_trajectory: trajectory has {traj.n_dof} joints, robot {robot.name} {robot.n_dof}"
+        raise InputError(
+            f"plot_trajectory: trajectory has {traj.n_dof} joints, robot {robot.name} {robot.n_dof}",
+            field="plot_trajectory: traj",
+            value=traj.n_dof,
+            rule=f"must have the robot's {robot.n_dof} joints",
         )
     lim = _limits_from(robot, limits, traj.n_dof, traj.joint_names)
     fig = _new_figure(8, 2.2 * len(fields))
@@ -277,7 +294,12 @@ def plot_torque_terms(
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
     terms = [k for k in TERMS if k in traj.extra]
     if not terms:
-        raise ValueError(f"plot_torque_terms: the trajectory carries none of the terms {TERMS}")
+        raise InputError(
+            f"plot_torque_terms: the trajectory carries none of the terms {TERMS}",
+            field="plot_torque_terms: traj",
+            value=list(traj.extra),
+            rule=f"must carry one of the terms {TERMS}",
+        )
     n = traj.n_dof
     ncol = 2 if n > 1 else 1
     nrow = int(np.ceil(n / ncol))
