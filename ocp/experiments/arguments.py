@@ -68,13 +68,21 @@ def _model_section(args) -> dict:
         model["builtin"] = target
         for flag in ("base", "tip", "lock"):
             if getattr(args, flag, None):
-                raise UsageError(f"--{flag} applies to URDF models, not to the built-in '{target}'")
+                raise UsageError(
+                    f"--{flag} applies to URDF models, not to the built-in '{target}'",
+                    field=f"--{flag}",
+                    value=getattr(args, flag),
+                    rule="applies to URDF models only",
+                )
         if args.param:
             model["params"] = dict(args.param)
     elif target.endswith(".urdf") or Path(target).is_file():
         if args.param:
             raise UsageError(
-                "--param sets built-in constructor arguments; for a URDF use --base, --tip, --lock"
+                "--param sets built-in constructor arguments; for a URDF use --base, --tip, --lock",
+                field="--param",
+                value=args.param,
+                rule="applies to built-in models only",
             )
         model["urdf"] = str(Path(target).resolve())
         for k in ("base", "tip"):
@@ -83,12 +91,20 @@ def _model_section(args) -> dict:
         if getattr(args, "lock", None):
             for k, v in args.lock:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise UsageError(f"--lock {k}={v}: the value must be a number [rad or m]")
+                    raise UsageError(
+                        f"--lock {k}={v}: the value must be a number [rad or m]",
+                        field=f"--lock {k}",
+                        value=v,
+                        rule="must be a number [rad or m]",
+                    )
             model["locked"] = {k: float(v) for k, v in args.lock}
     else:
         raise UsageError(
             f"model: unknown model '{target}' (built-ins: {', '.join(sorted(CATALOGUE))}; "
-            "or give a .urdf path)"
+            "or give a .urdf path)",
+            field="model",
+            value=target,
+            rule="must be a built-in model name or a .urdf path",
         )
     if getattr(args, "payload", None) is not None:
         model["payload_mass"] = args.payload

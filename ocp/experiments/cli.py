@@ -147,14 +147,19 @@ def _out_dir(args, spec) -> Path:
     """The output folder, created now so that a bad one is an argument error (exit 2)."""
     out = Path(args.out) if args.out else Path("out") / spec.name
     what = f"--out {args.out}" if args.out else f"output folder {out} (choose one with --out)"
+    bad = {"field": "--out", "value": str(out)}  # --out chooses the folder, given or not
     if out.exists() and not out.is_dir():
-        raise UsageError(f"{what}: exists and is not a folder")
+        raise UsageError(f"{what}: exists and is not a folder", **bad, rule="must be a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise UsageError(f"{what}: cannot create the folder ({e.strerror or e})") from None
+        raise UsageError(
+            f"{what}: cannot create the folder ({e.strerror or e})",
+            **bad,
+            rule="must be a folder that can be created",
+        ) from None
     if not os.access(out, os.W_OK | os.X_OK):
-        raise UsageError(f"{what}: the folder is not writable")
+        raise UsageError(f"{what}: the folder is not writable", **bad, rule="must be writable")
     return out
 
 
@@ -216,9 +221,14 @@ def main(argv: list[str] | None = None) -> int:
             _show(args)
             return EXIT_OK
         if args.workers is not None and args.workers < 1:
-            raise UsageError(f"--workers must be >= 1, got {args.workers}")
+            raise UsageError.broken("--workers", args.workers, "must be >= 1", got=args.workers)
         if args.retry_failed and not args.resume:
-            raise UsageError("--retry-failed needs --resume (--no-resume reruns every case)")
+            raise UsageError(
+                "--retry-failed needs --resume (--no-resume reruns every case)",
+                field="--retry-failed",
+                value=True,
+                rule="needs --resume",
+            )
         if args.command == "run":
             if args.spec:
                 spec = load_spec(args.spec)
