@@ -20,6 +20,7 @@ from typing import Any
 
 from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
 
@@ -205,19 +206,108 @@ def _layout(
         return H
 
     # lay out once at a first guess, then grow the figure by what the axes lack
-    body_h = nrow * (axes_h + 0.7)
+    body_h = nrow * axes_h + sum(_row_decor(fig, i) for i in range(nrow))
     H = place(W, body_h)
-    fig.get_layout_engine().execute(fig)
+    engine = fig.get_layout_engine()
+    engine.execute(fig)
     boxes = [ax.get_position(original=True) for ax in axes]
+    W0, H0, rect0 = W, H, engine.get()["rect"]
+    ticks0 = [_tick_state(ax) for ax in fig.axes if ax.get_visible()]
     body_h += nrow * (axes_h - min(b.height for b in boxes) * H)
     if axes_w is not None:
         W += ncol * (axes_w - min(b.width for b in boxes) * W)
     place(W, body_h)
+    # the decorations keep their size [in]: the layout at the final size follows from this
+    # one; only when ticks change with the size does constrained layout run again
+    if not _resize_layout(fig, engine, (W0, H0), rect0, ticks0):
+        engine.execute(fig)
     # freeze the layout at the final size: with a layout engine, saving would lay the
     # figure out again, in an extra draw without rendering
-    fig.get_layout_engine().execute(fig)
     with rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
         fig.set_layout_engine(None)
+
+
+def _row_decor(fig: Figure, row: int) -> float:
+    """A guess of the height [in] the decorations of row ``row`` of the grid take: pads,
+    x tick labels and label when shown, axes titles."""
+    axes = [
+        ax
+        for ax in fig.axes
+        if ax.get_visible() and ax.get_subplotspec() and ax.get_subplotspec().rowspan.start == row
+    ]
+    shown = any(ax.xaxis.get_tick_params().get("labelbottom", True) for ax in axes)
+    titled = any(ax.get_title() for ax in axes)
+    return 0.15 + 0.55 * shown + 0.05 * titled
+
+
+def _tick_state(ax) -> list:
+    """The visible tick locations and labels of ``ax`` (after its aspect is applied)."""
+    ax.apply_aspect()
+    state = []
+    for axis in (ax.xaxis, ax.yaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        tol = 1e-9 * max(hi - lo, 1e-300)
+        locs = [x for x in axis.get_majorticklocs() if lo - tol <= x <= hi + tol]
+        fmt = axis.get_major_formatter()
+        state.append((locs, fmt.format_ticks(locs), fmt.get_offset()))
+    return state
+
+
+def _resize_layout(
+    fig: Figure, engine, size0: tuple[float, float], rect0, ticks0: list
+) -> bool:
+    """Move the axes of a constrained layout made at ``size0`` [in] (within ``rect0``, with
+    the :func:`_tick_state` ``ticks0`` of the visible axes) to
+    where constrained layout would put them at ``fig``'s size (within its rect now), with
+    the same decorations: the margins [in] stay, the cells share what changed. False (and
+    nothing moved) when that does not hold: spanning cells, unequal ratios, 3-D or fixed-aspect
+    axes (their limits or box follow the size), or ticks that change with the size."""
+    W0, H0 = size0
+    W, H = fig.get_size_inches()
+    p = engine.get()
+    rect = p["rect"]
+    cells = [ax for ax in fig.axes if ax.get_subplotspec() is not None]
+    gs = {ax.get_subplotspec().get_gridspec() for ax in cells}
+    if len(gs) != 1 or len(cells) != len(fig.axes):
+        return False
+    (gs,) = gs
+    nrow, ncol = gs.get_geometry()
+    if (
+        len(set(gs.get_width_ratios() or [1])) > 1
+        or len(set(gs.get_height_ratios() or [1])) > 1
+        or any(ax.name != "rectilinear" or ax.get_aspect() != "auto" for ax in cells)
+        or any(len(s.rowspan) != 1 or len(s.colspan) != 1 for s in map(Axes.get_subplotspec, cells))
+    ):
+        return False
+
+    def gap(n: int, space: float | None, pad: float, size: float) -> float:
+        """Padding [in] between two cells of a row or column of ``n`` at a figure size
+        ``size`` [in] (that of get_margin_from_padding)."""
+        return 2 * max(pad, space / 2 / n * size) if space else 2 * pad
+
+    wspace = gs.wspace if gs.wspace is not None else p["wspace"]
+    hspace = gs.hspace if gs.hspace is not None else p["hspace"]
+    d_gap_w = gap(ncol, wspace, p["w_pad"], W) - gap(ncol, wspace, p["w_pad"], W0)
+    d_gap_h = gap(nrow, hspace, p["h_pad"], H) - gap(nrow, hspace, p["h_pad"], H0)
+    d_w = (rect[2] * W - rect0[2] * W0 - (ncol - 1) * d_gap_w) / ncol
+    d_h = (rect[3] * H - rect0[3] * H0 - (nrow - 1) * d_gap_h) / nrow
+    visible = [ax for ax in cells if ax.get_visible()]
+    old = {}
+    for ax in cells:
+        b = old[ax] = ax.get_position(original=True)
+        s = ax.get_subplotspec()
+        i, j = s.rowspan.start, s.colspan.start
+        x0 = rect[0] * W + (b.x0 * W0 - rect0[0] * W0) + j * (d_w + d_gap_w)
+        y0 = rect[1] * H + (b.y0 * H0 - rect0[1] * H0) + (nrow - 1 - i) * (d_h + d_gap_h)
+        w, h = b.width * W0 + d_w, b.height * H0 + d_h
+        ax.set_position((x0 / W, y0 / H, w / W, h / H))
+        ax.set_in_layout(True)  # set_position takes it out
+    if [_tick_state(ax) for ax in visible] == ticks0:
+        return True
+    for ax, b in old.items():
+        ax.set_position(b)
+        ax.set_in_layout(True)
+    return False
 
 
 def _legend(fig: Figure, handles: list, labels: list, ncols: int):
