@@ -48,6 +48,7 @@ from models.symbolic_parameters import (
     symbolic_chain,
 )
 from models.trig_poly import TooLarge, TrigPolyAlgebra
+from models.units import DESCRIPTION_UNITS, display_unit, joint_unit
 
 #: Largest chain considered at all.
 MAX_DOF = 8
@@ -201,7 +202,8 @@ class Equations:
         style = TextStyle(self.layout, digits)
         eq, notation, params = self._header()
         pri = self.layout.prismatic
-        unit = "N" if all(pri) else ("N·m" if not any(pri) else "N·m; N for prismatic joints")
+        rad, m = (display_unit(joint_unit("tau", u)) for u in ("rad", "m"))
+        unit = m if all(pri) else (rad if not any(pri) else f"{rad}; {m} for prismatic joints")
         lines = [
             f"{self.robot_name}: closed-form equations of motion (Lagrange-Euler, {self.n_dof} dof)",
             eq,
@@ -213,7 +215,7 @@ class Equations:
             "M": "Mass matrix M",
             "C": "Coriolis and centrifugal matrix C (Christoffel symbols)",
             "g": "Gravity vector g",
-            "E": "Energies [J]: kinetic K, potential P, Lagrangian L",
+            "E": f"Energies [{DESCRIPTION_UNITS['energy']}]: kinetic K, potential P, Lagrangian L",
         }
         section = None
         for sec, lhs, rhs in self._render(style):

@@ -25,8 +25,7 @@ import sympy as sp
 
 from models.description import Robot
 from models.errors import InputError
-
-_UNITS = {"mass": "kg", "com": "m", "origin_xyz": "m", "inertia": "kg·m²", "gravity": "m/s²"}
+from models.units import DESCRIPTION_UNITS, display_unit
 
 
 # ---------------------------------------------------------------------- symbol mapping
@@ -360,7 +359,7 @@ def symbolic_chain(
                     rule="tied fields must have equal values",
                 )
         values[name] = v
-        units[name] = _UNITS[refs[0][0].field]
+        units[name] = display_unit(DESCRIPTION_UNITS[refs[0][0].field])
         for ref, factor in refs:
             expr = sym if factor == 1.0 else factor * sym
             if ref.kind == "gravity":

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 __all__ = [
     "GAIN_UNITS",
+    "DESCRIPTION_UNITS",
     "JOINT_UNITS",
     "PARAMETER_UNITS",
     "POSITION_UNIT",
@@ -105,6 +106,16 @@ PARAMETER_UNITS = {
     "g": "m/s^2",
     "gravity": "m/s^2",
     "damping": "N*m*s/rad",
+}
+
+#: Units of the description's fields (links, joints, gravity) and of energies.
+DESCRIPTION_UNITS = {
+    "mass": "kg",
+    "com": "m",
+    "origin_xyz": "m",
+    "inertia": "kg*m^2",
+    "gravity": "m/s^2",
+    "energy": "J",
 }
 
 _DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"))

@@ -366,9 +366,65 @@ class Trajectory:
         return self[np.flatnonzero(m)]
 
     # ------------------------------------------------------------------ sampling
-    def sample(self, t_new: ArrayLike) -> Trajectory:
-        """Values at times ``t_new`` (M,) [s] using the declared interpolation. Times must be
-        strictly increasing and lie in [t[0], t[-1]] (to 1e-9 s)."""
+    def sample(self, t_new: ArrayLike, *, hold: bool = False) -> Trajectory:
+        """Values at times ``t_new`` (M,) [s] using the declared interpolation.
+
+        Times must be strictly increasing and lie in [t[0], t[-1]] (to 1e-9 s). With
+        ``hold=True`` times after the end are allowed: there the motion has ended and its
+        final position is held at rest (q = q[-1], q̇ = q̈ = 0), as a controller's set-point
+        after a reference; the result then has q, q̇ and q̈ only.
+
+        Examples
+        --------
+        >>> ref = ocp.reference([0.0], [1.0], v_max=1, a_max=2, j_max=10)
+        >>> ref.sample(uniform_times(5.0, 100.0), hold=True).q[-1]  # 1.0, at rest
+        """
+        t_new = self._times(t_new)
+        if hold:
+            return self._held(t_new)
+        tol = 1e-9 * max(1.0, abs(self.t[-1]))
+        if t_new.min() < self.t[0] - tol or t_new.max() > self.t[-1] + tol:
+            raise InputError(
+                f"Trajectory.sample: t_new spans [{t_new.min():g}, {t_new.max():g}] s, outside "
+                f"the trajectory's [{self.t[0]:g}, {self.t[-1]:g}] s",
+                field="Trajectory.sample: t_new",
+                value=(float(t_new.min()), float(t_new.max())),
+                rule="within the trajectory's time span",
+            )
+        t_new = np.clip(t_new, self.t[0], self.t[-1])
+        if callable(self.interpolation):
+            vals = dict(self.interpolation(t_new))
+            arrays = {k: vals.get(k) for k in FIELDS}
+            extra = {k: v for k, v in vals.items() if k not in FIELDS}
+            return self._like(t_new, arrays, extra)
+        return self._like(t_new, *self._interp(t_new))
+
+    def _held(self, t_new: np.ndarray) -> Trajectory:
+        """:meth:`sample` with the final position held at rest after the end."""
+        inside = t_new <= self.t[-1] + 1e-9 * max(1.0, abs(self.t[-1]))
+        s = self.sample(t_new[inside]) if inside.any() else None
+        n_hold = int((~inside).sum())
+        rest = np.zeros((n_hold, self.n_dof))
+
+        def stack(name: str) -> np.ndarray | None:
+            end = np.repeat(self.q[-1:], n_hold, 0) if name == "q" else rest
+            if s is None:
+                return end
+            part = getattr(s, name)
+            return None if part is None else np.concatenate([part, end])
+
+        return Trajectory(
+            t_new,
+            q=stack("q"),
+            qd=stack("qd"),
+            qdd=stack("qdd"),
+            joint_names=self.joint_names,
+            joint_units=self.joint_units,
+            meta=dict(self.meta),
+        )
+
+    def _times(self, t_new: ArrayLike) -> np.ndarray:
+        """``t_new`` as a checked (M,) float array: numeric, finite, strictly increasing."""
         try:
             t_new = np.asarray(t_new, dtype=float).reshape(-1)
         except (TypeError, ValueError):
@@ -394,22 +450,7 @@ class Trajectory:
                 value=i,
                 rule="strictly increasing",
             )
-        tol = 1e-9 * max(1.0, abs(self.t[-1]))
-        if t_new.min() < self.t[0] - tol or t_new.max() > self.t[-1] + tol:
-            raise InputError(
-                f"Trajectory.sample: t_new spans [{t_new.min():g}, {t_new.max():g}] s, outside "
-                f"the trajectory's [{self.t[0]:g}, {self.t[-1]:g}] s",
-                field="Trajectory.sample: t_new",
-                value=(float(t_new.min()), float(t_new.max())),
-                rule="within the trajectory's time span",
-            )
-        t_new = np.clip(t_new, self.t[0], self.t[-1])
-        if callable(self.interpolation):
-            vals = dict(self.interpolation(t_new))
-            arrays = {k: vals.get(k) for k in FIELDS}
-            extra = {k: v for k, v in vals.items() if k not in FIELDS}
-            return self._like(t_new, arrays, extra)
-        return self._like(t_new, *self._interp(t_new))
+        return t_new
 
     def _interp(self, t_new: np.ndarray):
         t = self.t

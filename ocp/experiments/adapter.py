@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ocp.experiments.store import _canonical, _model_identity
+from ocp.trajectory import uniform_times
 
 #: Model-section keys that are joint values applied to a built robot (by joint name).
 FRICTION_KEYS = ("viscous", "coulomb", "armature")
@@ -168,9 +169,9 @@ def build_feedforward_reference(dyn, o: dict):
 
 
 def simulate_times(o: dict) -> np.ndarray:
-    """The output grid of a ``task.simulate`` section: duration at rate, from 0."""
-    dt = 1.0 / o["rate"]
-    return np.arange(int(round(o["duration"] / dt)) + 1) * dt
+    """The output grid of a ``task.simulate`` section: duration at rate, from 0 (the one
+    grid rule, :func:`ocp.trajectory.uniform_times`)."""
+    return uniform_times(o["duration"], o["rate"])
 
 
 def build_controller(dyn, controller: dict):
@@ -210,23 +211,4 @@ def build_tracking_controller(dyn, model: dict, track: dict):
 def held(reference, t: np.ndarray):
     """``reference`` on the grid ``t`` (n_t,), holding its final state once it has ended
     (a set-point after the motion), as a controller's reference does."""
-    from ocp.trajectory import Trajectory
-
-    inside = t <= reference.t[-1]
-    s = reference.sample(t[inside]) if inside.any() else None
-    n_hold = int((~inside).sum())
-
-    def stack(name: str, zero: bool) -> np.ndarray:
-        last = np.zeros((1, reference.n_dof)) if zero else reference.q[-1:]
-        parts = ([getattr(s, name)] if s is not None else []) + [np.repeat(last, n_hold, 0)]
-        return np.concatenate(parts)
-
-    return Trajectory(
-        t,
-        q=stack("q", False),
-        qd=stack("qd", True),
-        qdd=stack("qdd", True),
-        joint_names=reference.joint_names,
-        joint_units=reference.joint_units,
-        meta=dict(reference.meta),
-    )
+    return reference.sample(t, hold=True)

@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from matplotlib import rc_context
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
 
@@ -258,9 +258,7 @@ def _tick_state(ax) -> list:
     return state
 
 
-def _resize_layout(
-    fig: Figure, engine, size0: tuple[float, float], rect0, ticks0: list
-) -> bool:
+def _resize_layout(fig: Figure, engine, size0: tuple[float, float], rect0, ticks0: list) -> bool:
     """Move the axes of a constrained layout made at ``size0`` [in] (within ``rect0``, with
     the :func:`_tick_state` ``ticks0`` of the visible axes) to
     where constrained layout would put them at ``fig``'s size (within its rect now), with
