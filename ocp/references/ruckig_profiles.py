@@ -40,7 +40,7 @@ from ocp.references.checks import (
 from ocp.references.profiles import _KERNEL_SOURCE as _KERNEL_SOURCE
 from ocp.references.profiles import RuckigProfiles
 from ocp.references.profiles import _kernel as _kernel
-from ocp.references.solve import _solve
+from ocp.references.state_to_state import _solve
 from ocp.trajectory import Trajectory, freeze, provenance, uniform_times
 
 MODES = ("stop", "pass")
