@@ -15,6 +15,7 @@ from models.dh import from_dh
 from models.dynamics import Dynamics
 from models.errors import InputError, RobotOcpError
 from models.lagrange import derive
+from models.lazy import lazy_exports
 
 _LAZY = {
     "from_urdf": "models.urdf",
@@ -22,16 +23,7 @@ _LAZY = {
     "Equations": "models.closed_form",
 }
 
-
-def __getattr__(name: str):
-    import importlib
-
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'models' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _LAZY)[0]
 
 
 __all__ = [

@@ -7,7 +7,7 @@ Public names are imported lazily from the module that holds them; the subpackage
 
 from __future__ import annotations
 
-import importlib
+from models.lazy import lazy_exports
 
 _EXPORTS = {
     # the shared values
@@ -44,16 +44,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    mod = _EXPORTS.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'ocp' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -12,7 +12,7 @@ Modules, from the bottom up: ``forms`` (values in TOML syntax for messages), ``s
 
 from __future__ import annotations
 
-import importlib
+from models.lazy import lazy_exports
 
 _EXPORTS = {
     "run_experiment": "ocp.experiments.runner",
@@ -38,16 +38,4 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

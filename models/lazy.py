@@ -1,0 +1,35 @@
+"""Lazy re-exports for a package ``__init__``: public names imported on first use.
+
+>>> __getattr__, __dir__ = lazy_exports("pkg", {"thing": "pkg.module"})  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Mapping
+from typing import Any
+
+
+def lazy_exports(
+    package: str, exports: Mapping[str, str]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """The module ``__getattr__`` and ``__dir__`` of ``package`` for ``exports`` (name -> module).
+
+    ``__getattr__`` imports the module that holds a name on first use and caches the value in
+    the package's namespace; ``__dir__`` lists the exported names, sorted.
+    """
+    names = sorted(exports)
+
+    def __getattr__(name: str) -> Any:
+        mod = exports.get(name)
+        if mod is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(mod), name)
+        setattr(sys.modules[package], name, value)
+        return value
+
+    def __dir__() -> list[str]:
+        return names
+
+    return __getattr__, __dir__
