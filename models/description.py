@@ -39,11 +39,8 @@ def _replace(obj, what: str, changes: dict):
     known = [f.name for f in fields(obj)]
     for k in changes:
         if k not in known:
-            raise InputError(
-                f"{what}: unknown field '{k}' (fields: {known})",
-                field=f"{what}: field",
-                value=k,
-                rule=f"must be one of {known}",
+            raise InputError.unknown(
+                what, "field", k, known, listed="fields", field=f"{what}: field"
             )
     return replace(obj, **changes)
 
@@ -198,18 +195,17 @@ class Limits:
         if isinstance(changes, Limits):
             changes = changes.as_dict()
         if not isinstance(changes, dict):
-            raise InputError(
-                f"{what} must be a dict or a models.Limits, got {type(changes).__name__}",
-                field=what,
-                value=changes,
-                rule="a dict or a models.Limits",
+            raise InputError.wrong_type(
+                what, changes, "a dict or a models.Limits", rule="a dict or a models.Limits"
             )
         for k in changes:
             if k not in LIMIT_FIELDS:
-                raise InputError(
-                    f"{what}: unknown limits key '{k}' (known: {list(LIMIT_FIELDS)})",
+                raise InputError.unknown(
+                    what,
+                    "limits key",
+                    k,
+                    list(LIMIT_FIELDS),
                     field=f"{what}['{k}']",
-                    value=k,
                     rule=f"one of {list(LIMIT_FIELDS)}",
                 )
         out = Limits.__new__(Limits)
@@ -228,12 +224,7 @@ class Limits:
                 a = np.full(n, none)
             else:
                 if isinstance(v, (str, bytes, bool)):
-                    raise InputError(
-                        f"{field_} must be numeric, got {v!r}",
-                        field=field_,
-                        value=v,
-                        rule="numeric",
-                    )
+                    raise InputError.not_numeric(field_, v)
                 try:
                     a = np.array(
                         [none if x is None else x for x in v]
@@ -242,20 +233,12 @@ class Limits:
                         dtype=float,
                     )
                 except (TypeError, ValueError):
-                    raise InputError(
-                        f"{field_} must be numeric, got {v!r}",
-                        field=field_,
-                        value=v,
-                        rule="numeric",
-                    ) from None
+                    raise InputError.not_numeric(field_, v) from None
                 if a.ndim == 0:
                     a = np.full(n, float(a))
                 if a.shape != (n,):
-                    raise InputError(
-                        f"{field_} must have shape ({n},), got shape {a.shape}",
-                        field=field_,
-                        value=v,
-                        rule=f"a number or shape ({n},)",
+                    raise InputError.bad_shape(
+                        field_, v, f"({n},)", f"shape {a.shape}", rule=f"a number or shape ({n},)"
                     )
             _check_limit_array(field_, key, a, names)
             a = a.copy()
@@ -596,11 +579,13 @@ class Robot:
         """Return a copy with joint ``name`` changed (e.g. ``armature=0.1``)."""
         names = self.joint_names
         if name not in names:
-            raise InputError(
-                f"robot '{self.name}': unknown joint '{name}' (joints: {names})",
+            raise InputError.unknown(
+                f"robot '{self.name}'",
+                "joint",
+                name,
+                names,
+                listed="joints",
                 field=f"robot '{self.name}': joint",
-                value=name,
-                rule=f"must be one of {names}",
             )
         joints = list(self.joints)
         i = names.index(name)
@@ -611,11 +596,13 @@ class Robot:
         """Return a copy with link ``name`` changed (e.g. ``mass=2.0``)."""
         names = [lk.name for lk in self.links]
         if name not in names:
-            raise InputError(
-                f"robot '{self.name}': unknown link '{name}' (links: {names})",
+            raise InputError.unknown(
+                f"robot '{self.name}'",
+                "link",
+                name,
+                names,
+                listed="links",
                 field=f"robot '{self.name}': link",
-                value=name,
-                rule=f"must be one of {names}",
             )
         links = list(self.links)
         i = names.index(name)

@@ -328,11 +328,8 @@ class Dynamics:
             try:
                 a = np.asarray(a, dtype=float)
             except (TypeError, ValueError):
-                raise InputError(
-                    f"{name}: {iname} must be numeric",
-                    field=f"{name}: {iname}",
-                    value=a,
-                    rule="must be numeric",
+                raise InputError.not_numeric(
+                    f"{name}: {iname}", a, rule="must be numeric", show=False
                 ) from None
             if a.ndim == 1 and a.shape[0] == size:
                 pass

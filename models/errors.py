@@ -63,3 +63,77 @@ class InputError(RobotOcpError, ValueError):
         """
         shown = f"{value!r}" if got is _REPR else f"{got}"
         return cls(f"{field} {rule}, got {shown}", field=field, value=value, rule=rule)
+
+    @classmethod
+    def unknown(
+        cls,
+        where: str,
+        kind: str,
+        value: Any,
+        known: Any,
+        *,
+        field: str,
+        listed: str = "known",
+        rule: str | None = None,
+    ) -> InputError:
+        """The InputError ``f"{where}: unknown {kind} '{value}' ({listed}: {known})"``.
+
+        ``rule`` defaults to ``f"must be one of {known}"``.
+        """
+        return cls(
+            f"{where}: unknown {kind} '{value}' ({listed}: {known})",
+            field=field,
+            value=value,
+            rule=f"must be one of {known}" if rule is None else rule,
+        )
+
+    @classmethod
+    def not_one_of(cls, field: str, value: Any, choices: Any) -> InputError:
+        """The InputError ``f"{field} must be one of {choices}, got {value!r}"`` (rule
+        ``f"one of {choices}"``)."""
+        return cls(
+            f"{field} must be one of {choices}, got {value!r}",
+            field=field,
+            value=value,
+            rule=f"one of {choices}",
+        )
+
+    @classmethod
+    def wrong_type(
+        cls, field: str, value: Any, expected: str, *, rule: str | None = None
+    ) -> InputError:
+        """The InputError ``f"{field} must be {expected}, got {type(value).__name__}"``.
+
+        ``rule`` defaults to ``f"must be {expected}"``.
+        """
+        return cls(
+            f"{field} must be {expected}, got {type(value).__name__}",
+            field=field,
+            value=value,
+            rule=f"must be {expected}" if rule is None else rule,
+        )
+
+    @classmethod
+    def not_numeric(
+        cls, field: str, value: Any, *, rule: str = "numeric", show: bool = True
+    ) -> InputError:
+        """The InputError ``f"{field} must be numeric, got {value!r}"`` (without the
+        ``", got ..."`` when not ``show``)."""
+        got = f", got {value!r}" if show else ""
+        return cls(f"{field} must be numeric{got}", field=field, value=value, rule=rule)
+
+    @classmethod
+    def bad_shape(
+        cls, field: str, value: Any, shape: Any, got: Any, *, rule: str | None = None
+    ) -> InputError:
+        """The InputError ``f"{field} must have shape {shape}, got {got}"``.
+
+        ``got`` is the text after "got" (``a.shape`` or ``f"shape {a.shape}"``); ``rule``
+        defaults to ``f"must have shape {shape}"``.
+        """
+        return cls(
+            f"{field} must have shape {shape}, got {got}",
+            field=field,
+            value=value,
+            rule=f"must have shape {shape}" if rule is None else rule,
+        )

@@ -304,11 +304,8 @@ def _checked_request(
     parameters = dict(parameters or {})
     for k, v in parameters.items():
         if k not in PARAMETERS:
-            raise InputError(
-                f"derive: unknown parameter '{k}' (known: {sorted(PARAMETERS)})",
-                field=f"derive: parameter '{k}'",
-                value=k,
-                rule=f"must be one of {sorted(PARAMETERS)}",
+            raise InputError.unknown(
+                "derive", "parameter", k, sorted(PARAMETERS), field=f"derive: parameter '{k}'"
             )
         parameters[k] = check_parameter(f"derive: parameter '{k}'", k, v)
     return parameters, positive("derive: coulomb_smoothing", coulomb_smoothing)

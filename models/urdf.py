@@ -44,11 +44,8 @@ def _read_source(path_or_string: Any) -> tuple[str | bytes, str]:
     if isinstance(path_or_string, os.PathLike):
         path_or_string = os.fspath(path_or_string)
     if not isinstance(path_or_string, str):
-        raise InputError.broken(
-            "from_urdf: path_or_string",
-            path_or_string,
-            "must be a path or URDF text",
-            got=type(path_or_string).__name__,
+        raise InputError.wrong_type(
+            "from_urdf: path_or_string", path_or_string, "a path or URDF text"
         )
     if path_or_string.lstrip().startswith("<"):
         return path_or_string, "<string>"

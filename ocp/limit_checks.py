@@ -115,11 +115,8 @@ def violations(
         ``1e-9 · max(1, max |τ|)``), as kind ``"passive"``.
     """
     if not isinstance(limits, Limits):
-        raise InputError(
-            f"violations: limits must be a models.Limits, got {type(limits).__name__}",
-            field="violations: limits",
-            value=limits,
-            rule="a models.Limits",
+        raise InputError.wrong_type(
+            "violations: limits", limits, "a models.Limits", rule="a models.Limits"
         )
     names = limits.joint_names
     n = limits.n_dof

@@ -93,12 +93,7 @@ def _as_series(name: str, value, N: int, n: int | None) -> np.ndarray | None:
     try:
         a = _float_array(value)
     except (TypeError, ValueError):
-        raise InputError(
-            f"Trajectory: {name} must be numeric",
-            field=f"Trajectory: {name}",
-            value=value,
-            rule="numeric",
-        ) from None
+        raise InputError.not_numeric(f"Trajectory: {name}", value, show=False) from None
     if a.ndim == 1 and n in (None, 1) and a.shape[0] == N:
         a = a.reshape(N, 1)
     if a.ndim != 2 or a.shape[0] != N or (n is not None and a.shape[1] != n):
@@ -149,12 +144,7 @@ def _extra_series(extra: dict | None, N: int) -> dict[str, np.ndarray]:
         try:
             a = _float_array(v)
         except (TypeError, ValueError):
-            raise InputError(
-                f"Trajectory: extra '{k}' must be numeric",
-                field=f"Trajectory: extra '{k}'",
-                value=v,
-                rule="numeric",
-            ) from None
+            raise InputError.not_numeric(f"Trajectory: extra '{k}'", v, show=False) from None
         if a.shape[:1] != (N,):
             raise InputError(
                 f"Trajectory: extra '{k}' must have {N} samples, got shape {a.shape}",
@@ -211,9 +201,7 @@ class Trajectory:
         try:
             t = _float_array(t).reshape(-1)
         except (TypeError, ValueError):
-            raise InputError(
-                "Trajectory: t must be numeric", field="Trajectory: t", value=t, rule="numeric"
-            ) from None
+            raise InputError.not_numeric("Trajectory: t", t, show=False) from None
         if t.size == 0:
             raise InputError(
                 "Trajectory: t must not be empty", field="Trajectory: t", value=t, rule="not empty"
@@ -265,10 +253,10 @@ class Trajectory:
             )
         self.interpolation = interpolation
         if extra is not None and not isinstance(extra, dict):
-            raise InputError(
-                f"Trajectory: extra must be a dict of (N, ...) series, got {type(extra).__name__}",
-                field="Trajectory: extra",
-                value=extra,
+            raise InputError.wrong_type(
+                "Trajectory: extra",
+                extra,
+                "a dict of (N, ...) series",
                 rule="a dict of (N, ...) series",
             )
         self.extra = _extra_series(extra, N)
@@ -691,12 +679,7 @@ def provenance(source: str, robot=None, **details: Any) -> dict:
     'simulate'
     """
     if source not in SOURCES:
-        raise InputError(
-            f"provenance: source must be one of {list(SOURCES)}, got {source!r}",
-            field="provenance: source",
-            value=source,
-            rule=f"one of {list(SOURCES)}",
-        )
+        raise InputError.not_one_of("provenance: source", source, list(SOURCES))
     meta: dict[str, Any] = {"source": source}
     if robot is not None:
         meta["model"] = robot.name

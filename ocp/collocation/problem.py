@@ -188,10 +188,10 @@ class Problem:
         p: Any = None,
     ):
         if not isinstance(dyn, Dynamics):
-            raise InputError(
-                f"Problem: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
-                field="Problem: dyn",
-                value=dyn,
+            raise InputError.wrong_type(
+                "Problem: dyn",
+                dyn,
+                "a models.Dynamics (from models.derive)",
                 rule="must be a models.Dynamics",
             )
         self.dyn = dyn
@@ -276,11 +276,12 @@ class Problem:
         obj = {}
         for k, w in objective.items():
             if k not in OBJECTIVE_TERMS:
-                raise InputError(
-                    f"Problem: unknown objective term '{k}' (known: {list(OBJECTIVE_TERMS)})",
+                raise InputError.unknown(
+                    "Problem",
+                    "objective term",
+                    k,
+                    list(OBJECTIVE_TERMS),
                     field="Problem: objective",
-                    value=k,
-                    rule=f"must be one of {list(OBJECTIVE_TERMS)}",
                 )
             obj[k] = _weight(k, w, self.n)
         if "time" in obj and not self.free_T:
@@ -389,11 +390,13 @@ class Problem:
         for j in c.joints:
             if isinstance(j, str):
                 if j not in names:
-                    raise InputError(
-                        f"Problem: {what}: unknown joint '{j}' (joints: {names})",
+                    raise InputError.unknown(
+                        f"Problem: {what}",
+                        "joint",
+                        j,
+                        names,
+                        listed="joints",
                         field=f"Problem: {what}: joints",
-                        value=j,
-                        rule=f"must be one of {names}",
                     )
                 idx.append(names.index(j))
             else:

@@ -291,12 +291,7 @@ def _check_options(options, solver: str) -> dict:
     if options is None:
         return {}
     if not isinstance(options, dict):
-        raise InputError.broken(
-            "solve: options",
-            options,
-            "must be a dict of solver options",
-            got=type(options).__name__,
-        )
+        raise InputError.wrong_type("solve: options", options, "a dict of solver options")
     out = {}
     for k, v in options.items():
         if not isinstance(k, str):

@@ -85,12 +85,7 @@ def plot_arm(
 
     fn = "plot_arm"
     if not isinstance(dyn, Dynamics):
-        raise InputError.broken(
-            "plot_arm: dyn",
-            dyn,
-            "must be a models.Dynamics (from models.derive)",
-            got=type(dyn).__name__,
-        )
+        raise InputError.wrong_type("plot_arm: dyn", dyn, "a models.Dynamics (from models.derive)")
     traj = _check_traj(fn, traj)
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
     if traj.q is None:

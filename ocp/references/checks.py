@@ -34,10 +34,10 @@ def _robot_of(robot, dyn=None):
     from models.description import Robot
 
     if not isinstance(r, Robot):
-        raise InputError(
-            f"robot must be a models.Robot or models.Dynamics, got {type(robot).__name__}",
-            field="robot",
-            value=robot,
+        raise InputError.wrong_type(
+            "robot",
+            robot,
+            "a models.Robot or models.Dynamics",
             rule="a models.Robot or models.Dynamics",
         )
     return r
@@ -73,12 +73,7 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
         try:
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise InputError(
-                f"{fn}: {field} must be numeric, got {value!r}",
-                field=f"{fn}: {field}",
-                value=value,
-                rule="numeric",
-            ) from None
+            raise InputError.not_numeric(f"{fn}: {field}", value) from None
         if arr.ndim == 0:
             arr = np.full(n, float(arr))
         if arr.shape != (n,):
@@ -113,12 +108,7 @@ def _check_state(fn, names, what, vec, bound, bound_name):
 
 def _sync(fn, sync):
     if sync not in SYNC:
-        raise InputError(
-            f"{fn}: sync must be one of {list(SYNC)}, got {sync!r}",
-            field=f"{fn}: sync",
-            value=sync,
-            rule=f"one of {list(SYNC)}",
-        )
+        raise InputError.not_one_of(f"{fn}: sync", sync, list(SYNC))
     return SYNC[sync]
 
 

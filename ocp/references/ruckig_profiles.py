@@ -229,12 +229,7 @@ def _waypoints(fn: str, waypoints, robot) -> np.ndarray:
     try:
         W = np.array(waypoints, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{fn}: waypoints must be numeric",
-            field=f"{fn}: waypoints",
-            value=waypoints,
-            rule="numeric",
-        ) from None
+        raise InputError.not_numeric(f"{fn}: waypoints", waypoints, show=False) from None
     if W.ndim == 1:
         W = W[:, None]
     n = W.shape[1] if W.ndim == 2 else 0
@@ -326,12 +321,7 @@ def reference_through(
     W = _waypoints(fn, waypoints, robot)
     n = W.shape[1]
     if mode not in MODES:
-        raise InputError(
-            f"{fn}: mode must be one of {MODES}, got {mode!r}",
-            field=f"{fn}: mode",
-            value=mode,
-            rule=f"one of {MODES}",
-        )
+        raise InputError.not_one_of(f"{fn}: mode", mode, MODES)
     velocity_scale = positive(f"{fn}: velocity_scale", velocity_scale)
     names, vmax, amax, jmax, sync_e, rate, _ = _common(
         fn, n, robot, v_max, a_max, j_max, sync, rate, None

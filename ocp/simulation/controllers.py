@@ -78,10 +78,10 @@ class Controller:
             from models.dynamics import Dynamics
 
             if not isinstance(model, Dynamics):
-                raise InputError(
-                    f"{name}: model must be a models.Dynamics (from models.derive), got {type(model).__name__}",
-                    field=f"{name}: model",
-                    value=model,
+                raise InputError.wrong_type(
+                    f"{name}: model",
+                    model,
+                    "a models.Dynamics (from models.derive)",
                     rule="a models.Dynamics",
                 )
             if not self.uses_model:

@@ -148,11 +148,8 @@ def _check_arguments(
     """The checked scalar and vector arguments of simulate:
     (q0 (n,), qd0 (n,), t (N,), rtol, atol, max_step, p vector)."""
     if not isinstance(dyn, Dynamics):
-        raise InputError(
-            f"simulate: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
-            field="simulate: dyn",
-            value=dyn,
-            rule="a models.Dynamics",
+        raise InputError.wrong_type(
+            "simulate: dyn", dyn, "a models.Dynamics (from models.derive)", rule="a models.Dynamics"
         )
     n = dyn.n_dof
     names = dyn.robot.joint_names
@@ -169,12 +166,7 @@ def _check_arguments(
     rtol = positive("simulate: rtol", rtol)
     atol = positive("simulate: atol", atol)
     if hold not in HOLDS:
-        raise InputError(
-            f"simulate: hold must be one of {HOLDS}, got {hold!r}",
-            field="simulate: hold",
-            value=hold,
-            rule=f"one of {HOLDS}",
-        )
+        raise InputError.not_one_of("simulate: hold", hold, HOLDS)
     if max_step is not None:
         max_step = positive("simulate: max_step", max_step)
     if dyn.n_p:
@@ -189,12 +181,7 @@ def _check_arguments(
     else:
         pv = np.zeros(0)
     if options is not None and not isinstance(options, dict):
-        raise InputError(
-            f"simulate: options must be a dict, got {type(options).__name__}",
-            field="simulate: options",
-            value=options,
-            rule="a dict",
-        )
+        raise InputError.wrong_type("simulate: options", options, "a dict", rule="a dict")
     if torque is not None and controller is not None:
         raise InputError(
             "simulate: give torque or controller, not both",
@@ -263,11 +250,8 @@ def _setup(dyn, pv, t, q0, qd0, torque, controller, reference) -> _Setup:
         st.model, st.w_ctrl = controller.bind(dyn, pv)
     if reference is not None:
         if not isinstance(reference, Trajectory):
-            raise InputError(
-                f"simulate: reference must be an ocp.Trajectory, got {type(reference).__name__}",
-                field="simulate: reference",
-                value=reference,
-                rule="an ocp.Trajectory",
+            raise InputError.wrong_type(
+                "simulate: reference", reference, "an ocp.Trajectory", rule="an ocp.Trajectory"
             )
         if reference.n_dof != n:
             raise InputError(

@@ -115,18 +115,15 @@ def feedforward(
 def _check_reference(dyn, traj) -> None:
     """The checks of feedforward's model and reference."""
     if not isinstance(dyn, Dynamics):
-        raise InputError(
-            f"feedforward: dyn must be a models.Dynamics (from models.derive), got {type(dyn).__name__}",
-            field="feedforward: dyn",
-            value=dyn,
+        raise InputError.wrong_type(
+            "feedforward: dyn",
+            dyn,
+            "a models.Dynamics (from models.derive)",
             rule="a models.Dynamics",
         )
     if not isinstance(traj, Trajectory):
-        raise InputError(
-            f"feedforward: traj must be an ocp.Trajectory, got {type(traj).__name__}",
-            field="feedforward: traj",
-            value=traj,
-            rule="an ocp.Trajectory",
+        raise InputError.wrong_type(
+            "feedforward: traj", traj, "an ocp.Trajectory", rule="an ocp.Trajectory"
         )
     if traj.n_dof != dyn.n_dof:
         raise InputError(
@@ -220,11 +217,8 @@ class TorqueTable(TimeStretching):
         compile: bool | None = None,
     ) -> None:
         if not isinstance(trajectory, Trajectory):
-            raise InputError(
-                f"TorqueTable: trajectory must be an ocp.Trajectory, got {type(trajectory).__name__}",
-                field="TorqueTable: trajectory",
-                value=trajectory,
-                rule="an ocp.Trajectory",
+            raise InputError.wrong_type(
+                "TorqueTable: trajectory", trajectory, "an ocp.Trajectory", rule="an ocp.Trajectory"
             )
         missing = [k for k in ("q", "qd", "qdd", "tau") if getattr(trajectory, k) is None]
         missing += [k for k in TERMS if k not in trajectory.extra]

@@ -101,26 +101,15 @@ def track(
     from ocp.simulation.integrators import simulate
 
     if not isinstance(table, TorqueTable):
-        raise InputError(
-            f"track: table must be an ocp.TorqueTable, got {type(table).__name__}",
-            field="track: table",
-            value=table,
-            rule="an ocp.TorqueTable",
+        raise InputError.wrong_type(
+            "track: table", table, "an ocp.TorqueTable", rule="an ocp.TorqueTable"
         )
     if not isinstance(dyn_true, Dynamics):
-        raise InputError(
-            f"track: dyn_true must be a models.Dynamics, got {type(dyn_true).__name__}",
-            field="track: dyn_true",
-            value=dyn_true,
-            rule="a models.Dynamics",
+        raise InputError.wrong_type(
+            "track: dyn_true", dyn_true, "a models.Dynamics", rule="a models.Dynamics"
         )
     if controller not in CONTROLLERS:
-        raise InputError(
-            f"track: controller must be one of {CONTROLLERS}, got {controller!r}",
-            field="track: controller",
-            value=controller,
-            rule=f"one of {CONTROLLERS}",
-        )
+        raise InputError.not_one_of("track: controller", controller, CONTROLLERS)
     Kp, Kd = _gains(gains)
     model = model if model is not None else table.dyn
     ref = table.trajectory
