@@ -80,12 +80,9 @@ class InputError(RobotOcpError, ValueError):
 
         ``rule`` defaults to ``f"must be one of {known}"``.
         """
-        return cls(
-            f"{where}: unknown {kind} '{value}' ({listed}: {known})",
-            field=field,
-            value=value,
-            rule=f"must be one of {known}" if rule is None else rule,
-        )
+        message = f"{where}: unknown {kind} '{value}' ({listed}: {known})"
+        rule = f"must be one of {known}" if rule is None else rule
+        return cls(message, field=field, value=value, rule=rule)
 
     @classmethod
     def not_one_of(cls, field: str, value: Any, choices: Any) -> InputError:
@@ -106,12 +103,9 @@ class InputError(RobotOcpError, ValueError):
 
         ``rule`` defaults to ``f"must be {expected}"``.
         """
-        return cls(
-            f"{field} must be {expected}, got {type(value).__name__}",
-            field=field,
-            value=value,
-            rule=f"must be {expected}" if rule is None else rule,
-        )
+        message = f"{field} must be {expected}, got {type(value).__name__}"
+        rule = f"must be {expected}" if rule is None else rule
+        return cls(message, field=field, value=value, rule=rule)
 
     @classmethod
     def not_numeric(
@@ -131,9 +125,7 @@ class InputError(RobotOcpError, ValueError):
         ``got`` is the text after "got" (``a.shape`` or ``f"shape {a.shape}"``); ``rule``
         defaults to ``f"must have shape {shape}"``.
         """
+        rule = f"must have shape {shape}" if rule is None else rule
         return cls(
-            f"{field} must have shape {shape}, got {got}",
-            field=field,
-            value=value,
-            rule=f"must have shape {shape}" if rule is None else rule,
+            f"{field} must have shape {shape}, got {got}", field=field, value=value, rule=rule
         )
