@@ -15,10 +15,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from models.errors import InputError
 from models.validation import finite_number, finite_vector
@@ -155,7 +157,7 @@ class Limits:
 
     __slots__ = ("joint_names", *LIMIT_FIELDS)
 
-    def __init__(self, joint_names, **values: Any):
+    def __init__(self, joint_names: Sequence[str], **values: Any) -> None:
         names = tuple(joint_names)
         if not names or not all(isinstance(x, str) for x in names):
             raise InputError(
@@ -169,7 +171,7 @@ class Limits:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def of_joints(cls, joints) -> Limits:
+    def of_joints(cls, joints: Sequence[Joint]) -> Limits:
         """The limits that a sequence of :class:`Joint` describes."""
         vals = {
             key: [
@@ -275,7 +277,7 @@ class Limits:
         """(n,) bool mask of joints with a finite bound of field ``key``."""
         return np.isfinite(getattr(self, key))
 
-    def subset(self, index) -> Limits:
+    def subset(self, index: ArrayLike) -> Limits:
         """The limits of some joints (an index array or a boolean mask)."""
         idx = np.flatnonzero(np.asarray(index)) if np.asarray(index).dtype == bool else index
         idx = np.asarray(idx, dtype=int)
@@ -295,7 +297,7 @@ class Limits:
         }
 
     @classmethod
-    def from_dict(cls, joint_names, data: dict) -> Limits:
+    def from_dict(cls, joint_names: Sequence[str], data: dict) -> Limits:
         """The inverse of :meth:`as_dict` (missing fields are unlimited)."""
         return cls(joint_names, **{k: data.get(k) for k in LIMIT_FIELDS if k in data})
 

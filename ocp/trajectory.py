@@ -653,7 +653,7 @@ def package_version() -> str:
 _DIGESTS: dict[int, tuple[Any, str]] = {}
 
 
-def model_digest(robot) -> str:
+def model_digest(robot: Robot) -> str:
     """``robot.digest()``, remembered per (immutable) Robot object."""
     hit = _DIGESTS.get(id(robot))
     if hit is not None and hit[0]() is robot:
@@ -668,7 +668,7 @@ def model_digest(robot) -> str:
     return digest
 
 
-def provenance(source: str, robot=None, **details: Any) -> dict:
+def provenance(source: str, robot: Robot | None = None, **details: Any) -> dict:
     """The meta a producer stamps on a new trajectory: ``source`` (a key of
     :data:`SOURCES`), the model's ``model`` name and ``model_digest`` when ``robot`` is
     given, the ``package_version``, then ``details``.

@@ -22,7 +22,7 @@ controller wants; costs at most one sample of time).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -42,6 +42,9 @@ from ocp.references.profiles import RuckigProfiles
 from ocp.references.profiles import _kernel as _kernel
 from ocp.references.state_to_state import _solve
 from ocp.trajectory import Trajectory, freeze, provenance, uniform_times
+
+if TYPE_CHECKING:
+    from models.description import Robot
 
 MODES = ("stop", "pass")
 
@@ -385,7 +388,9 @@ def reference_through(
     )
 
 
-def stretched(traj, k: float, robot=None, rate: float | None = None):
+def stretched(
+    traj: Trajectory, k: float, robot: Robot | None = None, rate: float | None = None
+) -> Trajectory:
     """Re-make a ruckig reference for a uniform time stretch t -> k t (k > 0).
 
     The recipe on the reference's profiles (``traj.interpolation.recipe``) is replayed with limits v/k, a/k², j/k³,

@@ -17,13 +17,17 @@ passive joints (``Joint.actuated=False``) are zeroed by :func:`ocp.simulate`.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as cs
 import numpy as np
+from numpy.typing import ArrayLike
 
 from models.errors import InputError
 from models.validation import joint_batch, joint_vector
+
+if TYPE_CHECKING:
+    from models.dynamics import Dynamics
 
 
 def _gain(cls: str, field: str, value: Any) -> np.ndarray:
@@ -70,7 +74,9 @@ class Controller:
     needs: tuple[str, ...] = ("q", "qd")
     uses_model: bool = False
 
-    def __init__(self, Kp, Kd, *, model=None, p=None):
+    def __init__(
+        self, Kp: ArrayLike, Kd: ArrayLike, *, model: Dynamics | None = None, p: Any = None
+    ) -> None:
         name = type(self).__name__
         self.Kp = _gain(name, "Kp", Kp)
         self.Kd = _gain(name, "Kd", Kd)
@@ -115,7 +121,7 @@ class Controller:
         return f"{type(self).__name__}(Kp={self.Kp.tolist()}, Kd={self.Kd.tolist()}{m})"
 
     # ------------------------------------------------------------------ binding
-    def bind(self, plant, p_plant: np.ndarray):
+    def bind(self, plant: Dynamics, p_plant: np.ndarray) -> None:
         """Resolve gains and model for ``plant``: returns (model, w) where ``w`` is the constant
         numeric vector [Kp (n), Kd (n), p_model] read by :meth:`law`."""
         n = plant.n_dof
@@ -138,7 +144,7 @@ class Controller:
             pm = model.parameter_defaults
         return model, np.concatenate([Kp, Kd, pm.reshape(-1)])
 
-    def n_w(self, model) -> int:
+    def n_w(self, model: Dynamics | None) -> int:
         return 2 * model.n_dof + model.n_p
 
     def law(self, model, q, qd, qr, qdr, qddr, w):
@@ -161,7 +167,17 @@ class Controller:
             d["p_model"] = np.asarray(self.p, dtype=float).tolist()
         return d
 
-    def evaluate(self, plant, q, qd, qr, qdr, qddr=None, *, p=None) -> np.ndarray:
+    def evaluate(
+        self,
+        plant: Dynamics,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qr: ArrayLike,
+        qdr: ArrayLike,
+        qddr: ArrayLike | None = None,
+        *,
+        p: Any = None,
+    ) -> np.ndarray:
         """Numeric τ for batches: every argument (N, n) or (n,); returns the same leading shape.
 
         ``plant`` supplies n (and the model when the controller has none); ``p`` its parameters.
@@ -202,7 +218,7 @@ class PD(Controller):
 
     needs = ("q", "qd")
 
-    def __init__(self, Kp, Kd):
+    def __init__(self, Kp: ArrayLike, Kd: ArrayLike) -> None:
         super().__init__(Kp, Kd)
 
     def law(self, model, q, qd, qr, qdr, qddr, w):
@@ -216,7 +232,9 @@ class GravityCompensatedPD(Controller):
     needs = ("q", "qd")
     uses_model = True
 
-    def __init__(self, Kp, Kd, *, model=None, p=None):
+    def __init__(
+        self, Kp: ArrayLike, Kd: ArrayLike, *, model: Dynamics | None = None, p: Any = None
+    ) -> None:
         super().__init__(Kp, Kd, model=model, p=p)
 
     def law(self, model, q, qd, qr, qdr, qddr, w):
@@ -234,7 +252,9 @@ class ComputedTorque(Controller):
     needs = ("q", "qd", "qdd")
     uses_model = True
 
-    def __init__(self, Kp, Kd, *, model=None, p=None):
+    def __init__(
+        self, Kp: ArrayLike, Kd: ArrayLike, *, model: Dynamics | None = None, p: Any = None
+    ) -> None:
         super().__init__(Kp, Kd, model=model, p=p)
 
     def law(self, model, q, qd, qr, qdr, qddr, w):

@@ -3,6 +3,8 @@ violations and the tracking error summary."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from models.description import Robot
@@ -19,7 +21,7 @@ def limit_violations(
     return [v.as_dict() for v in found]
 
 
-def tracking_report(t, error: np.ndarray, joint_names) -> dict:
+def tracking_report(t: np.ndarray, error: np.ndarray, joint_names: Sequence[str]) -> dict:
     """Summary of e = q_r − q (N, n): max |e| overall and per joint, its time, and RMS."""
     absd = np.abs(error)
     k, j = np.unravel_index(int(np.argmax(absd)), absd.shape)

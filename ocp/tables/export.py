@@ -24,6 +24,7 @@ import json
 import os
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,7 @@ def _array(ctype: str, cname: str, dims: str, a: np.ndarray, suffix: str) -> str
 
 
 def write_c_header(
-    table,
+    table: Any,  # an ocp.TorqueTable (not imported: the table module imports this one)
     path: str | os.PathLike,
     name: str = "feedforward",
     *,

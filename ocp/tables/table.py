@@ -5,6 +5,8 @@ and exports (:mod:`ocp.tables.export`))."""
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -378,23 +380,28 @@ class TorqueTable(TimeStretching):
         )
         return {k: m[k] for k in keys if k in m}
 
-    def to_csv(self, path):
+    def to_csv(self, path: str | os.PathLike) -> Path:
         """CSV: a ``#`` line of JSON metadata, a header of names with units, then columns t, q,
         qd, qdd, tau, jerk, the ``tau_*`` terms and power (written atomically)."""
         return self.trajectory.to_csv(path)
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> Path:
         """Lossless ``.npz`` with the metadata (written atomically); see :meth:`load`."""
         return self.trajectory.save(path)
 
     @classmethod
-    def load(cls, path) -> TorqueTable:
+    def load(cls, path: str | os.PathLike) -> TorqueTable:
         """A table saved by :meth:`save` (no model attached: check and export only)."""
         return cls(Trajectory.load(path))
 
     def to_c_header(
-        self, path, name: str = "feedforward", *, terms: bool = False, dtype: str = "double"
-    ):
+        self,
+        path: str | os.PathLike,
+        name: str = "feedforward",
+        *,
+        terms: bool = False,
+        dtype: str = "double",
+    ) -> Path:
         """C header with ``static const`` arrays (t, q, qd, qdd, tau; the terms if ``terms``)
         plus the rate, dof, sample count, joint names, limits and metadata; see
         :func:`ocp.tables.export.write_c_header`."""
