@@ -41,3 +41,15 @@ def panda():
 def ur5():
     """The UR5 (tool frame ``tool0``), with friction."""
     return robots.ur5()[0]
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """No test runs an experiment unless it says so: validation must stop first (the
+    ocp.experiments test modules use it for every test, by ``pytestmark``)."""
+    import ocp.experiments.runner
+
+    def refuse(*a, **k):
+        raise AssertionError("run_experiment was called: the spec should have been refused")
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", refuse)

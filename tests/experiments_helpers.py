@@ -5,24 +5,24 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
-
-import ocp.experiments.runner
 from ocp.experiments.cli import main
 
 UR5 = Path(__file__).resolve().parents[1] / "examples" / "robots" / "ur5_robot.urdf"
 
-SOLVE = """
-[model]
+
+def planar_2r(kind: str, body: str, head: str = "") -> str:
+    """A spec of the built-in planar 2R with task ``kind`` and the ``[task.<kind>]`` lines
+    ``body`` (``head`` goes before ``[model]``)."""
+    return f"""
+{head}[model]
 builtin = "planar_2r"
 [task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [0.0, 0.0]
-qT = [0.5, 0.5]
-N = 5
-"""
+kind = "{kind}"
+[task.{kind}]
+{body}"""
+
+
+SOLVE = planar_2r("solve", "T = 1.0\nq0 = [0.0, 0.0]\nqT = [0.5, 0.5]\nN = 5\n")
 
 SIMULATE = """
 [model]
@@ -50,16 +50,6 @@ T = 1.0
 q0 = [0.0{rest}]
 qT = [0.1{rest}]
 """
-
-
-@pytest.fixture(autouse=True)
-def no_work(monkeypatch):
-    """No test here runs an experiment unless it says so: validation must stop first."""
-
-    def refuse(*a, **k):
-        raise AssertionError("run_experiment was called: the spec should have been refused")
-
-    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", refuse)
 
 
 def write(tmp_path, text, name="spec.toml") -> Path:

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from ocp.experiments import load_spec, run_experiment, validate
+from tests.experiments_helpers import planar_2r
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -39,14 +40,7 @@ def spec_file(tmp_path: Path, Ts, N=30, plots=("trajectory",), formats=("npz",))
     """A TOML spec (2R swing, verified, a sweep over T) written to ``tmp_path/s.toml``."""
     grid = ", ".join(str(t) for t in Ts)
     path = tmp_path / "s.toml"
-    path.write_text(f"""
-name = "sweep"
-[model]
-builtin = "planar_2r"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
+    body = f"""T = 1.0
 q0 = [-1.5707963267948966, 0.0]
 qT = [0.0, 0.5]
 N = {N}
@@ -56,7 +50,8 @@ grid = {{ "task.solve.T" = [{grid}] }}
 [outputs]
 plots = {json.dumps(list(plots))}
 formats = {json.dumps(list(formats))}
-""")
+"""
+    path.write_text(planar_2r("solve", body, head='name = "sweep"\n'))
     return path
 
 

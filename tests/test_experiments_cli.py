@@ -6,14 +6,13 @@ from __future__ import annotations
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
+
 import ocp.experiments.runner
 from ocp.experiments.cli import main
-from tests.experiments_helpers import (
-    SOLVE,
-    cli_refused,
-    no_work,  # noqa: F401 (the autouse fixture)
-    write,
-)
+from tests.experiments_helpers import SOLVE, cli_refused, write
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_show_validates_like_run(capsys):

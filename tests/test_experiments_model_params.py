@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
+
 from ocp.experiments import load_spec
 from ocp.experiments.cli import main
-from tests.experiments_helpers import (
-    NR2,
-    SOLVE,
-    no_work,  # noqa: F401 (the autouse fixture)
-    refused,
-    write,
-)
+from tests.experiments_helpers import NR2, SOLVE, refused, write
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_boolean_builtin_params_in_toml_and_on_the_command_line(tmp_path, capsys):

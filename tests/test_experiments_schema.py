@@ -7,14 +7,9 @@ import pytest
 
 from ocp.experiments import SpecError, load_spec, validate
 from ocp.experiments.cli import main
-from tests.experiments_helpers import (
-    SIMULATE,
-    SOLVE,
-    UR5,
-    no_work,  # noqa: F401 (the autouse fixture)
-    refused,
-    write,
-)
+from tests.experiments_helpers import SIMULATE, SOLVE, UR5, planar_2r, refused, write
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_fields_that_would_be_ignored_are_errors(tmp_path, capsys):
@@ -24,19 +19,16 @@ def test_fields_that_would_be_ignored_are_errors(tmp_path, capsys):
         SIMULATE + "[task.simulate.reference]\nqT = [1.0]\n",
         "task.simulate.reference: a reference needs a controller",
     )
-    ff = """
-[model]
-builtin = "planar_2r"
-[task]
-kind = "feedforward"
-[task.feedforward]
-q0 = [0.0, 0.0]
+    ff = planar_2r(
+        "feedforward",
+        """q0 = [0.0, 0.0]
 qT = [0.5, 0.5]
 waypoints = [[0.0, 0.0], [1.0, 1.0]]
 v_max = 1
 a_max = 1
 j_max = 1
-"""
+""",
+    )
     refused(tmp_path, capsys, ff, "task.feedforward: give q0 and qT, or waypoints, not both")
     refused(
         tmp_path,

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from ocp.experiments import case_id, load_spec, validate
-from tests.experiments_helpers import (
-    SOLVE,
-    no_work,  # noqa: F401 (the autouse fixture)
-    write,
-)
+from tests.experiments_helpers import SOLVE, write
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_case_id_ignores_int_vs_float_and_plot_order(tmp_path):

@@ -3,16 +3,12 @@ parameters, grids and cases, overlapping or repeated paths, values and cases."""
 
 from __future__ import annotations
 
+import pytest
+
 from ocp.experiments import case_id, load_spec
-from tests.experiments_helpers import (
-    NR2,
-    SIMULATE,
-    SOLVE,
-    no_work,  # noqa: F401 (the autouse fixture)
-    refused,
-    ur5_solve,
-    write,
-)
+from tests.experiments_helpers import NR2, SIMULATE, SOLVE, planar_2r, refused, ur5_solve, write
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_sweep_into_a_single_value_exits_2(tmp_path, capsys):
@@ -221,19 +217,16 @@ def test_cases_with_dotted_keys_into_list_entries(tmp_path):
     ]
     assert cases[1][1]["task"]["solve"]["qT"] == [0.5, 0.1]
     assert cases[2][1]["task"]["solve"]["objective"] == {"torque": 1.0, "jerk": 0.1}
-    ff = """
-[model]
-builtin = "planar_2r"
-[task]
-kind = "feedforward"
-[task.feedforward]
-waypoints = [[0.0, 0.0], [0.5, 0.5]]
+    ff = planar_2r(
+        "feedforward",
+        """waypoints = [[0.0, 0.0], [0.5, 0.5]]
 v_max = 1
 a_max = 1
 j_max = 1
 [[sweep.cases]]
 task.feedforward.waypoints.1.0 = 0.3
-"""
+""",
+    )
     ((o, r),) = load_spec(write(tmp_path, ff)).cases()
     assert o == {"task.feedforward.waypoints.1.0": 0.3}
     assert r["task"]["feedforward"]["waypoints"] == [[0.0, 0.0], [0.3, 0.5]]

@@ -13,11 +13,13 @@ from tests.experiments_helpers import (
     SOLVE,
     UR5,
     cli_refused,
-    no_work,  # noqa: F401 (the autouse fixture)
+    planar_2r,
     refused,
     ur5_solve,
     write,
 )
+
+pytestmark = pytest.mark.usefixtures("no_work")
 
 
 def test_swept_field_checked_against_the_rest_of_the_spec(tmp_path, capsys):
@@ -125,17 +127,7 @@ def test_runtime_failures_are_spec_errors(tmp_path, capsys, text, words):
 
 
 def test_single_waypoint_and_urdf_limits(tmp_path, capsys):
-    ff = """
-[model]
-builtin = "planar_2r"
-[task]
-kind = "feedforward"
-[task.feedforward]
-waypoints = [[0.0, 0.0]]
-v_max = 1
-a_max = 1
-j_max = 1
-"""
+    ff = planar_2r("feedforward", "waypoints = [[0.0, 0.0]]\nv_max = 1\na_max = 1\nj_max = 1\n")
     refused(tmp_path, capsys, ff, "task.feedforward.waypoints: expected a list of at least 2")
     ur5 = ff.replace('builtin = "planar_2r"', f'urdf = "{UR5}"\ntip = "tool0"').replace(
         "waypoints = [[0.0, 0.0]]", "q0 = [0, 0, 4.0, 0, 0, 0]\nqT = [0, 0, 0, 0, 0, 0]"

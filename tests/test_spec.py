@@ -7,20 +7,11 @@ from pathlib import Path
 import pytest
 
 from ocp.experiments import SpecError, load_spec, validate
+from tests.experiments_helpers import planar_2r
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
-GOOD = """
-name = "t"
-[model]
-builtin = "planar_2r"
-[task]
-kind = "solve"
-[task.solve]
-T = 1.0
-q0 = [0.0, 0.0]
-qT = [1.0, 1.0]
-"""
+GOOD = planar_2r("solve", "T = 1.0\nq0 = [0.0, 0.0]\nqT = [1.0, 1.0]\n", head='name = "t"\n')
 
 
 def write(tmp_path, text, name="spec.toml"):
