@@ -65,6 +65,11 @@ class InputError(RobotOcpError, ValueError):
         return cls(f"{field} {rule}, got {shown}", field=field, value=value, rule=rule)
 
     @classmethod
+    def at(cls, field: str, detail: str, value: Any, rule: str) -> InputError:
+        """The InputError ``f"{field}: {detail}"``: a message that names the field first."""
+        return cls(f"{field}: {detail}", field=field, value=value, rule=rule)
+
+    @classmethod
     def unknown(
         cls,
         where: str,

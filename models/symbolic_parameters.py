@@ -51,11 +51,11 @@ _REF = re.compile(
 def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
     where = f"equations: symbols['{sym}']"
     if not isinstance(text, str):
-        raise InputError(
-            f"{where}: a field must be a string like 'link1.mass', got {text!r}",
-            field=where,
-            value=text,
-            rule="must be a string like 'link1.mass'",
+        raise InputError.at(
+            where,
+            f"a field must be a string like 'link1.mass', got {text!r}",
+            text,
+            "must be a string like 'link1.mass'",
         )
     m = _REF.match(text.strip())
     if m is None:
@@ -68,19 +68,19 @@ def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
         )
     idx = tuple(int(v) for v in re.findall(r"\d", m.group("idx")))
     if any(i > 2 for i in idx):
-        raise InputError(
-            f"{where}: index out of range in {text!r} (indices are 0, 1, 2)",
-            field=where,
-            value=text,
-            rule="indices must be 0, 1 or 2",
+        raise InputError.at(
+            where,
+            f"index out of range in {text!r} (indices are 0, 1, 2)",
+            text,
+            "indices must be 0, 1 or 2",
         )
     if m.group("grav"):
         if len(idx) > 1:
-            raise InputError(
-                f"{where}: 'gravity' takes at most one index, got {text!r}",
-                field=where,
-                value=text,
-                rule="'gravity' takes at most one index",
+            raise InputError.at(
+                where,
+                f"'gravity' takes at most one index, got {text!r}",
+                text,
+                "'gravity' takes at most one index",
             )
         if not idx and not np.any(robot.gravity):
             raise InputError(
@@ -94,29 +94,29 @@ def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
     name, fld = m.group("name"), m.group("field")
     need = {"mass": 0, "com": 1, "origin_xyz": 1, "inertia": 2}[fld]
     if len(idx) != need:
-        raise InputError(
-            f"{where}: field {fld} needs {need} index(es), got {text!r}",
-            field=where,
-            value=text,
-            rule=f"field {fld} needs {need} index(es)",
+        raise InputError.at(
+            where,
+            f"field {fld} needs {need} index(es), got {text!r}",
+            text,
+            f"field {fld} needs {need} index(es)",
         )
     if fld == "origin_xyz":
         names = robot.joint_names
         if name not in names:
-            raise InputError(
-                f"{where}: unknown joint '{name}' in {text!r} (joints: {names})",
-                field=where,
-                value=name,
-                rule=f"must name a joint in {names}",
+            raise InputError.at(
+                where,
+                f"unknown joint '{name}' in {text!r} (joints: {names})",
+                name,
+                f"must name a joint in {names}",
             )
         return _Ref("joint", names.index(name), fld, idx)
     names = [lk.name for lk in robot.links]
     if name not in names:
-        raise InputError(
-            f"{where}: unknown link '{name}' in {text!r} (links: {names})",
-            field=where,
-            value=name,
-            rule=f"must name a link in {names}",
+        raise InputError.at(
+            where,
+            f"unknown link '{name}' in {text!r} (links: {names})",
+            name,
+            f"must name a link in {names}",
         )
     return _Ref("link", names.index(name), fld, idx)
 

@@ -87,26 +87,22 @@ def _parse_safely(text: str | bytes, source: str):
     try:
         root = DET.fromstring(text, forbid_dtd=False, forbid_entities=True, forbid_external=True)
     except defusedxml.EntitiesForbidden as e:
-        raise InputError(
-            f"from_urdf: {source}: entity declarations are not allowed in URDF "
-            f"(entity {e.name!r}; this is how XML bombs work)",
-            field=f"from_urdf: {source}",
-            value=e.name,
-            rule="must not declare entities",
+        raise InputError.at(
+            f"from_urdf: {source}",
+            f"entity declarations are not allowed in URDF (entity {e.name!r}; this is how XML bombs work)",
+            e.name,
+            "must not declare entities",
         ) from None
     except (defusedxml.ExternalReferenceForbidden, defusedxml.DTDForbidden) as e:
-        raise InputError(
-            f"from_urdf: {source}: external references are not allowed in URDF ({e})",
-            field=f"from_urdf: {source}",
-            value=str(e),
-            rule="must not use external references",
+        raise InputError.at(
+            f"from_urdf: {source}",
+            f"external references are not allowed in URDF ({e})",
+            str(e),
+            "must not use external references",
         ) from None
     except ET.ParseError as e:
-        raise InputError(
-            f"from_urdf: {source}: malformed XML: {e}",
-            field=f"from_urdf: {source}",
-            value=str(e),
-            rule="must be well-formed XML",
+        raise InputError.at(
+            f"from_urdf: {source}", f"malformed XML: {e}", str(e), "must be well-formed XML"
         ) from None
     if root.tag != "robot":
         raise InputError(
@@ -132,11 +128,8 @@ def _read_urdf(root, source: str):
     try:
         model = U.URDF.from_xml(root, core.Path("robot", tree=ET.ElementTree(root)))
     except Exception as e:  # urdf_parser_py raises bare Exception / AssertionError / ParseError
-        raise InputError(
-            f"from_urdf: {source}: invalid URDF: {e}",
-            field=f"from_urdf: {source}",
-            value=str(e),
-            rule="must be a valid URDF",
+        raise InputError.at(
+            f"from_urdf: {source}", f"invalid URDF: {e}", str(e), "must be a valid URDF"
         ) from None
     finally:
         core.on_error = saved

@@ -316,11 +316,8 @@ class Trajectory:
             elif k in kw:
                 kw[k] = v
             else:
-                raise InputError(
-                    f"Trajectory.replace: unknown field '{k}'",
-                    field="Trajectory.replace",
-                    value=k,
-                    rule="a Trajectory field",
+                raise InputError.at(
+                    "Trajectory.replace", f"unknown field '{k}'", k, "a Trajectory field"
                 )
         return Trajectory(args["t"], *(args[k] for k in FIELDS), **kw)
 

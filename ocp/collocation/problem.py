@@ -460,11 +460,11 @@ class Problem:
         args = dict(self._args)
         for k, v in changes.items():
             if k not in args:
-                raise InputError(
-                    f"Problem.replace: unknown field '{k}' (fields: {list(args)})",
-                    field="Problem.replace",
-                    value=k,
-                    rule=f"must be one of {list(args)}",
+                raise InputError.at(
+                    "Problem.replace",
+                    f"unknown field '{k}' (fields: {list(args)})",
+                    k,
+                    f"must be one of {list(args)}",
                 )
             args[k] = v
         return Problem(self.dyn, **args)

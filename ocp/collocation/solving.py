@@ -224,11 +224,11 @@ class Solution:
         from ocp.simulation.integrators import SimulationError, simulate
 
         if self.trajectory is None:
-            raise InputError(
-                "Solution.verify: this solution has no trajectory to verify",
-                field="Solution.verify",
-                value=None,
-                rule="must have a trajectory",
+            raise InputError.at(
+                "Solution.verify",
+                "this solution has no trajectory to verify",
+                None,
+                "must have a trajectory",
             )
         if (
             isinstance(points_per_interval, bool)

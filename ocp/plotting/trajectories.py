@@ -282,12 +282,12 @@ def plot_torque_terms(
     title : str, optional
         Replaces the default title ("torque breakdown — <model>").
     subtitle : str, optional
-        A second title line, e.g. the case parameters (:func:`case_title`).
+        A second title line, as in :func:`plot_trajectory`.
 
     Returns
     -------
     matplotlib.figure.Figure
-        The figure (also written to ``path`` when given).
+        The figure, as :func:`plot_trajectory` returns it.
     """
     fn = "plot_torque_terms"
     traj = _check_traj(fn, traj)

@@ -44,21 +44,15 @@ def _solve(
     try:
         otg.validate_input(inp, True, True)
     except ruckig.RuckigError as e:
-        raise InputError(
-            f"{fn}: ruckig rejected the input: {_translate(e, names)}",
-            field=fn,
-            value=None,
-            rule="accepted by ruckig",
+        raise InputError.at(
+            fn, f"ruckig rejected the input: {_translate(e, names)}", None, "accepted by ruckig"
         ) from None
     tr = ruckig.Trajectory(n)
     try:
         result = otg.calculate(inp, tr)
     except ruckig.RuckigError as e:
-        raise InputError(
-            f"{fn}: ruckig failed: {_translate(e, names)}",
-            field=fn,
-            value=None,
-            rule="solvable by ruckig",
+        raise InputError.at(
+            fn, f"ruckig failed: {_translate(e, names)}", None, "solvable by ruckig"
         ) from None
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):  # pragma: no cover
         # never seen after validate_input (20,000 random inputs); a safety net that names
@@ -91,10 +85,10 @@ def _solve(
                     f"v_max={vmax[i]:.6g}, a_max={amax[i]:.6g}, j_max={jmax[i]:.6g})"
                 )
         who = "; ".join(culprits) if culprits else "the joints cannot be synchronised"
-        raise InputError(
-            f"{fn}: ruckig found no trajectory ({result.name}): {who}",
-            field=fn,
-            value=result.name,
-            rule="reachable within the limits",
+        raise InputError.at(
+            fn,
+            f"ruckig found no trajectory ({result.name}): {who}",
+            result.name,
+            "reachable within the limits",
         )
     return tr
