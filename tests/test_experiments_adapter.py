@@ -9,7 +9,8 @@ from tests.robots import urdf_path
 def test_joint_types_parse_a_urdf_once_and_follow_its_content(tmp_path, monkeypatch):
     # (moved from the plotting test: plotting no longer reads URDFs, the adapter does)
     copy = tmp_path / "ur5.urdf"
-    copy.write_text(urdf_path("ur5").read_text())
+    # unique content: the cache is keyed by content, and other tests load the same UR5
+    copy.write_text(urdf_path("ur5").read_text() + f"<!-- {tmp_path} -->\n")
     model = {"urdf": str(copy), "tip": "tool0", "locked": {"elbow_joint": 0.0}}
     calls = []
     parse = DET.fromstring
