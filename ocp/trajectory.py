@@ -158,6 +158,19 @@ def _extra_series(extra: dict | None, N: int) -> dict[str, np.ndarray]:
     return out
 
 
+def _strictly_increasing(what: str, name: str, t: np.ndarray, fmt: str) -> None:
+    """Raise an InputError naming the first pair of times that does not increase."""
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise InputError(
+            f"{what}: {name} must be strictly increasing ({name}[{i}]={t[i]:{fmt}}, "
+            f"{name}[{i + 1}]={t[i + 1]:{fmt}})",
+            field=f"{what}: {name}",
+            value=i,
+            rule="strictly increasing",
+        )
+
+
 class Trajectory:
     """Samples of a joint-space motion.
 
@@ -213,14 +226,7 @@ class Trajectory:
                 value=None,
                 rule="finite",
             )
-        if t.size > 1 and not np.all(np.diff(t) > 0):
-            i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise InputError(
-                f"Trajectory: t must be strictly increasing (t[{i}]={t[i]}, t[{i + 1}]={t[i + 1]})",
-                field="Trajectory: t",
-                value=i,
-                rule="strictly increasing",
-            )
+        _strictly_increasing("Trajectory", "t", t, "")
         t.setflags(write=False)
         N = t.size
         n = None
@@ -426,15 +432,7 @@ class Trajectory:
                 value=None,
                 rule="non-empty and finite",
             )
-        if t_new.size > 1 and not np.all(np.diff(t_new) > 0):
-            i = int(np.flatnonzero(np.diff(t_new) <= 0)[0])
-            raise InputError(
-                f"Trajectory.sample: t_new must be strictly increasing (t_new[{i}]={t_new[i]:g}, "
-                f"t_new[{i + 1}]={t_new[i + 1]:g})",
-                field="Trajectory.sample: t_new",
-                value=i,
-                rule="strictly increasing",
-            )
+        _strictly_increasing("Trajectory.sample", "t_new", t_new, "g")
         return t_new
 
     def _interp(self, t_new: np.ndarray):
