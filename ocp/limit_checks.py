@@ -20,7 +20,7 @@ import numpy as np
 from models.description import Limits
 from models.errors import InputError
 
-__all__ = ["KINDS", "Violation", "violations"]
+__all__ = ["KINDS", "Violation", "peak_times", "violations"]
 
 #: Kinds of violation, in the order they are reported: the quantity and its bound.
 KINDS = {
@@ -61,13 +61,19 @@ class Violation:
         return asdict(self)
 
 
-def _scan(kind: str, data: np.ndarray, bound: np.ndarray, side: float, t, names) -> list:
-    """Violations of one kind: side 0 checks |data| <= bound, ±1 checks side·data <= side·bound."""
-    out = []
+def _excess(data: np.ndarray, bound: np.ndarray, side: float):
+    """(j, bound, excess (N,), bad (N,)) of every limited joint: side 0 checks
+    |data| <= bound, ±1 checks side·data <= side·bound."""
     for j in np.flatnonzero(np.isfinite(bound)):
         b = bound[j]
         excess = np.abs(data[:, j]) - b if side == 0.0 else side * (data[:, j] - b)
-        bad = excess > 1e-9 * max(1.0, abs(b))
+        yield j, b, excess, excess > 1e-9 * max(1.0, abs(b))
+
+
+def _scan(kind: str, data: np.ndarray, bound: np.ndarray, side: float, t, names) -> list:
+    """Violations of one kind (see :func:`_excess`)."""
+    out = []
+    for j, b, excess, bad in _excess(data, bound, side):
         if not bad.any():
             continue
         ib = np.flatnonzero(bad)
@@ -114,11 +120,53 @@ def violations(
     passive : also report passive joints (``~actuated``) whose τ is not zero (beyond
         ``1e-9 · max(1, max |τ|)``), as kind ``"passive"``.
     """
+    names = limits.joint_names
+    out: list[Violation] = []
+    for kind, data, bound, side in _checks("violations", limits, q, qd, qdd, jerk, tau, actuated):
+        out += _scan(kind, data, bound, side, t, names)
+    if passive and tau is not None and actuated is not None and not np.all(actuated):
+        act = np.asarray(actuated, dtype=bool)
+        floor = 1e-9 * max(1.0, float(np.abs(tau).max()))
+        out += _scan(
+            "passive", np.asarray(tau, dtype=float), np.where(act, np.inf, floor), 0.0, t, names
+        )
+    return out
+
+
+def peak_times(
+    limits: Limits,
+    t: np.ndarray,
+    *,
+    q: np.ndarray | None = None,
+    qd: np.ndarray | None = None,
+    qdd: np.ndarray | None = None,
+    jerk: np.ndarray | None = None,
+    tau: np.ndarray | None = None,
+    actuated: np.ndarray | None = None,
+) -> np.ndarray:
+    """Times [s] of the worst sample of every run of consecutive samples beyond a bound
+    (what :func:`violations` reports, one time per run and joint), sorted and unique.
+
+    Parameters are those of :func:`violations`. Returns a (K,) float array (K may be 0).
+    """
+    t = np.asarray(t, dtype=float)
+    found = []
+    for _, data, bound, side in _checks("peak_times", limits, q, qd, qdd, jerk, tau, actuated):
+        for _, _, excess, bad in _excess(data, bound, side):
+            if not bad.any():
+                continue
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(np.int8), [0]])))
+            for a, b in zip(edges[::2], edges[1::2]):
+                found.append(t[a + int(np.argmax(excess[a:b]))])
+    return np.unique(np.asarray(found, dtype=float))
+
+
+def _checks(where: str, limits: Limits, q, qd, qdd, jerk, tau, actuated) -> list:
+    """(kind, data (N, n), bound (n,), side) of every quantity given, in :data:`KINDS` order."""
     if not isinstance(limits, Limits):
         raise InputError.wrong_type(
-            "violations: limits", limits, "a models.Limits", rule="a models.Limits"
+            f"{where}: limits", limits, "a models.Limits", rule="a models.Limits"
         )
-    names = limits.joint_names
     n = limits.n_dof
     act = np.ones(n, dtype=bool) if actuated is None else np.asarray(actuated, dtype=bool)
     checks = [
@@ -129,11 +177,4 @@ def violations(
         ("acceleration", qdd, limits.acceleration, 0.0),
         ("jerk", jerk, limits.jerk, 0.0),
     ]
-    if passive and tau is not None and not act.all():
-        floor = 1e-9 * max(1.0, float(np.abs(tau).max()))
-        checks.append(("passive", tau, np.where(act, np.inf, floor), 0.0))
-    out: list[Violation] = []
-    for kind, data, bound, side in checks:
-        if data is not None:
-            out += _scan(kind, np.asarray(data, dtype=float), bound, side, t, names)
-    return out
+    return [(k, np.asarray(d, dtype=float), b, s) for k, d, b, s in checks if d is not None]

@@ -39,6 +39,6 @@ def test_rest_to_rest_with_urdf_limits(request, name):
     np.testing.assert_allclose(dyn.inverse_dynamics(tr.q, tr.qd, tr.qdd), tr.tau, atol=1e-6)
     # a second solve from new boundary states reuses the NLP
     again = sol.resolve(qT=np.asarray(qT) * 0.8)
-    assert again.success and again.stats["cached"]
+    assert again.success and again.mesh_history[0].cached  # its first round
     v = sol.verify()
     assert v.residual < 5.0  # N·m between nodes, second-order method on 50 intervals

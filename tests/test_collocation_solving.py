@@ -98,7 +98,7 @@ def test_verify_detects_wrong_dynamics(dyn_2r):
     assert wrong.verify().residual > 1.0
 
 
-def minimum_time(arm, effort, method):
+def minimum_time(arm, effort, method, **solve_options):
     pr = ocp.Problem(
         arm,
         T=(0.1, 5.0),
@@ -107,7 +107,7 @@ def minimum_time(arm, effort, method):
         objective={"time": 1.0},
         limits={"effort": effort},
     )
-    return ocp.solve(pr, method)
+    return ocp.solve(pr, method, **solve_options)
 
 
 @pytest.mark.parametrize(
@@ -177,7 +177,7 @@ def test_not_converged_is_a_result(dyn_2r):
 
 def test_resolve_reuses_the_nlp(dyn_2r_payload):
     pr = ocp.Problem(dyn_2r_payload, T=1.5, q0=[-PI / 2, 0.0], qT=[0.0, 0.0])
-    first = ocp.solve(pr, ocp.HermiteSimpson(20))
+    first = ocp.solve(pr, ocp.HermiteSimpson(20), max_refinements=0)
     assert first.success
     n_built = len(solve_module._CACHE)
     costs = []
@@ -192,7 +192,9 @@ def test_resolve_reuses_the_nlp(dyn_2r_payload):
     assert other.trajectory.duration == pytest.approx(2.0)
     assert len(solve_module._CACHE) == n_built
     # a fresh solve of the same problem gives the same optimum as the re-solve
-    fresh = ocp.solve(pr.replace(p={"payload_mass": 1.0}), ocp.HermiteSimpson(20))
+    fresh = ocp.solve(
+        pr.replace(p={"payload_mass": 1.0}), ocp.HermiteSimpson(20), max_refinements=0
+    )
     assert fresh.cost == pytest.approx(costs[2], rel=1e-6)
     # weights are parameters too
     w = first.resolve(objective={"torque": [2.0, 2.0]})
@@ -200,7 +202,7 @@ def test_resolve_reuses_the_nlp(dyn_2r_payload):
 
 
 def test_stats_and_solution_fields(dyn_2r):
-    sol = ocp.solve(lecture_swing(dyn_2r), ocp.Radau(10, degree=4))
+    sol = ocp.solve(lecture_swing(dyn_2r), ocp.Radau(10, degree=4), max_refinements=0)
     st = sol.stats
     for k in (
         "build_time",
@@ -221,14 +223,16 @@ def test_stats_and_solution_fields(dyn_2r):
 
 def test_initial_guess_from_a_trajectory(dyn_2r):
     pr = lecture_swing(dyn_2r)
-    base = ocp.solve(pr, ocp.HermiteSimpson(25))
-    warm = ocp.solve(pr, ocp.HermiteSimpson(25), initial_guess=base.trajectory)
+    base = ocp.solve(pr, ocp.HermiteSimpson(25), max_refinements=0)
+    warm = ocp.solve(pr, ocp.HermiteSimpson(25), initial_guess=base.trajectory, max_refinements=0)
     assert warm.success and warm.iterations < base.iterations
     assert warm.cost == pytest.approx(base.cost, rel=1e-6)
     # a q-only guess on another time scale is differentiated and stretched
     t = np.linspace(0.0, 3.0, 31)
     q = np.stack([-PI / 2 + (PI / 2) * t / 3.0, np.zeros_like(t)], axis=1)
-    other = ocp.solve(pr, ocp.HermiteSimpson(25), initial_guess=ocp.Trajectory(t, q=q))
+    other = ocp.solve(
+        pr, ocp.HermiteSimpson(25), initial_guess=ocp.Trajectory(t, q=q), max_refinements=0
+    )
     assert other.success and other.cost == pytest.approx(base.cost, rel=1e-6)
 
 
@@ -294,8 +298,8 @@ def test_objective_terms(dyn_2r, objective):
 def test_fatrop_agrees_with_ipopt(cart_pole, dyn_2r):
     pr = swing_up(cart_pole)
     for m in (ocp.Trapezoidal(30), ocp.Radau(10, 3)):
-        a = ocp.solve(pr, m)
-        b = ocp.solve(pr, m, solver="fatrop", formulation="forward")
+        a = ocp.solve(pr, m, max_refinements=0)
+        b = ocp.solve(pr, m, solver="fatrop", formulation="forward", max_refinements=0)
         assert b.success, b.message
         assert b.cost == pytest.approx(a.cost, rel=1e-6)
     cons = [
@@ -311,21 +315,23 @@ def test_fatrop_agrees_with_ipopt(cart_pole, dyn_2r):
         constraints=cons,
         objective={"torque": 1.0, "jerk": 1e-3},
     )
-    a = ocp.solve(pr, ocp.HermiteSimpson(12))
-    b = ocp.solve(pr, ocp.HermiteSimpson(12), solver="fatrop")
+    a = ocp.solve(pr, ocp.HermiteSimpson(12), max_refinements=0)
+    b = ocp.solve(pr, ocp.HermiteSimpson(12), solver="fatrop", max_refinements=0)
     assert b.success, b.message
     assert b.cost == pytest.approx(a.cost, rel=1e-6)
-    mt = minimum_time(dyn_2r, 30.0, ocp.HermiteSimpson(20))
-    mt_f = ocp.solve(mt.problem, ocp.HermiteSimpson(20), solver="fatrop")
+    mt = minimum_time(dyn_2r, 30.0, ocp.HermiteSimpson(20), max_refinements=0)
+    mt_f = ocp.solve(mt.problem, ocp.HermiteSimpson(20), solver="fatrop", max_refinements=0)
     assert mt_f.success and mt_f.trajectory.duration == pytest.approx(
         mt.trajectory.duration, rel=1e-5
     )
 
 
 def test_resolve_initial_guess_choices(dyn_2r):
-    first = ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(20))
+    first = ocp.solve(lecture_swing(dyn_2r), ocp.HermiteSimpson(20), max_refinements=0)
     new_goal = dict(qT=[0.3, -0.2])
-    fresh = ocp.solve(lecture_swing(dyn_2r).replace(**new_goal), ocp.HermiteSimpson(20))
+    fresh = ocp.solve(
+        lecture_swing(dyn_2r).replace(**new_goal), ocp.HermiteSimpson(20), max_refinements=0
+    )
     auto = first.resolve(**new_goal)  # boundary changed: straight-line guess, like a fresh solve
     assert auto.cost == pytest.approx(fresh.cost, rel=1e-9) and auto.iterations == fresh.iterations
     warm = first.resolve(**new_goal, initial_guess="previous")

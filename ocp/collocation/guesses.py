@@ -42,9 +42,8 @@ def _guess_values(
         T = problem.T_guess
     else:
         T = float(np.clip(guess.duration, lo, hi)) if problem.free_T else problem.T
-    h = T / N
-    t_nodes = np.arange(N + 1) * h
-    t_pts = ((np.arange(N)[:, None] + c[None, :]) * h).reshape(-1)
+    t_nodes = T * tr.method.nodes
+    t_pts = (t_nodes[:-1, None] + c[None, :] * (T * tr.method.mesh)[:, None]).reshape(-1)
     t_all = np.concatenate([t_nodes, t_pts])
     if guess is None:
         q0, qT = _fill_free(problem)

@@ -26,6 +26,7 @@ shared and asks a method only for ``points``, ``A``, ``b`` and its basis polynom
 
 from __future__ import annotations
 
+import copy
 from functools import cached_property
 from typing import Any
 
@@ -34,6 +35,19 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 from models.errors import InputError
+
+
+def _check_mesh(cls: str, mesh: Any) -> np.ndarray:
+    """``mesh`` as (N,) positive fractions summing to 1, or an InputError naming ``cls``."""
+    try:
+        v = np.asarray(mesh, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        v = np.array([np.nan])
+    if v.size < 1 or not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise InputError.broken(
+            f"{cls}: mesh", mesh, "must be one or more positive finite interval lengths"
+        )
+    return v / v.sum()
 
 
 def _check_N(cls: str, N: Any) -> int:
@@ -53,14 +67,85 @@ class Method:
 
     Parameters
     ----------
-    N : int
-        Number of mesh intervals (>= 1), each of length h = T/N [s].
+    N : int or None
+        Number of mesh intervals (>= 1; 25 when neither N nor mesh is given), each of
+        length h = T/N [s] on the uniform mesh.
+    mesh : array_like, shape (N,), or None
+        Interval lengths of a non-uniform mesh, relative (normalised to fractions of T
+        that sum to 1); e.g. what mesh refinement made (:attr:`ocp.Solution.method`).
+        Part of the NLP structure.
+
+    Examples
+    --------
+    >>> ocp.HermiteSimpson(N=40)
+    >>> ocp.HermiteSimpson(mesh=[1, 1, 2, 4])  # intervals of T/8, T/8, T/4, T/2
     """
 
     name = "method"
 
-    def __init__(self, N: int = 25):
-        self.N = _check_N(type(self).__name__, N)
+    def __init__(self, N: int | None = None, *, mesh: Any = None):
+        cls = type(self).__name__
+        if mesh is None:
+            self.N = _check_N(cls, 25 if N is None else N)
+            self._mesh = None
+        else:
+            fractions = _check_mesh(cls, mesh)
+            if N is not None and _check_N(cls, N) != fractions.size:
+                raise InputError(
+                    f"{cls}: N = {N!r} but the mesh has {fractions.size} intervals",
+                    field=f"{cls}: N",
+                    value=N,
+                    rule="must equal the number of mesh intervals (or be left out)",
+                )
+            self.N = int(fractions.size)
+            uniform = np.allclose(fractions, 1.0 / fractions.size, rtol=1e-12, atol=0.0)
+            self._mesh = None if uniform else fractions
+
+    # -- the mesh
+    @property
+    def mesh(self) -> np.ndarray:
+        """(N,) interval lengths as fractions of the horizon T (they sum to 1)."""
+        if self._mesh is None:
+            return np.full(self.N, 1.0 / self.N)
+        return self._mesh.copy()
+
+    @property
+    def uniform(self) -> bool:
+        """True when every interval has the length T/N."""
+        return self._mesh is None
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """(N+1,) mesh node times as fractions of T: 0, ..., 1."""
+        out = np.concatenate([[0.0], np.cumsum(self.mesh)])
+        out[-1] = 1.0
+        return out
+
+    def with_mesh(self, mesh: Any) -> Method:
+        """The same method on another mesh ((N',) fractions of T, normalised to sum 1)."""
+        other = copy.copy(self)
+        Method.__init__(other, mesh=mesh)
+        return other
+
+    def split(self, pieces: Any) -> Method:
+        """The same method with interval k cut into ``pieces[k]`` (>= 1) equal parts.
+
+        Parameters
+        ----------
+        pieces : array_like of int, shape (N,)
+        """
+        pieces = np.asarray(pieces)
+        if (
+            pieces.shape != (self.N,)
+            or not np.issubdtype(pieces.dtype, np.integer)
+            or (pieces.size and pieces.min() < 1)
+        ):
+            raise InputError.broken(
+                f"{type(self).__name__}.split: pieces",
+                pieces,
+                f"must be {self.N} integers >= 1",
+            )
+        return self.with_mesh(np.repeat(self.mesh / pieces, pieces))
 
     # -- what a method supplies
     @property
@@ -100,14 +185,22 @@ class Method:
         s = np.asarray(s, dtype=float).reshape(-1)
         return np.stack([P.polyval(s, c) for c in self._basis[0]], axis=1)
 
+    def basis_rate(self, s: Any) -> np.ndarray:
+        """dℓ_i/ds at local times s ∈ [0, 1]: (len(s), m)."""
+        s = np.asarray(s, dtype=float).reshape(-1)
+        return np.stack([P.polyval(s, P.polyder(c)) for c in self._basis[0]], axis=1)
+
     def integrated_basis(self, s: Any) -> np.ndarray:
         """L̃_i(s) = ∫_0^s ℓ_i at local times s ∈ [0, 1]: (len(s), m)."""
         s = np.asarray(s, dtype=float).reshape(-1)
         return np.stack([P.polyval(s, c) for c in self._basis[1]], axis=1)
 
+    def _mesh_key(self) -> tuple:
+        return () if self._mesh is None else tuple(np.round(self._mesh, 15).tolist())
+
     def key(self) -> tuple:
-        """Hashable identity used to cache built NLPs."""
-        return (type(self).__name__, self.N)
+        """Hashable identity used to cache built NLPs (the mesh included)."""
+        return (type(self).__name__, self.N, self._mesh_key())
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Method) and self.key() == other.key()
@@ -116,7 +209,8 @@ class Method:
         return hash(self.key())
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(N={self.N})"
+        tail = "" if self.uniform else ", non-uniform mesh"
+        return f"{type(self).__name__}(N={self.N}{tail})"
 
 
 class Trapezoidal(Method):
@@ -153,16 +247,18 @@ class Radau(Method):
 
     Parameters
     ----------
-    N : int
-        Number of mesh intervals (>= 1).
+    N : int or None
+        Number of mesh intervals (>= 1; 25 by default).
     degree : int
         Collocation points per interval (1..9).
+    mesh : array_like, shape (N,), or None
+        Relative interval lengths of a non-uniform mesh (see :class:`Method`).
     """
 
     name = "radau"
 
-    def __init__(self, N: int = 25, degree: int = 3):
-        super().__init__(N)
+    def __init__(self, N: int | None = None, degree: int = 3, *, mesh: Any = None):
+        super().__init__(N, mesh=mesh)
         if (
             isinstance(degree, bool)
             or not isinstance(degree, (int, np.integer))
@@ -176,10 +272,11 @@ class Radau(Method):
         return np.array(cs.collocation_points(self.degree, "radau"), dtype=float)
 
     def key(self) -> tuple:
-        return ("Radau", self.N, self.degree)
+        return ("Radau", self.N, self.degree, self._mesh_key())
 
     def __repr__(self) -> str:
-        return f"Radau(N={self.N}, degree={self.degree})"
+        tail = "" if self.uniform else ", non-uniform mesh"
+        return f"Radau(N={self.N}, degree={self.degree}{tail})"
 
 
 def integrate(weights: Any, h: Any, y0: Any, values: list) -> Any:
@@ -211,18 +308,16 @@ class CollocationPolynomial:
     """The solution between the samples: the method's own polynomials, interval by interval.
 
     Callable as a :class:`~ocp.Trajectory` interpolant: ``f(t) -> {"q", "qd", "qdd", "tau"}``
-    with (M, n) arrays. In interval k (s = (t − t_k)/h):
-    q̇(s) = q̇_k + h Σ L̃_i(s) a_i, q(s) = q_k + h Σ L̃_i(s) q̇_i, q̈(s) = Σ ℓ_i(s) a_i and
-    τ(s) = Σ ℓ_i(s) τ_i (Lagrange interpolation of the collocated torques). Pure numpy.
+    with (M, n) arrays. In interval k of length h_k (s = (t − t_k)/h_k):
+    q̇(s) = q̇_k + h_k Σ L̃_i(s) a_i, q(s) = q_k + h_k Σ L̃_i(s) q̇_i, q̈(s) = Σ ℓ_i(s) a_i
+    and τ(s) = Σ ℓ_i(s) τ_i (Lagrange interpolation of the collocated torques). Pure numpy.
 
     Parameters
     ----------
     method : Method
         The collocation method.
-    t0 : float
-        Start time [s].
-    h : float
-        Interval length [s].
+    t_nodes : array_like, shape (N+1,)
+        Mesh node times [s], increasing.
     q_nodes, qd_nodes : array_like, shape (N+1, n)
         Positions [rad or m] and velocities [rad/s or m/s] at the mesh nodes.
     qd_pts, a_pts, tau_pts : array_like, shape (N, m, n)
@@ -233,8 +328,7 @@ class CollocationPolynomial:
     def __init__(
         self,
         method: Method,
-        t0: float,
-        h: float,
+        t_nodes: Any,
         q_nodes: Any,
         qd_nodes: Any,
         qd_pts: Any,
@@ -242,30 +336,30 @@ class CollocationPolynomial:
         tau_pts: Any,
     ):
         self.method = method
-        self.t0 = float(t0)
-        self.h = float(h)
+        self.t_nodes = np.asarray(t_nodes, dtype=float).reshape(-1)
+        self.h = np.diff(self.t_nodes)
         self.q_nodes = np.asarray(q_nodes, dtype=float)
         self.qd_nodes = np.asarray(qd_nodes, dtype=float)
         self.qd_pts = np.asarray(qd_pts, dtype=float)
         self.a_pts = np.asarray(a_pts, dtype=float)
         self.tau_pts = np.asarray(tau_pts, dtype=float)
         self.N = self.qd_pts.shape[0]
-
-    def _locate(self, t):
-        t = np.asarray(t, dtype=float).reshape(-1)
-        x = (t - self.t0) / self.h
         # right-closed intervals: a mesh time belongs to the interval that ends there
-        k = np.clip(np.ceil(x - 1e-9).astype(int) - 1, 0, self.N - 1)
-        s = x - k
-        return k, s
+        self._inner = self.t_nodes[1:-1] + 1e-9 * self.h[1:]
+
+    def locate(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(k, s): the interval (M,) of each time ``t`` (M,) [s] and the local time in it."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        k = np.searchsorted(self._inner, t, side="left")
+        return k, (t - self.t_nodes[k]) / self.h[k]
 
     def __call__(self, t: Any) -> dict:
         """{"q", "qd", "qdd", "tau"}: (M, n) arrays at the times ``t`` (M,) [s]."""
-        k, s = self._locate(t)
+        k, s = self.locate(t)
         m = self.method
         ell = m.basis(s)  # (M, m)
         L = m.integrated_basis(s)
-        h = self.h
+        h = self.h[k][:, None]
         qd = self.qd_nodes[k] + h * np.einsum("Mi,Min->Mn", L, self.a_pts[k])
         q = self.q_nodes[k] + h * np.einsum("Mi,Min->Mn", L, self.qd_pts[k])
         qdd = np.einsum("Mi,Min->Mn", ell, self.a_pts[k])
@@ -274,9 +368,15 @@ class CollocationPolynomial:
 
     def position_rate(self, t: Any) -> np.ndarray:
         """d/dt of the position polynomial, (M, n) (equals q̇ at the collocation points)."""
-        k, s = self._locate(t)
+        k, s = self.locate(t)
         ell = self.method.basis(s)
         return np.einsum("Mi,Min->Mn", ell, self.qd_pts[k])
+
+    def jerk(self, t: Any) -> np.ndarray:
+        """d/dt of the acceleration polynomial [rad/s³ or m/s³], (M, n)."""
+        k, s = self.locate(t)
+        d = self.method.basis_rate(s)
+        return np.einsum("Mi,Min->Mn", d, self.a_pts[k]) / self.h[k][:, None]
 
 
 __all__ = ["CollocationPolynomial", "HermiteSimpson", "Method", "Radau", "Trapezoidal", "integrate"]

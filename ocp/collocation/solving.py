@@ -20,15 +20,27 @@ from typing import Any
 import numpy as np
 
 from models.errors import InputError
+from models.validation import positive
 from ocp.collocation.diagnosis import _message, diagnose
 from ocp.collocation.guesses import _check_guess, _guess_values
 from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
 from ocp.collocation.problem import Problem
+from ocp.collocation.refinement import (
+    DEFAULT_RATE,
+    Assessment,
+    Round,
+    assess,
+    default_intervals,
+    merge_points,
+    refine,
+    verdict,
+)
 from ocp.collocation.transcription import FORMULATIONS, SOLVERS, Transcription, structure_key
 from ocp.trajectory import Trajectory, joint_units_of, provenance
+from ocp.verdict import Verdict
 
 _CACHE: OrderedDict = OrderedDict()
-CACHE_SIZE = 16
+CACHE_SIZE = 32
 
 
 def clear_cache() -> None:
@@ -84,7 +96,20 @@ class Solution:
     Attributes
     ----------
     success : bool
-        Whether the solver converged.
+        Whether the solver converged. Whether the *result* can be trusted is
+        :attr:`verdict` ``.ok``: converged, dynamics residual within the tolerance, every
+        limit held on the dense samples and, when T is free, T inside its bounds.
+    verdict : ocp.verdict.Verdict
+        The named checks (converged, residual, limits[, T at bound]) with their values,
+        limits and messages; ``verdict.ok`` and ``verdict.status`` ("ok" or the failed
+        checks' names).
+    mesh_history : tuple of ocp.collocation.refinement.Round
+        One record per solve of the refinement: intervals, residual, cost, iterations,
+        time [s], limit points, violations.
+    limit_points : tuple of float
+        Times (fractions of T) between the nodes where limits were imposed.
+    refinement : dict
+        tolerance, max_refinements and rate [Hz] of the solve.
     status : str
         The solver's return status (e.g. ``"Solve_Succeeded"``).
     message : str
@@ -133,6 +158,12 @@ class Solution:
         stats: dict,
         trajectory: Trajectory | None,
         x: np.ndarray | None = None,
+        mesh_history: tuple = (),
+        limit_points: tuple = (),
+        refinement: dict | None = None,
+        verdict: Verdict | None = None,
+        _assessment: Assessment | None = None,
+        _start: tuple | None = None,
     ):
         self.problem = problem
         self.method = method
@@ -147,6 +178,12 @@ class Solution:
         self.stats = stats
         self.trajectory = trajectory
         self.x = x
+        self.mesh_history = tuple(mesh_history)
+        self.limit_points = tuple(limit_points)
+        self.refinement = dict(refinement or {})
+        self.verdict = verdict if verdict is not None else Verdict()
+        self._assessment = _assessment
+        self._start = _start
 
     def __repr__(self) -> str:
         return (
@@ -159,10 +196,21 @@ class Solution:
 
     # ------------------------------------------------------------------ re-solve
     def resolve(
-        self, *, initial_guess: Any = "auto", options: dict | None = None, **changes: Any
+        self,
+        *,
+        initial_guess: Any = "auto",
+        options: dict | None = None,
+        mesh: str = "final",
+        **changes: Any,
     ) -> Solution:
         """Solve again with some problem fields changed; the NLP is rebuilt only if the
         structure changed.
+
+        The re-solve refines with this solution's tolerance, max_refinements and rate,
+        starting from its final mesh and limit points (``mesh="final"``, the default: a
+        sweep of re-solves then reuses that NLP) or from the mesh this solution started
+        from (``mesh="initial"``: the result is then the same as a fresh solve's, whatever
+        was solved before).
 
         Parameters
         ----------
@@ -173,6 +221,8 @@ class Solution:
             (straight line) or a Trajectory force a choice.
         options : dict or None
             Solver options (this solution's when None).
+        mesh : "final" or "initial"
+            Where the refinement starts (see above).
         **changes
             Problem fields to change: q0, qT, qd0, qdT, T, p, limits, objective,
             constraints (see :class:`~ocp.Problem`).
@@ -182,6 +232,13 @@ class Solution:
         Solution
         """
         problem = self.problem.replace(**changes)
+        if mesh not in ("final", "initial"):
+            raise InputError.broken("Solution.resolve: mesh", mesh, "must be 'final' or 'initial'")
+        method, points = (
+            (self.method, self.limit_points)
+            if mesh == "final"
+            else self._start or (self.method, ())
+        )
         if isinstance(initial_guess, str):
             if initial_guess not in ("auto", "previous"):
                 raise InputError.broken(
@@ -199,11 +256,13 @@ class Solution:
             initial_guess = self.trajectory if warm else None
         return solve(
             problem,
-            method=self.method,
+            method=method,
             formulation=self.formulation,
             solver=self.solver,
             initial_guess=initial_guess,
             options=self.options if options is None else options,
+            limit_points=points,
+            **self.refinement,
         )
 
     # ------------------------------------------------------------------ checks
@@ -323,7 +382,7 @@ def _trajectory(problem: Problem, tr: Transcription, vals: dict, meta: dict) -> 
     """The solution at the collocation points, sampled by the method's polynomials."""
     method = tr.method
     N, m = method.N, method.points.size
-    h = vals["h"]
+    h, t_nodes = vals["h"], vals["t_nodes"]
     c = method.points
     if method.lobatto:
         kk, jj = np.meshgrid(np.arange(N), np.arange(m - 1), indexing="ij")
@@ -340,13 +399,13 @@ def _trajectory(problem: Problem, tr: Transcription, vals: dict, meta: dict) -> 
             "qdd": ell0 @ vals["qdd"][0],
             "tau": ell0 @ vals["tau"][0],
         }
-    t = (kk + c[jj]) * h
+    t = t_nodes[kk] + c[jj] * h[kk]
     arrays = {k: vals[k][kk, jj] for k in ("q", "qd", "qdd", "tau")}
     if head:
         t = np.concatenate([[0.0], t])
         arrays = {k: np.vstack([head[k][None, :], arrays[k]]) for k in arrays}
     poly = CollocationPolynomial(
-        method, 0.0, h, vals["q_nodes"], vals["qd_nodes"], vals["qd"], vals["qdd"], vals["tau"]
+        method, t_nodes, vals["q_nodes"], vals["qd_nodes"], vals["qd"], vals["qdd"], vals["tau"]
     )
     robot = problem.robot
     return Trajectory(
@@ -377,16 +436,22 @@ def solve(
     solver: str = "ipopt",
     initial_guess: Trajectory | None = None,
     options: dict | None = None,
+    tolerance: float = 1e-3,
+    max_refinements: int = 8,
+    rate: float | None = None,
+    limit_points: Any = (),
 ) -> Solution:
-    """Transcribe ``problem`` by direct collocation and solve it.
+    """Transcribe ``problem`` by direct collocation and solve it, refining the mesh until
+    the result holds between the nodes.
 
     Parameters
     ----------
     problem : Problem
         The :class:`ocp.Problem` to solve.
     method : Method or None
-        :class:`ocp.Trapezoidal`, :class:`ocp.HermiteSimpson` (default, N=25) or
-        :class:`ocp.Radau`.
+        :class:`ocp.Trapezoidal`, :class:`ocp.HermiteSimpson` or :class:`ocp.Radau`, the
+        starting mesh. Default: Hermite-Simpson on ⌈12.5·T⌉ intervals (10 to 400; 25 for
+        T = 2 s; T the guess when it is free).
     formulation : str
         ``"inverse"`` (default; τ = ID(q, q̇, q̈) with q̈ a variable) or ``"forward"``
         (q̈ = FD(q, q̇, τ)).
@@ -402,11 +467,26 @@ def solve(
     options : dict or None
         Solver options, e.g. ``{"max_iter": 200, "tol": 1e-8}`` (IPOPT or fatrop names;
         CasADi's ``"ipopt.max_iter"`` spelling works too); part of the cache key.
+    tolerance : float
+        Max dynamics residual |τ − ID(q, q̇, q̈)| between the nodes, relative to each
+        joint's effort limit (its peak |τ| when unlimited), on the dense samples of the
+        method's polynomials (see :mod:`ocp.collocation.refinement`). Default 1e-3.
+    max_refinements : int
+        Re-solves allowed (default 8; 0 solves once on the given mesh). Each refinement
+        splits the intervals whose residual exceeds ``tolerance`` and imposes the limits
+        at the samples that broke them, warm-started from the last round.
+    rate : float or None
+        Rate [Hz] of the dense samples on which limits must hold and the residual is
+        measured (default 1000, what a controller runs).
+    limit_points : sequence of float
+        Times (fractions of T in [0, 1]) where limits are imposed between the nodes from
+        the start, e.g. a previous solution's ``limit_points``.
 
     Returns
     -------
     Solution
-        ``success=False`` with a message when the solve fails; it never raises for that.
+        ``success=False`` with a message when the solver fails; it never raises for that.
+        ``verdict.ok`` says whether the result held every check.
 
     Raises
     ------
@@ -424,11 +504,105 @@ def solve(
     method = _check_solve_inputs(problem, method, formulation, solver)
     guess = _check_guess(problem, initial_guess)
     options = _check_options(options, solver)
-    common = dict(
-        problem=problem, method=method, formulation=formulation, solver=solver, options=options
+    plan = _check_refinement(tolerance, max_refinements, rate, limit_points)
+    common = dict(problem=problem, formulation=formulation, solver=solver, options=options)
+    points = plan["limit_points"]
+    start = (method, points)
+    history: list[Round] = []
+    t_start = time.perf_counter()
+    last = None  # (solution, assessment, points) of the last converged round
+    while True:
+        t_round = time.perf_counter()
+        sol = _solve_on(common, method, points, guess)
+        found = None
+        if sol.success and sol.trajectory is not None:
+            found = assess(problem, sol.trajectory, plan["rate"])
+        history.append(_round(sol, found, points, time.perf_counter() - t_round))
+        if found is None and last is not None:
+            # a refinement round that does not converge: keep the last converged round
+            failed = sol
+            sol, found, points = last
+            sol.message += (
+                f" (refinement round {len(history) - 1} on {failed.method.N} intervals "
+                f"did not converge: {failed.status}; this is the round before it)"
+            )
+            break
+        if found is None or len(history) > plan["max_refinements"]:
+            break
+        last = (sol, found, points)
+        if found.residual <= plan["tolerance"] and not found.violations:
+            break
+        finer = refine(method, found.interval_residual, plan["tolerance"])
+        more = merge_points(points, found.new_points) if found.violations else points
+        if finer is None and more == points:
+            break  # nothing left to change: the verdict says what still fails
+        method, points, guess = finer or method, more, sol.trajectory
+    sol.stats["total_time"] = time.perf_counter() - t_start
+    sol.stats["refinements"] = len(history) - 1
+    sol.mesh_history = tuple(history)
+    sol.limit_points = points
+    sol.refinement = {k: plan[k] for k in ("tolerance", "max_refinements", "rate")}
+    sol._assessment = found
+    sol._start = start
+    T = sol.trajectory.duration if sol.trajectory is not None else float("nan")
+    sol.verdict = verdict(
+        problem, sol.success, sol.message, found, plan["tolerance"], len(history) - 1, T
     )
-    key = structure_key(problem, method, formulation, solver, options)
-    tr, cached, build_error = _transcription(key, problem, method, formulation, solver, options)
+    return sol
+
+
+def _round(sol: Solution, found: Assessment | None, points: tuple, seconds: float) -> Round:
+    """The :class:`Round` record of one solve of the refinement."""
+    return Round(
+        intervals=sol.method.N,
+        residual=float("nan") if found is None else found.residual,
+        cost=sol.cost,
+        iterations=sol.iterations,
+        time=seconds,
+        limit_points=len(points),
+        violations=0 if found is None else len(found.violations),
+        success=sol.success,
+        cached=bool(sol.stats.get("cached", False)),
+    )
+
+
+def _check_refinement(tolerance: Any, max_refinements: Any, rate: Any, limit_points: Any) -> dict:
+    """The refinement settings of :func:`solve`, checked."""
+    tol = positive("solve: tolerance", tolerance)
+    if (
+        isinstance(max_refinements, bool)
+        or not isinstance(max_refinements, (int, np.integer))
+        or max_refinements < 0
+    ):
+        raise InputError.broken(
+            "solve: max_refinements", max_refinements, "must be an integer >= 0"
+        )
+    rate = DEFAULT_RATE if rate is None else positive("solve: rate", rate)
+    try:
+        pts = np.asarray(limit_points, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        pts = np.array([np.nan])
+    if not np.all((pts >= 0) & (pts <= 1)):
+        raise InputError.broken(
+            "solve: limit_points", limit_points, "must be times as fractions of T in [0, 1]"
+        )
+    return {
+        "tolerance": tol,
+        "max_refinements": int(max_refinements),
+        "rate": float(rate),
+        "limit_points": merge_points((), pts),
+    }
+
+
+def _solve_on(common: dict, method: Method, points: tuple, guess: Trajectory | None) -> Solution:
+    """One solve of the problem on ``method``'s mesh with limits at ``points``."""
+    problem, formulation = common["problem"], common["formulation"]
+    solver, options = common["solver"], common["options"]
+    common = {**common, "method": method}
+    key = structure_key(problem, method, formulation, solver, options, points)
+    tr, cached, build_error = _transcription(
+        key, problem, method, formulation, solver, options, points
+    )
     if tr is None:
         return _failed(
             common,
@@ -457,7 +631,7 @@ def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any
             "solve: problem", problem, "must be an ocp.Problem", got=type(problem).__name__
         )
     if method is None:
-        method = HermiteSimpson(N=25)
+        method = HermiteSimpson(N=default_intervals(problem.T_guess))
     if not isinstance(method, Method):
         raise InputError.broken(
             "solve: method",
@@ -486,7 +660,13 @@ def _failed(common: dict, status: str, message: str, stats: dict) -> Solution:
 
 
 def _transcription(
-    key: tuple, problem: Problem, method: Method, formulation: str, solver: str, options: dict
+    key: tuple,
+    problem: Problem,
+    method: Method,
+    formulation: str,
+    solver: str,
+    options: dict,
+    points: tuple = (),
 ) -> tuple[Transcription | None, bool, str]:
     """(transcription, cached, error): the cached NLP of ``key`` or a new one (None and the
     error's last line when CasADi cannot build it). Raises when an option is rejected."""
@@ -495,7 +675,7 @@ def _transcription(
         _CACHE.move_to_end(key)
         return tr, True, ""
     try:
-        tr = Transcription(problem, method, formulation, solver, options)
+        tr = Transcription(problem, method, formulation, solver, options, points)
     except RuntimeError as e:
         bad = _option_error(solver, options, e)
         if bad is not None:

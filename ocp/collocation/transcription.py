@@ -40,6 +40,8 @@ from ocp.collocation.methods import Method, integrate
 from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, tool_axes
 
 FORMULATIONS = ("inverse", "forward")
+#: Relative inward margin of the limits at the limit points (see Transcription.bounds).
+LIMIT_MARGIN = 1e-7
 SOLVERS = ("ipopt", "fatrop")
 
 
@@ -209,9 +211,13 @@ class Transcription:
         formulation: str,
         solver: str,
         options: dict | None = None,
+        limit_points: tuple = (),
     ):
         t0 = time.perf_counter()
         self.method = method
+        self.limit_points = tuple(limit_points)
+        self._frac = method.mesh
+        self._t_frac = method.nodes
         self.formulation = formulation
         self.solver_name = solver
         self._dimensions(problem, method, formulation, solver)
@@ -284,16 +290,17 @@ class Transcription:
             v[off + 3 * n : off + 3 * n + na],
         )
 
-    def _interval_values(self, xk, uk, xn, T) -> tuple:
+    def _interval_values(self, xk, uk, xn, T, frac) -> tuple:
         """Values at the m points of an interval; its end values q_e, q̇_e explicit.
 
-        Returns (h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e): h = T/N; node and
-        inner are (q, q̇, q̈, τ) of the mesh node and the interior points; a_all, qd_all the
-        q̈, q̇ at every collocation point (the end point last).
+        Returns (h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e): h = T·frac, the
+        interval's length; node and inner are (q, q̇, q̈, τ) of the mesh node and the
+        interior points; a_all, qd_all the q̈, q̇ at every collocation point (the end point
+        last).
         """
         n, na, ni, npt, m = self.n, self._na, self._ni, self._npt, self._m
         A = self.method.A
-        h = T / self._N
+        h = T * frac
         node = self._split_point(xk, 0)
         inner = [self._split_point(uk, i * npt) for i in range(ni)]
         if self._staged:
@@ -353,18 +360,19 @@ class Transcription:
         xk, xn = cs.SX.sym("x", self._nxk), cs.SX.sym("x_next", self._nxk)
         uk = cs.SX.sym("u", self._nu)
         T = cs.SX.sym("T")
+        frac = cs.SX.sym("frac")
         p = cs.SX.sym("p", self._n_p)
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wj = cs.SX.sym("w_jerk", self._jerk_w.shape[0])
         wn = cs.SX.sym("w_node")
-        values = self._interval_values(xk, uk, xn, T)
+        values = self._interval_values(xk, uk, xn, T, frac)
         h, node, inner = values[:3]
         rows = self._defect_constraints(xn, T, values)
         # dynamics and cost at the node and the interior points
         cost = 0
         if node_dyn:
             rows.append(("zero", True, fns["dynamics"](*node, p)))
-            cost = cost + h * wn * self._running_cost(node, wr)
+            cost = cost + T * wn * self._running_cost(node, wr)
         for i, j in enumerate(self._interior):
             rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
             cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr)
@@ -376,14 +384,72 @@ class Transcription:
                 rows.append(("box", False, fns["tool"](pt[0], p)))
         f = _function(
             "interval",
-            [xk, uk, xn, T, p, wr, wj, wn],
+            [xk, uk, xn, T, frac, p, wr, wj, wn],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "u", "x_next", "T", "p", "w_run", "w_jerk", "w_node"],
+            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node"],
             ["g", "l"],
         )
         out = f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
         self._interval_functions[key] = out
         return out
+
+    def _limit_function(self) -> cs.Function:
+        """SX Function of the limited quantities at one point inside an interval.
+
+        Inputs x, u, x_next, T, frac and the basis values L̃(s), ℓ(s), dℓ/ds (m,) at the
+        point's local time s; output [q; q̇; q̈; d q̈/dt; τ_actuated] there, on the method's
+        polynomials (what :class:`~ocp.collocation.methods.CollocationPolynomial` samples).
+        """
+        if getattr(self, "_limit_fn", None) is not None:
+            return self._limit_fn
+        m = self._m
+        xk, xn = cs.SX.sym("x", self._nxk), cs.SX.sym("x_next", self._nxk)
+        uk = cs.SX.sym("u", self._nu)
+        T, frac = cs.SX.sym("T"), cs.SX.sym("frac")
+        L, ell, dell = (cs.SX.sym(k, m) for k in ("L", "ell", "dell"))
+        h, node, inner, a_all, qd_all, _, _, _, tau_e = self._interval_values(xk, uk, xn, T, frac)
+        tau_all = ([node[3]] if self._lob else []) + [pt[3] for pt in inner] + [tau_e]
+
+        def combine(w, values):
+            return sum((w[i] * v for i, v in enumerate(values)), cs.SX.zeros(values[0].shape))
+
+        q = node[0] + h * combine(L, qd_all)
+        qd = node[1] + h * combine(L, a_all)
+        out = [q, qd, combine(ell, a_all), combine(dell, a_all) / h]
+        if self._na:
+            out.append(combine(ell, tau_all))
+        self._limit_fn = cs.Function(
+            "limit_point",
+            [xk, uk, xn, T, frac, L, ell, dell],
+            [cs.vertcat(*out)],
+            ["x", "u", "x_next", "T", "frac", "L", "ell", "dell"],
+            ["y"],
+        )
+        return self._limit_fn
+
+    def _limit_position(self, fraction: float) -> tuple[int, float]:
+        """(k, s ∈ [0, 1]) of the time fraction·T in the right-closed intervals that
+        :class:`~ocp.collocation.methods.CollocationPolynomial` samples."""
+        nodes, frac = self._t_frac, self._frac
+        inner = nodes[1:-1] + 1e-9 * frac[1:]
+        k = int(np.searchsorted(inner, fraction, side="left"))
+        return k, float(np.clip((fraction - nodes[k]) / frac[k], 0.0, 1.0))
+
+    def _limit_rows(self, g_parts: list, k: int, X: list, U: list, Tk) -> None:
+        """Rows of the limited quantities at the limit points in interval k (see
+        :meth:`bounds`), in the interval's stage for fatrop."""
+        points = self._limit_points_in.get(k)
+        if not points:
+            return
+        f = self._limit_function()
+        meth = self.method
+        for i, s in points:
+            w = [
+                cs.DM(v(np.array([s]))[0])
+                for v in (meth.integrated_basis, meth.basis, meth.basis_rate)
+            ]
+            y = f(X[k], U[k], X[k + 1], Tk, float(self._frac[k]), *w)
+            self._add_rows(g_parts, "limit", False, int(y.shape[0]), i, y)
 
     def _terminal_function(self) -> tuple:
         """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
@@ -397,7 +463,7 @@ class Transcription:
         rows = [("zero", True, fns["dynamics"](*node, p))]
         if self._boxes:
             rows.append(("box", False, fns["tool"](node[0], p)))
-        cost = (T / self._N) * wn * self._running_cost(node, wr)
+        cost = T * wn * self._running_cost(node, wr)
         f = _function(
             "terminal",
             [xk, T, p, wr, wn],
@@ -408,13 +474,14 @@ class Transcription:
         return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
 
     def _node_weight(self, k: int) -> float:
-        """Quadrature weight of mesh node k (over h): b_0 + b_end where two intervals meet.
+        """Quadrature weight of mesh node k (over T): b_0·frac_k + b_end·frac_{k−1} where
+        two intervals meet.
 
         Node k is collocated by every Lobatto method; Radau collocates nodes 1..N."""
-        b, m, N = self.method.b, self._m, self._N
-        if self._lob:
-            return (b[0] if k < N else 0.0) + (b[m - 1] if k > 0 else 0.0)
-        return b[m - 1] if k > 0 else 0.0
+        b, m, N, frac = self.method.b, self._m, self._N, self._frac
+        right = b[0] * frac[k] if (self._lob and k < N) else 0.0
+        left = b[m - 1] * frac[k - 1] if k > 0 else 0.0
+        return float(right + left)
 
     def _decision_variables(self) -> tuple[list, list, list]:
         """(X, U, w) in stage order x_0, u_0, x_1, ..., x_N (fatrop's layout); fills the
@@ -468,20 +535,30 @@ class Transcription:
     def _constraint_times(self, problem: Problem) -> tuple[dict, dict]:
         """Where each timed path constraint sits: {node k: [ci]} for those at a mesh node,
         {interval k: [(ci, s)]} for those inside interval k at local time s."""
-        N = self._N
         at_node: dict[int, list] = {}
         in_interval: dict[int, list] = {}
         for ci, (_, fraction, _) in enumerate(problem._resolved):
             if fraction is None:
                 continue
-            x = fraction * N
-            k = int(np.floor(x + 1e-9))
-            s = x - k
-            if s < 1e-9 or k >= N:
-                at_node.setdefault(min(k, N), []).append(ci)
+            k, s = self._mesh_position(fraction)
+            if s is None:
+                at_node.setdefault(k, []).append(ci)
             else:
                 in_interval.setdefault(k, []).append((ci, s))
         return at_node, in_interval
+
+    def _mesh_position(self, fraction: float) -> tuple[int, float | None]:
+        """(k, s) of the time fraction·T: node k (s None) when it is one, else interval k
+        at local time s ∈ (0, 1)."""
+        nodes, frac = self._t_frac, self._frac
+        k = int(np.clip(np.searchsorted(nodes, fraction, side="right") - 1, 0, self._N))
+        if k < self._N:
+            s = (fraction - nodes[k]) / frac[k]
+            if s > 1.0 - 1e-9:
+                return k + 1, None
+            if s >= 1e-9:
+                return k, float(s)
+        return k, None
 
     def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, p_model):
         """Rows of path constraint ``ci`` on the joint positions ``q_expr`` at its time."""
@@ -502,13 +579,27 @@ class Transcription:
         p_model = P[self._p_model]
         run_w, jerk_w = self._run_w, self._jerk_w
         at_node, in_interval = self._constraint_times(problem)
+        self._limit_points_in: dict[int, list] = {}
+        for i, fraction in enumerate(self.limit_points):
+            k, s = self._limit_position(fraction)
+            self._limit_points_in.setdefault(k, []).append((i, s))
         g_parts: list = []
         J = 0
         for k in range(N + 1):
             Tk = X[k][iT] if self._free_T else P[self._p_T]
             if k < N:
                 f, spec = self._interval_function(self._lob or k > 0, (not self._lob) and k > 0)
-                g_k, l_k = f(X[k], U[k], X[k + 1], Tk, p_model, run_w, jerk_w, self._node_weight(k))
+                g_k, l_k = f(
+                    X[k],
+                    U[k],
+                    X[k + 1],
+                    Tk,
+                    float(self._frac[k]),
+                    p_model,
+                    run_w,
+                    jerk_w,
+                    self._node_weight(k),
+                )
             else:
                 f, spec = self._terminal
                 g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k))
@@ -521,9 +612,13 @@ class Transcription:
             for ci in at_node.get(k, []):
                 self._path_constraint(problem, g_parts, ci, X[k][:n], p_model)
             for ci, s in in_interval.get(k, []):
-                h, node, _, _, qd_all, _, _, _, _ = self._interval_values(X[k], U[k], X[k + 1], Tk)
+                h, node, _, _, qd_all, _, _, _, _ = self._interval_values(
+                    X[k], U[k], X[k + 1], Tk, self._frac[k]
+                )
                 q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
                 self._path_constraint(problem, g_parts, ci, q_s, p_model)
+            if k < N:
+                self._limit_rows(g_parts, k, X, U, Tk)
         return J, g_parts
 
     # ------------------------------------------------------------------ solver
@@ -570,9 +665,13 @@ class Transcription:
             ubx[group["q"]] = lim.q_upper
             lbx[group["qd"]] = -lim.velocity
             ubx[group["qd"]] = lim.velocity
+            lbx[group["a"]] = -lim.acceleration
+            ubx[group["a"]] = lim.acceleration
             lbx[group["tau"]] = -eff
             ubx[group["tau"]] = eff
         if lay.end:
+            lbx[lay.end["a"]] = -lim.acceleration
+            ubx[lay.end["a"]] = lim.acceleration
             lbx[lay.end["tau"]] = -eff
             ubx[lay.end["tau"]] = eff
         node = lay.node
@@ -598,6 +697,8 @@ class Transcription:
                 lbg[sl] = ubg[sl] = problem._resolved[r.index][0].q
             elif r.kind == "tool":
                 lbg[sl] = ubg[sl] = problem._resolved[r.index][0].target[self._tool_axes]
+            elif r.kind == "limit":
+                lbg[sl], ubg[sl] = self._limit_bounds(problem)
             elif r.kind == "box":
                 if r.index >= 0:
                     con = problem._resolved[r.index][0]
@@ -607,6 +708,19 @@ class Transcription:
                 lbg[sl] = np.tile(lo, r.size // 3)
                 ubg[sl] = np.tile(up, r.size // 3)
         return lbx, ubx, lbg, ubg
+
+    def _limit_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of one limit point's rows [q; q̇; q̈; jerk; τ_actuated], each finite bound
+        moved inwards by :data:`LIMIT_MARGIN` · max(1, |bound|) so that the solver's own
+        tolerances leave the sampled motion inside the true limits."""
+        lim = problem.limits
+        eff = lim.effort[self.act]
+        up = np.concatenate([lim.q_upper, lim.velocity, lim.acceleration, lim.jerk, eff])
+        lo = np.concatenate([lim.q_lower, -lim.velocity, -lim.acceleration, -lim.jerk, -eff])
+        fin_up, fin_lo = np.isfinite(up), np.isfinite(lo)
+        up[fin_up] -= LIMIT_MARGIN * np.maximum(1.0, np.abs(up[fin_up]))
+        lo[fin_lo] += LIMIT_MARGIN * np.maximum(1.0, np.abs(lo[fin_lo]))
+        return lo, up
 
     def _box_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         """(3,) lower and upper corners of the intersection of the whole-path boxes [m]."""
@@ -651,8 +765,8 @@ class Transcription:
         Returns
         -------
         dict
-            T, h [s]; q_nodes, qd_nodes (N+1, n); q, qd, qdd, tau (N, m, n) at the
-            collocation points.
+            T [s]; h (N,) interval lengths and t_nodes (N+1,) node times [s]; q_nodes,
+            qd_nodes (N+1, n); q, qd, qdd, tau (N, m, n) at the collocation points.
         """
         lay = self.layout
         N, n = lay.N, lay.n
@@ -678,7 +792,8 @@ class Transcription:
             pts[key] = v
         return {
             "T": T,
-            "h": T / N,
+            "h": T * self._frac,
+            "t_nodes": T * self._t_frac,
             "q_nodes": nodes["q"],
             "qd_nodes": nodes["qd"],
             "q": pts["q"],
@@ -689,12 +804,17 @@ class Transcription:
 
 
 def structure_key(
-    problem: Problem, method: Method, formulation: str, solver: str, options: dict | None
+    problem: Problem,
+    method: Method,
+    formulation: str,
+    solver: str,
+    options: dict | None,
+    limit_points: tuple = (),
 ) -> tuple:
     """Cache key: everything that shapes the built NLP (hashable).
 
-    The problem's :meth:`~ocp.Problem.structure`, the method's key, the formulation, the
-    solver and the options (frozen into nested tuples).
+    The problem's :meth:`~ocp.Problem.structure`, the method's key (its mesh included), the
+    formulation, the solver, the options (frozen into nested tuples) and the limit points.
     """
 
     def freeze(v: Any) -> Any:
@@ -704,7 +824,14 @@ def structure_key(
             return tuple(freeze(x) for x in v)
         return v
 
-    return (problem.structure(), method.key(), formulation, solver, freeze(options or {}))
+    return (
+        problem.structure(),
+        method.key(),
+        formulation,
+        solver,
+        freeze(options or {}),
+        tuple(limit_points),
+    )
 
 
 __all__ = ["FORMULATIONS", "SOLVERS", "Layout", "Transcription", "structure_key"]

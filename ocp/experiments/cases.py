@@ -138,14 +138,15 @@ def _solved(dyn, model: dict, o: dict, summary: dict):
     key = _solve_structure_key(model, o)
     cached = _SOLUTIONS.get(key)
     if cached is not None:
-        # Same NLP, new parameters, and the same initial guess as a fresh solve (the
-        # straight line): a case's result depends on the case alone, not on which case
-        # its worker solved before.
+        # Same NLP, new parameters, and the same initial guess and starting mesh as a
+        # fresh solve (the straight line, the spec's mesh): a case's result depends on
+        # the case alone, not on which case its worker solved before.
         sol = cached.resolve(
             T=solve_horizon(o),
             p=_p_of(dyn, model),
             limits=solve_limits(o),
             initial_guess=None,
+            mesh="initial",
             **solve_boundary(o),
         )
         summary["rebuilt"] = False

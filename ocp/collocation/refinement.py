@@ -1,0 +1,304 @@
+"""Mesh refinement to a tolerance and limits on the dense samples: what makes a solve's
+result one that a controller can run.
+
+After each solve, :func:`assess` measures on the method's own polynomials (those that
+``solution.trajectory.sample``/``resample`` use):
+
+* the dynamics residual r(t) = ID(q(t), q̇(t), q̈(t)) − τ(t), on the samples at the
+  output rate and on :data:`POINTS_PER_INTERVAL` points inside every interval. It is taken
+  relative to each joint's *scale*: its effort limit, or, when the joint has none, its peak
+  |τ| on the samples; a joint whose scale is still 0 (a passive joint, a joint at rest)
+  takes the largest scale of the others (1 when all are 0);
+* every limit of the problem (q, q̇, q̈, jerk, τ) on the samples at the output rate
+  (:func:`ocp.limit_checks.violations`).
+
+:func:`refine` then splits each interval whose residual exceeds the tolerance into
+⌈(r_k / tol)^(1/m)⌉ parts (2 to 4; m the method's points per interval, about the order of
+the residual), and every run of samples beyond a limit adds its worst sample's time as a
+*limit point*, where the re-solve bounds q, q̇, q̈, jerk and τ on the polynomials
+(:meth:`ocp.collocation.transcription.Transcription.bounds`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ocp.collocation.methods import Method
+from ocp.limit_checks import peak_times, violations
+from ocp.trajectory import Trajectory
+from ocp.verdict import Check, Verdict
+
+#: Residual samples inside each mesh interval (besides the output-rate samples).
+POINTS_PER_INTERVAL = 10
+#: Refinement never makes a mesh of more intervals than this.
+MAX_INTERVALS = 2000
+#: Default rate of the dense samples on which limits must hold [Hz].
+DEFAULT_RATE = 1000.0
+
+__all__ = [
+    "DEFAULT_RATE",
+    "MAX_INTERVALS",
+    "POINTS_PER_INTERVAL",
+    "Assessment",
+    "Round",
+    "assess",
+    "default_intervals",
+    "refine",
+    "verdict",
+]
+
+
+def default_intervals(T: float) -> int:
+    """Intervals of the default starting mesh for a horizon T [s]: ⌈12.5 T⌉, 10 to 400
+    (25 for T = 2 s)."""
+    return int(np.clip(math.ceil(12.5 * float(T) - 1e-9), 10, 400))
+
+
+@dataclass(frozen=True)
+class Round:
+    """One solve of the refinement (an entry of :attr:`ocp.Solution.mesh_history`).
+
+    Attributes
+    ----------
+    intervals : int
+        Mesh intervals N of this round.
+    residual : float
+        Max relative dynamics residual on the dense samples (NaN when not measured).
+    cost : float
+        Objective value.
+    iterations : int
+        Solver iterations.
+    time : float
+        Build and solve time of the round [s].
+    limit_points : int
+        Points between the nodes where the limits were imposed.
+    violations : int
+        (kind, joint) pairs beyond a limit on the dense samples.
+    success : bool
+        Whether the solver converged.
+    cached : bool
+        Whether the round's NLP came from the cache (no rebuild).
+    """
+
+    intervals: int
+    residual: float
+    cost: float
+    iterations: int
+    time: float
+    limit_points: int
+    violations: int
+    success: bool
+    cached: bool = False
+
+    def as_dict(self) -> dict:
+        """The round as a JSON-ready dict."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+@dataclass
+class Assessment:
+    """What :func:`assess` measured on one solution.
+
+    Attributes
+    ----------
+    residual : float
+        Max relative dynamics residual (see the module docstring).
+    residual_per_joint : ndarray, shape (n,)
+        Max |ID − τ| per joint [N·m or N].
+    interval_residual : ndarray, shape (N,)
+        Max relative residual in each mesh interval.
+    scale : ndarray, shape (n,)
+        What the residual is relative to, per joint [N·m or N].
+    violations : list of ocp.limit_checks.Violation
+        Limits broken on the dense samples.
+    new_points : ndarray, shape (K,)
+        Times of the worst sample of each run beyond a limit, as fractions of T.
+    ratios : dict
+        Peak / limit on the dense samples: "effort", "velocity" (max over the limited
+        joints; NaN when no joint is limited).
+    samples : Trajectory
+        The dense samples at the rate.
+    """
+
+    residual: float
+    residual_per_joint: np.ndarray
+    interval_residual: np.ndarray
+    scale: np.ndarray
+    violations: list
+    new_points: np.ndarray
+    ratios: dict
+    samples: Trajectory = field(repr=False)
+
+
+def _scale(tau_peak: np.ndarray, effort: np.ndarray) -> np.ndarray:
+    """(n,) residual scale: effort limit, else peak |τ|, else the largest other, else 1."""
+    scale = np.where(np.isfinite(effort) & (effort > 0), effort, tau_peak)
+    if np.any(scale > 0):
+        scale = np.where(scale > 0, scale, scale.max())
+    else:
+        scale = np.ones_like(scale)
+    return scale
+
+
+def _peak_ratio(peak: np.ndarray, limit: np.ndarray) -> float:
+    ok = np.isfinite(limit) & (limit > 0)
+    return float(np.max(peak[ok] / limit[ok])) if ok.any() else float("nan")
+
+
+def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
+    """Residual and limits of a solution's ``trajectory`` on its dense samples.
+
+    Parameters
+    ----------
+    problem : ocp.Problem
+        The problem solved (its model, parameters, limits and actuated joints).
+    trajectory : Trajectory
+        A solution's trajectory (its interpolation a
+        :class:`~ocp.collocation.methods.CollocationPolynomial`).
+    rate : float
+        Rate of the dense samples [Hz].
+
+    Returns
+    -------
+    Assessment
+    """
+    poly = trajectory.interpolation
+    dyn = problem.dyn
+    pkw = {"p": problem.p} if dyn.n_p else {}
+    dense = trajectory.resample(rate)
+    s = (np.arange(POINTS_PER_INTERVAL) + 0.5) / POINTS_PER_INTERVAL
+    t_in = (poly.t_nodes[:-1, None] + s[None, :] * poly.h[:, None]).reshape(-1)
+    inner = poly(t_in)
+    t_all = np.concatenate([dense.t, t_in])
+    stack = {k: np.vstack([getattr(dense, k), inner[k]]) for k in ("q", "qd", "qdd", "tau")}
+    r = np.abs(dyn.inverse_dynamics(stack["q"], stack["qd"], stack["qdd"], **pkw) - stack["tau"])
+    lim = problem.limits
+    tau_peak = np.max(np.abs(stack["tau"]), axis=0)
+    scale = _scale(tau_peak, np.where(problem.actuated, lim.effort, np.inf))
+    rel = np.max(r / scale, axis=1)
+    k, _ = poly.locate(t_all)
+    per_interval = np.zeros(poly.N)
+    np.maximum.at(per_interval, k, rel)
+    jerk = poly.jerk(dense.t)
+    quantities = dict(q=dense.q, qd=dense.qd, qdd=dense.qdd, jerk=jerk, tau=dense.tau)
+    found = violations(lim, dense.t, actuated=problem.actuated, **quantities)
+    T = float(trajectory.t[-1] - trajectory.t[0])
+    peaks = peak_times(lim, dense.t, actuated=problem.actuated, **quantities)
+    act_eff = np.where(problem.actuated, lim.effort, np.inf)
+    ratios = {
+        "effort": _peak_ratio(np.max(np.abs(dense.tau), axis=0), act_eff),
+        "velocity": _peak_ratio(np.max(np.abs(dense.qd), axis=0), lim.velocity),
+    }
+    return Assessment(
+        residual=float(rel.max()),
+        residual_per_joint=np.max(r, axis=0),
+        interval_residual=per_interval,
+        scale=scale,
+        violations=found,
+        new_points=(peaks - trajectory.t[0]) / T,
+        ratios=ratios,
+        samples=dense,
+    )
+
+
+def refine(method: Method, interval_residual: np.ndarray, tolerance: float) -> Method | None:
+    """The method on a mesh whose intervals over ``tolerance`` are split (None when none
+    is over, or when the split mesh would exceed :data:`MAX_INTERVALS`)."""
+    over = interval_residual > tolerance
+    if not over.any():
+        return None
+    m = method.points.size
+    with np.errstate(divide="ignore"):
+        parts = np.ceil((interval_residual / tolerance) ** (1.0 / m))
+    pieces = np.where(over, np.clip(parts, 2, 4), 1).astype(int)
+    if pieces.sum() > MAX_INTERVALS:
+        return None
+    return method.split(pieces)
+
+
+def merge_points(points: tuple, new: np.ndarray) -> tuple:
+    """``points`` (fractions of T) with ``new`` ones added: sorted, unique to 1e-12."""
+    allp = np.concatenate([np.asarray(points, dtype=float), np.clip(new, 0.0, 1.0)])
+    allp = np.unique(np.round(allp, 12))
+    return tuple(float(x) for x in allp)
+
+
+def _limits_check(found: list) -> Check:
+    if not found:
+        return Check("limits", True, 0.0, 0.0, "every limit holds on the dense samples")
+    worst = max(found, key=lambda v: v.excess_ratio)
+    parts = [
+        f"{v.joint} {v.kind} {v.worst:.4g} beyond {v.limit:.4g} at t = {v.t_worst:.4g} s"
+        for v in sorted(found, key=lambda v: -v.excess_ratio)[:3]
+    ]
+    more = f" and {len(found) - 3} more" if len(found) > 3 else ""
+    return Check(
+        "limits",
+        False,
+        float(worst.excess_ratio),
+        0.0,
+        f"{len(found)} limit(s) broken on the dense samples: " + "; ".join(parts) + more,
+    )
+
+
+def _T_check(problem, T: float) -> Check:
+    lo, up = problem.T_bounds
+    gap = 1e-6 * max(1.0, T)
+    lim = problem.limits
+    if T - lo <= gap:
+        missing = [
+            name
+            for name, v in (
+                ("effort", np.where(problem.actuated, lim.effort, 0.0)),
+                ("velocity", lim.velocity),
+                ("acceleration", lim.acceleration),
+            )
+            if not np.all(np.isfinite(v))
+        ]
+        why = (
+            f"nothing bounds how fast the motion may be: no {' or '.join(missing)} limit on "
+            "some joints; give limits (Problem(limits=...)) or raise T_min"
+            if missing
+            else "the limits allow a faster motion than T_min; lower T_min"
+        )
+        return Check("T at bound", False, T, lo, f"T = {T:.6g} s sits at its lower bound: {why}")
+    if up - T <= gap:
+        return Check(
+            "T at bound",
+            False,
+            T,
+            up,
+            f"T = {T:.6g} s sits at its upper bound: the objective wants a longer motion; "
+            "raise T_max or weight time more",
+        )
+    return Check("T at bound", True, T, math.nan, f"T = {T:.6g} s lies inside [{lo:g}, {up:g}] s")
+
+
+def verdict(
+    problem,
+    success: bool,
+    message: str,
+    assessment: Assessment | None,
+    tolerance: float,
+    rounds: int,
+    T: float,
+) -> Verdict:
+    """The :class:`~ocp.verdict.Verdict` of a solve after ``rounds`` refinements."""
+    checks = [Check("converged", bool(success), math.nan, math.nan, message)]
+    if assessment is not None:
+        r = assessment.residual
+        ok = r <= tolerance
+        text = (
+            f"dynamics residual {r:.3g} of the effort scale (tolerance {tolerance:.3g}) "
+            f"on the dense samples, after {rounds} refinement(s)"
+        )
+        if not ok:
+            text += "; allow more refinements (max_refinements) or start on a finer mesh"
+        checks.append(Check("residual", ok, r, float(tolerance), text))
+        checks.append(_limits_check(assessment.violations))
+        if problem.free_T:
+            checks.append(_T_check(problem, T))
+    return Verdict(tuple(checks))
