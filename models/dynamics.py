@@ -150,6 +150,11 @@ class Dynamics:
     def n_p(self) -> int:
         return len(self.parameter_names)
 
+    @property
+    def _values_of(self) -> str:
+        """``"(values of [names])"``: what a parameter vector holds, for messages."""
+        return f"(values of {list(self.parameter_names)})"
+
     def __repr__(self) -> str:
         extra = f", parameters={list(self.parameter_names)}" if self.n_p else ""
         return f"Dynamics('{self.name}', n_dof={self.n_dof}{extra}, compiled={self.compiled})"
@@ -181,18 +186,15 @@ class Dynamics:
             try:
                 arr = np.asarray(p, dtype=float).reshape(-1)
             except (TypeError, ValueError):
-                raise InputError(
-                    f"p must be numeric (values of {list(self.parameter_names)}), got {p!r}",
-                    field="p",
-                    value=p,
-                    rule="must be numeric",
+                raise InputError.not_numeric(
+                    "p", p, rule="must be numeric", note=f" {self._values_of}"
                 ) from None
             if arr.shape != vec.shape:
-                raise InputError(
-                    f"p must have shape ({self.n_p},) (values of {list(self.parameter_names)}),"
-                    f" got {arr.shape}",
-                    field="p",
-                    value=p,
+                raise InputError.bad_shape(
+                    "p",
+                    p,
+                    f"({self.n_p},) {self._values_of}",
+                    arr.shape,
                     rule=f"must have shape ({self.n_p},)",
                 )
             vec = arr.copy()
@@ -214,12 +216,9 @@ class Dynamics:
         """A checked (N, n_p) array of parameter vectors (one per sample)."""
         p = np.asarray(p, dtype=float)
         if p.ndim != 2 or p.shape[1] != self.n_p:
-            raise InputError(
-                f"p must have shape ({self.n_p},) or (N, {self.n_p}) (values of "
-                f"{list(self.parameter_names)}), got {p.shape}",
-                field="p",
-                value=p,
-                rule=f"must have shape ({self.n_p},) or (N, {self.n_p})",
+            shape = f"({self.n_p},) or (N, {self.n_p})"
+            raise InputError.bad_shape(
+                "p", p, f"{shape} {self._values_of}", p.shape, rule=f"must have shape {shape}"
             )
         for j, k in enumerate(self.parameter_names):
             col = p[:, j]

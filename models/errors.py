@@ -114,12 +114,12 @@ class InputError(RobotOcpError, ValueError):
 
     @classmethod
     def not_numeric(
-        cls, field: str, value: Any, *, rule: str = "numeric", show: bool = True
+        cls, field: str, value: Any, *, rule: str = "numeric", show: bool = True, note: str = ""
     ) -> InputError:
-        """The InputError ``f"{field} must be numeric, got {value!r}"`` (without the
+        """The InputError ``f"{field} must be numeric{note}, got {value!r}"`` (without the
         ``", got ..."`` when not ``show``)."""
         got = f", got {value!r}" if show else ""
-        return cls(f"{field} must be numeric{got}", field=field, value=value, rule=rule)
+        return cls(f"{field} must be numeric{note}{got}", field=field, value=value, rule=rule)
 
     @classmethod
     def bad_shape(
@@ -134,3 +134,70 @@ class InputError(RobotOcpError, ValueError):
         return cls(
             f"{field} must have shape {shape}, got {got}", field=field, value=value, rule=rule
         )
+
+    @classmethod
+    def of(cls, where: str, name: str, detail: str, value: Any, rule: str) -> InputError:
+        """The InputError ``f"{where}: {detail}"`` about the field ``f"{where}: {name}"``."""
+        return cls(f"{where}: {detail}", field=f"{where}: {name}", value=value, rule=rule)
+
+    @classmethod
+    def no_such(
+        cls, where: str, kind: str, value: Any, known: Any, *, field: str, listed: str, rule: str
+    ) -> InputError:
+        """The InputError ``f"{where}: {kind} '{value}' does not exist ({listed}: {known})"``."""
+        message = f"{where}: {kind} '{value}' does not exist ({listed}: {known})"
+        return cls(message, field=field, value=value, rule=rule)
+
+    @classmethod
+    def joint_count(
+        cls,
+        field: str,
+        what: str,
+        got: int,
+        n: int,
+        *,
+        model: str = "the model has",
+        rule: str | None = None,
+    ) -> InputError:
+        """The InputError ``f"{what} has {got} joints, {model} {n}"`` about ``field`` (value
+        ``got``); ``rule`` defaults to ``f"{n} joints, as the model"``."""
+        rule = f"{n} joints, as the model" if rule is None else rule
+        return cls(f"{what} has {got} joints, {model} {n}", field=field, value=got, rule=rule)
+
+    @classmethod
+    def not_both(
+        cls,
+        where: str | None,
+        first: str,
+        second: str,
+        *,
+        field: str,
+        rule: str = "not both",
+        value: Any = None,
+    ) -> InputError:
+        """The InputError ``f"{where}: give {first} or {second}, not both"`` (no ``where: ``
+        when ``where`` is None)."""
+        message = f"give {first} or {second}, not both"
+        message = message if where is None else f"{where}: {message}"
+        return cls(message, field=field, value=value, rule=rule)
+
+    @classmethod
+    def not_dynamics(cls, field: str, value: Any, *, rule: str | None = None) -> InputError:
+        """:meth:`wrong_type` for a ``models.Dynamics`` argument: ``f"{field} must be a
+        models.Dynamics (from models.derive), got {type(value).__name__}"``."""
+        return cls.wrong_type(field, value, "a models.Dynamics (from models.derive)", rule=rule)
+
+    @classmethod
+    def no_parameters(
+        cls,
+        where: str,
+        model: str,
+        value: Any,
+        *,
+        hint: str = "",
+        rule: str = "only for a model with parameters",
+    ) -> InputError:
+        """The InputError ``f"{where}: model '{model}' has no parameters{hint}, but p was
+        given"`` about ``f"{where}: p"``."""
+        message = f"{where}: model '{model}' has no parameters{hint}, but p was given"
+        return cls(message, field=f"{where}: p", value=value, rule=rule)

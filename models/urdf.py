@@ -389,10 +389,13 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
     movable = sorted(n for n, j in tree.joints.items() if j.type in _MOVING)
     for name, value in dict(locked or {}).items():
         if name not in tree.joints:
-            raise InputError(
-                f"from_urdf: locked joint '{name}' does not exist (movable joints: {movable})",
+            raise InputError.no_such(
+                "from_urdf",
+                "locked joint",
+                name,
+                movable,
                 field="from_urdf: locked",
-                value=name,
+                listed="movable joints",
                 rule="must name a movable joint",
             )
         j = tree.joints[name]
@@ -419,6 +422,21 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
     return lock_T
 
 
+def _existing_link(tree: _Tree, role: str, name: str) -> str:
+    """``name``, checked to be a link of the tree (``role`` is "base" or "tip")."""
+    if name not in tree.links:
+        raise InputError.no_such(
+            "from_urdf",
+            f"{role} link",
+            name,
+            sorted(tree.links),
+            field=f"from_urdf: {role}",
+            listed="links",
+            rule="must be an existing link",
+        )
+    return name
+
+
 def _base_link(tree: _Tree, base: str | None, source: str) -> str:
     """``base``, checked, or the single root link of the tree."""
     roots = [name for name in tree.links if name not in tree.parent_joint]
@@ -431,28 +449,14 @@ def _base_link(tree: _Tree, base: str | None, source: str) -> str:
                 rule="must be exactly one",
             )
         return roots[0]
-    if base not in tree.links:
-        raise InputError(
-            f"from_urdf: base link '{base}' does not exist (links: {sorted(tree.links)})",
-            field="from_urdf: base",
-            value=base,
-            rule="must be an existing link",
-        )
-    return base
+    return _existing_link(tree, "base", base)
 
 
 def _tip_link(tree: _Tree, base: str, tip: str | None, source: str) -> str:
     """``tip``, checked, or the child link of the last moving joint when the moving joints
     below ``base`` form one path."""
     if tip is not None:
-        if tip not in tree.links:
-            raise InputError(
-                f"from_urdf: tip link '{tip}' does not exist (links: {sorted(tree.links)})",
-                field="from_urdf: tip",
-                value=tip,
-                rule="must be an existing link",
-            )
-        return tip
+        return _existing_link(tree, "tip", tip)
     below = tree.subtree(base)
     pj = tree.parent_joint
     moving = [pj[lk] for lk in below if lk != base and not tree.is_fixed(pj[lk])]

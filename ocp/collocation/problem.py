@@ -73,10 +73,11 @@ def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
             f"Problem: {field}", value, "must be numeric (None or NaN for free entries)"
         ) from None
     if a.shape != (n,):
-        raise InputError(
-            f"Problem: {field} must have shape ({n},) (one entry per joint), got {a.shape}",
-            field=f"Problem: {field}",
-            value=value,
+        raise InputError.bad_shape(
+            f"Problem: {field}",
+            value,
+            f"({n},) (one entry per joint)",
+            a.shape,
             rule=f"must have shape ({n},)",
         )
     if np.isinf(a).any():
@@ -98,30 +99,15 @@ def _weight(term: str, w: Any, n: int) -> float | np.ndarray:
     try:
         a = np.array(w, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"Problem: objective weight of '{term}' must be a number, got {w!r}",
-            field=field,
-            value=w,
-            rule="must be a number",
-        ) from None
+        raise InputError.broken(field, w, "must be a number") from None
     if a.ndim == 0 and per_joint:
         a = np.full(n, float(a))
     want = (n,) if per_joint else ()
     if a.shape != want:
         rule = f"a number or shape ({n},)" if per_joint else "a number"
-        raise InputError(
-            f"Problem: objective weight of '{term}' must be {rule}, got shape {a.shape}",
-            field=field,
-            value=w,
-            rule=f"must be {rule}",
-        )
+        raise InputError.broken(field, w, f"must be {rule}", got=f"shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise InputError(
-            f"Problem: objective weight of '{term}' must be finite and >= 0, got {a.tolist()}",
-            field=field,
-            value=w,
-            rule="must be finite and >= 0",
-        )
+        raise InputError.broken(field, w, "must be finite and >= 0", got=a.tolist())
     return a if per_joint else float(a)
 
 
@@ -188,12 +174,7 @@ class Problem:
         p: Any = None,
     ):
         if not isinstance(dyn, Dynamics):
-            raise InputError.wrong_type(
-                "Problem: dyn",
-                dyn,
-                "a models.Dynamics (from models.derive)",
-                rule="must be a models.Dynamics",
-            )
+            raise InputError.not_dynamics("Problem: dyn", dyn, rule="must be a models.Dynamics")
         self.dyn = dyn
         robot = dyn.robot
         self.n = robot.n_dof
@@ -299,10 +280,11 @@ class Problem:
         if dyn.n_p:
             out = dyn.parameter_vector(p)
         elif p is not None and not (isinstance(p, dict) and not p) and np.size(p) != 0:
-            raise InputError(
-                f"Problem: model '{dyn.name}' has no parameters (derive it with parameters=...), but p was given",
-                field="Problem: p",
-                value=p,
+            raise InputError.no_parameters(
+                "Problem",
+                dyn.name,
+                p,
+                hint=" (derive it with parameters=...)",
                 rule="must be None for a model without parameters",
             )
         else:

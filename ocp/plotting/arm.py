@@ -85,21 +85,18 @@ def plot_arm(
 
     fn = "plot_arm"
     if not isinstance(dyn, Dynamics):
-        raise InputError.wrong_type("plot_arm: dyn", dyn, "a models.Dynamics (from models.derive)")
+        raise InputError.not_dynamics("plot_arm: dyn", dyn)
     traj = _check_traj(fn, traj)
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
     if traj.q is None:
-        raise InputError(
-            "plot_arm: the trajectory has no q",
-            field="plot_arm: traj",
-            value=traj,
-            rule="must have q",
-        )
+        raise InputError.of("plot_arm", "traj", "the trajectory has no q", traj, "must have q")
     if traj.n_dof != dyn.n_dof:
-        raise InputError(
-            f"plot_arm: trajectory has {traj.n_dof} joints, the model {dyn.n_dof}",
-            field="plot_arm: traj",
-            value=traj.n_dof,
+        raise InputError.joint_count(
+            "plot_arm: traj",
+            "plot_arm: trajectory",
+            traj.n_dof,
+            dyn.n_dof,
+            model="the model",
             rule=f"must have the model's {dyn.n_dof} joints",
         )
     if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):

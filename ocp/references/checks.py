@@ -21,11 +21,8 @@ SYNC = {
 
 def _robot_of(robot, dyn=None):
     if robot is not None and dyn is not None:
-        raise InputError(
-            "give robot= or dyn=, not both",
-            field="robot, dyn",
-            value=None,
-            rule="robot= or dyn=, not both",
+        raise InputError.not_both(
+            None, "robot=", "dyn=", field="robot, dyn", rule="robot= or dyn=, not both"
         )
     robot = dyn if robot is None else robot
     if robot is None:
@@ -34,12 +31,8 @@ def _robot_of(robot, dyn=None):
     from models.description import Robot
 
     if not isinstance(r, Robot):
-        raise InputError.wrong_type(
-            "robot",
-            robot,
-            "a models.Robot or models.Dynamics",
-            rule="a models.Robot or models.Dynamics",
-        )
+        kinds = "a models.Robot or models.Dynamics"
+        raise InputError.wrong_type("robot", robot, kinds, rule=kinds)
     return r
 
 
@@ -52,11 +45,12 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
                 bad = ~np.isfinite(value)
                 if bad.any():
                     i = int(np.flatnonzero(bad)[0])
-                    raise InputError(
-                        f"{fn}: v_max not given and joint '{names[i]}' has no velocity limit in the robot model",
-                        field=f"{fn}: v_max",
-                        value=None,
-                        rule="required without a robot velocity limit",
+                    raise InputError.of(
+                        fn,
+                        "v_max",
+                        f"v_max not given and joint '{names[i]}' has no velocity limit in the robot model",
+                        None,
+                        "required without a robot velocity limit",
                     )
             else:
                 why = (
@@ -64,12 +58,7 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
                     if field != "v_max"
                     else "(or pass robot= to use its velocity limits)"
                 )
-                raise InputError(
-                    f"{fn}: {field} is required {why}",
-                    field=f"{fn}: {field}",
-                    value=None,
-                    rule="required",
-                )
+                raise InputError.of(fn, field, f"{field} is required {why}", None, "required")
         try:
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
@@ -77,10 +66,11 @@ def _limits(fn, n, names, robot, v_max, a_max, j_max):
         if arr.ndim == 0:
             arr = np.full(n, float(arr))
         if arr.shape != (n,):
-            raise InputError(
-                f"{fn}: {field} must have shape ({n},) or be a scalar, got shape {arr.shape}",
-                field=f"{fn}: {field}",
-                value=arr,
+            raise InputError.bad_shape(
+                f"{fn}: {field}",
+                arr,
+                f"({n},) or be a scalar",
+                f"shape {arr.shape}",
                 rule=f"shape ({n},) or a scalar",
             )
         for i in range(n):
@@ -119,21 +109,22 @@ def _check_extrema(fn, names, trs, starts, robot):
     for tr, t0 in zip(trs, starts):
         for i, e in enumerate(tr.position_extrema):
             if e.min < lo[i] - 1e-9:
-                raise InputError(
-                    f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.min:.6g} < lower "
-                    f"limit {lo[i]:.6g} at t = {t0 + e.t_min:.4g} s",
-                    field=f"{fn}: reference, joint '{names[i]}'",
-                    value=float(e.min),
-                    rule="q >= lower position limit",
-                )
+                raise _leaves(fn, names[i], e.min, "lower", lo[i], t0 + e.t_min)
             if e.max > up[i] + 1e-9:
-                raise InputError(
-                    f"{fn}: the reference leaves joint '{names[i]}' position limits: q = {e.max:.6g} > upper "
-                    f"limit {up[i]:.6g} at t = {t0 + e.t_max:.4g} s",
-                    field=f"{fn}: reference, joint '{names[i]}'",
-                    value=float(e.max),
-                    rule="q <= upper position limit",
-                )
+                raise _leaves(fn, names[i], e.max, "upper", up[i], t0 + e.t_max)
+
+
+def _leaves(fn, name, q, side, limit, t):
+    """The InputError of a reference whose position ``q`` at ``t`` [s] passes joint
+    ``name``'s ``side`` ("lower" or "upper") position ``limit``."""
+    past, within = ("<", ">=") if side == "lower" else (">", "<=")
+    return InputError(
+        f"{fn}: the reference leaves joint '{name}' position limits: q = {q:.6g} {past} {side} "
+        f"limit {limit:.6g} at t = {t:.4g} s",
+        field=f"{fn}: reference, joint '{name}'",
+        value=float(q),
+        rule=f"q {within} {side} position limit",
+    )
 
 
 def _common(fn, n, robot, v_max, a_max, j_max, sync, rate, minimum_duration):

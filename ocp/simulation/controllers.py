@@ -84,12 +84,7 @@ class Controller:
             from models.dynamics import Dynamics
 
             if not isinstance(model, Dynamics):
-                raise InputError.wrong_type(
-                    f"{name}: model",
-                    model,
-                    "a models.Dynamics (from models.derive)",
-                    rule="a models.Dynamics",
-                )
+                raise InputError.not_dynamics(f"{name}: model", model, rule="a models.Dynamics")
             if not self.uses_model:
                 raise InputError(
                     f"{name}: takes no model",

@@ -68,18 +68,16 @@ def _classify_torque(st: _Setup, torque, n: int, t: np.ndarray, q0, qd0):
         st.kind = "none"
     elif isinstance(torque, Trajectory):
         if torque.tau is None:
-            raise InputError(
-                "simulate: torque Trajectory has no tau",
-                field="simulate: torque",
-                value=torque,
-                rule="a Trajectory with tau",
+            raise InputError.of(
+                "simulate",
+                "torque",
+                "torque Trajectory has no tau",
+                torque,
+                "a Trajectory with tau",
             )
         if torque.n_dof != n:
-            raise InputError(
-                f"simulate: torque Trajectory has {torque.n_dof} joints, the model has {n}",
-                field="simulate: torque",
-                value=torque.n_dof,
-                rule=f"{n} joints, as the model",
+            raise InputError.joint_count(
+                "simulate: torque", "simulate: torque Trajectory", torque.n_dof, n
             )
         _check_cover("torque", torque, t)
         st.kind = "trajectory"
@@ -112,11 +110,9 @@ def _call_torque(f, t, q, qd, n):
         out = f(float(t), q.copy(), qd.copy())
         tau = np.asarray(out, dtype=float).reshape(-1)
     except (TypeError, ValueError) as e:
-        raise InputError(
-            f"simulate: torque callable failed at t = {t:.6g} s: {e}",
-            field="simulate: torque",
-            value=float(t),
-            rule="a callable that works at every step",
+        detail = f"torque callable failed at t = {t:.6g} s: {e}"
+        raise InputError.of(
+            "simulate", "torque", detail, float(t), "a callable that works at every step"
         ) from None
     if tau.size == 1 and n > 1:
         raise InputError(
@@ -148,9 +144,7 @@ def _check_arguments(
     """The checked scalar and vector arguments of simulate:
     (q0 (n,), qd0 (n,), t (N,), rtol, atol, max_step, p vector)."""
     if not isinstance(dyn, Dynamics):
-        raise InputError.wrong_type(
-            "simulate: dyn", dyn, "a models.Dynamics (from models.derive)", rule="a models.Dynamics"
-        )
+        raise InputError.not_dynamics("simulate: dyn", dyn, rule="a models.Dynamics")
     n = dyn.n_dof
     names = dyn.robot.joint_names
     q0 = joint_vector("simulate: q0", q0, n, names=names)
@@ -172,22 +166,14 @@ def _check_arguments(
     if dyn.n_p:
         pv = dyn.parameter_vector(p)
     elif p is not None:
-        raise InputError(
-            f"simulate: model '{dyn.name}' has no parameters, but p was given",
-            field="simulate: p",
-            value=p,
-            rule="only for a model with parameters",
-        )
+        raise InputError.no_parameters("simulate", dyn.name, p)
     else:
         pv = np.zeros(0)
     if options is not None and not isinstance(options, dict):
         raise InputError.wrong_type("simulate: options", options, "a dict", rule="a dict")
     if torque is not None and controller is not None:
-        raise InputError(
-            "simulate: give torque or controller, not both",
-            field="simulate: torque, controller",
-            value=None,
-            rule="not both",
+        raise InputError.not_both(
+            "simulate", "torque", "controller", field="simulate: torque, controller"
         )
     return q0, qd0, t, rtol, atol, max_step, pv
 
@@ -254,11 +240,8 @@ def _setup(dyn, pv, t, q0, qd0, torque, controller, reference) -> _Setup:
                 "simulate: reference", reference, "an ocp.Trajectory", rule="an ocp.Trajectory"
             )
         if reference.n_dof != n:
-            raise InputError(
-                f"simulate: reference has {reference.n_dof} joints, the model has {n}",
-                field="simulate: reference",
-                value=reference.n_dof,
-                rule=f"{n} joints, as the model",
+            raise InputError.joint_count(
+                "simulate: reference", "simulate: reference", reference.n_dof, n
             )
         need = controller.needs if controller is not None else ("q",)
         missing = [k for k in need if getattr(reference, k) is None]

@@ -60,6 +60,18 @@ class TimeStretching:
     the table's ``trajectory``, ``dyn``, ``p``, ``reference``, ``limits``, ``actuated``,
     ``rate``, :meth:`check`, :meth:`binding` and :meth:`_table_of`)."""
 
+    def _needs_model(self, fn: str, table: str) -> None:
+        """Raise unless the table has its model (a table made by ocp.feedforward does);
+        ``table`` is how the message names such a table."""
+        if self.dyn is None:
+            raise InputError.of(
+                fn,
+                "dyn",
+                f"needs the model ({table} made by ocp.feedforward)",
+                None,
+                "a table made by ocp.feedforward",
+            )
+
     def _friction_split(self, tr: Trajectory):
         """(viscous part, Coulomb amplitude, ε) per sample and joint, checked against the
         table's friction term; None if the model's friction law is not b q̇ + f_c tanh(q̇/ε)."""
@@ -108,13 +120,7 @@ class TimeStretching:
         phase-switch times (exact evaluation there), so sharp torque peaks between samples
         are not missed. Returns inf when gravity alone uses the (reduced) limit.
         """
-        if self.dyn is None:
-            raise InputError(
-                "TorqueTable.stretch_factor: needs the model (table made by ocp.feedforward)",
-                field="TorqueTable.stretch_factor: dyn",
-                value=None,
-                rule="a table made by ocp.feedforward",
-            )
+        self._needs_model("TorqueTable.stretch_factor", "table")
         tr = self.trajectory
         interp = tr.interpolation
         switches = getattr(getattr(interp, "source", None), "switch_times", None)
@@ -221,13 +227,7 @@ class TimeStretching:
         times. If gravity alone exceeds a limit no stretch helps: status
         ``"gravity_infeasible"`` with the joint, time and gravity torque in ``where``.
         """
-        if self.dyn is None:
-            raise InputError(
-                "fit_to_limits: needs the model (a table made by ocp.feedforward)",
-                field="fit_to_limits: dyn",
-                value=None,
-                rule="a table made by ocp.feedforward",
-            )
+        self._needs_model("fit_to_limits", "a table")
         margin = positive("fit_to_limits: margin", margin, allow_zero=True)
         tolerance = positive("fit_to_limits: tolerance", tolerance)
         if margin >= tolerance:
