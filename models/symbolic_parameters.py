@@ -26,6 +26,7 @@ import sympy as sp
 from models.description import Robot
 from models.errors import InputError
 from models.units import DESCRIPTION_UNITS, display_unit
+from models.validation import as_float
 
 
 # ---------------------------------------------------------------------- symbol mapping
@@ -238,12 +239,7 @@ def normalise_symbols(
                         rule="must be (field, factor)",
                     )
                 text, factor = it
-                try:
-                    factor = float(factor)
-                except (TypeError, ValueError):
-                    raise InputError.broken(
-                        f"equations: symbols['{name}']: factor", factor, "must be a number"
-                    ) from None
+                factor = as_float(f"equations: symbols['{name}']: factor", factor)
                 if not (math.isfinite(factor) and factor != 0):
                     raise InputError.broken(
                         f"equations: symbols['{name}']: factor",

@@ -94,15 +94,20 @@ def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
 _NOT_NUMBERS = (str, bytes, bool, np.bool_)
 
 
+def as_float(field: str, value: Any, rule: str = "must be a number") -> float:
+    """``float(value)``, or the InputError ``f"{field} {rule}, got {value!r}"``."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InputError.broken(field, value, rule) from None
+
+
 def _number(field: str, value: Any, *, refuse: tuple = (), allow_inf: bool = False) -> float:
     """``value`` as a float, not NaN (nor ±inf unless ``allow_inf``), or an InputError naming
     ``field``; instances of ``refuse`` are "not a number" even when ``float()`` takes them."""
     if isinstance(value, refuse):
         raise InputError.broken(field, value, "must be a number")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError.broken(field, value, "must be a number") from None
+    v = as_float(field, value)
     if np.isnan(v) or (np.isinf(v) and not allow_inf):
         raise InputError.broken(field, v, "must be finite", got=v)
     return v

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from models.errors import InputError
+from models.validation import as_float
 
 
 def _vec(
@@ -25,19 +26,9 @@ def _vec(
     try:
         a = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{cls}: {field} must be numeric, got {value!r}",
-            field=where,
-            value=value,
-            rule="must be numeric",
-        ) from None
+        raise InputError.not_numeric(where, value, rule="must be numeric") from None
     if size is not None and a.shape != (size,):
-        raise InputError(
-            f"{cls}: {field} must have shape ({size},), got {a.shape}",
-            field=where,
-            value=value,
-            rule=f"must have shape ({size},)",
-        )
+        raise InputError.bad_shape(where, value, f"({size},)", a.shape)
     if a.size == 0:
         raise InputError(
             f"{cls}: {field} must not be empty", field=where, value=value, rule="must not be empty"
@@ -59,8 +50,10 @@ def _when(
 ) -> tuple[float | None, float | None]:
     """(t [s], fraction) with exactly one given (or neither, when ``allow_none``)."""
     if t is not None and fraction is not None:
-        raise InputError(
-            f"{cls}: give t or fraction, not both",
+        raise InputError.not_both(
+            cls,
+            "t",
+            "fraction",
             field=f"{cls}: t",
             value=(t, fraction),
             rule="give t or fraction, not both",
@@ -75,26 +68,35 @@ def _when(
             rule="give t or fraction",
         )
     if t is not None:
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise InputError.broken(f"{cls}: t", t, "must be a number [s]") from None
+        t = as_float(f"{cls}: t", t, "must be a number [s]")
         if not np.isfinite(t) or t < 0:
             raise InputError.broken(f"{cls}: t", t, "must be finite and >= 0", got=t)
         return t, None
-    try:
-        fraction = float(fraction)
-    except (TypeError, ValueError):
-        raise InputError.broken(
-            f"{cls}: fraction", fraction, "must be a number in [0, 1]"
-        ) from None
+    fraction = as_float(f"{cls}: fraction", fraction, "must be a number in [0, 1]")
     if not (0.0 <= fraction <= 1.0):
         raise InputError.broken(f"{cls}: fraction", fraction, "must lie in [0, 1]", got=fraction)
     return None, fraction
 
 
+class _Timed:
+    """What the constraints share: a time given as ``t`` [s] or as a ``fraction`` of the
+    horizon (checked by :func:`_when`), set on a frozen dataclass."""
+
+    t: float | None
+    fraction: float | None
+    _whole_path = False  # may it give neither t nor fraction (hold along the whole path)?
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+
+    def _set_time(self) -> None:
+        t, f = _when(type(self).__name__, self.t, self.fraction, allow_none=self._whole_path)
+        self._set("t", t)
+        self._set("fraction", f)
+
+
 @dataclass(frozen=True, eq=False)
-class Waypoint:
+class Waypoint(_Timed):
     """Pass through joint positions ``q`` at time ``t`` [s] or at ``fraction`` of T.
 
     Parameters
@@ -121,10 +123,8 @@ class Waypoint:
     joints: tuple | None = None
 
     def __post_init__(self):
-        t, f = _when("Waypoint", self.t, self.fraction, allow_none=False)
-        object.__setattr__(self, "t", t)
-        object.__setattr__(self, "fraction", f)
-        object.__setattr__(self, "q", _vec("Waypoint", "q", self.q))
+        self._set_time()
+        self._set("q", _vec("Waypoint", "q", self.q))
         if self.joints is not None:
             joints = (self.joints,) if isinstance(self.joints, (str, int)) else tuple(self.joints)
             if len(joints) != self.q.size:
@@ -141,11 +141,11 @@ class Waypoint:
             for j in joints:
                 if not isinstance(j, (str, int, np.integer)) or isinstance(j, bool):
                     raise InputError.broken("Waypoint: joints", j, "must be names or indices")
-            object.__setattr__(self, "joints", joints)
+            self._set("joints", joints)
 
 
 @dataclass(frozen=True, eq=False)
-class ToolPosition:
+class ToolPosition(_Timed):
     """Tool-frame origin at world position ``target`` at ``t`` or ``fraction``.
 
     Parameters
@@ -163,14 +163,12 @@ class ToolPosition:
     fraction: float | None = None
 
     def __post_init__(self):
-        t, f = _when("ToolPosition", self.t, self.fraction, allow_none=False)
-        object.__setattr__(self, "t", t)
-        object.__setattr__(self, "fraction", f)
-        object.__setattr__(self, "target", _vec("ToolPosition", "target", self.target, 3))
+        self._set_time()
+        self._set("target", _vec("ToolPosition", "target", self.target, 3))
 
 
 @dataclass(frozen=True, eq=False)
-class ToolBox:
+class ToolBox(_Timed):
     """Tool-frame origin inside the world box ``lower`` <= p <= ``upper``.
 
     Parameters
@@ -189,10 +187,10 @@ class ToolBox:
     t: float | None = None
     fraction: float | None = None
 
+    _whole_path = True
+
     def __post_init__(self):
-        t, f = _when("ToolBox", self.t, self.fraction, allow_none=True)
-        object.__setattr__(self, "t", t)
-        object.__setattr__(self, "fraction", f)
+        self._set_time()
         lo = _vec("ToolBox", "lower", self.lower, 3, allow_inf=True)
         up = _vec("ToolBox", "upper", self.upper, 3, allow_inf=True)
         if np.any(lo > up):
@@ -203,8 +201,8 @@ class ToolBox:
                 value=float(lo[i]),
                 rule=f"must be <= upper[{i}]",
             )
-        object.__setattr__(self, "lower", lo)
-        object.__setattr__(self, "upper", up)
+        self._set("lower", lo)
+        self._set("upper", up)
 
     @property
     def whole_path(self) -> bool:
