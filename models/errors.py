@@ -55,6 +55,13 @@ class InputError(RobotOcpError, ValueError):
         self.rule = rule
 
     @classmethod
+    def _made(
+        cls, message: str, field: str, value: Any, rule: str | None, default: str
+    ) -> InputError:
+        """The InputError of ``message`` with ``rule``, or ``default`` when it is None."""
+        return cls(message, field=field, value=value, rule=default if rule is None else rule)
+
+    @classmethod
     def broken(cls, field: str, value: Any, rule: str, *, got: Any = _REPR) -> InputError:
         """The InputError ``f"{field} {rule}, got {got}"`` about ``field``, ``value`` and ``rule``.
 
@@ -86,8 +93,7 @@ class InputError(RobotOcpError, ValueError):
         ``rule`` defaults to ``f"must be one of {known}"``.
         """
         message = f"{where}: unknown {kind} '{value}' ({listed}: {known})"
-        rule = f"must be one of {known}" if rule is None else rule
-        return cls(message, field=field, value=value, rule=rule)
+        return cls._made(message, field, value, rule, f"must be one of {known}")
 
     @classmethod
     def not_one_of(cls, field: str, value: Any, choices: Any) -> InputError:
@@ -109,8 +115,7 @@ class InputError(RobotOcpError, ValueError):
         ``rule`` defaults to ``f"must be {expected}"``.
         """
         message = f"{field} must be {expected}, got {type(value).__name__}"
-        rule = f"must be {expected}" if rule is None else rule
-        return cls(message, field=field, value=value, rule=rule)
+        return cls._made(message, field, value, rule, f"must be {expected}")
 
     @classmethod
     def not_numeric(
@@ -130,10 +135,8 @@ class InputError(RobotOcpError, ValueError):
         ``got`` is the text after "got" (``a.shape`` or ``f"shape {a.shape}"``); ``rule``
         defaults to ``f"must have shape {shape}"``.
         """
-        rule = f"must have shape {shape}" if rule is None else rule
-        return cls(
-            f"{field} must have shape {shape}, got {got}", field=field, value=value, rule=rule
-        )
+        message = f"{field} must have shape {shape}, got {got}"
+        return cls._made(message, field, value, rule, f"must have shape {shape}")
 
     @classmethod
     def of(cls, where: str, name: str, detail: str, value: Any, rule: str) -> InputError:
@@ -161,8 +164,8 @@ class InputError(RobotOcpError, ValueError):
     ) -> InputError:
         """The InputError ``f"{what} has {got} joints, {model} {n}"`` about ``field`` (value
         ``got``); ``rule`` defaults to ``f"{n} joints, as the model"``."""
-        rule = f"{n} joints, as the model" if rule is None else rule
-        return cls(f"{what} has {got} joints, {model} {n}", field=field, value=got, rule=rule)
+        message = f"{what} has {got} joints, {model} {n}"
+        return cls._made(message, field, got, rule, f"{n} joints, as the model")
 
     @classmethod
     def not_both(

@@ -102,24 +102,21 @@ def _parse_ref(robot: Robot, sym: str, text) -> _Ref:
             f"field {fld} needs {need} index(es)",
         )
     if fld == "origin_xyz":
-        names = robot.joint_names
-        if name not in names:
-            raise InputError.at(
-                where,
-                f"unknown joint '{name}' in {text!r} (joints: {names})",
-                name,
-                f"must name a joint in {names}",
-            )
-        return _Ref("joint", names.index(name), fld, idx)
-    names = [lk.name for lk in robot.links]
+        return _Ref("joint", _index(where, text, "joint", name, robot.joint_names), fld, idx)
+    links = [lk.name for lk in robot.links]
+    return _Ref("link", _index(where, text, "link", name, links), fld, idx)
+
+
+def _index(where: str, text: str, kind: str, name: str, names: list[str]) -> int:
+    """The index of the joint or link (``kind``) ``name`` in ``names``, named in ``text``."""
     if name not in names:
         raise InputError.at(
             where,
-            f"unknown link '{name}' in {text!r} (links: {names})",
+            f"unknown {kind} '{name}' in {text!r} ({kind}s: {names})",
             name,
-            f"must name a link in {names}",
+            f"must name a {kind} in {names}",
         )
-    return _Ref("link", names.index(name), fld, idx)
+    return names.index(name)
 
 
 def _field_value(robot: Robot, ref: _Ref) -> float:
@@ -232,11 +229,11 @@ def normalise_symbols(
         for it in items:
             if isinstance(it, tuple):
                 if len(it) != 2:
-                    raise InputError(
-                        f"equations: symbols['{name}']: expected (field, factor), got {it!r}",
-                        field=f"equations: symbols['{name}']",
-                        value=it,
-                        rule="must be (field, factor)",
+                    raise InputError.at(
+                        f"equations: symbols['{name}']",
+                        f"expected (field, factor), got {it!r}",
+                        it,
+                        "must be (field, factor)",
                     )
                 text, factor = it
                 factor = as_float(f"equations: symbols['{name}']: factor", factor)

@@ -156,11 +156,8 @@ def library_path(
     flags = tuple(DEFAULT_FLAGS if flags is None else flags)
     for fl in flags:
         if not isinstance(fl, str):
-            raise InputError(
-                f"compile: flags must be strings, got {fl!r}",
-                field="compile: flags",
-                value=fl,
-                rule="strings",
+            raise InputError.of(
+                "compile", "flags", f"flags must be strings, got {fl!r}", fl, "strings"
             )
     for lanes in dict.fromkeys((VECTOR_LANES, 0)):  # vector code needs GCC/Clang extensions
         try:
