@@ -34,12 +34,8 @@ def _gain(cls: str, field: str, value: Any) -> np.ndarray:
     try:
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(
-            f"{cls}: {field} must be a number or an (n,) vector, got {value!r}",
-            field=f"{cls}: {field}",
-            value=value,
-            rule="a number or an (n,) vector",
-        ) from None
+        detail = f"{field} must be a number or an (n,) vector, got {value!r}"
+        raise InputError.of(cls, field, detail, value, "a number or an (n,) vector") from None
     if a.ndim > 1 or a.size == 0:
         raise InputError(
             f"{cls}: {field} must be a scalar or an (n,) vector, got shape {a.shape}",
@@ -227,11 +223,6 @@ class GravityCompensatedPD(Controller):
     needs = ("q", "qd")
     uses_model = True
 
-    def __init__(
-        self, Kp: ArrayLike, Kd: ArrayLike, *, model: Dynamics | None = None, p: Any = None
-    ) -> None:
-        super().__init__(Kp, Kd, model=model, p=p)
-
     def law(self, model, q, qd, qr, qdr, qddr, w):
         Kp, Kd, pm = self._split(model, w)
         return Kp * (qr - q) + Kd * (qdr - qd) + model.call("gravity", q, p=pm)
@@ -246,11 +237,6 @@ class ComputedTorque(Controller):
 
     needs = ("q", "qd", "qdd")
     uses_model = True
-
-    def __init__(
-        self, Kp: ArrayLike, Kd: ArrayLike, *, model: Dynamics | None = None, p: Any = None
-    ) -> None:
-        super().__init__(Kp, Kd, model=model, p=p)
 
     def law(self, model, q, qd, qr, qdr, qddr, w):
         Kp, Kd, pm = self._split(model, w)
