@@ -7,6 +7,8 @@ Helpers that build the real robots live in :mod:`tests.robots`.
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 
 import models
@@ -53,3 +55,21 @@ def no_work(monkeypatch):
         raise AssertionError("run_experiment was called: the spec should have been refused")
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", refuse)
+
+
+@pytest.fixture
+def refused(tmp_path, capsys, no_work):
+    """:func:`tests.experiments_helpers.refused` with this test's ``tmp_path`` and ``capsys``:
+    ``refused(text, *words, args=())``."""
+    from tests import experiments_helpers
+
+    return functools.partial(experiments_helpers.refused, tmp_path, capsys)
+
+
+@pytest.fixture
+def cli_refused(capsys, no_work):
+    """:func:`tests.experiments_helpers.cli_refused` with this test's ``capsys``:
+    ``cli_refused(argv, *words)``."""
+    from tests import experiments_helpers
+
+    return functools.partial(experiments_helpers.cli_refused, capsys)

@@ -10,42 +10,35 @@ import pytest
 
 import ocp.experiments.runner
 from ocp.experiments.cli import main
-from tests.experiments_helpers import SOLVE, cli_refused, write
+from tests.experiments_helpers import SOLVE, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
 
-def test_show_validates_like_run(capsys):
+def test_show_validates_like_run(cli_refused):
     cli_refused(
-        capsys,
         ["show", "planar_nr"],
         "ocp show: model.params.n: missing: planar_nr needs n (an integer)",
         "--param n=VALUE",
     )
     cli_refused(
-        capsys,
         ["show", "planar_2r", "--param", "bogus=1"],
         "model.params.bogus: unknown parameter of planar_2r",
     )
     cli_refused(
-        capsys,
         ["show", "planar_2r", "--param", "m1=heavy"],
         'model.params.m1: expected a number, got "heavy"',
     )
 
 
-def test_out_that_is_a_file_or_cannot_be_created_exits_2(tmp_path, capsys):
+def test_out_that_is_a_file_or_cannot_be_created_exits_2(cli_refused, tmp_path):
     spec = write(tmp_path, SOLVE)
     (tmp_path / "afile").write_text("x")
     cli_refused(
-        capsys,
-        ["run", str(spec), "--out", str(tmp_path / "afile")],
-        "afile: exists and is not a folder",
+        ["run", str(spec), "--out", str(tmp_path / "afile")], "afile: exists and is not a folder"
     )
     cli_refused(
-        capsys,
-        ["run", str(spec), "--out", str(tmp_path / "afile" / "sub")],
-        "cannot create the folder",
+        ["run", str(spec), "--out", str(tmp_path / "afile" / "sub")], "cannot create the folder"
     )
 
 

@@ -6,7 +6,7 @@ import pytest
 
 from ocp.experiments import load_spec
 from ocp.experiments.cli import main
-from tests.experiments_helpers import NR2, SOLVE, refused, write
+from tests.experiments_helpers import NR2, SOLVE, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
@@ -23,18 +23,14 @@ def test_boolean_builtin_params_in_toml_and_on_the_command_line(tmp_path, capsys
     assert "viscous 0, coulomb 0 N*m" not in capsys.readouterr().out
 
 
-def test_builtin_param_messages_say_what_the_param_takes(tmp_path, capsys):
+def test_builtin_param_messages_say_what_the_param_takes(refused):
     err = refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "model.params.m2.0" = [1.0] }\n',
         'sweep.grid."model.params.m2.0"',
         "model.params.m2 is a single value (a number)",
     )
     assert "any value" not in err
     err = refused(
-        tmp_path,
-        capsys,
         NR2.replace("masses = [1.0, 1.0]", "masses = 1.0")
         + '[sweep]\ngrid = { "model.params.masses.0" = [2.0] }\n',
         "model.params.masses is 1.0, a single value",

@@ -7,15 +7,13 @@ import pytest
 
 from ocp.experiments import SpecError, load_spec, validate
 from ocp.experiments.cli import main
-from tests.experiments_helpers import SIMULATE, SOLVE, UR5, planar_2r, refused, write
+from tests.experiments_helpers import SIMULATE, SOLVE, UR5, planar_2r, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
 
-def test_fields_that_would_be_ignored_are_errors(tmp_path, capsys):
+def test_fields_that_would_be_ignored_are_errors(refused, tmp_path):
     refused(
-        tmp_path,
-        capsys,
         SIMULATE + "[task.simulate.reference]\nqT = [1.0]\n",
         "task.simulate.reference: a reference needs a controller",
     )
@@ -29,10 +27,8 @@ a_max = 1
 j_max = 1
 """,
     )
-    refused(tmp_path, capsys, ff, "task.feedforward: give q0 and qT, or waypoints, not both")
+    refused(ff, "task.feedforward: give q0 and qT, or waypoints, not both")
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[outputs]\nplots = ["terms", "trajectory"]\n',
         'outputs.plots: "terms" (the torque-term breakdown) needs a feedforward table',
     )
@@ -40,31 +36,27 @@ j_max = 1
     assert load_spec(write(tmp_path, with_table + '[outputs]\nplots = ["terms"]\n'))
 
 
-def test_name_must_be_a_plain_file_name(tmp_path, capsys):
+def test_name_must_be_a_plain_file_name(refused):
     refused(
-        tmp_path,
-        capsys,
         'name = "../../../escaped"\n' + SOLVE,
         "name: expected a plain file name",
         'got "../../../escaped"',
     )
 
 
-def test_messages_use_toml_syntax(tmp_path, capsys):
-    err = refused(tmp_path, capsys, SOLVE.replace("N = 5", "N = true"), "got true")
+def test_messages_use_toml_syntax(refused):
+    err = refused(SOLVE.replace("N = 5", "N = true"), "got true")
     assert "True" not in err
     err = refused(
-        tmp_path,
-        capsys,
         SOLVE.replace("[task]", f'urdf = "{UR5}"\n[task]')
         .replace('builtin = "planar_2r"\n', "")
         .replace("[task]", 'locked = { elbow_joint = "zero" }\n[task]'),
         'model.locked.elbow_joint: expected a number, got "zero"',
     )
     assert "{'" not in err
-    err = refused(tmp_path, capsys, "seed = [1]\n" + SOLVE, "seed: expected an integer >= 0")
+    err = refused("seed = [1]\n" + SOLVE, "seed: expected an integer >= 0")
     assert "got a list [1]" in err
-    err = refused(tmp_path, capsys, "sweep = 3\n" + SOLVE, "sweep: expected a table", "got 3")
+    err = refused("sweep = 3\n" + SOLVE, "sweep: expected a table", "got 3")
     assert "got int" not in err
 
 

@@ -6,38 +6,27 @@ from __future__ import annotations
 import pytest
 
 from ocp.experiments import case_id, load_spec
-from tests.experiments_helpers import NR2, SIMULATE, SOLVE, planar_2r, refused, ur5_solve, write
+from tests.experiments_helpers import NR2, SIMULATE, SOLVE, planar_2r, ur5_solve, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
 
-def test_sweep_into_a_single_value_exits_2(tmp_path, capsys):
+def test_sweep_into_a_single_value_exits_2(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.T.x" = [1.0] }\n',
         'sweep.grid."task.solve.T.x"',
         "task.solve.T is a single value",
     )
 
 
-def test_sweep_list_element_out_of_range_or_not_an_index_exits_2(tmp_path, capsys):
+def test_sweep_list_element_out_of_range_or_not_an_index_exits_2(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.qT.2" = [1.0] }\n',
         'sweep.grid."task.solve.qT.2"',
         "task.solve.qT has 2 entries (0 to 1)",
     )
+    refused(SOLVE + '[sweep]\ngrid = { "task.solve.qT.first" = [1.0] }\n', "numbered 0, 1, ...")
     refused(
-        tmp_path,
-        capsys,
-        SOLVE + '[sweep]\ngrid = { "task.solve.qT.first" = [1.0] }\n',
-        "numbered 0, 1, ...",
-    )
-    refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.qT.1" = ["x"] }\n',
         'sweep.grid."task.solve.qT.1"',
         'got "x"',
@@ -94,34 +83,26 @@ def test_sweep_list_element_runs(tmp_path, monkeypatch):
     assert starts == [0.1, 0.2]
 
 
-def test_sweep_of_task_kind_exits_2(tmp_path, capsys):
+def test_sweep_of_task_kind_exits_2(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.kind" = ["solve", "simulate"] }\n',
         'sweep.grid."task.kind"',
         "task.kind cannot be swept",
     )
 
 
-def test_sweep_of_builtin_params_is_checked_against_the_builtin(tmp_path, capsys):
+def test_sweep_of_builtin_params_is_checked_against_the_builtin(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "model.params.mm2" = [1.0] }\n',
         "model.params.mm2: unknown parameter of planar_2r",
         'did you mean "m2"',
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "model.params.m2" = [1.0, -1.0] }\n',
         "model.params.m2: planar_2r: m2 must be > 0",
         "(in sweep case model.params.m2 = -1.0)",
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "model.params.m2" = [true] }\n',
         "model.params.m2: expected a number, got true",
     )
@@ -137,15 +118,13 @@ def test_sweep_cases_with_builtin_params(tmp_path):
     ]
 
 
-def test_unknown_or_empty_sweep_exits_2(tmp_path, capsys):
+def test_unknown_or_empty_sweep_exits_2(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrd = { "task.solve.T" = [1.0] }\n',
         "sweep.grd: unknown key",
         'did you mean "grid"',
     )
-    refused(tmp_path, capsys, SOLVE + "[sweep]\n", "sweep: empty")
+    refused(SOLVE + "[sweep]\n", "sweep: empty")
 
 
 def test_grid_as_nested_table(tmp_path):
@@ -154,23 +133,14 @@ def test_grid_as_nested_table(tmp_path):
     assert spec.data["sweep"] == {"grid": {"task.solve.T": [1.0, 1.5]}}
 
 
-def test_overlapping_or_repeated_sweep_paths_exit_2(tmp_path, capsys):
+def test_overlapping_or_repeated_sweep_paths_exit_2(refused, tmp_path):
     grid = '[sweep]\ngrid = { "task.solve.qT" = [[0.0, 0.0], [0.0, 1.0]], "task.solve.qT.1" = [0.5] }\n'
+    refused(SOLVE + grid, 'sweep.grid."task.solve.qT.1": overlaps sweep.grid."task.solve.qT"')
     refused(
-        tmp_path,
-        capsys,
-        SOLVE + grid,
-        'sweep.grid."task.solve.qT.1": overlaps sweep.grid."task.solve.qT"',
-    )
-    refused(
-        tmp_path,
-        capsys,
         SOLVE + '[[sweep.cases]]\n"task.solve.qT" = [0.1, 0.1]\ntask.solve.qT.1 = 0.3\n',
         'sweep.cases[0]."task.solve.qT.1": overlaps sweep.cases[0]."task.solve.qT"',
     )
     refused(  # the same path as a quoted key and as nested tables
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.T" = [1.0], task.solve.T = [2.0] }\n',
         'sweep.grid."task.solve.T": given twice',
     )
@@ -182,22 +152,16 @@ def test_overlapping_or_repeated_sweep_paths_exit_2(tmp_path, capsys):
     assert len(load_spec(write(tmp_path, text)).cases()) == 2
 
 
-def test_repeated_grid_values_and_cases_exit_2(tmp_path, capsys):
+def test_repeated_grid_values_and_cases_exit_2(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.T" = [1.0, 2.0, 1] }\n',
         'sweep.grid."task.solve.T": 1.0 is listed twice (values 0 and 2',
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.qT.1" = ["free", "nan"] }\n',
         'sweep.grid."task.solve.qT.1": "free" is listed twice',
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + "[[sweep.cases]]\ntask.solve.T = 2\n[[sweep.cases]]\ntask.solve.T = 3\n"
         '[[sweep.cases]]\n"task.solve.T" = 2.0\n',
         "sweep.cases[2]: task.solve.T = 2.0 repeats sweep.cases[0] (task.solve.T = 2)",
@@ -232,17 +196,15 @@ task.feedforward.waypoints.1.0 = 0.3
     assert r["task"]["feedforward"]["waypoints"] == [[0.0, 0.0], [0.3, 0.5]]
 
 
-def test_cases_dotted_key_into_a_list_names_the_entry(tmp_path, capsys):
+def test_cases_dotted_key_into_a_list_names_the_entry(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + "[[sweep.cases]]\ntask.solve.qT.x = 0.3\n",
         'sweep.cases[0]."task.solve.qT.x"',
         "entries are numbered 0, 1, ...",
     )
 
 
-def test_sweep_entries_of_builtin_list_params(tmp_path, capsys):
+def test_sweep_entries_of_builtin_list_params(refused, tmp_path):
     spec = load_spec(
         write(tmp_path, NR2 + '[sweep]\ngrid = { "model.params.masses.0" = [1.5, 2] }\n')
     )
@@ -260,36 +222,26 @@ def test_sweep_entries_of_builtin_list_params(tmp_path, capsys):
     )
     assert spec.cases()[0][1]["model"]["params"]["gravity"] == [0.0, 0.0, -1.62]
     refused(
-        tmp_path,
-        capsys,
         NR2 + '[sweep]\ngrid = { "model.params.masses.2" = [1.0] }\n',
         'sweep.grid."model.params.masses.2": model.params.masses has 2 entries (0 to 1)',
     )
     refused(
-        tmp_path,
-        capsys,
         NR2 + '[sweep]\ngrid = { "model.params.masses.0" = [-1.0] }\n',
         "model.params.masses: planar_nr: masses[0] must be > 0",
     )
 
 
-def test_bracketed_sweep_path_suggests_the_dotted_one(tmp_path, capsys):
+def test_bracketed_sweep_path_suggests_the_dotted_one(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.qT[1]" = [0.1] }\n',
         'sweep.grid."task.solve.qT[1]"',
         'did you mean "task.solve.qT.1"?',
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + "[sweep]\ngrid = { 'model.viscous[\"joint1\"]' = [0.1] }\n",
         'did you mean "model.viscous.joint1"?',
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.qT.01" = [0.1] }\n',
         'did you mean "task.solve.qT.1"?',
     )

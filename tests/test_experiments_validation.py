@@ -8,38 +8,23 @@ import shutil
 import pytest
 
 from ocp.experiments import load_spec
-from tests.experiments_helpers import (
-    SIMULATE,
-    SOLVE,
-    UR5,
-    cli_refused,
-    planar_2r,
-    refused,
-    ur5_solve,
-    write,
-)
+from tests.experiments_helpers import SIMULATE, SOLVE, UR5, planar_2r, ur5_solve, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
 
-def test_swept_field_checked_against_the_rest_of_the_spec(tmp_path, capsys):
+def test_swept_field_checked_against_the_rest_of_the_spec(refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.simulate.duration" = [1.0] }\n',
         'task.simulate: options for "simulate" given, but task.kind is "solve"',
         "(in sweep case task.simulate.duration = 1.0)",
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + f'[[sweep.cases]]\n"model.urdf" = "{UR5}"\n',
         "model: give exactly one of model.builtin or model.urdf",
         "(in sweep.cases[0]: model.urdf = ",
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "model.builtin" = ["planar_2r", "pendulum"] }\n',
         "task.solve.q0: expected 1 value, one per joint of pendulum",
         '(in sweep case model.builtin = "pendulum")',
@@ -58,42 +43,32 @@ def test_swept_urdf_is_relative_to_the_spec_folder(tmp_path, monkeypatch):
     assert resolved["model"]["urdf"] == want and overrides == {"model.urdf": want}
 
 
-def test_work_size_is_bounded(tmp_path, capsys):
+def test_work_size_is_bounded(refused, cli_refused):
     refused(
-        tmp_path,
-        capsys,
         SOLVE.replace("N = 5", "N = 100000000000"),
         "task.solve.N: expected an integer >= 1 and <= 10000, got 100000000000",
     )
     cli_refused(
-        capsys,
         ["feedforward", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--v-max", "1"]
         + ["--a-max", "2", "--j-max", "10", "--rate", "1e9"],
         "task.feedforward.rate: expected a number > 0 and <= 1000000",
         "--rate",
     )
     cli_refused(  # within the rate bound, but 100 s of motion at 100 kHz
-        capsys,
         ["feedforward", "planar_2r", "--q0", "0,0", "--qT", "100,0", "--v-max", "1"]
         + ["--a-max", "2", "--j-max", "10", "--rate", "1e5"],
         "task.feedforward.rate: a motion of 100 s or more at 100000 Hz",
         "at most 1000000",
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE.replace("T = 1.0", "T = 1e5"),
         "task.solve.T: plotting 100000 s at 200 Hz gives 20000001 samples",
     )
     refused(
-        tmp_path,
-        capsys,
         SIMULATE.replace("duration = 0.05", "duration = 1e5"),
         "task.simulate.rate: 100000 s at 100 Hz gives 10000001 samples",
     )
     refused(
-        tmp_path,
-        capsys,
         SOLVE + '[sweep]\ngrid = { "task.solve.T" = [1.0, 2.0], "task.solve.N" = '
         f'{list(range(1, 501))}, "task.solve.q0.0" = {[i / 1000 for i in range(101)]} }}\n',
         "sweep.grid: 101000 cases; at most 100000",
@@ -122,56 +97,47 @@ def test_work_size_is_bounded(tmp_path, capsys):
         ),
     ],
 )
-def test_runtime_failures_are_spec_errors(tmp_path, capsys, text, words):
-    refused(tmp_path, capsys, text, *words)
+def test_runtime_failures_are_spec_errors(refused, text, words):
+    refused(text, *words)
 
 
-def test_single_waypoint_and_urdf_limits(tmp_path, capsys):
+def test_single_waypoint_and_urdf_limits(refused):
     ff = planar_2r("feedforward", "waypoints = [[0.0, 0.0]]\nv_max = 1\na_max = 1\nj_max = 1\n")
-    refused(tmp_path, capsys, ff, "task.feedforward.waypoints: expected a list of at least 2")
+    refused(ff, "task.feedforward.waypoints: expected a list of at least 2")
     ur5 = ff.replace('builtin = "planar_2r"', f'urdf = "{UR5}"\ntip = "tool0"').replace(
         "waypoints = [[0.0, 0.0]]", "q0 = [0, 0, 4.0, 0, 0, 0]\nqT = [0, 0, 0, 0, 0, 0]"
     )
     refused(
-        tmp_path,
-        capsys,
         ur5,
         'task.feedforward.q0: joint "elbow_joint" value 4 is outside its limits',
         "(the limits of ur5)",
     )
 
 
-def test_torque_on_a_passive_joint_is_an_error(tmp_path, capsys):
+def test_torque_on_a_passive_joint_is_an_error(cli_refused, tmp_path):
     out = str(tmp_path / "o")
     base = ["simulate", "cart_pole", "--q0", "0,0", "--duration", "1", "--out", out]
     cli_refused(
-        capsys,
         [*base, "--torque", "1,1"],
         'task.simulate.torque: joint "pole" is passive (no actuator): its torque must be 0',
         "(set with --torque)",
     )
-    cli_refused(capsys, [*base, "--torque", "1"], "one number applies to every joint")
+    cli_refused([*base, "--torque", "1"], "one number applies to every joint")
 
 
-def test_model_build_errors_name_the_key(tmp_path, capsys):
+def test_model_build_errors_name_the_key(refused):
+    def model(spec, line):  # ``spec`` with ``line`` added at the end of its [model] table
+        return spec.replace("[task]", f"{line}\n[task]")
+
     urdf = SOLVE.replace('builtin = "planar_2r"', f'urdf = "{UR5}"')
-    refused(tmp_path, capsys, urdf.replace("[task]", 'tip = "tool9"\n[task]'), ": model.tip: ")
+    refused(model(urdf, 'tip = "tool9"'), ": model.tip: ")
+    refused(model(urdf, "locked = { elbow = 0.0 }"), ": model.locked.elbow: ")
     refused(
-        tmp_path,
-        capsys,
-        urdf.replace("[task]", "locked = { elbow = 0.0 }\n[task]"),
-        ": model.locked.elbow: ",
-    )
-    refused(
-        tmp_path,
-        capsys,
         SOLVE.replace('builtin = "planar_2r"', 'builtin = "planar_nr"\nparams = { n = 0 }'),
         ": model.params.n: planar_nr: n must be a positive integer",
     )
     refused(
-        tmp_path,
-        capsys,
-        SOLVE.replace("[task]", "viscous = { joint9 = 0.1 }\n[task]"),
+        model(SOLVE, "viscous = { joint9 = 0.1 }"),
         "model.viscous.joint9: unknown joint of planar_2r",
     )
 
@@ -183,12 +149,10 @@ def test_python_hints_become_spec_syntax():
     assert "locked = { wrist_3_joint = VALUE }" in _spec_syntax(msg)
 
 
-def test_friction_of_a_locked_joint_says_it_is_locked(tmp_path, capsys):
+def test_friction_of_a_locked_joint_says_it_is_locked(refused):
     text = ur5_solve(5, "locked = { elbow_joint = 0.5 }\n")
     text += '[sweep]\ngrid = { "model.viscous.elbow_joint" = [1.0] }\n'
     err = refused(
-        tmp_path,
-        capsys,
         text,
         'model.viscous.elbow_joint: joint "elbow_joint" is locked (model.locked.elbow_joint = 0.5)',
     )
