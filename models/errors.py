@@ -152,20 +152,11 @@ class InputError(RobotOcpError, ValueError):
         return cls(message, field=field, value=value, rule=rule)
 
     @classmethod
-    def joint_count(
-        cls,
-        field: str,
-        what: str,
-        got: int,
-        n: int,
-        *,
-        model: str = "the model has",
-        rule: str | None = None,
-    ) -> InputError:
-        """The InputError ``f"{what} has {got} joints, {model} {n}"`` about ``field`` (value
-        ``got``); ``rule`` defaults to ``f"{n} joints, as the model"``."""
-        message = f"{what} has {got} joints, {model} {n}"
-        return cls._made(message, field, got, rule, f"{n} joints, as the model")
+    def joint_count(cls, field: str, what: str, got: int, n: int) -> InputError:
+        """The InputError ``f"{what} has {got} joints, the model has {n}"`` about ``field``
+        (value ``got``, rule ``f"{n} joints, as the model"``)."""
+        message = f"{what} has {got} joints, the model has {n}"
+        return cls(message, field=field, value=got, rule=f"{n} joints, as the model")
 
     @classmethod
     def not_both(

@@ -91,13 +91,12 @@ def plot_arm(
     if traj.q is None:
         raise InputError.of("plot_arm", "traj", "the trajectory has no q", traj, "must have q")
     if traj.n_dof != dyn.n_dof:
-        raise InputError.joint_count(
-            "plot_arm: traj",
-            "plot_arm: trajectory",
+        raise InputError.of(
+            "plot_arm",
+            "traj",
+            f"trajectory has {traj.n_dof} joints, the model {dyn.n_dof}",
             traj.n_dof,
-            dyn.n_dof,
-            model="the model",
-            rule=f"must have the model's {dyn.n_dof} joints",
+            f"must have the model's {dyn.n_dof} joints",
         )
     if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):
         raise InputError.broken("plot_arm: n_frames", n_frames, "must be a positive integer")
