@@ -55,6 +55,13 @@ class InputError(RobotOcpError, ValueError):
         self.rule = rule
 
     @classmethod
+    def _made(
+        cls, message: str, field: str, value: Any, rule: str | None, default: str
+    ) -> InputError:
+        """The InputError of ``message`` with ``rule``, or ``default`` when it is None."""
+        return cls(message, field=field, value=value, rule=default if rule is None else rule)
+
+    @classmethod
     def broken(cls, field: str, value: Any, rule: str, *, got: Any = _REPR) -> InputError:
         """The InputError ``f"{field} {rule}, got {got}"`` about ``field``, ``value`` and ``rule``.
 
@@ -86,8 +93,7 @@ class InputError(RobotOcpError, ValueError):
         ``rule`` defaults to ``f"must be one of {known}"``.
         """
         message = f"{where}: unknown {kind} '{value}' ({listed}: {known})"
-        rule = f"must be one of {known}" if rule is None else rule
-        return cls(message, field=field, value=value, rule=rule)
+        return cls._made(message, field, value, rule, f"must be one of {known}")
 
     @classmethod
     def not_one_of(cls, field: str, value: Any, choices: Any) -> InputError:
@@ -109,17 +115,16 @@ class InputError(RobotOcpError, ValueError):
         ``rule`` defaults to ``f"must be {expected}"``.
         """
         message = f"{field} must be {expected}, got {type(value).__name__}"
-        rule = f"must be {expected}" if rule is None else rule
-        return cls(message, field=field, value=value, rule=rule)
+        return cls._made(message, field, value, rule, f"must be {expected}")
 
     @classmethod
     def not_numeric(
-        cls, field: str, value: Any, *, rule: str = "numeric", show: bool = True
+        cls, field: str, value: Any, *, rule: str = "numeric", show: bool = True, note: str = ""
     ) -> InputError:
-        """The InputError ``f"{field} must be numeric, got {value!r}"`` (without the
+        """The InputError ``f"{field} must be numeric{note}, got {value!r}"`` (without the
         ``", got ..."`` when not ``show``)."""
         got = f", got {value!r}" if show else ""
-        return cls(f"{field} must be numeric{got}", field=field, value=value, rule=rule)
+        return cls(f"{field} must be numeric{note}{got}", field=field, value=value, rule=rule)
 
     @classmethod
     def bad_shape(
@@ -130,7 +135,63 @@ class InputError(RobotOcpError, ValueError):
         ``got`` is the text after "got" (``a.shape`` or ``f"shape {a.shape}"``); ``rule``
         defaults to ``f"must have shape {shape}"``.
         """
-        rule = f"must have shape {shape}" if rule is None else rule
-        return cls(
-            f"{field} must have shape {shape}, got {got}", field=field, value=value, rule=rule
-        )
+        message = f"{field} must have shape {shape}, got {got}"
+        return cls._made(message, field, value, rule, f"must have shape {shape}")
+
+    @classmethod
+    def of(cls, where: str, name: str, detail: str, value: Any, rule: str) -> InputError:
+        """The InputError ``f"{where}: {detail}"`` about the field ``f"{where}: {name}"``."""
+        return cls(f"{where}: {detail}", field=f"{where}: {name}", value=value, rule=rule)
+
+    @classmethod
+    def no_such(
+        cls, where: str, kind: str, value: Any, known: Any, *, field: str, listed: str, rule: str
+    ) -> InputError:
+        """The InputError ``f"{where}: {kind} '{value}' does not exist ({listed}: {known})"``."""
+        message = f"{where}: {kind} '{value}' does not exist ({listed}: {known})"
+        return cls(message, field=field, value=value, rule=rule)
+
+    @classmethod
+    def joint_count(cls, field: str, what: str, got: int, n: int) -> InputError:
+        """The InputError ``f"{what} has {got} joints, the model has {n}"`` about ``field``
+        (value ``got``, rule ``f"{n} joints, as the model"``)."""
+        message = f"{what} has {got} joints, the model has {n}"
+        return cls(message, field=field, value=got, rule=f"{n} joints, as the model")
+
+    @classmethod
+    def not_both(
+        cls,
+        where: str | None,
+        first: str,
+        second: str,
+        *,
+        field: str,
+        rule: str = "not both",
+        value: Any = None,
+    ) -> InputError:
+        """The InputError ``f"{where}: give {first} or {second}, not both"`` (no ``where: ``
+        when ``where`` is None)."""
+        message = f"give {first} or {second}, not both"
+        message = message if where is None else f"{where}: {message}"
+        return cls(message, field=field, value=value, rule=rule)
+
+    @classmethod
+    def not_dynamics(cls, field: str, value: Any, *, rule: str | None = None) -> InputError:
+        """:meth:`wrong_type` for a ``models.Dynamics`` argument: ``f"{field} must be a
+        models.Dynamics (from models.derive), got {type(value).__name__}"``."""
+        return cls.wrong_type(field, value, "a models.Dynamics (from models.derive)", rule=rule)
+
+    @classmethod
+    def no_parameters(
+        cls,
+        where: str,
+        model: str,
+        value: Any,
+        *,
+        hint: str = "",
+        rule: str = "only for a model with parameters",
+    ) -> InputError:
+        """The InputError ``f"{where}: model '{model}' has no parameters{hint}, but p was
+        given"`` about ``f"{where}: p"``."""
+        message = f"{where}: model '{model}' has no parameters{hint}, but p was given"
+        return cls(message, field=f"{where}: p", value=value, rule=rule)
