@@ -249,7 +249,8 @@ def test_robot_defaults_names_units_and_limits():
     assert tr.joint_names == r2.joint_names
     assert np.abs(tr.qd).max() == pytest.approx(1.5, rel=1e-9)
     assert tr.meta["model"] == r2.name and tr.meta["model_digest"] == r2.digest()
-    assert tr.meta["limits"]["velocity"] == [1.5, 1.5]
+    assert tr.meta["reference_limits"]["velocity"] == [1.5, 1.5]
+    assert "limits" not in tr.meta  # kinematic limits, not joint limits (one key each)
     with pytest.raises(ValueError, match="outside its limits"):
         ocp.reference([0.0, 0.0], [3.0, 0.0], a_max=3, j_max=10, robot=r2)
     with pytest.raises(

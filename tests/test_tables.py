@@ -184,8 +184,8 @@ def test_fit_to_limits_effort():
     # a true ruckig trajectory at the scaled limits, as long as the stretch says
     assert new_ref.meta["source"].startswith("ruckig")
     assert np.allclose(
-        new_ref.meta["limits"]["acceleration"],
-        np.array(ref.meta["limits"]["acceleration"]) / res.k**2,
+        new_ref.meta["reference_limits"]["acceleration"],
+        np.array(ref.meta["reference_limits"]["acceleration"]) / res.k**2,
     )
     assert new_ref.meta["duration"] == pytest.approx(res.k * ref.meta["duration"], rel=1e-9)
     # smallest: 1 % less stretch breaks the limit again

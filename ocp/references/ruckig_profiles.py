@@ -68,7 +68,7 @@ def _build(fn, trs, names, robot, rate, meta, recipe, limits) -> Any:
         duration=prof.duration,
         segment_durations=prof.durations.tolist(),
         rate=rate,
-        limits=limits.as_dict(),
+        reference_limits=limits.as_dict(),  # kinematic, not joint limits: see feedforward
         **meta,
     )
     units = joint_units_of(robot) if robot is not None else None
@@ -129,7 +129,9 @@ def reference(
     -------
     Trajectory
         (N, n) samples with q, qd, qdd, ``extra["jerk"]`` and exact ``interpolation`` (a
-        :class:`RuckigProfiles`); ``meta["duration"]`` [s] is ruckig's.
+        :class:`RuckigProfiles`); ``meta["duration"]`` [s] is ruckig's and
+        ``meta["reference_limits"]`` the kinematic limits it meets (v_max, a_max, j_max and
+        the robot's position bounds; not joint limits to judge a table against).
 
     Raises
     ------

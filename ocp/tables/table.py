@@ -91,7 +91,7 @@ def feedforward(
             reference_source=traj.meta.get("source", ""),
             rate=rate,
             limits=robot.limits.as_dict(),
-            reference_limits=traj.meta.get("limits"),
+            reference_limits=traj.meta.get("reference_limits"),
             actuated=robot.actuated.tolist(),
             units=UNITS,
         ),
