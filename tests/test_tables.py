@@ -166,6 +166,89 @@ def test_passive_joint_needing_torque_is_reported():
     assert res.status == "passive_infeasible" and not res.ok
 
 
+# ---------------------------------------------------------------------------- limits
+@pytest.fixture(scope="module")
+def tight_solution(dyn_2r):
+    """A 2R swing solved under limits tighter than the URDF's (which has none)."""
+    tight = dyn_2r.robot.limits.replace(velocity=2.0, effort=[40.0, 15.0])
+    pr = ocp.Problem(dyn_2r, T=2.0, q0=[-np.pi / 2, 0.0], qT=[0.5, 1.0], limits=tight)
+    sol = ocp.solve(pr, method=ocp.HermiteSimpson(N=40))
+    assert sol.success
+    return sol
+
+
+def _header_array(text: str, cname: str) -> list[float]:
+    body = text.split(f"static const double {cname}[")[1].split("{", 1)[1].split("}", 1)[0]
+    return [float("inf") if x.strip() == "INFINITY" else float(x) for x in body.split(",")]
+
+
+def test_a_solution_is_judged_against_its_problems_limits(tmp_path, dyn_2r, tight_solution):
+    sol = tight_solution
+    tight = sol.problem.limits
+    assert tight != dyn_2r.robot.limits  # the URDF has no velocity or effort limits
+    assert sol.trajectory.meta["limits"] == tight.as_dict()  # they travel with it
+    table = ocp.feedforward(dyn_2r, sol.trajectory.resample(500.0))
+    assert table.limits == tight and table.trajectory.meta["limits"] == tight.as_dict()
+    c = table.check()
+    assert [v.velocity_limit for v in c.joints] == [2.0, 2.0]
+    assert [v.effort_limit for v in c.joints] == [40.0, 15.0]
+    # the velocity bound is active in the solve: the table sits at it (between nodes a
+    # hair above, which the URDF's limits would never show)
+    assert np.abs(table.margins["velocity_ratio"]).max() < 0.01
+    text = table.to_c_header(tmp_path / "ff.h", "ff").read_text()
+    assert _header_array(text, "ff_velocity_limit") == [2.0, 2.0]
+    assert _header_array(text, "ff_effort_limit") == [40.0, 15.0]
+    # a table made from the table (or stretched) keeps the limits it is judged against
+    assert ocp.feedforward(dyn_2r, table.trajectory).limits == tight
+    assert table._table_of(table.trajectory).limits == tight
+
+
+def test_explicit_limits_override_the_travelling_ones(tmp_path, dyn_2r, tight_solution):
+    ref = tight_solution.trajectory.resample(500.0)
+    urdf = ocp.feedforward(dyn_2r, ref, limits=dyn_2r.robot.limits)
+    assert urdf.limits == dyn_2r.robot.limits and urdf.check().ok
+    slower = tight_solution.problem.limits.replace(velocity=1.0)
+    table = ocp.feedforward(dyn_2r, ref, limits=slower)
+    assert table.limits == slower and table.trajectory.meta["limits"] == slower.as_dict()
+    c = table.check()
+    assert not c.ok and {v["kind"] for v in c.violations} == {"velocity"}
+    assert all(v["limit"] == 1.0 for v in c.violations)
+    text = table.to_c_header(tmp_path / "ff.h", "ff").read_text()
+    assert _header_array(text, "ff_velocity_limit") == [1.0, 1.0]
+    # the stretch that fits them judges the stretched table by them too
+    res = table.fit_to_limits()
+    assert res.ok and res.k > 1.9 and res.table.limits == slower and res.table.check().ok
+
+
+def test_a_references_kinematic_limits_do_not_judge_its_table():
+    robot = models.planar_2r().with_joint_values(
+        limits=models.JointLimits(velocity=3.0, effort=50.0)
+    )
+    ref = ocp.reference([0.0, 0.0], [1.0, -1.0], v_max=0.5, a_max=4.0, j_max=20.0, robot=robot)
+    assert ref.meta["reference_limits"]["velocity"] == [0.5, 0.5] and "limits" not in ref.meta
+    table = ocp.feedforward(models.derive(robot), ref)
+    assert table.limits == robot.limits  # effort 50 and velocity 3, not ruckig's 0.5
+    assert table.trajectory.meta["reference_limits"] == ref.meta["reference_limits"]
+
+
+def test_bad_limits_name_field_value_and_rule(dyn_2r):
+    ref = ocp.reference([0.0, 0.0], [1.0, -1.0], v_max=2, a_max=4, j_max=20)
+    cases = [
+        ({"velocity": 2.0}, {"velocity": 2.0}, "a models.Limits", "must be a models.Limits"),
+        (models.Limits(["joint1"]), 1, "2 joints, as the model", "limits has 1 joints"),
+        (models.Limits(["a", "b"]), ["a", "b"], "the model's joints", "limits are of joints"),
+    ]
+    for bad, value, rule, words in cases:
+        with pytest.raises(models.InputError, match=words) as e:
+            ocp.feedforward(dyn_2r, ref, limits=bad)
+        assert e.value.field == "feedforward: limits"
+        assert e.value.value == value and e.value.rule == rule
+    broken = ref.replace(meta={**ref.meta, "limits": {"velocity": [1.0, 2.0, 3.0]}})
+    with pytest.raises(models.InputError, match="not the limits of the trajectory's 2") as e:
+        ocp.feedforward(dyn_2r, broken)
+    assert e.value.field == "feedforward: traj.meta['limits']"
+
+
 # ---------------------------------------------------------------------------- time stretch
 def test_fit_to_limits_effort():
     robot, _ = panda(friction=True)

@@ -599,6 +599,7 @@ def _solution_of(
             success=success,
             status=status,
             T=vals["T"],
+            limits=problem.limits.as_dict(),
         )
         try:
             traj = _trajectory(problem, tr, vals, meta)

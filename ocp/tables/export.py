@@ -9,6 +9,8 @@ all prefixed with ``name``::
     static const double name_t[NAME_N_SAMPLES];               // [s]
     static const double name_q[NAME_N_SAMPLES][NAME_DOF];     // also qd, qdd, tau
     static const double name_effort_limit[NAME_DOF];          // INFINITY where unlimited
+    static const double name_velocity_limit[NAME_DOF];        // (table.limits: those
+                                                              //  table.check() judged by)
     static const char *const name_joint_names[NAME_DOF];
     static const char name_model[], name_model_digest[], name_version[];
 
@@ -133,6 +135,7 @@ def write_c_header(
         "",
     ]
     body = [
+        "/* the limits the table is checked against (TorqueTable.check); INFINITY: none */",
         _array("double", f"{name}_effort_limit", f"[{up}_DOF]", table.limits.effort, ""),
         _array("double", f"{name}_velocity_limit", f"[{up}_DOF]", table.limits.velocity, ""),
         "/* time [s] */",

@@ -31,6 +31,7 @@ def feedforward(
     rate: float | None = None,
     p: ArrayLike | dict | None = None,
     compile: bool | None = None,
+    limits: Limits | None = None,
 ) -> TorqueTable:
     """Feedforward torque table of ``traj`` (a reference with q, q̇, q̈) for model ``dyn``.
 
@@ -44,18 +45,25 @@ def feedforward(
     compile : evaluate generated C code (compiled once and cached per user; large tables
         on several threads); the default. ``False`` (or no C compiler, one warning) uses
         one batched ``Function.map`` call on the CasADi VM instead.
+    limits : the :class:`models.Limits` the table is judged against (:meth:`TorqueTable.check`,
+        the C header's limit arrays), with the model's joints. Default: the limits that
+        travel with ``traj`` (``traj.meta["limits"]``: a solution's are its Problem's, a
+        table's those it was judged against), else the robot's (``dyn.robot.limits``). A
+        ruckig reference's kinematic limits (``traj.meta["reference_limits"]``) are not
+        joint limits and never judge a table.
 
     Returns
     -------
     TorqueTable
         Its trajectory has tau (N, n) [N·m or N], the ``tau_*`` terms (N, n), ``power`` =
         τ·q̇ (N, n) [W] and the reference's jerk in ``extra``, and meta with the model name
-        and digest, limits, rate and package version.
+        and digest, limits (those it is judged against), the reference's
+        ``reference_limits`` (None unless a ruckig reference), rate and package version.
 
     Raises
     ------
     models.errors.InputError
-        (a ValueError) for a bad model, reference, rate or p, naming the field.
+        (a ValueError) for a bad model, reference, rate, p or limits, naming the field.
 
     Examples
     --------
@@ -64,6 +72,7 @@ def feedforward(
     (1701, 2)
     """
     _check_reference(dyn, traj)
+    judged = _table_limits(dyn, traj, limits)
     traj, rate = _table_rate(traj, rate)
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:
@@ -90,7 +99,7 @@ def feedforward(
             robot,
             reference_source=traj.meta.get("source", ""),
             rate=rate,
-            limits=robot.limits.as_dict(),
+            limits=judged.as_dict(),
             reference_limits=traj.meta.get("reference_limits"),
             actuated=robot.actuated.tolist(),
             units=UNITS,
@@ -142,6 +151,54 @@ def _check_reference(dyn, traj) -> None:
             value=missing,
             rule="has q, qd and qdd",
         )
+
+
+def _table_limits(dyn: Dynamics, traj: Trajectory, limits: Limits | None) -> Limits:
+    """The limits a table of ``traj`` is judged against: ``limits`` (checked), else those
+    that travel with ``traj`` (``meta["limits"]``), else the robot's; named by the
+    trajectory's joints, as the table is."""
+    names = traj.joint_names
+    if limits is not None:
+        if not isinstance(limits, Limits):
+            raise InputError.wrong_type(
+                "feedforward: limits",
+                limits,
+                "a models.Limits (e.g. dyn.robot.limits.replace(velocity=2.0))",
+                rule="a models.Limits",
+            )
+        if limits.n_dof != dyn.n_dof:
+            raise InputError(
+                f"feedforward: limits has {limits.n_dof} joints, model '{dyn.name}' has "
+                f"{dyn.n_dof}",
+                field="feedforward: limits",
+                value=limits.n_dof,
+                rule=f"{dyn.n_dof} joints, as the model",
+            )
+        joints = tuple(dyn.robot.joint_names)
+        if limits.joint_names not in (joints, tuple(names)):
+            raise InputError(
+                f"feedforward: limits are of joints {list(limits.joint_names)}, model "
+                f"'{dyn.name}' has {list(joints)}",
+                field="feedforward: limits",
+                value=list(limits.joint_names),
+                rule="the model's joints",
+            )
+        return Limits.from_dict(names, limits.as_dict())
+    lim = traj.meta.get("limits")
+    if lim is None:
+        return Limits.from_dict(names, dyn.robot.limits.as_dict())
+    why = "not a dict"
+    if isinstance(lim, dict):
+        try:
+            return Limits.from_dict(names, lim)
+        except InputError as e:
+            why = str(e)
+    raise InputError.at(
+        "feedforward: traj.meta['limits']",
+        f"not the limits of the trajectory's {len(names)} joints ({why})",
+        lim,
+        "models.Limits.as_dict() of the trajectory's joints",
+    )
 
 
 def _table_rate(traj: Trajectory, rate: float | None) -> tuple[Trajectory, float | None]:
@@ -361,8 +418,9 @@ class TorqueTable(TimeStretching):
         return best
 
     def _table_of(self, reference: Trajectory) -> TorqueTable:
-        """The table of ``reference`` with this table's model, parameters and compile flag."""
-        return feedforward(self.dyn, reference, p=self.p, compile=self.compile)
+        """The table of ``reference`` with this table's model, parameters, compile flag and
+        limits (a stretched table is judged as this one)."""
+        return feedforward(self.dyn, reference, p=self.p, compile=self.compile, limits=self.limits)
 
     # ---------------------------------------------------------------- exports
     @property
