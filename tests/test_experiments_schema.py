@@ -68,6 +68,19 @@ def test_messages_use_toml_syntax(tmp_path, capsys):
     assert "got int" not in err
 
 
+def test_unknown_objective_name_says_which_was_meant(tmp_path, capsys):
+    spec = SOLVE.replace("N = 5", 'N = 5\nobjective = "tork"')
+    refused(
+        tmp_path,
+        capsys,
+        spec,
+        "task.solve.objective: expected an objective name",
+        'got "tork" (did you mean "torque"?)',
+    )
+    err = refused(tmp_path, capsys, SOLVE.replace("N = 5", 'N = 5\nobjective = "xyz"'), 'got "xyz"')
+    assert "did you mean" not in err  # nothing close: the names are listed already
+
+
 def test_bad_table_entry_with_a_dot_in_its_key_shows_its_value():
     with pytest.raises(SpecError) as e:
         validate({"model": {"builtin": "planar_2r", "viscous": {"a.b": "x"}}})

@@ -240,7 +240,8 @@ def objective(v):
     terms = tuple(OBJECTIVE_TERMS)
     if isinstance(v, str):
         if v not in terms:
-            raise _Bad
+            hint = _suggest(v, terms)  # " (did you mean ...?)", else the list, said already
+            raise _Bad(hint[2:-1] if "did you mean" in hint else None)
         return v
     if isinstance(v, dict) and v:
         out = {}
