@@ -1,5 +1,5 @@
-"""ocp.experiments.cli and arguments: ocp show, --out, negative values on the command line,
-the report, ocp models, the run flags and interrupts."""
+"""ocp.experiments.cli and arguments: ocp show, --out, negative values and weighted
+objectives on the command line, the report, ocp models, the run flags and interrupts."""
 
 from __future__ import annotations
 
@@ -107,6 +107,67 @@ def test_solve_flags_and_default_workers(tmp_path, monkeypatch):
     assert solve["qdT"] == 0.5 and solve["limits"] == {"velocity": [2.0, 3.0]}
     assert solve["solver"] == "fatrop" and solve["max_iter"] == 50
     assert seen["workers"] == 1 and "retry_failed" not in seen
+
+
+def test_weighted_objective_on_the_command_line_as_in_a_spec(tmp_path, monkeypatch):
+    seen = []
+
+    def fake(spec, out, **kw):
+        seen.append(spec)
+        return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+    argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "0.5,0.5", "--T", "1", "--N", "5"]
+    out = ["--out", str(tmp_path / "o")]
+    assert main([*argv, "--objective", "torque=1,acceleration=0.01", *out]) == 0
+    assert main([*argv, "--objective", " torque = 1 , jerk=.5", *out]) == 0
+    assert main([*argv, "--objective", "acceleration", *out]) == 0
+    assert main([*argv, *out]) == 0
+    got = [s.data["task"]["solve"]["objective"] for s in seen]
+    assert got[:2] == [{"torque": 1.0, "acceleration": 0.01}, {"torque": 1.0, "jerk": 0.5}]
+    assert got[2:] == ["acceleration", "torque"]  # a plain name, and the default
+    # the same value as a spec's table of weights
+    spec = SOLVE.replace("N = 5", "N = 5\nobjective = { torque = 1, acceleration = 0.01 }")
+    assert main(["run", str(write(tmp_path, spec)), *out]) == 0
+    assert seen[-1].data["task"]["solve"]["objective"] == got[0]
+
+
+@pytest.mark.parametrize(
+    "objective, words",
+    [
+        ("tork", ['got "tork" (did you mean "torque"?)', "(set with --objective)"]),
+        (
+            "torque=1,acclereation=0.01",
+            ["task.solve.objective", 'unknown term acclereation (did you mean "acceleration"?)'],
+        ),
+        (
+            "torque=heavy",
+            ["task.solve.objective.torque: expected a number >= 0", 'got "heavy"', "--objective"],
+        ),
+        ("torque=-1", ["objective.torque: expected a number >= 0, got -1.0", "--objective"]),
+        ("torque=nan", ["objective.torque: expected a number >= 0, got nan", "--objective"]),
+        ("torque=1,jerk", ["--objective: expected NAME=WEIGHT pairs", "'torque=1,jerk'"]),
+        ("torque=1,", ["--objective: expected NAME=WEIGHT pairs", "(an empty entry)"]),
+        ("=1", ["--objective: expected NAME=WEIGHT pairs", "got '=1'"]),
+        ("torque=1,torque=2", ["--objective: term 'torque' is given twice"]),
+    ],
+)
+def test_bad_objective_on_the_command_line(tmp_path, capsys, objective, words):
+    argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "0.5,0.5", "--T", "1"]
+    err = cli_refused(capsys, [*argv, "--objective", objective, "--out", str(tmp_path)], *words)
+    assert err.count("\n") == 1  # one line
+
+
+def test_objective_argument_errors_carry_field_value_and_rule():
+    from ocp.experiments.arguments import UsageError, _objective
+
+    with pytest.raises(UsageError) as e:
+        _objective("torque=1,jerk")
+    assert (e.value.field, e.value.value) == ("--objective", "torque=1,jerk")
+    assert e.value.rule == "a term name, or NAME=WEIGHT pairs separated by commas"
+    with pytest.raises(UsageError) as e:
+        _objective("jerk=1,jerk=1")
+    assert e.value.rule == "each term once"
 
 
 def test_retry_failed_is_passed_on(tmp_path, monkeypatch):

@@ -59,6 +59,48 @@ def _kv(text: str) -> tuple[str, object]:
         return k, v
 
 
+#: What ``--objective`` takes, for its errors.
+_OBJECTIVE_RULE = "a term name, or NAME=WEIGHT pairs separated by commas"
+
+
+def _objective(text: str) -> str | dict[str, object]:
+    """``--objective``: a term name (``torque``), or weights ``torque=1,acceleration=0.01``
+    as a table, as a spec writes them. Only the syntax is checked here; the terms and the
+    weights are checked by the spec's own check (which names ``--objective``).
+
+    Raises
+    ------
+    UsageError
+        for weights that are not NAME=WEIGHT pairs, or a term given twice.
+    """
+    if "=" not in text and "," not in text:
+        return text.strip()
+    out: dict[str, object] = {}
+    for item in text.split(","):
+        name, eq, weight = (x.strip() for x in item.partition("="))
+        if not (name and eq and weight):
+            raise UsageError(
+                f"--objective: expected NAME=WEIGHT pairs separated by commas, e.g. "
+                f"torque=1,acceleration=0.01, got {text!r} "
+                + (f"(at {item.strip()!r})" if item.strip() else "(an empty entry)"),
+                field="--objective",
+                value=text,
+                rule=_OBJECTIVE_RULE,
+            )
+        if name in out:
+            raise UsageError(
+                f"--objective: term {name!r} is given twice in {text!r}",
+                field="--objective",
+                value=text,
+                rule="each term once",
+            )
+        try:
+            out[name] = float(weight)
+        except ValueError:
+            out[name] = weight  # not a number: the spec check says what a weight must be
+    return out
+
+
 def _model_section(args) -> dict:
     from models.catalogue import CATALOGUE
 
@@ -202,7 +244,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--qd0", type=_floats, help="start velocities, one or per joint (default 0)")
     p.add_argument("--qdT", type=_floats, help="goal velocities, one or per joint (default 0)")
     p.add_argument(
-        "--objective", default="torque", help="torque, time, power, abs_power, acceleration or jerk"
+        "--objective",
+        default="torque",
+        metavar="TERM|TERM=WEIGHT,...",
+        help="torque, time, power, abs_power, acceleration or jerk, or a weighted sum of "
+        "them, e.g. torque=1,acceleration=0.01 (default torque)",
     )
     p.add_argument(
         "--method", default="hermite_simpson", choices=["trapezoidal", "hermite_simpson", "radau"]
@@ -319,7 +365,7 @@ def _shortcut_spec(args) -> dict:
             "T": _one_or_many(args.T),
             "q0": args.q0,
             "qT": args.qT,
-            "objective": args.objective,
+            "objective": _objective(args.objective),
             "method": args.method,
             "N": args.N,
             "degree": args.degree,
@@ -386,6 +432,8 @@ def _flag_of(key: str) -> str | None:
         return "--payload"
     if key.startswith("model"):
         return "MODEL"
+    if parts[0] == "task" and len(parts) >= 4 and parts[2] == "objective":
+        return "--objective"  # a weight: task.solve.objective.torque
     if parts[0] == "task" and len(parts) >= 3:
         return "--" + parts[-1].replace("_", "-")
     return None
