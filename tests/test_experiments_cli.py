@@ -145,9 +145,9 @@ def test_weighted_objective_on_the_command_line_as_in_a_spec(tmp_path, monkeypat
         ("torque=1,torque=2", ["--objective: term 'torque' is given twice"]),
     ],
 )
-def test_bad_objective_on_the_command_line(tmp_path, capsys, objective, words):
+def test_bad_objective_on_the_command_line(tmp_path, cli_refused, objective, words):
     argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "0.5,0.5", "--T", "1"]
-    err = cli_refused(capsys, [*argv, "--objective", objective, "--out", str(tmp_path)], *words)
+    err = cli_refused([*argv, "--objective", objective, "--out", str(tmp_path)], *words)
     assert err.count("\n") == 1  # one line
 
 

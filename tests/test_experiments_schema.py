@@ -60,16 +60,14 @@ def test_messages_use_toml_syntax(refused):
     assert "got int" not in err
 
 
-def test_unknown_objective_name_says_which_was_meant(tmp_path, capsys):
+def test_unknown_objective_name_says_which_was_meant(refused):
     spec = SOLVE.replace("N = 5", 'N = 5\nobjective = "tork"')
     refused(
-        tmp_path,
-        capsys,
         spec,
         "task.solve.objective: expected an objective name",
         'got "tork" (did you mean "torque"?)',
     )
-    err = refused(tmp_path, capsys, SOLVE.replace("N = 5", 'N = 5\nobjective = "xyz"'), 'got "xyz"')
+    err = refused(SOLVE.replace("N = 5", 'N = 5\nobjective = "xyz"'), 'got "xyz"')
     assert "did you mean" not in err  # nothing close: the names are listed already
 
 
