@@ -143,21 +143,36 @@ def peak_times(
     jerk: np.ndarray | None = None,
     tau: np.ndarray | None = None,
     actuated: np.ndarray | None = None,
+    near: float = 0.0,
+    breaks: np.ndarray | None = None,
 ) -> np.ndarray:
     """Times [s] of the worst sample of every run of consecutive samples beyond a bound
     (what :func:`violations` reports, one time per run and joint), sorted and unique.
 
-    Parameters are those of :func:`violations`. Returns a (K,) float array (K may be 0).
+    Parameters are those of :func:`violations`, and:
+
+    near : also count samples within ``near · max(1, |bound|)`` of a bound (>= 0).
+    breaks : (B,) times [s] that end a run (e.g. mesh nodes: one time per interval).
+
+    Returns a (K,) float array (K may be 0).
     """
     t = np.asarray(t, dtype=float)
+    cut = np.zeros(t.size, dtype=bool)
+    if breaks is not None and t.size:
+        idx = np.searchsorted(t, np.asarray(breaks, dtype=float), side="right")
+        cut[idx[(idx > 0) & (idx < t.size)]] = True
     found = []
     for _, data, bound, side in _checks("peak_times", limits, q, qd, qdd, jerk, tau, actuated):
-        for _, _, excess, bad in _excess(data, bound, side):
+        for _, b, excess, bad in _excess(data, bound, side):
+            if near > 0:
+                bad = bad | (excess > -near * max(1.0, abs(b)))
             if not bad.any():
                 continue
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(np.int8), [0]])))
-            for a, b in zip(edges[::2], edges[1::2]):
-                found.append(t[a + int(np.argmax(excess[a:b]))])
+            start = bad & (np.concatenate([[True], ~bad[:-1]]) | cut)
+            run = np.cumsum(start) - 1
+            for r in range(int(run[bad].max()) + 1 if bad.any() else 0):
+                members = np.flatnonzero(bad & (run == r))
+                found.append(t[members[np.argmax(excess[members])]])
     return np.unique(np.asarray(found, dtype=float))
 
 

@@ -25,7 +25,7 @@ def test_rest_to_rest_with_urdf_limits(request, name):
     robot = request.getfixturevalue(name)  # the conftest fixture `panda` or `ur5`
     dyn = models.derive(robot)
     pr = ocp.Problem(dyn, T=2.0, q0=q0, qT=qT, objective="torque")
-    sol = ocp.solve(pr, ocp.Trapezoidal(50))
+    sol = ocp.solve(pr, ocp.Trapezoidal(50), max_refinements=0)  # limits at the nodes
     assert sol.success, sol.message
     tr = sol.trajectory
     np.testing.assert_allclose(tr.q[[0, -1]], [q0, qT], atol=1e-8)

@@ -16,7 +16,10 @@ After each solve, :func:`assess` measures on the method's own polynomials (those
 ⌈(r_k / tol)^(1/m)⌉ parts (2 to 4; m the method's points per interval, about the order of
 the residual), and every run of samples beyond a limit adds its worst sample's time as a
 *limit point*, where the re-solve bounds q, q̇, q̈, jerk and τ on the polynomials
-(:meth:`ocp.collocation.transcription.Transcription.bounds`).
+(:meth:`ocp.collocation.transcription.Transcription.bounds`), and so do the midpoints
+between the collocation points of that interval (where a polynomial pinned at its points
+bulges next). Once a limit is broken, samples within :data:`NEAR_LIMIT` of a bound get a
+limit point too, one per interval and quantity.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ from ocp.verdict import Check, Verdict
 POINTS_PER_INTERVAL = 10
 #: Refinement never makes a mesh of more intervals than this.
 MAX_INTERVALS = 2000
+#: When a limit is broken, samples this close to a bound (relative, · max(1, |bound|)) get
+#: limit points too, one per interval and quantity: the re-solve would push them over.
+NEAR_LIMIT = 1e-2
 #: Default rate of the dense samples on which limits must hold [Hz].
 DEFAULT_RATE = 1000.0
 
@@ -186,19 +192,33 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
     quantities = dict(q=dense.q, qd=dense.qd, qdd=dense.qdd, jerk=jerk, tau=dense.tau)
     found = violations(lim, dense.t, actuated=problem.actuated, **quantities)
     T = float(trajectory.t[-1] - trajectory.t[0])
-    peaks = peak_times(lim, dense.t, actuated=problem.actuated, **quantities)
+    peaks = peak_times(
+        lim,
+        dense.t,
+        actuated=problem.actuated,
+        near=NEAR_LIMIT if found else 0.0,
+        breaks=poly.t_nodes,
+        **quantities,
+    )
     act_eff = np.where(problem.actuated, lim.effort, np.inf)
     ratios = {
         "effort": _peak_ratio(np.max(np.abs(dense.tau), axis=0), act_eff),
         "velocity": _peak_ratio(np.max(np.abs(dense.qd), axis=0), lim.velocity),
     }
+    new = (peaks - trajectory.t[0]) / T
+    if new.size:  # and the midpoints between the collocation points of those intervals
+        k_new = np.unique(poly.locate(peaks)[0])
+        c = np.concatenate([[0.0], poly.method.points])
+        mid = 0.5 * (c[:-1] + c[1:])
+        t_mid = poly.t_nodes[k_new, None] + mid[None, :] * poly.h[k_new, None]
+        new = np.concatenate([new, (t_mid.reshape(-1) - trajectory.t[0]) / T])
     return Assessment(
         residual=float(rel.max()),
         residual_per_joint=np.max(r, axis=0),
         interval_residual=per_interval,
         scale=scale,
         violations=found,
-        new_points=(peaks - trajectory.t[0]) / T,
+        new_points=new,
         ratios=ratios,
         samples=dense,
     )

@@ -41,6 +41,9 @@ from ocp.verdict import Verdict
 
 _CACHE: OrderedDict = OrderedDict()
 CACHE_SIZE = 32
+#: IPOPT's initial barrier parameter when the initial guess is a solution (a refinement
+#: round, a warm re-solve): about half the iterations of the default 0.1 from there.
+WARM_MU_INIT = 1e-4
 
 
 def clear_cache() -> None:
@@ -193,6 +196,21 @@ class Solution:
 
     def __bool__(self) -> bool:
         return self.success
+
+    @property
+    def residual(self) -> float:
+        """Max relative dynamics residual on the dense samples (NaN when not measured; see
+        :mod:`ocp.collocation.refinement`)."""
+        return float("nan") if self._assessment is None else self._assessment.residual
+
+    @property
+    def peak_ratios(self) -> dict:
+        """{"effort", "velocity"}: max over the limited joints of peak |τ| / effort limit
+        and peak |q̇| / velocity limit on the dense samples (NaN when not measured or no
+        joint is limited)."""
+        if self._assessment is None:
+            return {"effort": float("nan"), "velocity": float("nan")}
+        return dict(self._assessment.ratios)
 
     # ------------------------------------------------------------------ re-solve
     def resolve(
@@ -599,6 +617,8 @@ def _solve_on(common: dict, method: Method, points: tuple, guess: Trajectory | N
     problem, formulation = common["problem"], common["formulation"]
     solver, options = common["solver"], common["options"]
     common = {**common, "method": method}
+    if _near_optimal(guess, solver, options):
+        options = {**options, "mu_init": WARM_MU_INIT}
     key = structure_key(problem, method, formulation, solver, options, points)
     tr, cached, build_error = _transcription(
         key, problem, method, formulation, solver, options, points
@@ -622,6 +642,17 @@ def _solve_on(common: dict, method: Method, points: tuple, guess: Trajectory | N
         )
     status, success, iterations, stats = _solver_stats(tr, build_time, cached, solve_time)
     return _solution_of(common, tr, res, status, success, iterations, stats)
+
+
+def _near_optimal(guess: Trajectory | None, solver: str, options: dict) -> bool:
+    """Whether to start IPOPT's barrier at :data:`WARM_MU_INIT`: the guess is a solution
+    of this toolkit (a refinement round, a warm re-solve) and the user set no mu_init."""
+    return (
+        solver == "ipopt"
+        and guess is not None
+        and guess.meta.get("source") == "ocp"
+        and "mu_init" not in options
+    )
 
 
 def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any) -> Method:

@@ -41,7 +41,7 @@ from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, too
 
 FORMULATIONS = ("inverse", "forward")
 #: Relative inward margin of the limits at the limit points (see Transcription.bounds).
-LIMIT_MARGIN = 1e-7
+LIMIT_MARGIN = 1e-4
 SOLVERS = ("ipopt", "fatrop")
 
 
@@ -418,7 +418,7 @@ class Transcription:
         out = [q, qd, combine(ell, a_all), combine(dell, a_all) / h]
         if self._na:
             out.append(combine(ell, tau_all))
-        self._limit_fn = cs.Function(
+        self._limit_fn = _function(
             "limit_point",
             [xk, uk, xn, T, frac, L, ell, dell],
             [cs.vertcat(*out)],
@@ -450,6 +450,32 @@ class Transcription:
             ]
             y = f(X[k], U[k], X[k + 1], Tk, float(self._frac[k]), *w)
             self._add_rows(g_parts, "limit", False, int(y.shape[0]), i, y)
+
+    def _limit_rows_mapped(self, g_parts: list, X: list, U: list, P) -> None:
+        """Rows of every limit point in one mapped call (IPOPT; rows after all stages)."""
+        if not self.limit_points:
+            return
+        f = self._limit_function()
+        meth = self.method
+        cols: list[list] = [[] for _ in range(8)]
+        for i, fraction in enumerate(self.limit_points):
+            k, s = self._limit_position(fraction)
+            Tk = X[k][self._iT] if self._free_T else P[self._p_T]
+            args = [X[k], U[k], X[k + 1], Tk, float(self._frac[k])]
+            args += [
+                v(np.array([s]))[0] for v in (meth.integrated_basis, meth.basis, meth.basis_rate)
+            ]
+            for c, a in zip(cols, args):
+                c.append(a)
+        n_pts = len(self.limit_points)
+        ins = [cs.horzcat(*c) for c in cols[:4]]
+        ins.append(cs.DM(np.array(cols[4], dtype=float)).T)
+        ins += [cs.DM(np.array(c, dtype=float).T) for c in cols[5:]]
+        y = f.map(n_pts)(*ins)
+        ny = int(y.shape[0])
+        g_parts.append(cs.vec(y))
+        for i in range(n_pts):
+            self._add_rows(g_parts, "limit", False, ny, i)
 
     def _terminal_function(self) -> tuple:
         """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
@@ -617,8 +643,10 @@ class Transcription:
                 )
                 q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
                 self._path_constraint(problem, g_parts, ci, q_s, p_model)
-            if k < N:
+            if k < N and self._staged:
                 self._limit_rows(g_parts, k, X, U, Tk)
+        if not self._staged:
+            self._limit_rows_mapped(g_parts, X, U, P)
         return J, g_parts
 
     # ------------------------------------------------------------------ solver
