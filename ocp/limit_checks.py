@@ -20,7 +20,7 @@ import numpy as np
 from models.description import Limits
 from models.errors import InputError
 
-__all__ = ["KINDS", "Violation", "peak_times", "violations"]
+__all__ = ["KINDS", "Violation", "peak_samples", "violations"]
 
 #: Kinds of violation, in the order they are reported: the quantity and its bound.
 KINDS = {
@@ -133,7 +133,7 @@ def violations(
     return out
 
 
-def peak_times(
+def peak_samples(
     limits: Limits,
     t: np.ndarray,
     *,
@@ -145,16 +145,18 @@ def peak_times(
     actuated: np.ndarray | None = None,
     near: float = 0.0,
     breaks: np.ndarray | None = None,
-) -> np.ndarray:
-    """Times [s] of the worst sample of every run of consecutive samples beyond a bound
-    (what :func:`violations` reports, one time per run and joint), sorted and unique.
+) -> list[tuple[float, str, int]]:
+    """The worst sample of every run of consecutive samples beyond a bound (what
+    :func:`violations` reports, one sample per run, kind and joint).
 
     Parameters are those of :func:`violations`, and:
 
     near : also count samples within ``near · max(1, |bound|)`` of a bound (>= 0).
     breaks : (B,) times [s] that end a run (e.g. mesh nodes: one time per interval).
 
-    Returns a (K,) float array (K may be 0).
+    Returns
+    -------
+    list of (t [s], kind, joint index), sorted by time (may be empty).
     """
     t = np.asarray(t, dtype=float)
     cut = np.zeros(t.size, dtype=bool)
@@ -162,8 +164,8 @@ def peak_times(
         idx = np.searchsorted(t, np.asarray(breaks, dtype=float), side="right")
         cut[idx[(idx > 0) & (idx < t.size)]] = True
     found = []
-    for _, data, bound, side in _checks("peak_times", limits, q, qd, qdd, jerk, tau, actuated):
-        for _, b, excess, bad in _excess(data, bound, side):
+    for kind, data, bound, side in _checks("peak_samples", limits, q, qd, qdd, jerk, tau, actuated):
+        for j, b, excess, bad in _excess(data, bound, side):
             if near > 0:
                 bad = bad | (excess > -near * max(1.0, abs(b)))
             if not bad.any():
@@ -172,8 +174,8 @@ def peak_times(
             run = np.cumsum(start) - 1
             for r in range(int(run[bad].max()) + 1 if bad.any() else 0):
                 members = np.flatnonzero(bad & (run == r))
-                found.append(t[members[np.argmax(excess[members])]])
-    return np.unique(np.asarray(found, dtype=float))
+                found.append((float(t[members[np.argmax(excess[members])]]), kind, int(j)))
+    return sorted(found)
 
 
 def _checks(where: str, limits: Limits, q, qd, qdd, jerk, tau, actuated) -> list:

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ocp.collocation.methods import Method
-from ocp.limit_checks import peak_times, violations
+from ocp.limit_checks import peak_samples, violations
 from ocp.trajectory import Trajectory
 from ocp.verdict import Check, Verdict
 
@@ -120,8 +120,8 @@ class Assessment:
         What the residual is relative to, per joint [N·m or N].
     violations : list of ocp.limit_checks.Violation
         Limits broken on the dense samples.
-    new_points : ndarray, shape (K,)
-        Times of the worst sample of each run beyond a limit, as fractions of T.
+    new_points : list of (float, int)
+        Limit points to add: (time as a fraction of T, row), see :func:`_limit_points`.
     ratios : dict
         Peak / limit on the dense samples: "effort", "velocity" (max over the limited
         joints; NaN when no joint is limited).
@@ -134,7 +134,7 @@ class Assessment:
     interval_residual: np.ndarray
     scale: np.ndarray
     violations: list
-    new_points: np.ndarray
+    new_points: list
     ratios: dict
     samples: Trajectory = field(repr=False)
 
@@ -192,7 +192,7 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
     quantities = dict(q=dense.q, qd=dense.qd, qdd=dense.qdd, jerk=jerk, tau=dense.tau)
     found = violations(lim, dense.t, actuated=problem.actuated, **quantities)
     T = float(trajectory.t[-1] - trajectory.t[0])
-    peaks = peak_times(
+    peaks = peak_samples(
         lim,
         dense.t,
         actuated=problem.actuated,
@@ -205,13 +205,7 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         "effort": _peak_ratio(np.max(np.abs(dense.tau), axis=0), act_eff),
         "velocity": _peak_ratio(np.max(np.abs(dense.qd), axis=0), lim.velocity),
     }
-    new = (peaks - trajectory.t[0]) / T
-    if new.size:  # and the midpoints between the collocation points of those intervals
-        k_new = np.unique(poly.locate(peaks)[0])
-        c = np.concatenate([[0.0], poly.method.points])
-        mid = 0.5 * (c[:-1] + c[1:])
-        t_mid = poly.t_nodes[k_new, None] + mid[None, :] * poly.h[k_new, None]
-        new = np.concatenate([new, (t_mid.reshape(-1) - trajectory.t[0]) / T])
+    new = _limit_points(problem, poly, peaks, float(trajectory.t[0]), T)
     return Assessment(
         residual=float(rel.max()),
         residual_per_joint=np.max(r, axis=0),
@@ -222,6 +216,33 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         ratios=ratios,
         samples=dense,
     )
+
+
+def _row(problem, kind: str, j: int) -> int:
+    """Row of (kind, joint j) in a limit point's [q; q̇; q̈; jerk; τ_actuated]."""
+    n = problem.n
+    if kind == "effort":
+        return 4 * n + int(np.flatnonzero(np.flatnonzero(problem.actuated) == j)[0])
+    offset = {"position_lower": 0, "position_upper": 0, "velocity": n, "acceleration": 2 * n}
+    return offset.get(kind, 3 * n) + j
+
+
+def _limit_points(problem, poly, peaks: list, t0: float, T: float) -> list:
+    """(fraction of T, row) of each peak sample, and of the midpoints between the
+    collocation points of its interval (where the polynomial bulges next)."""
+    if not peaks:
+        return []
+    c = np.concatenate([[0.0], poly.method.points])
+    mid = 0.5 * (c[:-1] + c[1:])
+    out = set()
+    t = np.array([p[0] for p in peaks])
+    ks = poly.locate(t)[0]
+    for (tp, kind, j), k in zip(peaks, ks):
+        row = _row(problem, kind, j)
+        out.add((round((tp - t0) / T, 12), row))
+        for s in mid:
+            out.add((round((poly.t_nodes[k] + s * poly.h[k] - t0) / T, 12), row))
+    return sorted(out)
 
 
 def refine(method: Method, interval_residual: np.ndarray, tolerance: float) -> Method | None:
@@ -239,11 +260,11 @@ def refine(method: Method, interval_residual: np.ndarray, tolerance: float) -> M
     return method.split(pieces)
 
 
-def merge_points(points: tuple, new: np.ndarray) -> tuple:
-    """``points`` (fractions of T) with ``new`` ones added: sorted, unique to 1e-12."""
-    allp = np.concatenate([np.asarray(points, dtype=float), np.clip(new, 0.0, 1.0)])
-    allp = np.unique(np.round(allp, 12))
-    return tuple(float(x) for x in allp)
+def merge_points(points: tuple, new) -> tuple:
+    """``points`` with ``new`` ones added: (fraction of T, row) pairs, fractions clipped
+    to [0, 1] and rounded to 1e-12, sorted and unique."""
+    both = [*points, *new]
+    return tuple(sorted({(round(min(max(float(f), 0.0), 1.0), 12), int(r)) for f, r in both}))
 
 
 def _limits_check(found: list) -> Check:

@@ -109,8 +109,9 @@ class Solution:
     mesh_history : tuple of ocp.collocation.refinement.Round
         One record per solve of the refinement: intervals, residual, cost, iterations,
         time [s], limit points, violations.
-    limit_points : tuple of float
-        Times (fractions of T) between the nodes where limits were imposed.
+    limit_points : tuple of (float, int)
+        Where limits were imposed between the nodes: (time as a fraction of T, row of
+        [q; q̇; q̈; jerk; τ_actuated]) pairs.
     refinement : dict
         tolerance, max_refinements and rate [Hz] of the solve.
     status : str
@@ -496,9 +497,10 @@ def solve(
     rate : float or None
         Rate [Hz] of the dense samples on which limits must hold and the residual is
         measured (default 1000, what a controller runs).
-    limit_points : sequence of float
-        Times (fractions of T in [0, 1]) where limits are imposed between the nodes from
-        the start, e.g. a previous solution's ``limit_points``.
+    limit_points : sequence of (float, int)
+        Where limits are imposed between the nodes from the start: (time as a fraction
+        of T, row of [q; q̇; q̈; jerk; τ_actuated]) pairs, e.g. a previous solution's
+        ``limit_points``.
 
     Returns
     -------
@@ -596,14 +598,13 @@ def _check_refinement(tolerance: Any, max_refinements: Any, rate: Any, limit_poi
             "solve: max_refinements", max_refinements, "must be an integer >= 0"
         )
     rate = DEFAULT_RATE if rate is None else positive("solve: rate", rate)
+    rule = "must be (fraction of T in [0, 1], row) pairs, e.g. a solution's limit_points"
     try:
-        pts = np.asarray(limit_points, dtype=float).reshape(-1)
+        pts = [(float(f), int(r)) for f, r in limit_points]
     except (TypeError, ValueError):
-        pts = np.array([np.nan])
-    if not np.all((pts >= 0) & (pts <= 1)):
-        raise InputError.broken(
-            "solve: limit_points", limit_points, "must be times as fractions of T in [0, 1]"
-        )
+        raise InputError.broken("solve: limit_points", limit_points, rule) from None
+    if not all(0.0 <= f <= 1.0 and r >= 0 for f, r in pts):
+        raise InputError.broken("solve: limit_points", limit_points, rule)
     return {
         "tolerance": tol,
         "max_refinements": int(max_refinements),

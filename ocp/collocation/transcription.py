@@ -213,6 +213,8 @@ class Transcription:
         options: dict | None = None,
         limit_points: tuple = (),
     ):
+        """See the class docstring; ``limit_points`` are (fraction of T, row) pairs, row
+        an index into [q; q̇; q̈; jerk; τ_actuated] at that time (see :meth:`bounds`)."""
         t0 = time.perf_counter()
         self.method = method
         self.limit_points = tuple(limit_points)
@@ -224,6 +226,7 @@ class Transcription:
         P = self._nlp_parameters(problem)
         self._terminal = self._terminal_function()
         X, U, w_all = self._decision_variables()
+        self._w_all = w_all
         J, g_parts = self._constraints_and_cost(problem, X, U, P)
         nlp = {"x": cs.vertcat(*w_all), "p": P, "f": J, "g": cs.vertcat(*g_parts)}
         self.solver = self._make_solver(nlp, solver, options or {}, self.layout)
@@ -435,47 +438,102 @@ class Transcription:
         k = int(np.searchsorted(inner, fraction, side="left"))
         return k, float(np.clip((fraction - nodes[k]) / frac[k], 0.0, 1.0))
 
-    def _limit_rows(self, g_parts: list, k: int, X: list, U: list, Tk) -> None:
-        """Rows of the limited quantities at the limit points in interval k (see
-        :meth:`bounds`), in the interval's stage for fatrop."""
-        points = self._limit_points_in.get(k)
-        if not points:
-            return
-        f = self._limit_function()
-        meth = self.method
-        for i, s in points:
-            w = [
-                cs.DM(v(np.array([s]))[0])
-                for v in (meth.integrated_basis, meth.basis, meth.basis_rate)
-            ]
-            y = f(X[k], U[k], X[k + 1], Tk, float(self._frac[k]), *w)
-            self._add_rows(g_parts, "limit", False, int(y.shape[0]), i, y)
+    def _limit_groups(self) -> list:
+        """[(fraction, rows)]: the limit points grouped by time (rows: (R,) indices into
+        the point's [q; q̇; q̈; jerk; τ_actuated])."""
+        groups: dict[float, list] = {}
+        for fraction, row in self.limit_points:
+            groups.setdefault(float(fraction), []).append(int(row))
+        return [(f, np.array(sorted(set(r)), dtype=int)) for f, r in sorted(groups.items())]
 
-    def _limit_rows_mapped(self, g_parts: list, X: list, U: list, P) -> None:
-        """Rows of every limit point in one mapped call (IPOPT; rows after all stages)."""
-        if not self.limit_points:
-            return
-        f = self._limit_function()
+    def _limit_arguments(self, fraction: float, X: list, U: list, P) -> tuple[int, list]:
+        """(k, the limit function's inputs) at the time fraction·T."""
+        k, s = self._limit_position(fraction)
+        Tk = X[k][self._iT] if self._free_T else P[self._p_T]
         meth = self.method
-        cols: list[list] = [[] for _ in range(8)]
-        for i, fraction in enumerate(self.limit_points):
+        args = [X[k], U[k], X[k + 1], Tk, float(self._frac[k])]
+        args += [v(np.array([s]))[0] for v in (meth.integrated_basis, meth.basis, meth.basis_rate)]
+        return k, args
+
+    def _limit_rows(self, g_parts: list, X: list, U: list, P) -> None:
+        """Rows of the limit points (see :meth:`bounds`): for fatrop one call per point in
+        its interval's stage (call per stage k, in order); for IPOPT one mapped call."""
+        groups = self._limit_groups()
+        self._limit_sel = [rows for _, rows in groups]
+        if not groups:
+            return
+        if self._staged:
+            by_stage: dict[int, list] = {}
+            for gi, (fraction, rows) in enumerate(groups):
+                k, args = self._limit_arguments(fraction, X, U, P)
+                by_stage.setdefault(k, []).append((gi, rows, args))
+            self._staged_limits = by_stage
+            return
+        A = self._limit_matrices(groups)
+        x = cs.vertcat(*self._w_all)
+        T = X[0][self._iT] if self._free_T else P[self._p_T]
+        y = cs.mtimes(cs.DM(A[0]), x) + T * cs.mtimes(cs.DM(A[1]), x)
+        if A[2].nnz():
+            y = y + cs.mtimes(cs.DM(A[2]), x) / T
+        g_parts.append(y)
+        for gi, (_, rows) in enumerate(groups):
+            self._add_rows(g_parts, "limit", False, rows.size, gi)
+
+    def _limit_matrices(self, groups: list) -> tuple:
+        """(A0, A1, A2): sparse (R, nx) matrices with rows = A0 x + T·A1 x + A2 x / T, the
+        limit rows of ``groups`` on the method's polynomials, linear in the variables x:
+        q(s) = q_k + h Σ L̃_i(s) q̇_i, q̇(s) = q̇_k + h Σ L̃_i(s) q̈_i, q̈(s) = Σ ℓ_i(s) q̈_i,
+        jerk(s) = Σ ℓ'_i(s) q̈_i / h and τ(s) = Σ ℓ_i(s) τ_i, h = T·frac_k (the point
+        values: node k, the interior points, node k+1)."""
+        lay, meth, n = self.layout, self.method, self.n
+        c = meth.points
+        inner_pos = {j: ii for ii, j in enumerate(self._interior)}
+        trip: list[list] = [[], [], []]  # per matrix: (row, col, value)
+        r0 = 0
+        for fraction, rows in groups:
             k, s = self._limit_position(fraction)
-            Tk = X[k][self._iT] if self._free_T else P[self._p_T]
-            args = [X[k], U[k], X[k + 1], Tk, float(self._frac[k])]
-            args += [
+            frac = float(self._frac[k])
+            L, ell, dell = (
                 v(np.array([s]))[0] for v in (meth.integrated_basis, meth.basis, meth.basis_rate)
-            ]
-            for c, a in zip(cols, args):
-                c.append(a)
-        n_pts = len(self.limit_points)
-        ins = [cs.horzcat(*c) for c in cols[:4]]
-        ins.append(cs.DM(np.array(cols[4], dtype=float)).T)
-        ins += [cs.DM(np.array(c, dtype=float).T) for c in cols[5:]]
-        y = f.map(n_pts)(*ins)
-        ny = int(y.shape[0])
-        g_parts.append(cs.vec(y))
-        for i in range(n_pts):
-            self._add_rows(g_parts, "limit", False, ny, i)
+            )
+
+            def at(key: str, i: int, k: int = k) -> np.ndarray:
+                if c[i] == 0.0:
+                    return lay.node[key][k]
+                if c[i] == 1.0:
+                    return lay.node[key][k + 1]
+                return lay.inner[key][k, inner_pos[i]]
+
+            for r_i, row in enumerate(rows):
+                r = r0 + r_i
+                block, j = divmod(int(row), n) if row < 4 * n else (4, int(row) - 4 * n)
+                if block == 0:  # q
+                    trip[0].append((r, lay.node["q"][k][j], 1.0))
+                    trip[1] += [(r, at("qd", i)[j], frac * L[i]) for i in range(c.size)]
+                elif block == 1:  # q̇
+                    trip[0].append((r, lay.node["qd"][k][j], 1.0))
+                    trip[1] += [(r, at("a", i)[j], frac * L[i]) for i in range(c.size)]
+                elif block == 2:  # q̈
+                    trip[0] += [(r, at("a", i)[j], ell[i]) for i in range(c.size)]
+                elif block == 3:  # jerk
+                    trip[2] += [(r, at("a", i)[j], dell[i] / frac) for i in range(c.size)]
+                else:  # τ of actuated joint j
+                    trip[0] += [(r, at("tau", i)[j], ell[i]) for i in range(c.size)]
+            r0 += rows.size
+        out = []
+        for t in trip:
+            t = [e for e in t if e[2] != 0.0]
+            rr = [int(e[0]) for e in t]
+            cc = [int(e[1]) for e in t]
+            out.append(cs.DM.triplet(rr, cc, cs.DM([float(e[2]) for e in t]), r0, lay.nx))
+        return tuple(out)
+
+    def _staged_limit_rows(self, g_parts: list, k: int) -> None:
+        """fatrop: the rows of the limit points in interval k, in its stage."""
+        f = self._limit_function()
+        for gi, rows, args in getattr(self, "_staged_limits", {}).get(k, []):
+            y = f(*args)
+            self._add_rows(g_parts, "limit", False, rows.size, gi, y[[int(r) for r in rows]])
 
     def _terminal_function(self) -> tuple:
         """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
@@ -605,10 +663,9 @@ class Transcription:
         p_model = P[self._p_model]
         run_w, jerk_w = self._run_w, self._jerk_w
         at_node, in_interval = self._constraint_times(problem)
-        self._limit_points_in: dict[int, list] = {}
-        for i, fraction in enumerate(self.limit_points):
-            k, s = self._limit_position(fraction)
-            self._limit_points_in.setdefault(k, []).append((i, s))
+        self._staged_limits: dict[int, list] = {}
+        if self._staged:
+            self._limit_rows([], X, U, P)
         g_parts: list = []
         J = 0
         for k in range(N + 1):
@@ -644,9 +701,9 @@ class Transcription:
                 q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
                 self._path_constraint(problem, g_parts, ci, q_s, p_model)
             if k < N and self._staged:
-                self._limit_rows(g_parts, k, X, U, Tk)
+                self._staged_limit_rows(g_parts, k)
         if not self._staged:
-            self._limit_rows_mapped(g_parts, X, U, P)
+            self._limit_rows(g_parts, X, U, P)
         return J, g_parts
 
     # ------------------------------------------------------------------ solver
@@ -726,7 +783,9 @@ class Transcription:
             elif r.kind == "tool":
                 lbg[sl] = ubg[sl] = problem._resolved[r.index][0].target[self._tool_axes]
             elif r.kind == "limit":
-                lbg[sl], ubg[sl] = self._limit_bounds(problem)
+                lo, up = self._limit_bounds(problem)
+                rows = self._limit_sel[r.index]
+                lbg[sl], ubg[sl] = lo[rows], up[rows]
             elif r.kind == "box":
                 if r.index >= 0:
                     con = problem._resolved[r.index][0]
