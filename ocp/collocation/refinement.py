@@ -36,6 +36,10 @@ from ocp.verdict import Check, Verdict
 
 #: Residual samples inside each mesh interval (besides the output-rate samples).
 POINTS_PER_INTERVAL = 10
+#: An interval whose q̈ changes by more than this fraction of the joint's peak |q̈| is
+#: split: a fast transition (a limit arc's start, a near bang-bang switch) gets enough
+#: intervals for its velocity to be that of a finer mesh, not of this one.
+MAX_VARIATION = 0.1
 #: Refinement never makes a mesh of more intervals than this.
 MAX_INTERVALS = 2000
 #: When a limit is broken, samples this close to a bound (relative, · max(1, |bound|)) get
@@ -116,6 +120,9 @@ class Assessment:
         Max |ID − τ| per joint [N·m or N].
     interval_residual : ndarray, shape (N,)
         Max relative residual in each mesh interval.
+    interval_variation : ndarray, shape (N,)
+        Max over the joints of the range of q̈ in each interval, relative to the joint's
+        peak |q̈|: how much of the motion's acceleration change one interval carries.
     scale : ndarray, shape (n,)
         What the residual is relative to, per joint [N·m or N].
     violations : list of ocp.limit_checks.Violation
@@ -132,6 +139,7 @@ class Assessment:
     residual: float
     residual_per_joint: np.ndarray
     interval_residual: np.ndarray
+    interval_variation: np.ndarray
     scale: np.ndarray
     violations: list
     new_points: list
@@ -188,6 +196,13 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
     k, _ = poly.locate(t_all)
     per_interval = np.zeros(poly.N)
     np.maximum.at(per_interval, k, rel)
+    hi = np.full((poly.N, problem.n), -np.inf)
+    lo = np.full((poly.N, problem.n), np.inf)
+    np.maximum.at(hi, k, stack["qdd"])
+    np.minimum.at(lo, k, stack["qdd"])
+    qdd_scale = np.max(np.abs(stack["qdd"]), axis=0)
+    qdd_scale = np.where(qdd_scale > 0, qdd_scale, 1.0)
+    variation = np.max((hi - lo) / qdd_scale, axis=1)
     jerk = poly.jerk(dense.t)
     quantities = dict(q=dense.q, qd=dense.qd, qdd=dense.qdd, jerk=jerk, tau=dense.tau)
     found = violations(lim, dense.t, actuated=problem.actuated, **quantities)
@@ -210,6 +225,7 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         residual=float(rel.max()),
         residual_per_joint=np.max(r, axis=0),
         interval_residual=per_interval,
+        interval_variation=variation,
         scale=scale,
         violations=found,
         new_points=new,
@@ -245,15 +261,17 @@ def _limit_points(problem, poly, peaks: list, t0: float, T: float) -> list:
     return sorted(out)
 
 
-def refine(method: Method, interval_residual: np.ndarray, tolerance: float) -> Method | None:
-    """The method on a mesh whose intervals over ``tolerance`` are split (None when none
-    is over, or when the split mesh would exceed :data:`MAX_INTERVALS`)."""
-    over = interval_residual > tolerance
+def refine(method: Method, found: Assessment, tolerance: float) -> Method | None:
+    """The method on a mesh whose intervals over ``tolerance`` (residual) or over
+    :data:`MAX_VARIATION` (q̈ variation) are split (None when none is over, or when the
+    split mesh would exceed :data:`MAX_INTERVALS`)."""
+    res, var = found.interval_residual, found.interval_variation
+    over = (res > tolerance) | (var > MAX_VARIATION)
     if not over.any():
         return None
     m = method.points.size
     with np.errstate(divide="ignore"):
-        parts = np.ceil((interval_residual / tolerance) ** (1.0 / m))
+        parts = np.maximum(np.ceil((res / tolerance) ** (1.0 / m)), np.ceil(var / MAX_VARIATION))
     pieces = np.where(over, np.clip(parts, 2, 4), 1).astype(int)
     if pieces.sum() > MAX_INTERVALS:
         return None

@@ -550,9 +550,9 @@ def solve(
         if found is None or len(history) > plan["max_refinements"]:
             break
         last = (sol, found, points)
-        if found.residual <= plan["tolerance"] and not found.violations:
+        finer = refine(method, found, plan["tolerance"])
+        if finer is None and not found.violations:
             break
-        finer = refine(method, found.interval_residual, plan["tolerance"])
         more = merge_points(points, found.new_points) if found.violations else points
         if finer is None and more == points:
             break  # nothing left to change: the verdict says what still fails
