@@ -73,9 +73,19 @@ class Verification:
     kinematic_residual : float
         max |d/dt q(t) − q̇(t)| of the polynomials at those midpoints [rad/s or m/s].
     note : str
-        Why the simulation stopped early, if it did ('' otherwise).
+        Why a simulation stopped early, if one did ('' otherwise).
+    tracking_error : float
+        Closed-loop replay: max |q_r − q| [rad or m] when computed torque on the same
+        model (Kp = 400 1/s², Kd = 40 1/s) tracks the solution, as :func:`ocp.track`
+        tracks a table (NaN for a robot with passive joints, inf when it failed).
+    tracking_error_per_joint : list of float, length n
+        The same per joint.
     simulated : Trajectory or None
-        (property) The simulated :class:`~ocp.Trajectory`.
+        (property) The open-loop simulated :class:`~ocp.Trajectory`.
+
+    The open-loop deviation is information, not a verdict: open loop, an unstable arm
+    drifts from any torque table however exact; the closed-loop replay is what a
+    controller does with it.
     """
 
     max_deviation: float
@@ -85,6 +95,8 @@ class Verification:
     residual_per_joint: list
     kinematic_residual: float
     note: str = ""
+    tracking_error: float = float("nan")
+    tracking_error_per_joint: list = field(default_factory=list)
     _simulated: Any = field(default=None, repr=False, compare=False)
 
     @property
@@ -346,6 +358,8 @@ class Solution:
             dev = np.full(dyn.n_dof, np.inf)
             vdev = float("inf")
             note = f"simulation failed: {e}"
+        track, note_cl = _closed_loop(self.problem, traj, t_dense, ref, method)
+        note = "; ".join(x for x in (note, note_cl) if x)
         t_mid = 0.5 * (traj.t[:-1] + traj.t[1:])
         mid = poly(t_mid)
         r = dyn.inverse_dynamics(mid["q"], mid["qd"], mid["qdd"], **pkw) - mid["tau"]
@@ -359,8 +373,46 @@ class Solution:
             residual_per_joint=[float(v) for v in r_j],
             kinematic_residual=kin,
             note=note,
+            tracking_error=float(np.max(track)),
+            tracking_error_per_joint=[float(v) for v in track],
             _simulated=sim,
         )
+
+
+def _closed_loop(problem: Problem, traj: Trajectory, t: np.ndarray, ref: dict, method: str):
+    """((n,) max |q_r − q| of computed torque on the same model tracking ``ref`` at the
+    times ``t``, note): NaN without full actuation, inf when the simulation fails."""
+    from ocp.simulation.controllers import ComputedTorque
+    from ocp.simulation.integrators import SimulationError, simulate
+
+    n = problem.n
+    if not np.all(problem.actuated):
+        return np.full(n, np.nan), ""
+    dyn = problem.dyn
+    pkw = {"p": problem.p} if dyn.n_p else {}
+    reference = Trajectory(
+        t,
+        ref["q"],
+        ref["qd"],
+        ref["qdd"],
+        joint_names=traj.joint_names,
+        joint_units=traj.joint_units,
+    )
+    law = ComputedTorque(400.0, 40.0, model=dyn, **pkw)
+    try:
+        sim = simulate(
+            dyn,
+            ref["q"][0],
+            ref["qd"][0],
+            t,
+            controller=law,
+            reference=reference,
+            method=method,
+            **pkw,
+        )
+    except SimulationError as e:
+        return np.full(n, np.inf), f"closed-loop replay failed: {e}"
+    return np.max(np.abs(sim.q - ref["q"]), axis=0), ""
 
 
 # ---------------------------------------------------------------------- helpers
@@ -524,7 +576,7 @@ def solve(
     method = _check_solve_inputs(problem, method, formulation, solver)
     guess = _check_guess(problem, initial_guess)
     options = _check_options(options, solver)
-    plan = _check_refinement(tolerance, max_refinements, rate, limit_points)
+    plan = _check_refinement(problem, tolerance, max_refinements, rate, limit_points)
     common = dict(problem=problem, formulation=formulation, solver=solver, options=options)
     points = plan["limit_points"]
     start = (method, points)
@@ -586,7 +638,9 @@ def _round(sol: Solution, found: Assessment | None, points: tuple, seconds: floa
     )
 
 
-def _check_refinement(tolerance: Any, max_refinements: Any, rate: Any, limit_points: Any) -> dict:
+def _check_refinement(
+    problem: Problem, tolerance: Any, max_refinements: Any, rate: Any, limit_points: Any
+) -> dict:
     """The refinement settings of :func:`solve`, checked."""
     tol = positive("solve: tolerance", tolerance)
     if (
@@ -603,7 +657,8 @@ def _check_refinement(tolerance: Any, max_refinements: Any, rate: Any, limit_poi
         pts = [(float(f), int(r)) for f, r in limit_points]
     except (TypeError, ValueError):
         raise InputError.broken("solve: limit_points", limit_points, rule) from None
-    if not all(0.0 <= f <= 1.0 and r >= 0 for f, r in pts):
+    rows = 4 * problem.n + int(np.count_nonzero(problem.actuated))
+    if not all(0.0 <= f <= 1.0 and 0 <= r < rows for f, r in pts):
         raise InputError.broken("solve: limit_points", limit_points, rule)
     return {
         "tolerance": tol,
