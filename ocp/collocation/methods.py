@@ -1,7 +1,9 @@
 """Collocation methods: each one is its collocation points, from which its equations follow.
 
-Every method collocates the second-order system q̈ = a on a uniform mesh of N intervals of
-length h = T/N. Inside interval k, with local time s = (t − t_k)/h ∈ [0, 1] and collocation
+Every method collocates the second-order system q̈ = a on a mesh of N intervals of
+lengths h_k = T·mesh_k (uniform, h = T/N, unless a method is given a ``mesh``; mesh
+refinement makes graded ones). Inside interval k, with local time s = (t − t_k)/h ∈ [0, 1]
+and collocation
 points c_1..c_m, the accelerations a_i at the points define the polynomials
 
     q̇(s) = q̇_k + h Σ_i L̃_i(s) a_i,     q(s) = q_k + h Σ_i L̃_i(s) q̇_i,

@@ -12,10 +12,15 @@ weights b, see :mod:`ocp.collocation.methods`) and both formulations:
 * dynamics at every collocation point (mesh nodes included; Radau does not collocate t=0):
   ``inverse``: ID(q, q̇, q̈) − S τ = 0; ``forward``: q̈ − FD(q, q̇, S τ) = 0, S the
   scatter of the actuated torques (passive joints have τ = 0);
-* limits are bounds on q, q̇, τ at every collocation point; the running cost uses the
-  method's quadrature, node weights h(b_0 + b_end) where two intervals meet.
+* limits are bounds on q, q̇, q̈, τ at every collocation point, and, at the *limit
+  points* that mesh refinement adds (:mod:`ocp.collocation.refinement`), rows on the
+  method's polynomials between the points (linear in the variables; shrunk by
+  :data:`LIMIT_MARGIN` so that solver tolerances leave the samples inside the limits);
+* the running cost uses the method's quadrature, node weights h_{k−1} b_end + h_k b_0
+  where two intervals meet (h_k = T·mesh_k).
 
-Only what shapes the NLP is structure. The horizon (when fixed), model parameters and
+Only what shapes the NLP is structure (the mesh and the limit points included). The
+horizon (when fixed), model parameters and
 objective weights are NLP parameters; boundary states, horizon bounds, limits, waypoint and
 tool targets are variable or constraint bounds: they change between solves without a
 rebuild.
