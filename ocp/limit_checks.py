@@ -137,34 +137,39 @@ def peak_samples(
     limits: Limits,
     t: np.ndarray,
     *,
-    q: np.ndarray | None = None,
-    qd: np.ndarray | None = None,
-    qdd: np.ndarray | None = None,
-    jerk: np.ndarray | None = None,
-    tau: np.ndarray | None = None,
-    actuated: np.ndarray | None = None,
     near: float = 0.0,
     breaks: np.ndarray | None = None,
+    actuated: np.ndarray | None = None,
+    **quantities: np.ndarray | None,
 ) -> list[tuple[float, str, int]]:
     """The worst sample of every run of consecutive samples beyond a bound (what
     :func:`violations` reports, one sample per run, kind and joint).
 
-    Parameters are those of :func:`violations`, and:
-
+    Parameters
+    ----------
+    limits, t, actuated : as for :func:`violations`.
     near : also count samples within ``near · max(1, |bound|)`` of a bound (>= 0).
-    breaks : (B,) times [s] that end a run (e.g. mesh nodes: one time per interval).
+    breaks : (B,) times [s] that end a run (e.g. mesh nodes: one sample per interval).
+    **quantities : q, qd, qdd, jerk, tau as for :func:`violations`.
 
     Returns
     -------
     list of (t [s], kind, joint index), sorted by time (may be empty).
     """
+    unknown = set(quantities) - {"q", "qd", "qdd", "jerk", "tau"}
+    if unknown:
+        raise TypeError(f"peak_samples: unknown quantities {sorted(unknown)}")
+    get = quantities.get
     t = np.asarray(t, dtype=float)
     cut = np.zeros(t.size, dtype=bool)
     if breaks is not None and t.size:
         idx = np.searchsorted(t, np.asarray(breaks, dtype=float), side="right")
         cut[idx[(idx > 0) & (idx < t.size)]] = True
     found = []
-    for kind, data, bound, side in _checks("peak_samples", limits, q, qd, qdd, jerk, tau, actuated):
+    checks = _checks(
+        "peak_samples", limits, get("q"), get("qd"), get("qdd"), get("jerk"), get("tau"), actuated
+    )
+    for kind, data, bound, side in checks:
         for j, b, excess, bad in _excess(data, bound, side):
             if near > 0:
                 bad = bad | (excess > -near * max(1.0, abs(b)))

@@ -15,7 +15,8 @@ def slider():
 
 def block_move(dyn, method, formulation="inverse"):
     problem = ocp.Problem(dyn, T=1.0, q0=[0.0], qT=[1.0])
-    return ocp.solve(problem, method, formulation=formulation)
+    # the oracles are those of the given mesh: no refinement
+    return ocp.solve(problem, method, formulation=formulation, max_refinements=0)
 
 
 def test_tableaus_are_the_textbook_ones():

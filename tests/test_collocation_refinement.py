@@ -88,8 +88,10 @@ def test_without_refinement_the_same_problem_fails_its_verdict(ur5_reach):
 
 def test_resolve_starts_from_the_refined_mesh(ur5_reach):
     again = ur5_reach.resolve()
-    assert again.mesh_history[0].cached  # same mesh and limit points: the NLP is reused
     assert again.mesh_history[0].intervals == ur5_reach.method.N
+    assert len(again.mesh_history) == 1  # the refined mesh holds: no further round
+    twice = ur5_reach.resolve()
+    assert twice.mesh_history[0].cached  # same mesh and limit points: the NLP is reused
     assert again.verdict.ok and again.cost == pytest.approx(ur5_reach.cost, rel=1e-6)
     fresh = ur5_reach.resolve(mesh="initial", initial_guess=None)
     assert fresh.mesh_history[0].intervals == 25 and fresh.verdict.ok

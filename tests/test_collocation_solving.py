@@ -116,7 +116,7 @@ def minimum_time(arm, effort, method, **solve_options):
 def test_minimum_time_bang_bang_and_monotone(dyn_2r, method):
     T_star = []
     for effort in (20.0, 30.0, 45.0):
-        sol = minimum_time(dyn_2r, effort, method)
+        sol = minimum_time(dyn_2r, effort, method, max_refinements=0)  # points on the mesh
         assert sol.success, sol.message
         tau = sol.trajectory.tau
         if isinstance(method, ocp.Radau):

@@ -134,6 +134,8 @@ class Assessment:
         joints; NaN when no joint is limited).
     samples : Trajectory
         The dense samples at the rate.
+    t_nodes : ndarray, shape (N+1,)
+        The mesh node times [s].
     """
 
     residual: float
@@ -145,6 +147,7 @@ class Assessment:
     new_points: list
     ratios: dict
     samples: Trajectory = field(repr=False)
+    t_nodes: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
 
 def _scale(tau_peak: np.ndarray, effort: np.ndarray) -> np.ndarray:
@@ -231,6 +234,7 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         new_points=new,
         ratios=ratios,
         samples=dense,
+        t_nodes=poly.t_nodes.copy(),
     )
 
 
@@ -261,12 +265,14 @@ def _limit_points(problem, poly, peaks: list, t0: float, T: float) -> list:
     return sorted(out)
 
 
-def refine(method: Method, found: Assessment, tolerance: float) -> Method | None:
+def refine(method: Method, found: Assessment, tolerance: float, rate: float) -> Method | None:
     """The method on a mesh whose intervals over ``tolerance`` (residual) or over
-    :data:`MAX_VARIATION` (q̈ variation) are split (None when none is over, or when the
-    split mesh would exceed :data:`MAX_INTERVALS`)."""
+    :data:`MAX_VARIATION` (q̈ variation; only intervals longer than two sample periods
+    1/rate: a jump in q̈, bang-bang, is not resolved by ever shorter intervals) are split
+    (None when none is over, or when the split mesh would exceed :data:`MAX_INTERVALS`)."""
     res, var = found.interval_residual, found.interval_variation
-    over = (res > tolerance) | (var > MAX_VARIATION)
+    h = np.diff(found.t_nodes)
+    over = (res > tolerance) | ((var > MAX_VARIATION) & (h > 2.0 / rate))
     if not over.any():
         return None
     m = method.points.size

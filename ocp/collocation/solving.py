@@ -41,8 +41,9 @@ from ocp.verdict import Verdict
 
 _CACHE: OrderedDict = OrderedDict()
 CACHE_SIZE = 32
-#: IPOPT's initial barrier parameter when the initial guess is a solution (a refinement
-#: round, a warm re-solve): about half the iterations of the default 0.1 from there.
+#: IPOPT's initial barrier parameter in refinement rounds (started from the last round's
+#: solution): about half the iterations of the default 0.1. Round 0 of a solve or a
+#: re-solve uses the given options, so that re-solves find their NLP in the cache.
 WARM_MU_INIT = 1e-4
 
 
@@ -105,6 +106,7 @@ class Verification:
         return self._simulated
 
 
+@dataclass(eq=False, repr=False, kw_only=True)
 class Solution:
     """Result of :func:`solve` (true in a boolean context when the solve succeeded).
 
@@ -158,48 +160,30 @@ class Solution:
     >>> sol.verify().max_deviation  # open-loop re-simulation of the optimal torques [rad or m]
     """
 
-    def __init__(
-        self,
-        *,
-        problem: Problem,
-        method: Method,
-        formulation: str,
-        solver: str,
-        options: dict,
-        success: bool,
-        status: str,
-        message: str,
-        cost: float,
-        iterations: int,
-        stats: dict,
-        trajectory: Trajectory | None,
-        x: np.ndarray | None = None,
-        mesh_history: tuple = (),
-        limit_points: tuple = (),
-        refinement: dict | None = None,
-        verdict: Verdict | None = None,
-        _assessment: Assessment | None = None,
-        _start: tuple | None = None,
-    ):
-        self.problem = problem
-        self.method = method
-        self.formulation = formulation
-        self.solver = solver
-        self.options = options
-        self.success = bool(success)
-        self.status = status
-        self.message = message
-        self.cost = cost
-        self.iterations = iterations
-        self.stats = stats
-        self.trajectory = trajectory
-        self.x = x
-        self.mesh_history = tuple(mesh_history)
-        self.limit_points = tuple(limit_points)
-        self.refinement = dict(refinement or {})
-        self.verdict = verdict if verdict is not None else Verdict()
-        self._assessment = _assessment
-        self._start = _start
+    problem: Problem
+    method: Method
+    formulation: str
+    solver: str
+    options: dict
+    success: bool
+    status: str
+    message: str
+    cost: float
+    iterations: int
+    stats: dict
+    trajectory: Trajectory | None
+    x: np.ndarray | None = None
+    mesh_history: tuple = ()
+    limit_points: tuple = ()
+    refinement: dict = field(default_factory=dict)
+    verdict: Verdict = field(default_factory=Verdict)
+    _assessment: Assessment | None = None
+    _start: tuple | None = None
+
+    def __post_init__(self) -> None:
+        self.success = bool(self.success)
+        self.mesh_history = tuple(self.mesh_history)
+        self.limit_points = tuple(self.limit_points)
 
     def __repr__(self) -> str:
         return (
@@ -585,7 +569,7 @@ def solve(
     last = None  # (solution, assessment, points) of the last converged round
     while True:
         t_round = time.perf_counter()
-        sol = _solve_on(common, method, points, guess)
+        sol = _solve_on(common, method, points, guess, warm=bool(history))
         found = None
         if sol.success and sol.trajectory is not None:
             found = assess(problem, sol.trajectory, plan["rate"])
@@ -602,7 +586,7 @@ def solve(
         if found is None or len(history) > plan["max_refinements"]:
             break
         last = (sol, found, points)
-        finer = refine(method, found, plan["tolerance"])
+        finer = refine(method, found, plan["tolerance"], plan["rate"])
         if finer is None and not found.violations:
             break
         more = merge_points(points, found.new_points) if found.violations else points
@@ -668,12 +652,15 @@ def _check_refinement(
     }
 
 
-def _solve_on(common: dict, method: Method, points: tuple, guess: Trajectory | None) -> Solution:
-    """One solve of the problem on ``method``'s mesh with limits at ``points``."""
+def _solve_on(
+    common: dict, method: Method, points: tuple, guess: Trajectory | None, warm: bool = False
+) -> Solution:
+    """One solve of the problem on ``method``'s mesh with limits at ``points``; ``warm``:
+    a refinement round, started from the last round's solution."""
     problem, formulation = common["problem"], common["formulation"]
     solver, options = common["solver"], common["options"]
     common = {**common, "method": method}
-    if _near_optimal(guess, solver, options):
+    if warm and solver == "ipopt" and "mu_init" not in options:
         options = {**options, "mu_init": WARM_MU_INIT}
     key = structure_key(problem, method, formulation, solver, options, points)
     tr, cached, build_error = _transcription(
@@ -698,17 +685,6 @@ def _solve_on(common: dict, method: Method, points: tuple, guess: Trajectory | N
         )
     status, success, iterations, stats = _solver_stats(tr, build_time, cached, solve_time)
     return _solution_of(common, tr, res, status, success, iterations, stats)
-
-
-def _near_optimal(guess: Trajectory | None, solver: str, options: dict) -> bool:
-    """Whether to start IPOPT's barrier at :data:`WARM_MU_INIT`: the guess is a solution
-    of this toolkit (a refinement round, a warm re-solve) and the user set no mu_init."""
-    return (
-        solver == "ipopt"
-        and guess is not None
-        and guess.meta.get("source") == "ocp"
-        and "mu_init" not in options
-    )
 
 
 def _check_solve_inputs(problem: Any, method: Any, formulation: Any, solver: Any) -> Method:
