@@ -259,6 +259,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
     p.add_argument("--max-iter", type=int, default=1000, help="solver iterations (default 1000)")
     p.add_argument(
+        "--tolerance",
+        type=float,
+        help="max dynamics residual between the nodes, relative to the effort limits "
+        "(default 1e-3)",
+    )
+    p.add_argument(
+        "--max-refinements",
+        type=int,
+        help="mesh refinements allowed to reach the tolerance (default 8; 0: solve once)",
+    )
+    p.add_argument(
         "--effort", type=_floats, help=f"torque limits [{_BOTH['effort']}], one or per joint"
     )
     p.add_argument(
@@ -379,6 +390,9 @@ def _shortcut_spec(args) -> dict:
         for k in ("qd0", "qdT"):
             if getattr(args, k) is not None:
                 o[k] = _one_or_many(getattr(args, k))
+        for k in ("tolerance", "max_refinements"):  # absent: ocp.solve's defaults
+            if getattr(args, k) is not None:
+                o[k] = getattr(args, k)
         limits = {
             k: _one_or_many(getattr(args, k))
             for k in ("effort", "velocity", "q_lower", "q_upper")

@@ -126,8 +126,20 @@ def _solve_structure_key(model: dict, o: dict) -> str:
         },
         **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
         "limits": sorted(o.get("limits", {})),
+        # a re-solve refines with the cached solution's settings: they are part of the key
+        "refinement": _refinement(o),
     }
     return _canonical(s)
+
+
+def _refinement(o: dict) -> dict:
+    """The ``tolerance``, ``max_refinements`` and ``rate`` keywords of ``ocp.solve`` for a
+    ``task.solve`` section: the spec's, else solve's defaults. Limits are checked at the
+    rate of the feedforward table when the case writes one, else at solve's default."""
+    out = {k: o[k] for k in ("tolerance", "max_refinements") if k in o}
+    if o.get("feedforward"):
+        out["rate"] = o["rate"]
+    return out
 
 
 def _solved(dyn, model: dict, o: dict, summary: dict):
@@ -157,6 +169,7 @@ def _solved(dyn, model: dict, o: dict, summary: dict):
             formulation=o["formulation"],
             solver=o["solver"],
             options={"max_iter": o["max_iter"]},
+            **_refinement(o),
         )
         summary["rebuilt"] = True
     _SOLUTIONS[key] = sol

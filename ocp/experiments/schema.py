@@ -35,6 +35,9 @@ MAX_INTERVALS = 10_000  # task.solve.N
 MAX_RATE = 1e6  # Hz
 
 
+MAX_REFINEMENTS = 100  # task.solve.max_refinements
+
+
 MAX_CASES = 100_000  # cases of one sweep
 
 
@@ -346,6 +349,10 @@ SCHEMA: dict[str, Any] = {
             "formulation": choice("inverse", "forward", default="inverse"),
             "solver": choice("ipopt", "fatrop", default="ipopt"),
             "max_iter": num(1, 1_000_000, integer=True, default=1000),
+            # ocp.solve's refinement; absent: its defaults (1e-3, 8), not filled in, so
+            # the ids of cases that do not set them stay what they were
+            "tolerance": num(0, 1, strict_lo=True),
+            "max_refinements": num(0, MAX_REFINEMENTS, integer=True),
             "limits": {
                 "q_lower": vec(allow_scalar=True),
                 "q_upper": vec(allow_scalar=True),
