@@ -20,11 +20,13 @@ __all__ = [
     "GAIN_UNITS",
     "DESCRIPTION_UNITS",
     "JOINT_UNITS",
+    "OBJECTIVE_UNITS",
     "PARAMETER_UNITS",
     "POSITION_UNIT",
     "display_unit",
     "joint_unit",
     "joint_units_of_types",
+    "objective_unit",
     "quantity_unit",
 ]
 
@@ -118,7 +120,18 @@ DESCRIPTION_UNITS = {
     "energy": "J",
 }
 
-_DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"))
+#: Objective term (of ``ocp.Problem``) -> unit of position -> ASCII unit of the term with
+#: weight 1: ∫ τᵀτ dt, T, ∫ (τᵀq̇)² dt, ∫ Σ|τᵢq̇ᵢ| dt, ∫ q̈ᵀq̈ dt and ∫ |d q̈/dt|² dt.
+OBJECTIVE_UNITS = {
+    "torque": {"rad": "N^2*m^2*s", "m": "N^2*s"},
+    "time": {"rad": "s", "m": "s"},
+    "power": {"rad": "W^2*s", "m": "W^2*s"},
+    "abs_power": {"rad": "J", "m": "J"},
+    "acceleration": {"rad": "rad^2/s^3", "m": "m^2/s^3"},
+    "jerk": {"rad": "rad^2/s^5", "m": "m^2/s^5"},
+}
+
+_DISPLAY = (("*", "·"), ("^2", "²"), ("^3", "³"), ("^5", "⁵"))
 
 
 def display_unit(unit: str) -> str:
@@ -140,6 +153,16 @@ def quantity_unit(quantity: str, position_units: Sequence[str]) -> str:
     ``"<rad unit> or <m unit>"`` (e.g. ``"N*m or N"``)."""
     kinds = sorted(set(position_units), reverse=True)  # "rad" before "m"
     return " or ".join(joint_unit(quantity, k) for k in kinds)
+
+
+def objective_unit(term: str, position_units: Sequence[str]) -> str | None:
+    """ASCII unit of objective ``term`` (a key of :data:`OBJECTIVE_UNITS`) summed over
+    joints with these units of position, or None when the sum has no single unit (torque,
+    acceleration or jerk over revolute and prismatic joints together)."""
+    units = {OBJECTIVE_UNITS[term][k] for k in set(position_units)}
+    if term in ("time", "power", "abs_power"):  # the same for every joint type
+        units = {OBJECTIVE_UNITS[term]["rad"]}
+    return units.pop() if len(units) == 1 else None
 
 
 def joint_units_of_types(types: Sequence[str]) -> list[str]:

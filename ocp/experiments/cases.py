@@ -183,14 +183,16 @@ def _run_solve(
     sol = _solved(dyn, model, o, summary)
     summary["wall_time"] = time.perf_counter() - t0
     summary.update(
-        status=STATUS_OK if sol.success else "failed",
+        status=_solve_status(sol),
         solver_status=str(sol.status),
-        message=sol.message,
+        message=sol.verdict.message if sol.success and not sol.verdict.ok else sol.message,
         cost=_finite(sol.cost) if sol.success else None,  # a failed case has no cost
+        cost_unit=_cost_unit(sol.problem, o["objective"]),
         iterations=int(sol.iterations) if sol.iterations is not None else None,
         build_time=float(sol.stats.get("build_time", 0.0)),
         solve_time=float(sol.stats.get("solve_time", 0.0)),
         T=float(sol.trajectory.duration) if sol.trajectory is not None else None,
+        **_refinement_summary(sol),
     )
     if not sol.success:
         summary["last_iterate_cost"] = _finite(sol.cost)
@@ -223,6 +225,50 @@ def _run_solve(
         if "terms" in outputs["plots"]:
             _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
         summary["feedforward"] = _verdict(table)
+
+
+def _solve_status(sol) -> str:
+    """A solve case's status: "failed" when the solver did not converge (as before the
+    verdict), else the verdict's: "ok" or the failed checks' names ("limits", ...)."""
+    return "failed" if not sol.success else sol.verdict.status
+
+
+def _cost_unit(problem, objective) -> str | None:
+    """ASCII unit of a solve case's cost on its robot (:data:`models.units.OBJECTIVE_UNITS`;
+    the torque term counts the actuated joints only): None for a weighted sum of several
+    terms, whose weights carry the units, or a sum over revolute and prismatic joints."""
+    from models.units import objective_unit
+    from ocp.trajectory import joint_units_of
+
+    terms = [objective] if isinstance(objective, str) else list(objective)
+    if len(terms) != 1:
+        return None
+    units = joint_units_of(problem.robot)
+    if terms[0] == "torque":
+        units = [u for u, a in zip(units, problem.actuated) if a]
+    return objective_unit(terms[0], units)
+
+
+def _refinement_summary(sol) -> dict:
+    """The verdict and the refinement of a solve for its summary: residual, peak effort
+    and velocity ratios (peak / limit on the dense samples), final intervals, refinement
+    rounds, iterations and time over all rounds [s], the verdict and the mesh history
+    (NaN as None)."""
+    ratios = sol.peak_ratios
+    return {
+        "residual": _finite(sol.residual),
+        "peak_effort_ratio": _finite(ratios["effort"]),
+        "peak_velocity_ratio": _finite(ratios["velocity"]),
+        "intervals": int(sol.method.N),
+        "refinements": int(sol.stats.get("refinements", 0)),
+        "total_iterations": int(sum(r.iterations for r in sol.mesh_history)),
+        "total_time": float(sol.stats.get("total_time", 0.0)),
+        "verdict": sol.verdict.as_dict(),
+        "mesh_history": [
+            {k: _finite(v) if isinstance(v, float) else v for k, v in r.as_dict().items()}
+            for r in sol.mesh_history
+        ],
+    }
 
 
 def _feedforward(dyn, model: dict, reference):
