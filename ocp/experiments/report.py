@@ -110,13 +110,24 @@ def _scalar(v):
 
 
 def _write_summary_csv(path: Path, rows: list, spec: Spec) -> None:
+    """One row per case: the swept values, the status, the cost and its unit, the
+    iterations (of the final round, and over all rounds), the refinement rounds and final
+    intervals, the dynamics residual and the peak effort and velocity ratios (peak / limit,
+    on the dense samples) of a solve, the timings [s] and the message."""
     keys = _sweep_keys(spec)
     cols = [
         "case_id",
         *keys,
         "status",
         "cost",
+        "cost_unit",
         "iterations",
+        "total_iterations",
+        "refinements",
+        "intervals",
+        "residual",
+        "peak_effort_ratio",
+        "peak_velocity_ratio",
         "T",
         "build_time",
         "solve_time",
