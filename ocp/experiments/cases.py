@@ -252,8 +252,8 @@ def _cost_unit(problem, objective) -> str | None:
 def _refinement_summary(sol) -> dict:
     """The verdict and the refinement of a solve for its summary: residual, peak effort
     and velocity ratios (peak / limit on the dense samples), final intervals, refinement
-    rounds, iterations and time over all rounds [s], the verdict and the mesh history
-    (NaN as None)."""
+    rounds, iterations and time over all rounds [s], the refinement settings, the verdict
+    and the mesh history (NaN as None)."""
     ratios = sol.peak_ratios
     return {
         "residual": _finite(sol.residual),
@@ -263,6 +263,7 @@ def _refinement_summary(sol) -> dict:
         "refinements": int(sol.stats.get("refinements", 0)),
         "total_iterations": int(sum(r.iterations for r in sol.mesh_history)),
         "total_time": float(sol.stats.get("total_time", 0.0)),
+        "refinement": dict(sol.refinement),  # tolerance, max_refinements, rate [Hz]
         "verdict": sol.verdict.as_dict(),
         "mesh_history": [
             {k: _finite(v) if isinstance(v, float) else v for k, v in r.as_dict().items()}
