@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.units import POSITION_UNIT, joint_unit
+from models.units import POSITION_UNIT, display_unit, joint_unit
 from ocp.experiments.arguments import (  # noqa: F401 (UsageError: part of the command's API)
     UsageError,
     _flag_of,
@@ -170,10 +170,71 @@ def _wrap(text: str, indent: str) -> list[str]:
     return lines
 
 
-def _report(result, retry_failed: bool = False) -> int:
+def _cost_text(row: dict) -> str:
+    """'cost 722.38 N²·m²·s' for a solve case's row (its unit from the summary; a weighted
+    sum of several terms, or a sum over revolute and prismatic joints, has none)."""
+    cost = row.get("cost")
+    if not isinstance(cost, (int, float)):
+        return "no cost" + (" (not converged)" if row.get("status") == "failed" else "")
+    text = f"cost {cost:.6g}"
+    unit = row.get("cost_unit")
+    if unit:
+        return f"{text} {display_unit(unit)}"
+    solve = ((row.get("spec") or {}).get("task") or {}).get("solve") or {}
+    objective = solve.get("objective", "torque")
+    if isinstance(objective, dict) and len(objective) > 1:
+        return f"{text} (weighted sum of {', '.join(objective)}: no single unit)"
+    return f"{text} (no single unit: revolute and prismatic joints)"
+
+
+def _ratio(r: float) -> str:
+    """``r`` to 2 decimals, with more when that would hide that it exceeds 1."""
+    text = f"{r:.2f}"
+    return text if r <= 1 or float(text) > 1 else f"{r:.10g}"
+
+
+def _peak_text(row: dict) -> str:
+    """'peak effort 0.48, velocity 1.00 of limits' (peak / limit on the dense samples)."""
+    if "verdict" not in row or row.get("residual") is None:  # nothing was measured
+        return ""
+    peaks = [
+        f"{name} {_ratio(row[key])}"
+        for name, key in (("effort", "peak_effort_ratio"), ("velocity", "peak_velocity_ratio"))
+        if isinstance(row.get(key), (int, float))
+    ]
+    return f"peak {', '.join(peaks)} of limits" if peaks else "no effort or velocity limits"
+
+
+def _solve_line(row: dict, out_dir: Path, earlier: bool) -> str:
+    """The one-line result of ``ocp solve``: status, cost with its unit, iterations and time
+    over all refinement rounds, the peak limit ratios and the case's folder."""
+    parts = [str(row.get("status", "?")), _cost_text(row)]
+    iterations = row.get("total_iterations", row.get("iterations"))
+    if isinstance(iterations, int):
+        parts.append(f"{iterations} iteration{'' if iterations == 1 else 's'}")
+    seconds = row.get("total_time", row.get("wall_time"))
+    if isinstance(seconds, (int, float)):
+        parts.append(f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s")
+    parts.append(_peak_text(row))
+    line = "  ".join(p for p in parts if p)
+    line += f"  → {out_dir / 'cases' / str(row.get('case_id'))}/"
+    return line + ("  (done in an earlier run)" if earlier else "")
+
+
+def _report(result, retry_failed: bool = False, command: str | None = None) -> int:
+    """Print what a run did (for ``ocp solve``: its one-line result) and return the exit
+    code: 1 when some case failed, else 0."""
     from ocp.experiments.forms import case_label
 
     rows = result.rows
+    if command == "solve" and len(rows) == 1:
+        row = rows[0]
+        print(_solve_line(row, result.out_dir, bool(result.n_skipped)))
+        message = str(row.get("message") or "")
+        if row.get("status") != "ok" and message:
+            for text in _wrap(message, "  "):
+                print(text)
+        return _failed(result, retry_failed)
     n_new = len(rows) - result.n_skipped
     head = f"{len(rows)} case(s): {result.n_ok} ok, {result.n_failed} failed"
     if result.n_skipped:
@@ -192,6 +253,11 @@ def _report(result, retry_failed: bool = False) -> int:
             print(line.rstrip())
             for text in _wrap(message, "      ") if message else []:
                 print(text)
+    return _failed(result, retry_failed)
+
+
+def _failed(result, retry_failed: bool) -> int:
+    """EXIT_FAILED, and a line on stderr, when some case failed; else EXIT_OK."""
     if result.n_failed:
         # with --retry-failed nothing failed was skipped; else some failures may be old ones
         hint = "; --retry-failed reruns them" if result.n_skipped and not retry_failed else ""
@@ -263,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
-    return _report(result, args.retry_failed)
+    return _report(result, args.retry_failed, args.command)
 
 
 def _entry() -> int:
