@@ -184,3 +184,120 @@ def test_interrupt_exits_130_with_one_line(tmp_path, monkeypatch, capsys):
     assert main(["run", str(write(tmp_path, SOLVE)), "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err
     assert err == "interrupted: rerun the same command to resume; finished cases are kept\n"
+
+
+def test_tolerance_and_max_refinements_flags_reach_the_spec(tmp_path, monkeypatch):
+    seen = []
+
+    def fake(spec, out, **kw):
+        seen.append(spec.data["task"]["solve"])
+        return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+    argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", "--out", str(tmp_path)]
+    assert main([*argv, "--tolerance", "1e-4", "--max-refinements", "0"]) == 0
+    assert main(argv) == 0
+    assert (seen[0]["tolerance"], seen[0]["max_refinements"]) == (1e-4, 0)
+    assert "tolerance" not in seen[1] and "max_refinements" not in seen[1]  # solve's defaults
+
+
+@pytest.mark.parametrize(
+    "flag, value, words",
+    [
+        ("--tolerance", "0", ["task.solve.tolerance: expected a number > 0 and <= 1, got 0.0"]),
+        ("--tolerance", "2", ["task.solve.tolerance: expected a number > 0 and <= 1, got 2.0"]),
+        ("--tolerance", "nan", ["task.solve.tolerance: expected a number > 0", "got nan"]),
+        (
+            "--max-refinements",
+            "-1",
+            ["task.solve.max_refinements: expected an integer >= 0 and <= 100, got -1"],
+        ),
+        ("--max-refinements", "101", ["task.solve.max_refinements: expected", "got 101"]),
+    ],
+)
+def test_bad_refinement_flags_name_the_flag_value_and_rule(cli_refused, flag, value, words):
+    argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", flag, value]
+    cli_refused(argv, *words, f"(set with {flag})")
+
+
+def test_bad_refinement_fields_in_a_spec(refused):
+    refused(
+        SOLVE.replace("N = 5", "N = 5\ntolerance = -0.1"),
+        "task.solve.tolerance: expected a number > 0 and <= 1, got -0.1",
+    )
+    refused(
+        SOLVE.replace("N = 5", "N = 5\nmax_refinements = 1.5"),
+        "task.solve.max_refinements: expected an integer >= 0 and <= 100, got 1.5",
+    )
+    refused(
+        SOLVE + '[sweep]\ngrid = { "task.solve.max_refinements" = [2, "many"] }\n',
+        'task.solve.max_refinements: expected an integer >= 0 and <= 100, got "many"',
+    )
+
+
+def test_refinement_of_a_case_and_the_table_rate():
+    from ocp.experiments.cases import _refinement
+
+    assert _refinement({"rate": 250.0}) == {}  # no table: solve's default rate
+    assert _refinement({"rate": 250.0, "feedforward": False, "tolerance": 0.01}) == {
+        "tolerance": 0.01
+    }
+    assert _refinement({"rate": 250.0, "feedforward": True, "max_refinements": 0}) == {
+        "max_refinements": 0,
+        "rate": 250.0,
+    }
+
+
+def test_cost_units_of_objectives_and_joints():
+    from models.units import display_unit, objective_unit
+    from ocp.experiments.cases import _cost_unit
+
+    assert objective_unit("torque", ["rad", "rad"]) == "N^2*m^2*s"
+    assert objective_unit("torque", ["m"]) == "N^2*s"
+    assert objective_unit("torque", ["rad", "m"]) is None  # no single unit
+    assert objective_unit("power", ["rad", "m"]) == "W^2*s"
+    assert objective_unit("time", []) == "s"
+    assert display_unit(objective_unit("jerk", ["rad"])) == "rad²/s⁵"
+    joints = [SimpleNamespace(type="prismatic"), SimpleNamespace(type="revolute")]
+    cart_pole = SimpleNamespace(robot=SimpleNamespace(joints=joints), actuated=[True, False])
+    assert _cost_unit(cart_pole, "torque") == "N^2*s"  # the passive pole has no torque
+    assert _cost_unit(cart_pole, {"torque": 2.0}) == "N^2*s"
+    assert _cost_unit(cart_pole, "acceleration") is None
+    assert _cost_unit(cart_pole, {"torque": 1.0, "time": 1.0}) is None  # the weights' units
+
+
+def test_one_line_result_of_solve():
+    from ocp.experiments.cli import _solve_line
+
+    row = {
+        "case_id": "abc",
+        "status": "ok",
+        "cost": 722.3812,
+        "cost_unit": "N^2*m^2*s",
+        "total_iterations": 52,
+        "iterations": 3,
+        "total_time": 3.14,
+        "residual": 4e-4,
+        "peak_effort_ratio": 0.4811,
+        "peak_velocity_ratio": 0.999999,
+        "verdict": {"ok": True},
+    }
+    assert _solve_line(row, Path("out/solve_ur5"), False) == (
+        "ok  cost 722.381 N²·m²·s  52 iterations  3.1 s  peak effort 0.48, velocity 1.00"
+        " of limits  → out/solve_ur5/cases/abc/"
+    )
+    over = {**row, "status": "limits", "peak_velocity_ratio": 1.000000012}
+    assert "peak effort 0.48, velocity 1.000000012 of limits" in _solve_line(over, Path("o"), 0)
+    weighted = {
+        **row,
+        "cost_unit": None,
+        "peak_effort_ratio": None,
+        "spec": {"task": {"solve": {"objective": {"torque": 1.0, "acceleration": 0.01}}}},
+    }
+    line = _solve_line(weighted, Path("o"), True)
+    assert "cost 722.381 (weighted sum of torque, acceleration: no single unit)" in line
+    assert "peak velocity 1.00 of limits" in line and line.endswith("(done in an earlier run)")
+    failed = {"case_id": "f", "status": "failed", "cost": None, "iterations": 1000}
+    assert _solve_line(failed, Path("o"), False) == (
+        "failed  no cost (not converged)  1000 iterations  → o/cases/f/"
+    )

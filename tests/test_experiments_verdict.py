@@ -1,0 +1,115 @@
+"""A solve case is ok only when its verdict is: `ocp solve` and `ocp run` exit 1 with a
+status naming the failed check, summary.json holds the verdict and the mesh history,
+summary.csv the residual, the peak ratios, the iterations and the refinement rounds, and
+the one-line result of `ocp solve` gives the cost with its unit (small planar 2R solves)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+
+from ocp.experiments.cli import main
+from tests.experiments_helpers import planar_2r, write
+
+ARGV = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,0.5", "--T", "1", "--N", "5"]
+#: The one-line result: status, cost and unit, iterations, time, peak ratios, folder.
+LINE = re.compile(
+    r"(?P<status>[\w ,]+?)  cost (?P<cost>[-+.\de]+) N²·m²·s  (?P<iterations>\d+) iterations"
+    r"  [.\de+-]+ s  (?P<peaks>[^→]+?)  → (?P<folder>\S+)/"
+)
+
+
+def _case(out: Path) -> tuple[Path, dict]:
+    (folder,) = (p for p in (out / "cases").iterdir() if not p.name.startswith("."))
+    return folder, json.loads((folder / "summary.json").read_text())
+
+
+def _csv(out: Path) -> list[dict]:
+    with open(out / "summary.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_solve_whose_residual_misses_the_tolerance_exits_1(tmp_path, capsys):
+    out = tmp_path / "once"
+    assert main([*ARGV, "--max-refinements", "0", "--out", str(out)]) == 1
+    cap = capsys.readouterr()
+    first, *rest = cap.out.splitlines()
+    m = LINE.fullmatch(first)
+    assert m, first
+    assert m["status"] == "residual" and m["peaks"] == "no effort or velocity limits"
+    assert "allow more refinements (max_refinements)" in " ".join(rest)
+    assert "error: 1 case(s) failed" in cap.err
+    folder, s = _case(out)
+    assert Path(m["folder"]) == folder
+    assert s["status"] == "residual" and s["verdict"]["status"] == "residual"
+    assert s["verdict"]["ok"] is False
+    (residual,) = (c for c in s["verdict"]["checks"] if c["name"] == "residual")
+    assert residual["passed"] is False and residual["limit"] == 1e-3
+    assert s["message"] == residual["message"]
+    assert s["residual"] == residual["value"] > 1e-3
+    assert s["refinements"] == 0 and [r["intervals"] for r in s["mesh_history"]] == [5]
+    assert s["refinement"] == {"tolerance": 1e-3, "max_refinements": 0, "rate": 1000.0}
+    assert f"{s['cost']:.6g}" == m["cost"]  # it converged: the cost means something
+    (row,) = _csv(out)
+    assert row["status"] == "residual" and float(row["residual"]) == s["residual"]
+    assert row["refinements"] == "0" and row["intervals"] == "5"
+    assert row["iterations"] == row["total_iterations"] == m["iterations"]
+    assert row["peak_effort_ratio"] == row["peak_velocity_ratio"] == ""  # no limits
+    assert row["cost_unit"] == "N^2*m^2*s"
+
+    # the same problem with the default refinement holds the tolerance
+    out = tmp_path / "refined"
+    assert main([*ARGV, "--out", str(out)]) == 0
+    m = LINE.fullmatch(capsys.readouterr().out.strip())
+    assert m and m["status"] == "ok"
+    _, s = _case(out)
+    assert s["status"] == "ok" and s["verdict"]["ok"] is True and s["residual"] <= 1e-3
+    assert s["refinements"] >= 1 and len(s["mesh_history"]) == s["refinements"] + 1
+    assert s["intervals"] == s["mesh_history"][-1]["intervals"] > 5
+    assert s["total_iterations"] == sum(r["iterations"] for r in s["mesh_history"])
+    assert int(m["iterations"]) == s["total_iterations"] > s["iterations"]
+    (row,) = _csv(out)
+    assert int(row["refinements"]) == s["refinements"] and float(row["residual"]) <= 1e-3
+
+
+SPEC = planar_2r(
+    "solve",
+    """T = 1.0
+q0 = [0.0, 0.0]
+qT = [1.0, 0.5]
+N = 5
+tolerance = 1.0
+limits = { velocity = 1.2 }
+feedforward = true
+rate = 250.0
+[sweep]
+grid = { "task.solve.max_refinements" = [0, 8] }
+[outputs]
+plots = []
+formats = ["npz"]
+""",
+)
+
+
+def test_run_whose_limits_break_between_the_nodes_exits_1(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", str(write(tmp_path, SPEC)), "--out", str(out), "--workers", "1"]) == 1
+    cap = capsys.readouterr()
+    assert "2 case(s): 1 ok, 1 failed" in cap.out
+    assert "limit(s) broken on the dense samples: joint" in cap.out
+    rows = {r["task.solve.max_refinements"]: r for r in _csv(out)}
+    once, refined = rows["0"], rows["8"]
+    # the first mesh breaks the velocity limit between its nodes
+    assert once["status"] == "limits" and float(once["peak_velocity_ratio"]) > 1.01
+    assert once["refinements"] == "0" and "limit(s) broken on the dense samples" in once["message"]
+    # refined (a different cached NLP: the refinement settings are part of its key)
+    assert refined["status"] == "ok" and int(refined["refinements"]) >= 1
+    assert float(refined["peak_velocity_ratio"]) <= 1 + 1e-6
+    assert refined["peak_effort_ratio"] == ""  # no effort limits
+    for folder in (out / "cases").iterdir():  # the limits hold at the table's rate
+        s = json.loads((folder / "summary.json").read_text())
+        assert s["refinement"]["rate"] == 250.0 and s["refinement"]["tolerance"] == 1.0
+        (limits,) = (c for c in s["verdict"]["checks"] if c["name"] == "limits")
+        assert limits["passed"] is (s["status"] == "ok")
