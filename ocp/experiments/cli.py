@@ -6,7 +6,8 @@
     ocp show MODEL_OR_URDF [--equations] [--latex]
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
 
-Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed),
+Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed;
+a solve case fails when its verdict does, its status naming the failed checks),
 2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
 (SIGTERM); a rerun resumes.
 """
