@@ -368,7 +368,8 @@ def test_sweep_where_every_case_failed_still_draws():
 
 
 # ---------------------------------------------------------------------------- 3. units
-COUNTS = {"seed", "N", "degree", "max_iter"}  # dimensionless integers
+#: Dimensionless fields: integers, and the residual tolerance (relative to the efforts).
+COUNTS = {"seed", "N", "degree", "max_iter", "max_refinements", "tolerance"}
 
 
 def _numeric_leaves(node, path=()):
