@@ -113,3 +113,15 @@ def test_run_whose_limits_break_between_the_nodes_exits_1(tmp_path, capsys):
         assert s["refinement"]["rate"] == 250.0 and s["refinement"]["tolerance"] == 1.0
         (limits,) = (c for c in s["verdict"]["checks"] if c["name"] == "limits")
         assert limits["passed"] is (s["status"] == "ok")
+
+
+def test_solve_whose_free_horizon_ends_at_its_bound_exits_1(tmp_path, capsys):
+    argv = [*ARGV[:-4], "--T", "0.5,0.8", "--N", "5", "--tolerance", "0.5"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 1
+    first, *rest = capsys.readouterr().out.splitlines()
+    m = LINE.fullmatch(first)
+    assert m and m["status"] == "T at bound", first
+    assert "sits at its upper bound" in " ".join(rest)
+    _, s = _case(tmp_path / "o")
+    assert s["status"] == "T at bound" and abs(s["T"] - 0.8) < 1e-6
+    assert [c["name"] for c in s["verdict"]["checks"] if not c["passed"]] == ["T at bound"]
