@@ -113,6 +113,7 @@ def test_panda_move_dense_limits_and_no_ringing(panda):
         initial_guess=sol.trajectory,
         limit_points=sol.limit_points,
         max_refinements=0,
+        options={"mu_init": 1e-4},  # start near the guess: stay at its optimum
     )
     assert finer.success
     a, b = sol.trajectory.resample(1000.0), finer.trajectory.resample(1000.0)
