@@ -1,5 +1,5 @@
 """Cart-pole swing-up (Kelly 2017): minimum ∫u² dt, then a sweep over the horizon that
-re-solves the same NLP, an open-loop check and plots.
+re-solves from its refined mesh, an open-loop check and plots.
 
 Run: python examples/cart_pole_swingup.py [OUT_DIR]
 """
@@ -30,19 +30,20 @@ def main(out: str | Path = "out/cart_pole") -> dict:
     )
     sol = ocp.solve(problem, method=ocp.HermiteSimpson(N=40))
     print(
-        f"{sol.message}: J = {sol.cost:.4f} N²·s in {sol.iterations} iterations, "
-        f"build {sol.stats['build_time']:.3f} s, solve {sol.stats['solve_time']:.3f} s"
+        f"{sol.verdict.status}: J = {sol.cost:.4f} N²·s, {len(sol.mesh_history)} round(s) of "
+        f"mesh refinement to N = {sol.method.N}, {sol.stats['total_time']:.3f} s"
     )
     check = sol.verify()
     print(f"open-loop re-simulation: max deviation {check.max_deviation:.2e} (rad or m)")
 
-    # the same NLP, re-solved for other horizons (no rebuild)
+    # re-solved for other horizons, starting from the refined mesh (its NLP is built once)
     costs = {}
     for T in (1.6, 1.8, 2.2, 2.5):
         s = sol.resolve(T=T)
-        costs[T] = s.cost if s.success else None
+        costs[T] = s.cost if s.verdict.ok else None
         print(
-            f"  T = {T:.1f} s: {s.message}, J = {s.cost:.4f}, build {s.stats['build_time']:.3f} s"
+            f"  T = {T:.1f} s: {s.verdict.status}, J = {s.cost:.4f}, "
+            f"{len(s.mesh_history)} round(s), the first on a cached NLP: {s.mesh_history[0].cached}"
         )
 
     traj = sol.trajectory.resample(100.0)

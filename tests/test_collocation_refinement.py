@@ -93,8 +93,19 @@ def test_resolve_starts_from_the_refined_mesh(ur5_reach):
     twice = ur5_reach.resolve()
     assert twice.mesh_history[0].cached  # same mesh and limit points: the NLP is reused
     assert again.verdict.ok and again.cost == pytest.approx(ur5_reach.cost, rel=1e-6)
-    fresh = ur5_reach.resolve(mesh="initial", initial_guess=None)
-    assert fresh.mesh_history[0].intervals == 25 and fresh.verdict.ok
+
+
+def test_resolve_from_the_initial_mesh_is_a_fresh_solve(dyn_2r):
+    pr = lecture_swing(dyn_2r)
+    first = ocp.solve(pr, ocp.HermiteSimpson(10))
+    assert first.method.N > 10 and first.verdict.ok
+    goal = {"qT": [0.3, -0.2]}
+    fresh = ocp.solve(pr.replace(**goal), ocp.HermiteSimpson(10))
+    again = first.resolve(mesh="initial", initial_guess=None, **goal)
+    assert again.mesh_history[0].intervals == 10 and again.mesh_history[0].cached
+    assert again.cost == fresh.cost and again.method == fresh.method  # bit for bit
+    with pytest.raises(ValueError, match="mesh must be 'final' or 'initial'"):
+        first.resolve(mesh="coarse")
 
 
 # ---------------------------------------------------------------------------- Panda

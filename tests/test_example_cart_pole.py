@@ -20,4 +20,6 @@ def test_cart_pole_example(tmp_path, capsys):
     assert costs[1.6] > costs[1.8] > costs[2.2] > costs[2.5]  # more time, less effort
     for f in ("cart_pole_trajectory.png", "cart_pole_strobe.png", "cart_pole_solution.npz"):
         assert (tmp_path / f).stat().st_size > 1000
-    assert "build 0.000 s" in capsys.readouterr().out  # re-solves reuse the NLP
+    out = capsys.readouterr().out
+    assert out.startswith("ok: J = ")
+    assert "the first on a cached NLP: True" in out  # re-solves reuse the refined mesh's NLP

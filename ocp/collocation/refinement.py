@@ -14,12 +14,18 @@ After each solve, :func:`assess` measures on the method's own polynomials (those
 
 :func:`refine` then splits each interval whose residual exceeds the tolerance into
 ⌈(r_k / tol)^(1/m)⌉ parts (2 to 4; m the method's points per interval, about the order of
-the residual), and every run of samples beyond a limit adds its worst sample's time as a
-*limit point*, where the re-solve bounds q, q̇, q̈, jerk and τ on the polynomials
-(:meth:`ocp.collocation.transcription.Transcription.bounds`), and so do the midpoints
-between the collocation points of that interval (where a polynomial pinned at its points
-bulges next). Once a limit is broken, samples within :data:`NEAR_LIMIT` of a bound get a
-limit point too, one per interval and quantity.
+the residual), and each interval whose acceleration changes so fast that its velocity
+may be misplaced (:data:`MAX_VARIATION`). Every run of samples beyond a limit adds its
+worst sample as a *limit point*, where the re-solve bounds that quantity on the
+polynomials (:meth:`ocp.collocation.transcription.Transcription.bounds`), and so do the
+midpoints between the collocation points of that interval (where a polynomial pinned at
+its points bulges next). Once a limit is broken, samples within :data:`NEAR_LIMIT` of a
+bound get a limit point too, one per interval and quantity.
+
+Why the variation rule: the residual measures consistency, not whether the mesh resolves
+the optimum. On the Panda's minimum-torque move the light wrist joints ride their
+velocity limits with fast transitions between; on a mesh with a small residual the 1 kHz
+velocities still differed from a 4x finer mesh's by 15 % of the limit there.
 """
 
 from __future__ import annotations
@@ -36,10 +42,11 @@ from ocp.verdict import Check, Verdict
 
 #: Residual samples inside each mesh interval (besides the output-rate samples).
 POINTS_PER_INTERVAL = 10
-#: An interval whose q̈ changes by more than this fraction of the joint's peak |q̈| is
-#: split: a fast transition (a limit arc's start, a near bang-bang switch) gets enough
-#: intervals for its velocity to be that of a finer mesh, not of this one.
-MAX_VARIATION = 0.1
+#: An interval k is split when h_k · (range of q̈_j in it) exceeds this fraction of a
+#: joint's velocity limit (its peak |q̇| when unlimited): a fast transition (a limit arc's
+#: start, a near bang-bang switch) gets enough intervals for its velocity to be that of a
+#: finer mesh (the Panda move of the tests: within 2 % of the limits of a 4x finer mesh).
+MAX_VARIATION = 0.2
 #: Refinement never makes a mesh of more intervals than this.
 MAX_INTERVALS = 2000
 #: When a limit is broken, samples this close to a bound (relative, · max(1, |bound|)) get
@@ -121,8 +128,9 @@ class Assessment:
     interval_residual : ndarray, shape (N,)
         Max relative residual in each mesh interval.
     interval_variation : ndarray, shape (N,)
-        Max over the joints of the range of q̈ in each interval, relative to the joint's
-        peak |q̈|: how much of the motion's acceleration change one interval carries.
+        Max over the joints of h_k · (range of q̈ in interval k) relative to the joint's
+        velocity limit (its peak |q̇| when unlimited): how much velocity an interval's
+        acceleration change could misplace.
     scale : ndarray, shape (n,)
         What the residual is relative to, per joint [N·m or N].
     violations : list of ocp.limit_checks.Violation
@@ -203,9 +211,9 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
     lo = np.full((poly.N, problem.n), np.inf)
     np.maximum.at(hi, k, stack["qdd"])
     np.minimum.at(lo, k, stack["qdd"])
-    qdd_scale = np.max(np.abs(stack["qdd"]), axis=0)
-    qdd_scale = np.where(qdd_scale > 0, qdd_scale, 1.0)
-    variation = np.max((hi - lo) / qdd_scale, axis=1)
+    v_scale = np.where(np.isfinite(lim.velocity), lim.velocity, np.max(np.abs(stack["qd"]), axis=0))
+    v_scale = np.where(v_scale > 0, v_scale, 1.0)
+    variation = np.max(poly.h[:, None] * (hi - lo) / v_scale, axis=1)
     jerk = poly.jerk(dense.t)
     quantities = dict(q=dense.q, qd=dense.qd, qdd=dense.qdd, jerk=jerk, tau=dense.tau)
     found = violations(lim, dense.t, actuated=problem.actuated, **quantities)
