@@ -84,8 +84,8 @@ class Verdict:
 
     @property
     def message(self) -> str:
-        """``"ok"`` or the failed checks' messages, one sentence each."""
-        return "ok" if self.ok else " ".join(c.message for c in self.failed)
+        """``"ok"`` or the failed checks' messages, one sentence each, joined by ``"; "``."""
+        return "ok" if self.ok else "; ".join(c.message for c in self.failed)
 
     def __getitem__(self, name: str) -> Check:
         for c in self.checks:
