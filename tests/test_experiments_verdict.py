@@ -125,3 +125,21 @@ def test_solve_whose_free_horizon_ends_at_its_bound_exits_1(tmp_path, capsys):
     _, s = _case(tmp_path / "o")
     assert s["status"] == "T at bound" and abs(s["T"] - 0.8) < 1e-6
     assert [c["name"] for c in s["verdict"]["checks"] if not c["passed"]] == ["T at bound"]
+
+
+def test_ur5_reach_on_the_command_line_is_ok_on_its_dense_samples(tmp_path, capsys):
+    """The issue's UR5 reach with default settings: verdict ok, residual within the
+    tolerance, every limit held on the 1 kHz samples (the API test checks the same
+    solution against Pinocchio, tests/test_collocation_refinement.py)."""
+    urdf = Path(__file__).resolve().parent.parent / "examples" / "robots" / "ur5_robot.urdf"
+    argv = ["solve", str(urdf), "--q0", "0,-1.57,1.57,0,0,0", "--qT", "1.2,-0.8,0.9,0.6,-0.5,1.0"]
+    assert main([*argv, "--T", "2", "--out", str(tmp_path)]) == 0
+    m = LINE.search(capsys.readouterr().out)
+    assert m and m["status"] == "ok"
+    (row,) = _csv(tmp_path)
+    assert row["status"] == "ok" and float(row["residual"]) <= 1e-3
+    assert float(row["peak_velocity_ratio"]) <= 1.0 + 1e-9
+    assert float(row["peak_effort_ratio"]) <= 1.0 + 1e-9
+    _, summary = _case(tmp_path)
+    assert summary["verdict"]["ok"] and summary["verdict"]["status"] == "ok"
+    assert [c["name"] for c in summary["verdict"]["checks"]] == ["converged", "residual", "limits"]
