@@ -98,11 +98,8 @@ def _as_series(name: str, value, N: int, n: int | None) -> np.ndarray | None:
         a = a.reshape(N, 1)
     if a.ndim != 2 or a.shape[0] != N or (n is not None and a.shape[1] != n):
         want = f"({N}, {n if n is not None else 'n'})"
-        raise InputError(
-            f"Trajectory: {name} must have shape {want}, got {a.shape}",
-            field=f"Trajectory: {name}",
-            value=a.shape,
-            rule=f"shape {want}",
+        raise InputError.bad_shape(
+            f"Trajectory: {name}", a.shape, want, a.shape, rule=f"shape {want}"
         )
     a.setflags(write=False)
     return a
@@ -220,12 +217,7 @@ class Trajectory:
                 "Trajectory: t must not be empty", field="Trajectory: t", value=t, rule="not empty"
             )
         if not np.all(np.isfinite(t)):
-            raise InputError(
-                "Trajectory: t contains NaN or inf",
-                field="Trajectory: t",
-                value=None,
-                rule="finite",
-            )
+            raise InputError.of("Trajectory", "t", "t contains NaN or inf", None, "finite")
         _strictly_increasing("Trajectory", "t", t, "")
         t.setflags(write=False)
         N = t.size
@@ -419,18 +411,16 @@ class Trajectory:
         try:
             t_new = np.asarray(t_new, dtype=float).reshape(-1)
         except (TypeError, ValueError):
-            raise InputError(
-                f"Trajectory.sample: t_new must be numeric times [s], got {t_new!r}",
-                field="Trajectory.sample: t_new",
-                value=t_new,
-                rule="numeric",
+            raise InputError.not_numeric(
+                "Trajectory.sample: t_new", t_new, note=" times [s]"
             ) from None
         if t_new.size == 0 or not np.all(np.isfinite(t_new)):
-            raise InputError(
-                "Trajectory.sample: t_new must be non-empty and finite",
-                field="Trajectory.sample: t_new",
-                value=None,
-                rule="non-empty and finite",
+            raise InputError.of(
+                "Trajectory.sample",
+                "t_new",
+                "t_new must be non-empty and finite",
+                None,
+                "non-empty and finite",
             )
         _strictly_increasing("Trajectory.sample", "t_new", t_new, "g")
         return t_new
@@ -539,11 +529,12 @@ class Trajectory:
                 extra = {k: z[f"extra__{k}"] for k in header.get("extra", [])}
                 t = z["t"]
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-            raise InputError(
-                f"Trajectory.load: '{path}' is not a saved Trajectory (.npz from Trajectory.save)",
-                field="Trajectory.load: path",
-                value=str(path),
-                rule="a .npz from Trajectory.save",
+            raise InputError.of(
+                "Trajectory.load",
+                "path",
+                f"'{path}' is not a saved Trajectory (.npz from Trajectory.save)",
+                str(path),
+                "a .npz from Trajectory.save",
             ) from None
         return cls(
             t,

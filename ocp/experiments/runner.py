@@ -50,12 +50,9 @@ def run_experiment(
     try:
         cases_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise InputError(
-            f"out_dir '{out}': cannot create the output folder ({e.strerror or e})",
-            field="out_dir",
-            value=str(out),
-            rule="must be a folder that can be created",
-        ) from None
+        msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        rule = "must be a folder that can be created"
+        raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
     for stale in cases_dir.glob(".staging-*"):
         shutil.rmtree(stale, ignore_errors=True)
     for stale in cases_dir.glob(".trash-*"):
