@@ -34,6 +34,8 @@ PER_JOINT_TERMS = ("torque", "acceleration", "jerk")
 #: Smoothing of |τ_i q̇_i| in the "abs_power" term [W]. Sharper values make the NLP nearly
 #: non-smooth and IPOPT slow to converge; pair the term with a small "torque" weight.
 ABS_POWER_EPS = 1.0
+#: The keyword fields of :class:`Problem`, in order (what :meth:`Problem.replace` changes).
+_FIELDS = ("T", "q0", "qT", "qd0", "qdT", "objective", "limits", "constraints", "p")
 
 
 def tool_axes(dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
@@ -178,17 +180,8 @@ class Problem:
         self.dyn = dyn
         robot = dyn.robot
         self.n = robot.n_dof
-        self._args = dict(
-            T=T,
-            q0=q0,
-            qT=qT,
-            qd0=qd0,
-            qdT=qdT,
-            objective=objective,
-            limits=limits,
-            constraints=constraints,
-            p=p,
-        )
+        given = (T, q0, qT, qd0, qdT, objective, limits, constraints, p)
+        self._args = dict(zip(_FIELDS, given))
         self._horizon(T)
         self.limits = (
             robot.limits if limits is None else robot.limits._replaced("Problem: limits", limits)
