@@ -90,15 +90,15 @@ def _lecture(eq):
         - g * (m1 * L1 + m2 * L1) * S1
         - g * m2 * L2 * S12
     )
-    return dict(
-        eq18=eq18,
-        eq18_as_printed=eq18_as_printed,
-        eq23=eq23,
-        eq11=eq11,
-        eq11_as_printed=eq11_as_printed,
-        eq12=eq12,
-        eq13=eq13,
-    )
+    return {
+        "eq18": eq18,
+        "eq18_as_printed": eq18_as_printed,
+        "eq23": eq23,
+        "eq11": eq11,
+        "eq11_as_printed": eq11_as_printed,
+        "eq12": eq12,
+        "eq13": eq13,
+    }
 
 
 def _same(a, b) -> bool:
