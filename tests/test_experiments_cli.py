@@ -221,18 +221,19 @@ def test_bad_refinement_flags_name_the_flag_value_and_rule(cli_refused, flag, va
 
 
 def test_bad_refinement_fields_in_a_spec(refused):
-    refused(
-        SOLVE.replace("N = 5", "N = 5\ntolerance = -0.1"),
-        "task.solve.tolerance: expected a number > 0 and <= 1, got -0.1",
-    )
-    refused(
-        SOLVE.replace("N = 5", "N = 5\nmax_refinements = 1.5"),
-        "task.solve.max_refinements: expected an integer >= 0 and <= 100, got 1.5",
-    )
-    refused(
-        SOLVE + '[sweep]\ngrid = { "task.solve.max_refinements" = [2, "many"] }\n',
-        'task.solve.max_refinements: expected an integer >= 0 and <= 100, got "many"',
-    )
+    integer = "task.solve.max_refinements: expected an integer >= 0 and <= 100, got"
+    for spec, message in [
+        (
+            SOLVE.replace("N = 5", "N = 5\ntolerance = -0.1"),
+            "task.solve.tolerance: expected a number > 0 and <= 1, got -0.1",
+        ),
+        (SOLVE.replace("N = 5", "N = 5\nmax_refinements = 1.5"), f"{integer} 1.5"),
+        (
+            SOLVE + '[sweep]\ngrid = { "task.solve.max_refinements" = [2, "many"] }\n',
+            f'{integer} "many"',
+        ),
+    ]:
+        refused(spec, message)
 
 
 def test_refinement_of_a_case_and_the_table_rate():
