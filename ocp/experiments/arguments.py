@@ -153,26 +153,19 @@ def _model_section(args) -> dict:
     return model
 
 
+def _add_pairs(p: argparse.ArgumentParser, flag: str, metavar: str, help_text: str) -> None:
+    """A repeatable ``flag KEY=VALUE``, collected as a list of (key, value) (empty if not given)."""
+    p.add_argument(flag, type=_kv, action="append", default=[], metavar=metavar, help=help_text)
+
+
 def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("model", help="a built-in model name (see `ocp models`) or a URDF file")
-    p.add_argument(
-        "--param",
-        type=_kv,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="built-in constructor parameter, e.g. --param m1=2 (repeatable)",
+    _add_pairs(
+        p, "--param", "NAME=VALUE", "built-in constructor parameter, e.g. --param m1=2 (repeatable)"
     )
     p.add_argument("--base", help="URDF: base link of the chain")
     p.add_argument("--tip", help="URDF: tip link of the chain")
-    p.add_argument(
-        "--lock",
-        type=_kv,
-        action="append",
-        default=[],
-        metavar="JOINT=VALUE",
-        help="URDF: freeze a joint at a value (repeatable)",
-    )
+    _add_pairs(p, "--lock", "JOINT=VALUE", "URDF: freeze a joint at a value (repeatable)")
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
