@@ -126,12 +126,7 @@ def feedforward(
 def _check_reference(dyn, traj) -> None:
     """The checks of feedforward's model and reference."""
     if not isinstance(dyn, Dynamics):
-        raise InputError.wrong_type(
-            "feedforward: dyn",
-            dyn,
-            "a models.Dynamics (from models.derive)",
-            rule="a models.Dynamics",
-        )
+        raise InputError.not_dynamics("feedforward: dyn", dyn, rule="a models.Dynamics")
     if not isinstance(traj, Trajectory):
         raise InputError.wrong_type(
             "feedforward: traj", traj, "an ocp.Trajectory", rule="an ocp.Trajectory"
