@@ -145,12 +145,7 @@ class BatchFunction:
         return max(1, min(want, N, (N * self.cost) // min_work))
 
     def __call__(
-        self,
-        arrays: Sequence[np.ndarray],
-        N: int,
-        *,
-        threads: int | None = None,
-        order: str = "C",
+        self, arrays: Sequence[np.ndarray], N: int, *, threads: int | None = None, order: str = "C"
     ) -> np.ndarray | list[np.ndarray]:
         """Outputs for ``N`` samples of ``arrays``.
 
@@ -172,12 +167,7 @@ class BatchFunction:
         return outs[0] if len(outs) == 1 else outs
 
     def evaluate(
-        self,
-        arrays: Sequence[np.ndarray],
-        N: int,
-        *,
-        threads: int | None = None,
-        order: str = "C",
+        self, arrays: Sequence[np.ndarray], N: int, *, threads: int | None = None, order: str = "C"
     ) -> tuple[list[np.ndarray], bool]:
         """Outputs for ``N`` samples of ``arrays``, and whether every output entry is finite.
 
