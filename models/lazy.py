@@ -11,10 +11,20 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 
+def by_module(modules: Mapping[str, tuple[str, ...]]) -> dict[str, str]:
+    """{name: module} of {module: (names, ...)}: each module listed once.
+
+    >>> by_module({"pkg.a": ("f", "g")})
+    {'f': 'pkg.a', 'g': 'pkg.a'}
+    """
+    return {name: module for module, names in modules.items() for name in names}
+
+
 def lazy_exports(
     package: str, exports: Mapping[str, str]
 ) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """The module ``__getattr__`` and ``__dir__`` of ``package`` for ``exports`` (name -> module).
+    """The module ``__getattr__`` and ``__dir__`` of ``package`` for ``exports`` (name -> module,
+    e.g. made by :func:`by_module`).
 
     ``__getattr__`` imports the module that holds a name on first use and caches the value in
     the package's namespace; ``__dir__`` lists the exported names, sorted.

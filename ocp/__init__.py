@@ -7,41 +7,30 @@ Public names are imported lazily from the module that holds them; the subpackage
 
 from __future__ import annotations
 
-from models.lazy import lazy_exports
+from models.lazy import by_module, lazy_exports
 
-_EXPORTS = {
-    # the shared values
-    "Limits": "models.description",
-    "InputError": "models.errors",
-    "RobotOcpError": "models.errors",
-    "Trajectory": "ocp.trajectory",
-    # simulation
-    "simulate": "ocp.simulation.integrators",
-    "SimulationError": "ocp.simulation.integrators",
-    "PD": "ocp.simulation.controllers",
-    "GravityCompensatedPD": "ocp.simulation.controllers",
-    "ComputedTorque": "ocp.simulation.controllers",
-    # optimal control
-    "Problem": "ocp.collocation.problem",
-    "Trapezoidal": "ocp.collocation.methods",
-    "HermiteSimpson": "ocp.collocation.methods",
-    "Radau": "ocp.collocation.methods",
-    "solve": "ocp.collocation.solving",
-    "Solution": "ocp.collocation.solving",
-    "Verification": "ocp.collocation.solving",
-    "Waypoint": "ocp.collocation.constraints",
-    "ToolPosition": "ocp.collocation.constraints",
-    "ToolBox": "ocp.collocation.constraints",
-    # references and feedforward
-    "reference": "ocp.references.ruckig_profiles",
-    "reference_through": "ocp.references.ruckig_profiles",
-    "feedforward": "ocp.tables.torque_table",
-    "TorqueTable": "ocp.tables.torque_table",
-    "track": "ocp.tables.torque_table",
-    # experiments
-    "run_experiment": "ocp.experiments.runner",
-    "load_spec": "ocp.experiments.validation",
-}
+_EXPORTS = by_module(
+    {
+        # the shared values
+        "models.description": ("Limits",),
+        "models.errors": ("InputError", "RobotOcpError"),
+        "ocp.trajectory": ("Trajectory",),
+        # simulation
+        "ocp.simulation.integrators": ("simulate", "SimulationError"),
+        "ocp.simulation.controllers": ("PD", "GravityCompensatedPD", "ComputedTorque"),
+        # optimal control
+        "ocp.collocation.problem": ("Problem",),
+        "ocp.collocation.methods": ("Trapezoidal", "HermiteSimpson", "Radau"),
+        "ocp.collocation.solving": ("solve", "Solution", "Verification"),
+        "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
+        # references and feedforward
+        "ocp.references.ruckig_profiles": ("reference", "reference_through"),
+        "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),
+        # experiments
+        "ocp.experiments.runner": ("run_experiment",),
+        "ocp.experiments.validation": ("load_spec",),
+    }
+)
 
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

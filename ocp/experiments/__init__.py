@@ -12,30 +12,27 @@ Modules, from the bottom up: ``forms`` (values in TOML syntax for messages), ``s
 
 from __future__ import annotations
 
-from models.lazy import lazy_exports
+from models.lazy import by_module, lazy_exports
 
-_EXPORTS = {
-    "run_experiment": "ocp.experiments.runner",
-    "ExperimentResult": "ocp.experiments.report",
-    "load_spec": "ocp.experiments.validation",
-    "validate": "ocp.experiments.validation",
-    "default_spec": "ocp.experiments.validation",
-    "check_model": "ocp.experiments.validation",
-    "Spec": "ocp.experiments.validation",
-    "SpecError": "ocp.experiments.schema",
-    "DEFAULT_SPEC": "ocp.experiments.schema",
-    "get_dotted": "ocp.experiments.schema",
-    "builtin_parameters": "ocp.experiments.model_params",
-    "case_label": "ocp.experiments.forms",
-    "toml_key": "ocp.experiments.forms",
-    "toml_value": "ocp.experiments.forms",
-    "case_id": "ocp.experiments.store",
-    "CaseTask": "ocp.experiments.store",
-    "CaseOutcome": "ocp.experiments.store",
-    "build_robot": "ocp.experiments.adapter",
-    "build_dynamics": "ocp.experiments.adapter",
-    "run_case": "ocp.experiments.cases",
-}
+_EXPORTS = by_module(
+    {
+        "ocp.experiments.runner": ("run_experiment",),
+        "ocp.experiments.report": ("ExperimentResult",),
+        "ocp.experiments.validation": (
+            "load_spec",
+            "validate",
+            "default_spec",
+            "check_model",
+            "Spec",
+        ),
+        "ocp.experiments.schema": ("SpecError", "DEFAULT_SPEC", "get_dotted"),
+        "ocp.experiments.model_params": ("builtin_parameters",),
+        "ocp.experiments.forms": ("case_label", "toml_key", "toml_value"),
+        "ocp.experiments.store": ("case_id", "CaseTask", "CaseOutcome"),
+        "ocp.experiments.adapter": ("build_robot", "build_dynamics"),
+        "ocp.experiments.cases": ("run_case",),
+    }
+)
 
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
