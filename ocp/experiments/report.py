@@ -14,7 +14,7 @@ from pathlib import Path
 from models.units import PARAMETER_UNITS, display_unit, joint_unit
 from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
-from ocp.experiments.store import STATUS_OK, _read_json
+from ocp.experiments.store import STATUS_OK, _case_summary, _read_json
 from ocp.experiments.validation import Spec
 from ocp.files import _json_default, atomic_write_text
 
@@ -59,7 +59,7 @@ def _finish(
     cases_dir = out / "cases"
     rows = []
     for c in all_cases:
-        row = _read_json(cases_dir / c.case_id / "summary.json")
+        row = _case_summary(cases_dir / c.case_id)
         if row is not None:
             # Label the case by this spec's sweep: another spec sharing the folder may
             # have recorded the same case under its own parameters.

@@ -95,7 +95,12 @@ def _outcome(task: CaseTask, summary: dict, files: dict, elapsed: float) -> Case
     summary["elapsed"] = elapsed
     summary["finished"] = datetime.now(timezone.utc).isoformat()
     summary["spec"] = task.resolved
-    summary["files"] = sorted(files)  # what a complete case folder holds (resume checks)
+    # What a complete case folder holds, each file's size and hash (resume checks them).
+    summary["files"] = sorted(files)
+    summary["file_sizes"] = {name: len(data) for name, data in sorted(files.items())}
+    summary["file_sha256"] = {
+        name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())
+    }
     files["summary.json"] = json.dumps(
         _json_safe(summary), indent=2, default=_json_default
     ).encode()
@@ -136,14 +141,48 @@ def _read_json(path: Path) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
-def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
-    """Is case ``cid`` recorded, whole (a readable summary and every file it lists), and,
-    with ``retry_failed``, recorded as ok? A damaged case folder is run again."""
-    folder = cases_dir / cid
-    summary = _read_json(folder / "summary.json")
-    if summary is None or not all((folder / f).is_file() for f in summary.get("files", [])):
+def _is_file_name(name) -> bool:
+    return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
+
+
+def _intact(folder: Path, summary: dict) -> bool:
+    """Does ``folder`` hold every file ``summary`` lists, each of the size and hash it
+    records (a folder written before sizes and hashes were recorded: each file present)?"""
+    names = summary.get("files", [])
+    if not isinstance(names, list) or not all(_is_file_name(n) for n in names):
         return False
-    return summary.get("status") == STATUS_OK or not retry_failed
+    sizes, hashes = summary.get("file_sizes"), summary.get("file_sha256")
+    if sizes is None and hashes is None:
+        return all((folder / n).is_file() for n in names)
+    if not isinstance(sizes, dict) or not isinstance(hashes, dict):
+        return False
+    for name in names:
+        try:
+            data = (folder / name).read_bytes()
+        except OSError:
+            return False
+        if sizes.get(name) != len(data) or hashes.get(name) != hashlib.sha256(data).hexdigest():
+            return False
+    return True
+
+
+def _case_summary(folder: Path) -> dict | None:
+    """The summary of the case folder ``folder`` if the case is whole: a readable summary
+    with a string status, and every file it lists intact; else None (the case is run
+    again)."""
+    summary = _read_json(folder / "summary.json")
+    if summary is None or not isinstance(summary.get("status"), str):
+        return None
+    return summary if _intact(folder, summary) else None
+
+
+def _done(cases_dir: Path, cid: str, retry_failed: bool) -> bool:
+    """Is case ``cid`` recorded, whole (see :func:`_case_summary`), and, with
+    ``retry_failed``, recorded as ok? A damaged case folder is run again."""
+    summary = _case_summary(cases_dir / cid)
+    if summary is None:
+        return False
+    return summary["status"] == STATUS_OK or not retry_failed
 
 
 def _as_written(v):
