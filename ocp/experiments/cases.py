@@ -7,7 +7,6 @@ NLP once per worker and re-solves it with new parameters.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 import traceback
@@ -42,6 +41,7 @@ from ocp.experiments.store import (
     _json_safe,
     _new_summary,
     _outcome,
+    scratch_dir,
 )
 
 _SOLUTIONS: dict[str, Any] = {}
@@ -54,7 +54,7 @@ def _finite(v) -> float | None:
 def _written(write) -> dict:
     """{file name: bytes} of the files ``write(folder)`` writes into a private temporary
     folder (the exporters write files; the driver writes the case folder atomically)."""
-    tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f".ocp-{uuid.uuid4().hex}"
+    tmp = scratch_dir() / f".ocp-{uuid.uuid4().hex}"
     tmp.mkdir(parents=True, mode=0o700)
     try:
         write(tmp)

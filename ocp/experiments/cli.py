@@ -7,7 +7,8 @@
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed;
-a solve case fails when its verdict does, its status naming the failed checks),
+a solve case fails when its verdict does, its status naming the failed checks) or the run
+could not go on (a full disk, unwritable scratch space),
 2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
 (SIGTERM); a rerun resumes.
 """
@@ -38,6 +39,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 1
 
 
 INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
+STOPPED = "stopped: finished cases are kept; rerun the same command to run the rest"
 
 
 class Terminated(KeyboardInterrupt):
@@ -312,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from ocp.experiments import runner
     from ocp.experiments.executors import _available_cores
+    from ocp.experiments.store import RunError
 
     kw = {"retry_failed": True} if args.retry_failed else {}
     try:
@@ -327,6 +330,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as e:
         print(INTERRUPTED, file=sys.stderr)
         return _interrupted(e)
+    except RunError as e:  # a full disk, the scheduler lost: not bad input
+        for line in [str(e), *getattr(e, "__notes__", ())]:
+            print(f"error: {line}", file=sys.stderr)
+        print(STOPPED, file=sys.stderr)
+        return EXIT_FAILED
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE

@@ -14,7 +14,7 @@ from pathlib import Path
 from models.units import PARAMETER_UNITS, display_unit, joint_unit
 from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
-from ocp.experiments.store import STATUS_OK, _case_summary, _read_json
+from ocp.experiments.store import STATUS_OK, RunError, _case_summary, _read_json, _write_error
 from ocp.experiments.validation import Spec
 from ocp.files import _json_default, atomic_write_text
 
@@ -65,14 +65,22 @@ def _finish(
             # have recorded the same case under its own parameters.
             row["parameters"] = c.overrides
             rows.append(row)
-    _write_summary_csv(out / "summary.csv", rows, spec)
+    errors: list[RunError] = []  # a full disk: write what can be written, raise the first
+
+    def attempt(path: Path, write) -> None:
+        try:
+            write()
+        except OSError as e:
+            errors.append(_write_error(e, path))
+
+    attempt(out / "summary.csv", lambda: _write_summary_csv(out / "summary.csv", rows, spec))
     n_ok = sum(r.get("status") == STATUS_OK for r in rows)
     n_failed = len(rows) - n_ok
     sweep_keys = _sweep_keys(spec)
     if sweep_keys and "sweep" in spec.data.get("outputs", {}).get("plots", []) and len(rows) > 1:
-        _sweep_plot(out, rows, sweep_keys, spec)
+        attempt(out / "sweep.png", lambda: _sweep_plot(out, rows, sweep_keys, spec))
     else:  # an earlier run's plot would now mislead
-        (out / "sweep.png").unlink(missing_ok=True)
+        attempt(out / "sweep.png", lambda: (out / "sweep.png").unlink(missing_ok=True))
     first_started = (_read_json(out / "manifest.json") or {}).get("first_started", started)
     manifest = {
         "spec": spec.data,
@@ -91,7 +99,10 @@ def _finish(
         "workers": workers if not scheduler else None,
         "scheduler": scheduler,
     }
-    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=2, default=_json_default))
+    text = json.dumps(manifest, indent=2, default=_json_default)
+    attempt(out / "manifest.json", lambda: atomic_write_text(out / "manifest.json", text))
+    if errors:
+        raise errors[0]
     return ExperimentResult(out, rows, n_ok, n_failed, n_skipped)
 
 

@@ -12,7 +12,16 @@ from pathlib import Path
 from models.errors import InputError
 from ocp.experiments.executors import _available_cores, _iter_dask, _iter_local
 from ocp.experiments.report import ExperimentResult, _finish
-from ocp.experiments.store import STATUS_OK, CaseTask, _as_written, _done, _write_case, case_id
+from ocp.experiments.store import (
+    STATUS_OK,
+    CaseTask,
+    RunError,
+    _as_written,
+    _done,
+    _write_case,
+    case_id,
+    check_scratch,
+)
 from ocp.experiments.validation import Spec, default_spec, load_spec, validate
 
 
@@ -81,8 +90,11 @@ def run_experiment(
         total=len(all_cases), initial=n_skipped, disable=not progress, unit="case", desc=spec.name
     )
     n_done_ok = n_done_failed = 0
+    if not scheduler:  # Dask workers use their own scratch space
+        check_scratch()
     iterator = _iter_dask(todo, scheduler) if scheduler else _iter_local(todo, workers)
     interrupted = False
+    stopped_by: BaseException | None = None  # the first error wins over the summary's
     try:
         for outcome in iterator:
             _write_case(cases_dir, outcome)
@@ -96,12 +108,22 @@ def run_experiment(
                 failed=n_done_failed,
                 remaining=len(todo) - n_done_ok - n_done_failed,
             )
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as e:
+        interrupted, stopped_by = True, e
+        raise
+    except RunError as e:  # a case that cannot be written, the scheduler lost
+        stopped_by = e
         raise
     finally:
         iterator.close()
         bar.close()
         # Also on Ctrl-C: the summary and manifest describe the cases finished so far.
-        result = _finish(out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted)
+        try:
+            result = _finish(
+                out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted
+            )
+        except RunError as e:
+            if stopped_by is None:
+                raise
+            stopped_by.add_note(f"also: {e}")
     return result

@@ -13,14 +13,68 @@ import hashlib
 import json
 import os
 import shutil
+import tempfile
 import uuid
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from models.errors import RobotOcpError
 from ocp.files import _json_default
 
 STATUS_OK = "ok"
+
+
+class RunError(RobotOcpError, RuntimeError):
+    """A run that cannot go on for a reason outside its cases: a file it cannot write (a
+    full disk), scratch space it cannot use, its Dask scheduler lost. The cases finished
+    so far are kept; the rest stay not done, and a rerun runs them. Carries the ``field``
+    it is about (``"--out"``, ``"TMPDIR"``, ``"--scheduler"``), the ``value`` and the
+    ``rule``, like :class:`models.errors.InputError`."""
+
+    def __init__(self, message: str, *, field: str, value, rule: str):
+        super().__init__(message)
+        self.field = field
+        self.value = value
+        self.rule = rule
+
+
+def _write_error(e: OSError, path, what: str = "") -> RunError:
+    """The RunError of an OSError writing ``path`` (e.g. a full disk): it names the path."""
+    reason = e.strerror or str(e)
+    return RunError(
+        f"cannot write {path}: {reason}{what}",
+        field="--out",
+        value=str(path),
+        rule="the output folder must be writable and have free space",
+    )
+
+
+def scratch_dir() -> Path:
+    """Where cases write their files before the driver collects them: ``TMPDIR``, else the
+    system's temporary folder."""
+    return Path(os.environ.get("TMPDIR") or tempfile.gettempdir())
+
+
+def check_scratch() -> None:
+    """Raise RunError unless a file can be written in :func:`scratch_dir` (checked before
+    the work starts, not after every case has solved)."""
+    root = scratch_dir()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".ocp-check-", dir=root) as d:
+            with open(Path(d) / "probe", "wb") as fh:
+                fh.write(b"\0" * 4096)
+                fh.flush()
+                os.fsync(fh.fileno())
+    except OSError as e:
+        raise RunError(
+            f"scratch folder {root} (TMPDIR): cannot write a file there "
+            f"({e.strerror or e}); set TMPDIR to a writable folder with free space",
+            field="TMPDIR",
+            value=str(root),
+            rule="must be a writable folder with free space",
+        ) from None
 
 
 def _canonical(obj) -> str:
@@ -115,21 +169,32 @@ def _error_outcome(task: CaseTask, message: str) -> CaseOutcome:
 
 
 def _write_case(cases_dir: Path, outcome: CaseOutcome) -> None:
+    """Write ``outcome``'s folder atomically; RunError (naming the file) if it cannot be
+    written, leaving no staging folder behind."""
     final = cases_dir / outcome.case_id
     staging = cases_dir / f".staging-{outcome.case_id}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
-    staging.mkdir(parents=True)
-    for name, data in outcome.files.items():
-        with open(staging / name, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-    if final.exists():  # --no-resume: replace the old result
-        trash = cases_dir / f".trash-{outcome.case_id}-{uuid.uuid4().hex[:6]}"
-        os.rename(final, trash)
-        os.rename(staging, final)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.rename(staging, final)
+    target = staging
+    try:
+        staging.mkdir(parents=True)
+        for name, data in outcome.files.items():
+            target = staging / name
+            with open(target, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        target = final
+        if final.exists():  # --no-resume: replace the old result
+            trash = cases_dir / f".trash-{outcome.case_id}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            os.rename(final, trash)
+            os.rename(staging, final)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.rename(staging, final)
+    except OSError as e:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise _write_error(
+            e, target, f" (case {outcome.case_id} is not recorded; a rerun runs it)"
+        ) from None
 
 
 def _read_json(path: Path) -> dict | None:
