@@ -4,6 +4,9 @@ same folder, a scheduler that is not Dask or dies mid-sweep, repeated SIGTERMs."
 import errno
 import json
 import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -127,3 +130,72 @@ def test_unwritable_scratch_space_is_reported_before_any_case_runs(tmp_path, mon
     assert code == 1, err
     assert "Traceback" not in err and "TMPDIR" in err and str(blocker / "tmp") in err, err
     assert not (out / "cases").exists() or not case_dirs(out)
+
+
+def _ocp_run(spec_path: Path, out: Path, *args) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "ocp", "run", str(spec_path), "--out", str(out), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _spec_path(tmp_path: Path, Ts) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(_toml(sweep_spec(Ts)))
+    return path
+
+
+def _hold_lock(out: Path):
+    """Take the output folder's lock as a live run would (the lock file is ``.lock``)."""
+    import fcntl
+
+    out.mkdir(parents=True, exist_ok=True)
+    fh = open(out / ".lock", "a+")
+    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    fh.seek(0)
+    fh.truncate()
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="flock")
+def test_a_second_run_on_a_locked_folder_waits_or_refuses(tmp_path):
+    out = tmp_path / "out"
+    spec = _spec_path(tmp_path, [1.0, 1.5])
+    holder = _hold_lock(out)
+    refused = subprocess.run(
+        [sys.executable, "-m", "ocp", "run", str(spec), "--out", str(out), "--no-wait"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert refused.returncode == 1, refused.stderr
+    assert "Traceback" not in refused.stderr
+    assert f"--out {out}" in refused.stderr and str(os.getpid()) in refused.stderr
+    assert "--no-wait" in refused.stderr
+    waiting = _ocp_run(spec, out, "--workers", "1")
+    first = waiting.stderr.readline()  # blocks until the message, or the end of the run
+    time.sleep(0.5)
+    assert waiting.poll() is None, first  # it waits ...
+    assert "waiting" in first and str(os.getpid()) in first and f"--out {out}" in first
+    assert not (out / "cases").is_dir() or not case_dirs(out)  # ... and does no work
+    holder.close()  # the first run ends
+    stdout, stderr = waiting.communicate(timeout=120)
+    assert waiting.returncode == 0, stderr
+    assert len(case_dirs(out)) == 2
+
+
+def test_staging_folders_of_a_live_run_are_kept(tmp_path):
+    cases = tmp_path / "o" / "cases"
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    live = cases / f".staging-0123456789ab-{os.getpid()}-abcdef"
+    dead = cases / f".staging-0123456789ab-{gone.pid}-abcdef"
+    dead_trash = cases / f".trash-0123456789ab-{gone.pid}-abcdef"
+    for d in (live, dead, dead_trash):
+        d.mkdir(parents=True)
+    run_experiment(sweep_spec([1.0]), tmp_path / "o", workers=1, progress=False)
+    assert live.is_dir() and not dead.exists() and not dead_trash.exists()

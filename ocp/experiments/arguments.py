@@ -191,6 +191,13 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         help="skip cases already done in the output folder (default: on)",
     )
     p.add_argument(
+        "--wait",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="when another run holds the output folder, wait for it (default); "
+        "--no-wait refuses instead",
+    )
+    p.add_argument(
         "--retry-failed",
         action="store_true",
         help="with --resume, rerun the cases recorded as failed (the ok ones are kept)",

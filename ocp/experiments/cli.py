@@ -1,7 +1,7 @@
 """The ``ocp`` command (also ``python -m ocp``).
 
     ocp run [SPEC.toml] [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume/--no-resume]
-            [--retry-failed]
+            [--retry-failed] [--no-wait]
     ocp models
     ocp show MODEL_OR_URDF [--equations] [--latex]
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
@@ -325,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
             scheduler=args.scheduler,
             resume=args.resume,
             progress=args.progress,
+            wait=args.wait,
             **kw,
         )
     except KeyboardInterrupt as e:

@@ -4,7 +4,6 @@ recorded with their status and message, and the sweep carries on."""
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -15,9 +14,11 @@ from ocp.experiments.report import ExperimentResult, _finish
 from ocp.experiments.store import (
     STATUS_OK,
     CaseTask,
+    FolderLock,
     RunError,
     _as_written,
     _done,
+    _remove_stale,
     _write_case,
     case_id,
     check_scratch,
@@ -34,6 +35,7 @@ def run_experiment(
     resume: bool = True,
     retry_failed: bool = False,
     progress: bool | None = None,
+    wait: bool = True,
 ) -> ExperimentResult:
     """Run every case of ``spec`` (a Spec, a spec dict, a TOML path, or None for the default).
 
@@ -43,6 +45,9 @@ def run_experiment(
     already recorded is skipped, unless it failed and ``retry_failed`` is set. On Ctrl-C,
     ``summary.csv`` and ``manifest.json`` are written for the cases finished so far before
     the KeyboardInterrupt propagates.
+
+    The output folder is locked while the run lasts: a second run on it waits (a message on
+    stderr says so), or with ``wait=False`` raises :class:`~ocp.experiments.store.RunError`.
     """
     if spec is None:
         spec = default_spec()
@@ -65,10 +70,16 @@ def run_experiment(
             value=str(out),
             rule="must be a folder that can be created",
         ) from None
-    for stale in cases_dir.glob(".staging-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    for stale in cases_dir.glob(".trash-*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    lock = FolderLock(out, wait=wait)  # one run at a time per output folder
+    try:
+        return _run_locked(spec, out, workers, scheduler, resume, retry_failed, progress)
+    finally:
+        lock.release()
+
+
+def _run_locked(spec, out, workers, scheduler, resume, retry_failed, progress):
+    cases_dir = out / "cases"
+    _remove_stale(cases_dir)
     started = datetime.now(timezone.utc).isoformat()
 
     all_cases = []

@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import tempfile
 import uuid
 from dataclasses import dataclass, field
@@ -195,6 +196,78 @@ def _write_case(cases_dir: Path, outcome: CaseOutcome) -> None:
         raise _write_error(
             e, target, f" (case {outcome.case_id} is not recorded; a rerun runs it)"
         ) from None
+
+
+class FolderLock:
+    """The advisory lock (``flock``) of an output folder, on its ``.lock`` file, which
+    holds the owner's pid. Released by :meth:`release` or when the owner dies."""
+
+    def __init__(self, folder: Path, *, wait: bool = True):
+        self._fh = None
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            return
+        fh = open(folder / ".lock", "a+")
+        try:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                fh.seek(0)
+                owner = fh.read().strip() or "unknown"
+                what = f"--out {folder}: the folder is in use by another run (pid {owner})"
+                if not wait:
+                    raise RunError(
+                        f"{what}; not waiting (--no-wait)",
+                        field="--out",
+                        value=str(folder),
+                        rule="one run at a time per output folder",
+                    ) from None
+                print(
+                    f"{what}; waiting for it to finish (--no-wait refuses instead)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{os.getpid()}\n")
+            fh.flush()
+        except BaseException:
+            fh.close()
+            raise
+        self._fh = fh
+
+    def release(self) -> None:
+        if self._fh is not None:
+            self._fh.close()  # closing the file releases the lock
+            self._fh = None
+
+
+def _owner_alive(name: str) -> bool:
+    """Is the process that made the staging or trash folder ``name`` (``.staging-<case
+    id>-<pid>-<tag>``) still running? A name without a pid has no live owner."""
+    parts = name.split("-")
+    if len(parts) != 4 or not parts[2].isdigit():
+        return False
+    pid = int(parts[2])
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. another user's process
+        return True
+    return True
+
+
+def _remove_stale(cases_dir: Path) -> None:
+    """Remove the staging and trash folders whose owner is gone."""
+    for pattern in (".staging-*", ".trash-*"):
+        for stale in cases_dir.glob(pattern):
+            if not _owner_alive(stale.name):
+                shutil.rmtree(stale, ignore_errors=True)
 
 
 def _read_json(path: Path) -> dict | None:
