@@ -199,3 +199,59 @@ def test_staging_folders_of_a_live_run_are_kept(tmp_path):
         d.mkdir(parents=True)
     run_experiment(sweep_spec([1.0]), tmp_path / "o", workers=1, progress=False)
     assert live.is_dir() and not dead.exists() and not dead_trash.exists()
+
+
+def test_a_scheduler_port_that_is_not_a_number_is_a_clean_error(tmp_path, capsys):
+    code = _run_cli(sweep_spec([1.0]), tmp_path / "out", "--scheduler", "tcp://127.0.0.1:notaport")
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "--scheduler tcp://127.0.0.1:notaport" in err and "port" in err, err
+    assert "invalid literal" not in err and "Traceback" not in err, err
+
+
+def test_a_scheduler_that_accepts_tcp_but_is_not_dask_times_out(tmp_path):
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    accepted = []
+
+    def accept():  # accept and say nothing, as a service that is not Dask might
+        while True:
+            try:
+                accepted.append(server.accept()[0])
+            except OSError:
+                return
+
+    threading.Thread(target=accept, daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    t0 = time.time()
+    try:
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ocp",
+                "run",
+                str(_spec_path(tmp_path, [1.0])),
+                "--out",
+                str(tmp_path / "out"),
+                "--scheduler",
+                address,
+                "--scheduler-timeout",
+                "2",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    finally:
+        server.close()
+    assert r.returncode == 2, r.stderr
+    assert time.time() - t0 < 30
+    assert f"--scheduler {address}" in r.stderr and "2 s" in r.stderr, r.stderr
+    assert "--scheduler-timeout" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert accepted  # it did connect

@@ -271,7 +271,13 @@ def test_unreachable_scheduler_is_a_value_error(tmp_path, monkeypatch):
     monkeypatch.setattr(distributed, "Client", refuse)
     spec = sweep_spec([1.0, 1.5])
     with pytest.raises(ValueError, match="tcp://127.0.0.1:1: cannot connect to a Dask scheduler"):
-        run_experiment(spec, tmp_path / "o", scheduler="tcp://127.0.0.1:1", progress=False)
+        run_experiment(
+            spec,
+            tmp_path / "o",
+            scheduler="tcp://127.0.0.1:1",
+            scheduler_timeout=1.0,
+            progress=False,
+        )
 
 
 def test_free_sweep_values_are_labelled_free(tmp_path):

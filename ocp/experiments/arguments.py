@@ -185,6 +185,13 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
     p.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="with --scheduler: seconds to connect, handshake and find a worker (default 30)",
+    )
+    p.add_argument(
         "--resume",
         action=argparse.BooleanOptionalAction,
         default=True,

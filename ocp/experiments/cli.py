@@ -323,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
             out,
             workers=args.workers if args.workers is not None else _available_cores(),
             scheduler=args.scheduler,
+            scheduler_timeout=args.scheduler_timeout,
             resume=args.resume,
             progress=args.progress,
             wait=args.wait,

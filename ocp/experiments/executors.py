@@ -3,7 +3,9 @@ fresh process), or a Dask cluster."""
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import shutil
 import signal
 import sys
@@ -201,26 +203,112 @@ def _iter_local(tasks, workers: int):
             yield outcome
 
 
-def _iter_dask(tasks, scheduler: str):
+DEFAULT_SCHEDULER_TIMEOUT = 30.0  # [s] to connect, handshake and find a worker
+
+_ADDRESS = re.compile(r"(?:([A-Za-z][A-Za-z0-9+.-]*)://)?(\[[^\]]*\]|[^:/\[\]\s]+)(?::(.*))?")
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def _bad_scheduler(scheduler: str, detail: str, rule: str) -> InputError:
+    return InputError(
+        f"--scheduler {scheduler}: {detail}", field="--scheduler", value=scheduler, rule=rule
+    )
+
+
+def check_scheduler(scheduler, timeout) -> None:
+    """Raise InputError unless ``scheduler`` reads as a Dask address (``tcp://host:port``)
+    and ``timeout`` is a number of seconds > 0."""
+    rule = "must be a Dask scheduler address, tcp://host:port"
+    if not isinstance(scheduler, str):
+        raise _bad_scheduler(
+            repr(scheduler), f"must be a string, got {type(scheduler).__name__}", rule
+        )
+    m = _ADDRESS.fullmatch(scheduler)
+    if m is None:
+        raise _bad_scheduler(scheduler, "not an address like tcp://host:port", rule)
+    scheme, _, port = m.groups()
+    if scheme is not None and scheme not in _SCHEMES:
+        raise _bad_scheduler(
+            scheduler, f"unknown protocol {scheme!r} (one of {', '.join(_SCHEMES)})", rule
+        )
+    if port is not None and not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise _bad_scheduler(
+            scheduler,
+            f"the port must be an integer from 1 to 65535, got {port!r}",
+            "port must be an integer from 1 to 65535",
+        )
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not math.isfinite(timeout)
+        or timeout <= 0
+    ):
+        raise InputError.broken("--scheduler-timeout", timeout, "must be a number of seconds > 0")
+
+
+def _handshake(scheduler: str, timeout: float) -> None:
+    """Connect to ``scheduler`` and complete Dask's handshake within ``timeout`` seconds
+    (distributed's own connect waits for the handshake reply without a time limit, so a
+    service that accepts TCP connections but is not Dask would hang it)."""
+    import asyncio
+    import threading
+
+    from distributed.comm import connect
+
+    failure: list[BaseException] = []
+
+    async def shake() -> None:
+        # connect's own time limit reports a refused connection first; this one, the
+        # handshake that never comes
+        comm = await asyncio.wait_for(connect(scheduler, timeout=timeout), timeout + 1.0)
+        await comm.close()
+
+    def run() -> None:
+        try:
+            asyncio.run(shake())
+        except BaseException as e:  # reported by the caller, in the main thread
+            failure.append(e)
+
+    thread = threading.Thread(target=run, name="ocp-scheduler-handshake", daemon=True)
+    thread.start()
+    thread.join(timeout + 6.0)
+    if thread.is_alive() or (failure and isinstance(failure[0], asyncio.TimeoutError)):
+        raise _no_scheduler(
+            scheduler,
+            f"no Dask handshake within {timeout:g} s (is it a Dask scheduler? "
+            "--scheduler-timeout sets the limit)",
+        )
+    if failure:
+        e = failure[0]
+        raise _no_scheduler(scheduler, f"cannot connect to a Dask scheduler ({e})") from None
+
+
+def _no_scheduler(scheduler: str, detail: str) -> InputError:
+    return _bad_scheduler(scheduler, detail, "must be the address of a running Dask scheduler")
+
+
+def _iter_dask(tasks, scheduler: str, timeout: float = DEFAULT_SCHEDULER_TIMEOUT):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise InputError(
-            "--scheduler needs dask and distributed: pip install 'robot-ocp[dask]'",
-            field="scheduler",
-            value=scheduler,
-            rule="needs dask and distributed installed",
+        raise _bad_scheduler(
+            scheduler,
+            "needs dask and distributed: pip install 'robot-ocp[dask]'",
+            "needs dask and distributed installed",
         ) from None
+    _handshake(scheduler, timeout)
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as e:
-        raise InputError(
-            f"scheduler {scheduler}: cannot connect to a Dask scheduler ({e})",
-            field="scheduler",
-            value=scheduler,
-            rule="must be the address of a running Dask scheduler",
-        ) from None
+        raise _no_scheduler(scheduler, f"cannot connect to a Dask scheduler ({e})") from None
     with client:
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (OSError, TimeoutError):
+            raise _no_scheduler(
+                scheduler,
+                f"no Dask worker joined within {timeout:g} s (--scheduler-timeout sets the limit)",
+            ) from None
         futures = {
             client.submit(
                 run_case, t, pure=False, key=f"case-{t.case_id}-{uuid.uuid4().hex[:6]}"

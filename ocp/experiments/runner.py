@@ -9,7 +9,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from models.errors import InputError
-from ocp.experiments.executors import _available_cores, _iter_dask, _iter_local
+from ocp.experiments.executors import (
+    DEFAULT_SCHEDULER_TIMEOUT,
+    _available_cores,
+    _iter_dask,
+    _iter_local,
+    check_scheduler,
+)
 from ocp.experiments.report import ExperimentResult, _finish
 from ocp.experiments.store import (
     STATUS_OK,
@@ -32,6 +38,7 @@ def run_experiment(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout: float = DEFAULT_SCHEDULER_TIMEOUT,
     resume: bool = True,
     retry_failed: bool = False,
     progress: bool | None = None,
@@ -41,7 +48,8 @@ def run_experiment(
 
     Results go to ``out_dir`` (default ``out/<spec name>``): ``cases/<id>/``, ``summary.csv``
     and ``manifest.json``. ``workers`` local processes (default: the cores this process may
-    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``). With ``resume`` a case
+    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``; connecting, the handshake
+    and the first worker each get ``scheduler_timeout`` seconds). With ``resume`` a case
     already recorded is skipped, unless it failed and ``retry_failed`` is set. On Ctrl-C,
     ``summary.csv`` and ``manifest.json`` are written for the cases finished so far before
     the KeyboardInterrupt propagates.
@@ -59,6 +67,8 @@ def run_experiment(
         workers = _available_cores()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError.broken("workers", workers, "must be a positive integer")
+    if scheduler is not None:
+        check_scheduler(scheduler, scheduler_timeout)
     out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
     cases_dir = out / "cases"
     try:
@@ -72,12 +82,15 @@ def run_experiment(
         ) from None
     lock = FolderLock(out, wait=wait)  # one run at a time per output folder
     try:
-        return _run_locked(spec, out, workers, scheduler, resume, retry_failed, progress)
+        return _run_locked(
+            spec, out, workers, (scheduler, scheduler_timeout), resume, retry_failed, progress
+        )
     finally:
         lock.release()
 
 
-def _run_locked(spec, out, workers, scheduler, resume, retry_failed, progress):
+def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
+    scheduler, scheduler_timeout = dask
     cases_dir = out / "cases"
     _remove_stale(cases_dir)
     started = datetime.now(timezone.utc).isoformat()
@@ -103,7 +116,9 @@ def _run_locked(spec, out, workers, scheduler, resume, retry_failed, progress):
     n_done_ok = n_done_failed = 0
     if not scheduler:  # Dask workers use their own scratch space
         check_scratch()
-    iterator = _iter_dask(todo, scheduler) if scheduler else _iter_local(todo, workers)
+    iterator = (
+        _iter_dask(todo, scheduler, scheduler_timeout) if scheduler else _iter_local(todo, workers)
+    )
     interrupted = False
     stopped_by: BaseException | None = None  # the first error wins over the summary's
     try:
