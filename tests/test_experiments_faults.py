@@ -255,3 +255,59 @@ def test_a_scheduler_that_accepts_tcp_but_is_not_dask_times_out(tmp_path):
     assert f"--scheduler {address}" in r.stderr and "2 s" in r.stderr, r.stderr
     assert "--scheduler-timeout" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert accepted  # it did connect
+
+
+def _dask(tmp_path: Path, *args) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli." + args[0], *args[1:]],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=tmp_path,
+    )
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals")
+def test_a_dying_scheduler_is_not_a_case_result(tmp_path):
+    """The scheduler of a loopback-only cluster is killed mid-sweep: the cases it had not
+    finished stay not done, the run ends with a message and exit 1, a rerun runs them."""
+    pytest.importorskip("distributed")
+    info = tmp_path / "scheduler.json"
+    scheduler = _dask(
+        tmp_path, "dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+        "--no-dashboard", "--scheduler-file", str(info),
+    )  # fmt: skip
+    worker = None
+    try:
+        deadline = time.time() + 60
+        while not info.exists() and time.time() < deadline:
+            time.sleep(0.1)
+        worker = _dask(
+            tmp_path, "dask_worker", "--scheduler-file", str(info), "--nthreads", "1",
+            "--nworkers", "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
+        )  # fmt: skip
+        address = json.loads(info.read_text())["address"]
+        Ts = [1.0 + 0.1 * i for i in range(12)]
+        spec, out = _spec_path(tmp_path, Ts), tmp_path / "out"
+        proc = _ocp_run(spec, out, "--scheduler", address, "--scheduler-timeout", "5")
+        deadline = time.time() + 120
+        while time.time() < deadline and proc.poll() is None:
+            if (out / "cases").is_dir() and case_dirs(out):
+                break
+            time.sleep(0.02)
+        scheduler.kill()
+        scheduler.wait()
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        for p in (scheduler, worker):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    assert proc.returncode == 1, stdout + stderr
+    assert "Traceback" not in stderr
+    assert f"--scheduler {address}" in stderr and "lost" in stderr, stderr
+    done = case_dirs(out)
+    assert 1 <= len(done) < len(Ts)
+    statuses = [json.loads((d / "summary.json").read_text())["status"] for d in done]
+    assert statuses == ["ok"] * len(done)  # no case is recorded as the scheduler's failure
+    res = run_experiment(sweep_spec(Ts), out, workers=2, progress=False)
+    assert res.n_skipped == len(done) and res.n_ok == len(Ts)

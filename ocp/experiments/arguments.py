@@ -224,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ocp",
         description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
         epilog="Exit codes: 0 success, 1 some case failed or the run could not go on "
-        "(a full disk), 2 bad spec or arguments, "
+        "(a full disk, the Dask scheduler lost), 2 bad spec or arguments, "
         "130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -8,7 +8,7 @@
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed;
 a solve case fails when its verdict does, its status naming the failed checks) or the run
-could not go on (a full disk, unwritable scratch space),
+could not go on (a full disk, unwritable scratch space, the Dask scheduler lost),
 2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
 (SIGTERM); a rerun resumes.
 """

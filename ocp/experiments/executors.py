@@ -3,6 +3,8 @@ fresh process), or a Dask cluster."""
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
 import re
@@ -10,12 +12,13 @@ import shutil
 import signal
 import sys
 import uuid
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 from models.errors import InputError
 from ocp.experiments.adapter import build_dynamics
 from ocp.experiments.cases import run_case
-from ocp.experiments.store import CaseOutcome, CaseTask, _error_outcome
+from ocp.experiments.store import CaseOutcome, CaseTask, RunError, _error_outcome
 
 
 def _available_cores() -> int:
@@ -301,7 +304,7 @@ def _iter_dask(tasks, scheduler: str, timeout: float = DEFAULT_SCHEDULER_TIMEOUT
         client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as e:
         raise _no_scheduler(scheduler, f"cannot connect to a Dask scheduler ({e})") from None
-    with client:
+    with _quiet_client_log(), client:  # a lost scheduler is reported once, below
         try:
             client.wait_for_workers(1, timeout=timeout)
         except (OSError, TimeoutError):
@@ -315,9 +318,39 @@ def _iter_dask(tasks, scheduler: str, timeout: float = DEFAULT_SCHEDULER_TIMEOUT
             ): t
             for t in tasks
         }
+        left = len(futures)
         for f in as_completed(futures):
             try:
                 outcome = f.result()
-            except Exception as e:  # e.g. KilledWorker: the case kept killing its workers
+            except (CancelledError, OSError, TimeoutError) as e:
+                # the scheduler or a worker lost, the future cancelled: not the case's
+                # result; this case and the rest stay not done
+                raise _lost(scheduler, e, left) from None
+            except Exception as e:  # KilledWorker: the case kept killing its workers
                 outcome = _error_outcome(futures[f], f"{type(e).__name__}: {e}")
+            left -= 1
             yield outcome
+
+
+def _lost(scheduler: str, e: BaseException, left: int) -> RunError:
+    reason = " ".join(str(e).split()) or type(e).__name__
+    return RunError(
+        f"--scheduler {scheduler}: the Dask cluster was lost ({type(e).__name__}: {reason}); "
+        f"{left} case(s) not finished stay not done",
+        field="--scheduler",
+        value=scheduler,
+        rule="the Dask scheduler and its workers must stay up for the run",
+    )
+
+
+@contextlib.contextmanager
+def _quiet_client_log():
+    """distributed's client logs a traceback when it loses its scheduler; the run
+    reports that itself (a RunError)."""
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
