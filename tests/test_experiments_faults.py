@@ -4,6 +4,7 @@ same folder, a scheduler that is not Dask or dies mid-sweep, repeated SIGTERMs."
 import errno
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -73,7 +74,11 @@ def _toml(spec: dict) -> str:
     def table(prefix, d):
         scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
         lines.append(f"[{prefix}]")
-        lines.extend(f"{toml_key(k)} = {toml_value(v)}" for k, v in scalars.items())
+        # lists as JSON (TOML reads it; toml_value shortens long lists for messages)
+        lines.extend(
+            f"{toml_key(k)} = {json.dumps(v) if isinstance(v, list) else toml_value(v)}"
+            for k, v in scalars.items()
+        )
         for k, v in d.items():
             if isinstance(v, dict):
                 table(f"{prefix}.{toml_key(k)}", v)
@@ -311,3 +316,20 @@ def test_a_dying_scheduler_is_not_a_case_result(tmp_path):
     assert statuses == ["ok"] * len(done)  # no case is recorded as the scheduler's failure
     res = run_experiment(sweep_spec(Ts), out, workers=2, progress=False)
     assert res.n_skipped == len(done) and res.n_ok == len(Ts)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals")
+@pytest.mark.parametrize("delay", [1.5, 2.5, 3.5])
+def test_two_sigterms_in_a_row_print_no_traceback(tmp_path, delay):
+    spec = sweep_spec([1.0])
+    spec["sweep"] = {"grid": {"task.solve.T": [round(1.0 + 0.001 * i, 4) for i in range(3000)]}}
+    path = tmp_path / "big.toml"
+    path.write_text(_toml(spec))
+    proc = _ocp_run(path, tmp_path / "out", "--workers", "1")
+    time.sleep(delay)  # importing, then validating the 3000 cases
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr, stderr

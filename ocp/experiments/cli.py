@@ -47,6 +47,11 @@ class Terminated(KeyboardInterrupt):
 
 
 def _on_sigterm(signum, frame):
+    # The first SIGTERM stops the run; later ones (a supervisor that repeats it) must not
+    # interrupt the clean-up it starts, nor kill the process while it exits with 143.
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise Terminated
 
 
