@@ -106,6 +106,8 @@ def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
     todo = [c for c in all_cases if not (resume and _done(cases_dir, c.case_id, retry_failed))]
     n_skipped = len(all_cases) - len(todo)
 
+    if not scheduler:  # Dask workers use their own scratch space
+        check_scratch()
     if progress is None:
         progress = sys.stderr.isatty()
     from tqdm import tqdm
@@ -114,8 +116,6 @@ def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
         total=len(all_cases), initial=n_skipped, disable=not progress, unit="case", desc=spec.name
     )
     n_done_ok = n_done_failed = 0
-    if not scheduler:  # Dask workers use their own scratch space
-        check_scratch()
     iterator = (
         _iter_dask(todo, scheduler, scheduler_timeout) if scheduler else _iter_local(todo, workers)
     )
