@@ -178,10 +178,24 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
     p.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="with --scheduler: seconds to connect, handshake and find a worker (default 30)",
+    )
+    p.add_argument(
         "--resume",
         action=argparse.BooleanOptionalAction,
         default=True,
         help="skip cases already done in the output folder (default: on)",
+    )
+    p.add_argument(
+        "--wait",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="when another run holds the output folder, wait for it (default); "
+        "--no-wait refuses instead",
     )
     p.add_argument(
         "--retry-failed",
@@ -202,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ocp",
         description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
-        epilog="Exit codes: 0 success, 1 some case failed, 2 bad spec or arguments, "
+        epilog="Exit codes: 0 success, 1 some case failed or the run could not go on "
+        "(a full disk, the Dask scheduler lost), 2 bad spec or arguments, "
         "130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

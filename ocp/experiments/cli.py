@@ -1,13 +1,14 @@
 """The ``ocp`` command (also ``python -m ocp``).
 
     ocp run [SPEC.toml] [--out DIR] [--workers N] [--scheduler ADDRESS] [--resume/--no-resume]
-            [--retry-failed]
+            [--retry-failed] [--no-wait]
     ocp models
     ocp show MODEL_OR_URDF [--equations] [--latex]
     ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed;
-a solve case fails when its verdict does, its status naming the failed checks),
+a solve case fails when its verdict does, its status naming the failed checks) or the run
+could not go on (a full disk, unwritable scratch space, the Dask scheduler lost),
 2 for a bad spec or bad arguments, 130 when interrupted (Ctrl-C) and 143 when terminated
 (SIGTERM); a rerun resumes.
 """
@@ -38,6 +39,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 1
 
 
 INTERRUPTED = "interrupted: rerun the same command to resume; finished cases are kept"
+STOPPED = "stopped: finished cases are kept; rerun the same command to run the rest"
 
 
 class Terminated(KeyboardInterrupt):
@@ -45,6 +47,11 @@ class Terminated(KeyboardInterrupt):
 
 
 def _on_sigterm(signum, frame):
+    # The first SIGTERM stops the run; later ones (a supervisor that repeats it) must not
+    # interrupt the clean-up it starts, nor kill the process while it exits with 143.
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise Terminated
 
 
@@ -312,6 +319,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from ocp.experiments import runner
     from ocp.experiments.executors import _available_cores
+    from ocp.experiments.store import RunError
 
     kw = {"retry_failed": True} if args.retry_failed else {}
     try:
@@ -320,13 +328,20 @@ def main(argv: list[str] | None = None) -> int:
             out,
             workers=args.workers if args.workers is not None else _available_cores(),
             scheduler=args.scheduler,
+            scheduler_timeout=args.scheduler_timeout,
             resume=args.resume,
             progress=args.progress,
+            wait=args.wait,
             **kw,
         )
     except KeyboardInterrupt as e:
         print(INTERRUPTED, file=sys.stderr)
         return _interrupted(e)
+    except RunError as e:  # a full disk, the scheduler lost: not bad input
+        for line in [str(e), *getattr(e, "__notes__", ())]:
+            print(f"error: {line}", file=sys.stderr)
+        print(STOPPED, file=sys.stderr)
+        return EXIT_FAILED
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE

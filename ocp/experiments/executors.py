@@ -3,17 +3,22 @@ fresh process), or a Dask cluster."""
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import math
 import os
+import re
 import shutil
 import signal
 import sys
 import uuid
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 from models.errors import InputError
 from ocp.experiments.adapter import build_dynamics
 from ocp.experiments.cases import run_case
-from ocp.experiments.store import CaseOutcome, CaseTask, _error_outcome
+from ocp.experiments.store import CaseOutcome, CaseTask, RunError, _error_outcome
 
 
 def _available_cores() -> int:
@@ -201,35 +206,151 @@ def _iter_local(tasks, workers: int):
             yield outcome
 
 
-def _iter_dask(tasks, scheduler: str):
+DEFAULT_SCHEDULER_TIMEOUT = 30.0  # [s] to connect, handshake and find a worker
+
+_ADDRESS = re.compile(r"(?:([A-Za-z][A-Za-z0-9+.-]*)://)?(\[[^\]]*\]|[^:/\[\]\s]+)(?::(.*))?")
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def _bad_scheduler(scheduler: str, detail: str, rule: str) -> InputError:
+    return InputError(
+        f"--scheduler {scheduler}: {detail}", field="--scheduler", value=scheduler, rule=rule
+    )
+
+
+def check_scheduler(scheduler, timeout) -> None:
+    """Raise InputError unless ``scheduler`` reads as a Dask address (``tcp://host:port``)
+    and ``timeout`` is a number of seconds > 0."""
+    rule = "must be a Dask scheduler address, tcp://host:port"
+    if not isinstance(scheduler, str):
+        raise _bad_scheduler(
+            repr(scheduler), f"must be a string, got {type(scheduler).__name__}", rule
+        )
+    m = _ADDRESS.fullmatch(scheduler)
+    if m is None:
+        raise _bad_scheduler(scheduler, "not an address like tcp://host:port", rule)
+    scheme, _, port = m.groups()
+    if scheme is not None and scheme not in _SCHEMES:
+        raise _bad_scheduler(
+            scheduler, f"unknown protocol {scheme!r} (one of {', '.join(_SCHEMES)})", rule
+        )
+    if port is not None and not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise _bad_scheduler(
+            scheduler,
+            f"the port must be an integer from 1 to 65535, got {port!r}",
+            "port must be an integer from 1 to 65535",
+        )
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not math.isfinite(timeout)
+        or timeout <= 0
+    ):
+        raise InputError.broken("--scheduler-timeout", timeout, "must be a number of seconds > 0")
+
+
+def _handshake(scheduler: str, timeout: float) -> None:
+    """Connect to ``scheduler`` and complete Dask's handshake within ``timeout`` seconds
+    (distributed's own connect waits for the handshake reply without a time limit, so a
+    service that accepts TCP connections but is not Dask would hang it)."""
+    import asyncio
+    import threading
+
+    from distributed.comm import connect
+
+    failure: list[BaseException] = []
+
+    async def shake() -> None:
+        # connect's own time limit reports a refused connection first; this one, the
+        # handshake that never comes
+        comm = await asyncio.wait_for(connect(scheduler, timeout=timeout), timeout + 1.0)
+        await comm.close()
+
+    def run() -> None:
+        try:
+            asyncio.run(shake())
+        except BaseException as e:  # reported by the caller, in the main thread
+            failure.append(e)
+
+    thread = threading.Thread(target=run, name="ocp-scheduler-handshake", daemon=True)
+    thread.start()
+    thread.join(timeout + 6.0)
+    if thread.is_alive() or (failure and isinstance(failure[0], asyncio.TimeoutError)):
+        raise _no_scheduler(
+            scheduler,
+            f"no Dask handshake within {timeout:g} s (is it a Dask scheduler? "
+            "--scheduler-timeout sets the limit)",
+        )
+    if failure:
+        e = failure[0]
+        raise _no_scheduler(scheduler, f"cannot connect to a Dask scheduler ({e})") from None
+
+
+def _no_scheduler(scheduler: str, detail: str) -> InputError:
+    return _bad_scheduler(scheduler, detail, "must be the address of a running Dask scheduler")
+
+
+def _iter_dask(tasks, scheduler: str, timeout: float = DEFAULT_SCHEDULER_TIMEOUT):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise InputError(
-            "--scheduler needs dask and distributed: pip install 'robot-ocp[dask]'",
-            field="scheduler",
-            value=scheduler,
-            rule="needs dask and distributed installed",
+        raise _bad_scheduler(
+            scheduler,
+            "needs dask and distributed: pip install 'robot-ocp[dask]'",
+            "needs dask and distributed installed",
         ) from None
+    _handshake(scheduler, timeout)
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as e:
-        raise InputError(
-            f"scheduler {scheduler}: cannot connect to a Dask scheduler ({e})",
-            field="scheduler",
-            value=scheduler,
-            rule="must be the address of a running Dask scheduler",
-        ) from None
-    with client:
+        raise _no_scheduler(scheduler, f"cannot connect to a Dask scheduler ({e})") from None
+    with _quiet_client_log(), client:  # a lost scheduler is reported once, below
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (OSError, TimeoutError):
+            raise _no_scheduler(
+                scheduler,
+                f"no Dask worker joined within {timeout:g} s (--scheduler-timeout sets the limit)",
+            ) from None
         futures = {
             client.submit(
                 run_case, t, pure=False, key=f"case-{t.case_id}-{uuid.uuid4().hex[:6]}"
             ): t
             for t in tasks
         }
+        left = len(futures)
         for f in as_completed(futures):
             try:
                 outcome = f.result()
-            except Exception as e:  # e.g. KilledWorker: the case kept killing its workers
+            except (CancelledError, OSError, TimeoutError) as e:
+                # the scheduler or a worker lost, the future cancelled: not the case's
+                # result; this case and the rest stay not done
+                raise _lost(scheduler, e, left) from None
+            except Exception as e:  # KilledWorker: the case kept killing its workers
                 outcome = _error_outcome(futures[f], f"{type(e).__name__}: {e}")
+            left -= 1
             yield outcome
+
+
+def _lost(scheduler: str, e: BaseException, left: int) -> RunError:
+    reason = " ".join(str(e).split()) or type(e).__name__
+    return RunError(
+        f"--scheduler {scheduler}: the Dask cluster was lost ({type(e).__name__}: {reason}); "
+        f"{left} case(s) not finished stay not done",
+        field="--scheduler",
+        value=scheduler,
+        rule="the Dask scheduler and its workers must stay up for the run",
+    )
+
+
+@contextlib.contextmanager
+def _quiet_client_log():
+    """distributed's client logs a traceback when it loses its scheduler; the run
+    reports that itself (a RunError)."""
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)

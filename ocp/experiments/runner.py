@@ -4,15 +4,31 @@ recorded with their status and message, and the sweep carries on."""
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
 from models.errors import InputError
-from ocp.experiments.executors import _available_cores, _iter_dask, _iter_local
+from ocp.experiments.executors import (
+    DEFAULT_SCHEDULER_TIMEOUT,
+    _available_cores,
+    _iter_dask,
+    _iter_local,
+    check_scheduler,
+)
 from ocp.experiments.report import ExperimentResult, _finish
-from ocp.experiments.store import STATUS_OK, CaseTask, _as_written, _done, _write_case, case_id
+from ocp.experiments.store import (
+    STATUS_OK,
+    CaseTask,
+    FolderLock,
+    RunError,
+    _as_written,
+    _done,
+    _remove_stale,
+    _write_case,
+    case_id,
+    check_scratch,
+)
 from ocp.experiments.validation import Spec, default_spec, load_spec, validate
 
 
@@ -22,18 +38,24 @@ def run_experiment(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    scheduler_timeout: float = DEFAULT_SCHEDULER_TIMEOUT,
     resume: bool = True,
     retry_failed: bool = False,
     progress: bool | None = None,
+    wait: bool = True,
 ) -> ExperimentResult:
     """Run every case of ``spec`` (a Spec, a spec dict, a TOML path, or None for the default).
 
     Results go to ``out_dir`` (default ``out/<spec name>``): ``cases/<id>/``, ``summary.csv``
     and ``manifest.json``. ``workers`` local processes (default: the cores this process may
-    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``). With ``resume`` a case
+    use), or a Dask cluster at ``scheduler`` (``tcp://host:port``; connecting, the handshake
+    and the first worker each get ``scheduler_timeout`` seconds). With ``resume`` a case
     already recorded is skipped, unless it failed and ``retry_failed`` is set. On Ctrl-C,
     ``summary.csv`` and ``manifest.json`` are written for the cases finished so far before
     the KeyboardInterrupt propagates.
+
+    The output folder is locked while the run lasts: a second run on it waits (a message on
+    stderr says so), or with ``wait=False`` raises :class:`~ocp.experiments.store.RunError`.
     """
     if spec is None:
         spec = default_spec()
@@ -45,6 +67,8 @@ def run_experiment(
         workers = _available_cores()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError.broken("workers", workers, "must be a positive integer")
+    if scheduler is not None:
+        check_scheduler(scheduler, scheduler_timeout)
     out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
     cases_dir = out / "cases"
     try:
@@ -53,10 +77,19 @@ def run_experiment(
         msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
         rule = "must be a folder that can be created"
         raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
-    for stale in cases_dir.glob(".staging-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    for stale in cases_dir.glob(".trash-*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    lock = FolderLock(out, wait=wait)  # one run at a time per output folder
+    try:
+        return _run_locked(
+            spec, out, workers, (scheduler, scheduler_timeout), resume, retry_failed, progress
+        )
+    finally:
+        lock.release()
+
+
+def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
+    scheduler, scheduler_timeout = dask
+    cases_dir = out / "cases"
+    _remove_stale(cases_dir)
     started = datetime.now(timezone.utc).isoformat()
 
     all_cases = []
@@ -70,6 +103,8 @@ def run_experiment(
     todo = [c for c in all_cases if not (resume and _done(cases_dir, c.case_id, retry_failed))]
     n_skipped = len(all_cases) - len(todo)
 
+    if not scheduler:  # Dask workers use their own scratch space
+        check_scratch()
     if progress is None:
         progress = sys.stderr.isatty()
     from tqdm import tqdm
@@ -78,8 +113,11 @@ def run_experiment(
         total=len(all_cases), initial=n_skipped, disable=not progress, unit="case", desc=spec.name
     )
     n_done_ok = n_done_failed = 0
-    iterator = _iter_dask(todo, scheduler) if scheduler else _iter_local(todo, workers)
+    iterator = (
+        _iter_dask(todo, scheduler, scheduler_timeout) if scheduler else _iter_local(todo, workers)
+    )
     interrupted = False
+    stopped_by: BaseException | None = None  # the first error wins over the summary's
     try:
         for outcome in iterator:
             _write_case(cases_dir, outcome)
@@ -93,12 +131,22 @@ def run_experiment(
                 failed=n_done_failed,
                 remaining=len(todo) - n_done_ok - n_done_failed,
             )
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as e:
+        interrupted, stopped_by = True, e
+        raise
+    except RunError as e:  # a case that cannot be written, the scheduler lost
+        stopped_by = e
         raise
     finally:
         iterator.close()
         bar.close()
         # Also on Ctrl-C: the summary and manifest describe the cases finished so far.
-        result = _finish(out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted)
+        try:
+            result = _finish(
+                out, spec, all_cases, started, n_skipped, workers, scheduler, interrupted
+            )
+        except RunError as e:
+            if stopped_by is None:
+                raise
+            stopped_by.add_note(f"also: {e}")
     return result
