@@ -329,3 +329,52 @@ def test_trajectory_joint_names_unique_and_load_of_other_files(tmp_path):
         ValueError, match=r"Trajectory.load: '.*notes.npz' is not a saved Trajectory"
     ):
         ocp.Trajectory.load(other)
+
+
+def _npz_with_header(path, header, **arrays):
+    arrays.setdefault("t", np.linspace(0.0, 1.0, 3))
+    arrays.setdefault("q", np.zeros((3, 2)))
+    np.savez(path, __header__=np.array(json.dumps(header)), **arrays)
+    return path
+
+
+_GOOD_HEADER = {
+    "joint_names": ["a", "b"],
+    "joint_units": ["rad", "rad"],
+    "interpolation": "linear",
+    "meta": {},
+    "extra": [],
+}
+
+
+@pytest.mark.parametrize(
+    "header, key",
+    [
+        ({k: v for k, v in _GOOD_HEADER.items() if k != "joint_names"}, "joint_names"),
+        ({k: v for k, v in _GOOD_HEADER.items() if k != "interpolation"}, "interpolation"),
+        (["not", "a", "dict"], "__header__"),
+        ("just a string", "__header__"),
+        ({**_GOOD_HEADER, "meta": [1, 2]}, "meta"),
+        ({**_GOOD_HEADER, "extra": 5}, "extra"),
+        ({**_GOOD_HEADER, "extra": ["gone"]}, "extra__gone"),
+        ({**_GOOD_HEADER, "joint_names": "ab"}, "joint_names"),
+        ({**_GOOD_HEADER, "joint_units": ["rad", "furlong"]}, "joint_units"),
+        ({**_GOOD_HEADER, "interpolation": 3}, "interpolation"),
+    ],
+)
+def test_load_bad_header_names_file_and_key(tmp_path, header, key):
+    """Issue 15 item 9: a bad header is an InputError naming the file and the key, not a
+    KeyError or AttributeError."""
+    from models.errors import InputError
+
+    path = _npz_with_header(tmp_path / "bad.npz", header)
+    with pytest.raises(InputError) as err:
+        Trajectory.load(path)
+    assert "bad.npz" in str(err.value) and key in str(err.value)
+    assert "bad.npz" in err.value.field and key in err.value.field
+    assert err.value.rule
+
+
+def test_load_good_handmade_header(tmp_path):
+    path = _npz_with_header(tmp_path / "good.npz", _GOOD_HEADER)
+    assert Trajectory.load(path).joint_names == ["a", "b"]
