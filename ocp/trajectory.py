@@ -527,6 +527,8 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Trajectory:
+        """The Trajectory saved at ``path`` by :meth:`save`. A file that is not one, or
+        whose header is damaged, raises InputError naming the file and the key."""
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"Trajectory.load: no such file '{path}'")
@@ -535,25 +537,46 @@ class Trajectory:
                 if "__header__" not in z or "t" not in z:
                     raise KeyError("__header__")
                 header = json.loads(str(z["__header__"]))
+                header = _checked_header(path, header)
                 arrays = {k: (z[k] if k in z else None) for k in FIELDS}
-                extra = {k: z[f"extra__{k}"] for k in header.get("extra", [])}
+                extra = {}
+                for k in header["extra"]:
+                    if f"extra__{k}" not in z:
+                        raise _bad_header(
+                            path,
+                            f"extra__{k}",
+                            None,
+                            "must be in the file (listed in extra)",
+                            got="nothing",
+                        )
+                    extra[k] = z[f"extra__{k}"]
                 t = z["t"]
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+            if isinstance(e, InputError):
+                raise
             raise InputError(
                 f"Trajectory.load: '{path}' is not a saved Trajectory (.npz from Trajectory.save)",
                 field="Trajectory.load: path",
                 value=str(path),
                 rule="a .npz from Trajectory.save",
             ) from None
-        return cls(
-            t,
-            *(arrays[k] for k in FIELDS),
-            joint_names=header["joint_names"],
-            joint_units=header["joint_units"],
-            interpolation=header["interpolation"],
-            extra=extra,
-            meta=header.get("meta", {}),
-        )
+        try:
+            return cls(
+                t,
+                *(arrays[k] for k in FIELDS),
+                joint_names=header["joint_names"],
+                joint_units=header["joint_units"],
+                interpolation=header["interpolation"],
+                extra=extra,
+                meta=header["meta"],
+            )
+        except InputError as e:  # the stored values break a Trajectory rule: name the file
+            raise InputError(
+                f"Trajectory.load: '{path}': {e}",
+                field=f"Trajectory.load: '{path}': {e.field}",
+                value=e.value,
+                rule=e.rule,
+            ) from None
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Column names (with units) and the (N, k) table used by :meth:`to_csv`."""
@@ -595,6 +618,34 @@ class Trajectory:
         path = Path(path)
         atomic_write_text(path, buf.getvalue())
         return path
+
+
+def _bad_header(path: Path, key: str, value: Any, rule: str, **got: Any) -> InputError:
+    """The InputError of a saved Trajectory's header entry ``key`` that breaks ``rule``."""
+    return InputError.broken(f"Trajectory.load: '{path}': key '{key}'", value, rule, **got)
+
+
+def _checked_header(path: Path, header: Any) -> dict:
+    """The header of a saved Trajectory, its keys and their types checked (values are
+    checked by the Trajectory itself); ``meta`` and ``extra`` default to empty."""
+    if not isinstance(header, dict):
+        raise _bad_header(path, "__header__", header, "must be a JSON object")
+    out = {"meta": {}, "extra": [], **header}
+    for key in ("joint_names", "joint_units", "interpolation"):
+        if key not in out:
+            field = f"Trajectory.load: '{path}': key '{key}'"
+            raise InputError(
+                f"{field} is missing from the header", field=field, value=None, rule="required"
+            )
+    for key in ("joint_names", "joint_units", "extra"):
+        v = out[key]
+        if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+            raise _bad_header(path, key, v, "must be a list of strings")
+    if not isinstance(out["interpolation"], str):
+        raise _bad_header(path, "interpolation", out["interpolation"], "must be a string")
+    if not isinstance(out["meta"], dict):
+        raise _bad_header(path, "meta", out["meta"], "must be a JSON object")
+    return out
 
 
 #: Two grid times closer than this [s] are one (the end of a uniform grid is not repeated).
