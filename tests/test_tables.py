@@ -579,3 +579,28 @@ def test_peak_time_of_a_tie_is_the_first_sample():
     tr = ocp.Trajectory(t, zeros, zeros, zeros, tau, extra={k: zeros for k in TERMS})
     pk = TorqueTable(tr).peaks
     assert pk["torque"][0] == 5.0 and pk["t_torque"][0] == 1.0
+
+
+def test_rate_is_capped_by_the_sample_count_before_any_work(monkeypatch):
+    """Issue 15 item 10: rate=5e6 on a 1 s reference is refused at once (InputError naming
+    rate and the sample count), with the spec's cap, before resampling anything."""
+    from models.errors import InputError
+    from ocp.experiments import schema
+    from ocp.trajectory import MAX_SAMPLES, Trajectory
+
+    assert schema.MAX_SAMPLES is MAX_SAMPLES  # the one cap of the spec and the API
+    dyn = models.derive(models.planar_2r())
+    t = np.linspace(0.0, 1.0, 11)
+    z = np.zeros((11, 2))
+    ref = ocp.Trajectory(t, z, z, z)
+
+    def no_resample(self, rate):
+        raise AssertionError(f"resampled at {rate} Hz before the cap was checked")
+
+    monkeypatch.setattr(Trajectory, "resample", no_resample)
+    with pytest.raises(InputError) as err:
+        ocp.feedforward(dyn, ref, rate=5e6)
+    assert err.value.field == "feedforward: rate" and err.value.value == 5e6
+    assert "5000001 samples" in str(err.value) and f"{MAX_SAMPLES}" in str(err.value)
+    monkeypatch.undo()
+    assert ocp.feedforward(dyn, ref, rate=1e5).trajectory.n_samples == 100_001  # below it
