@@ -651,6 +651,26 @@ def _checked_header(path: Path, header: Any) -> dict:
 #: Two grid times closer than this [s] are one (the end of a uniform grid is not repeated).
 GRID_TOLERANCE = 1e-9
 
+#: The most samples of one trajectory or table (rate × duration): the spec's bound
+#: (``ocp.experiments.schema``) and the Python API's (``ocp.feedforward(rate=...)``).
+MAX_SAMPLES = 1_000_000
+
+
+def check_sample_count(field: str, rate: float, duration: float) -> int:
+    """The number of samples :func:`uniform_times` gives at ``rate`` [Hz] over ``duration``
+    [s] (the end not counted twice); InputError about ``field`` (the rate) when it exceeds
+    :data:`MAX_SAMPLES`, before any are made."""
+    n = int(np.floor(duration * rate + GRID_TOLERANCE)) + 1
+    if n > MAX_SAMPLES:
+        raise InputError(
+            f"{field} {rate:g} Hz over {duration:g} s gives {n} samples; at most "
+            f"{MAX_SAMPLES} (lower the rate or shorten the motion)",
+            field=field,
+            value=rate,
+            rule=f"at most {MAX_SAMPLES} samples (rate × duration)",
+        )
+    return n
+
 
 def uniform_times(duration: float, rate: float, *, start: float = 0.0) -> np.ndarray:
     """The one uniform grid rule: t_k = start + k/rate while t_k < start + duration (to

@@ -585,10 +585,10 @@ def test_rate_is_capped_by_the_sample_count_before_any_work(monkeypatch):
     """Issue 15 item 10: rate=5e6 on a 1 s reference is refused at once (InputError naming
     rate and the sample count), with the spec's cap, before resampling anything."""
     from models.errors import InputError
-    from ocp.experiments import schema
+    from ocp.experiments import validation
     from ocp.trajectory import MAX_SAMPLES, Trajectory
 
-    assert schema.MAX_SAMPLES is MAX_SAMPLES  # the one cap of the spec and the API
+    assert validation.MAX_SAMPLES is MAX_SAMPLES  # the one cap of the spec and the API
     dyn = models.derive(models.planar_2r())
     t = np.linspace(0.0, 1.0, 11)
     z = np.zeros((11, 2))

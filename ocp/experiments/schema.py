@@ -25,8 +25,8 @@ from models.errors import InputError, RobotOcpError
 from ocp.collocation.problem import OBJECTIVE_TERMS
 from ocp.experiments.forms import _fmt, _got, _suggest, _toml, toml_key, toml_value
 
-#: Work-size bounds (a spec beyond them is an error, not an hour of swapping).
-MAX_SAMPLES = 1_000_000  # samples of one trajectory or table (rate × duration)
+#: Work-size bounds (a spec beyond them is an error, not an hour of swapping); the bound on
+#: samples of one trajectory or table is ocp.trajectory.MAX_SAMPLES, the Python API's too.
 
 
 MAX_INTERVALS = 10_000  # task.solve.N

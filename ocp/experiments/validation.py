@@ -39,9 +39,10 @@ from ocp.experiments.forms import (
     toml_value,
 )
 from ocp.experiments.resolve import _resolve
-from ocp.experiments.schema import DEFAULT_SPEC, MAX_SAMPLES, SpecError, get_dotted
+from ocp.experiments.schema import DEFAULT_SPEC, SpecError, get_dotted
 from ocp.experiments.store import case_id
 from ocp.experiments.sweep import _apply, _builtin_of, _PathError, _validate_sweep
+from ocp.trajectory import MAX_SAMPLES
 
 
 @dataclass

@@ -21,7 +21,13 @@ from ocp.references.ruckig_profiles import RuckigProfiles
 from ocp.tables.stretch import TimeStretching
 from ocp.tables.terms import TERMS, UNITS, TableInterpolant, _evaluate
 from ocp.tables.verdicts import JointVerdict, LimitCheck
-from ocp.trajectory import Trajectory, certify_finite, freeze, provenance
+from ocp.trajectory import (
+    Trajectory,
+    certify_finite,
+    check_sample_count,
+    freeze,
+    provenance,
+)
 
 
 def feedforward(
@@ -206,6 +212,7 @@ def _table_rate(traj: Trajectory, rate: float | None) -> tuple[Trajectory, float
     one, the samples' own (the reference's if it agrees) or the reference's meta rate."""
     if rate is not None:
         rate = positive("feedforward: rate", rate)
+        check_sample_count("feedforward: rate", rate, traj.duration)
         traj = traj.resample(rate)
     elif traj.n_samples > 1:  # the samples' own rate; the reference's if it agrees
         dt = np.diff(traj.t)
