@@ -157,3 +157,45 @@ def test_friction_of_a_locked_joint_says_it_is_locked(refused):
         'model.viscous.elbow_joint: joint "elbow_joint" is locked (model.locked.elbow_joint = 0.5)',
     )
     assert "unknown joint" not in err and "did you mean" not in err
+
+
+def test_sweep_validates_the_shared_structure_once(monkeypatch):
+    """Issue 15 item 6: a sweep's cases share their model and their Problem's inputs; the
+    per-case work checks only the swept values and does not repeat the dry build of what
+    they share (100,000 such cases validated in about 12 s, down from minutes)."""
+    import copy
+    import tomllib
+
+    from ocp.experiments import validation
+    from ocp.experiments.resolve import _resolve
+
+    calls = {"robot": 0, "problem": 0}
+    robot_of, build_problem = validation._robot_of, validation.build_problem
+
+    def counted_robot(*a, **k):
+        calls["robot"] += 1
+        return robot_of(*a, **k)
+
+    def counted_problem(*a, **k):
+        calls["problem"] += 1
+        return build_problem(*a, **k)
+
+    monkeypatch.setattr(validation, "_robot_of", counted_robot)
+    monkeypatch.setattr(validation, "build_problem", counted_problem)
+    data = tomllib.loads(SOLVE)
+    Ts = [1.0 + 0.01 * i for i in range(50)]
+    data["sweep"] = {"grid": {"task.solve.T": Ts, "task.solve.N": [5, 6, 7, 8]}}
+    spec = validation.validate(copy.deepcopy(data), "s.toml")
+    assert len(spec.cases()) == 200
+    assert calls == {"robot": 1, "problem": 1}  # the shared model and Problem: once
+    # each case is what resolving it as a whole spec gives
+    raw = {k: v for k, v in data.items() if k != "sweep"}
+    for overrides, resolved in spec.cases()[::37]:
+        whole = copy.deepcopy(raw)
+        whole["task"]["solve"].update({k.split(".")[-1]: v for k, v in overrides.items()})
+        assert resolved == _resolve("s.toml", validation.Path("."), whole, frozenset())
+    # a swept value the Problem checks is still checked in its case
+    data["task"]["solve"]["limits"] = {"q_lower": -1.0, "q_upper": 1.0}
+    data["sweep"] = {"grid": {"task.solve.qT.1": [0.5, 3.0]}}
+    with pytest.raises(validation.SpecError, match=r"task.solve.qT.*outside.*qT.1 = 3"):
+        validation.validate(copy.deepcopy(data), "s.toml")
