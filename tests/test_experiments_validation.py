@@ -164,7 +164,6 @@ def test_sweep_validates_the_shared_structure_once(monkeypatch):
     per-case work checks only the swept values and does not repeat the dry build of what
     they share (100,000 such cases validated in about 12 s, down from minutes)."""
     import copy
-    import tomllib
 
     from ocp.experiments import validation
     from ocp.experiments.resolve import _resolve
@@ -182,7 +181,7 @@ def test_sweep_validates_the_shared_structure_once(monkeypatch):
 
     monkeypatch.setattr(validation, "_robot_of", counted_robot)
     monkeypatch.setattr(validation, "build_problem", counted_problem)
-    data = tomllib.loads(SOLVE)
+    data = validation.tomllib.loads(SOLVE)
     Ts = [1.0 + 0.01 * i for i in range(50)]
     data["sweep"] = {"grid": {"task.solve.T": Ts, "task.solve.N": [5, 6, 7, 8]}}
     spec = validation.validate(copy.deepcopy(data), "s.toml")
