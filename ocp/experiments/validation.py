@@ -40,8 +40,14 @@ from ocp.experiments.forms import (
 )
 from ocp.experiments.resolve import _resolve
 from ocp.experiments.schema import DEFAULT_SPEC, SpecError, get_dotted
-from ocp.experiments.store import case_id
-from ocp.experiments.sweep import _apply, _builtin_of, _PathError, _validate_sweep
+from ocp.experiments.store import _canonical, case_id
+from ocp.experiments.sweep import (
+    _apply,
+    _builtin_of,
+    _check_sweep_value,
+    _PathError,
+    _validate_sweep,
+)
 from ocp.trajectory import MAX_SAMPLES
 
 
@@ -258,10 +264,34 @@ def _dynamics_or_none(model: dict):
         return None
 
 
-def _dry_solve(src: str, resolved: dict, robot) -> None:
+def _problem_key(model_key: str, opts: dict) -> str:
+    """What the dry build of a case's ocp.Problem depends on: the model and the Problem's
+    inputs, a fixed horizon T counting only as one (its one rule, T > 0, is the schema's
+    and was checked with the case's value)."""
+    T = opts["T"] if isinstance(opts["T"], list) else "fixed"
+    inputs = {k: opts.get(k) for k in ("objective", "limits", "q0", "qT", "qd0", "qdT")}
+    return _canonical([model_key, T, inputs])
+
+
+def _dry_solve(
+    src: str, resolved: dict, robot, built: dict | None = None, model_key: str = ""
+) -> None:
     """Build the case's ocp.Problem as the run will (no NLP): its limit, boundary and
-    objective checks are the spec's, mapped to task.solve keys."""
+    objective checks are the spec's, mapped to task.solve keys. ``built`` remembers the
+    Problems built (:func:`_problem_key`): cases that differ only in fields the Problem
+    does not check (T's value, N, the method, rate, ...) build it once."""
     model, opts, pre = resolved["model"], resolved["task"]["solve"], "task.solve"
+    T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
+    if opts.get("feedforward"):
+        _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
+    if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
+        rate = min(opts["rate"], 200.0)
+        _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
+    if built is not None:
+        key = _problem_key(model_key, opts)
+        if key in built:
+            return
+        built[key] = True
     lim = opts.get("limits", {})
     position = (
         f"{pre}.limits" if {"q_lower", "q_upper"} & set(lim) else f"the limits of {robot.name}"
@@ -279,13 +309,9 @@ def _dry_solve(src: str, resolved: dict, robot) -> None:
         if dyn is not None:
             build_problem(dyn, model, opts)
     except ValueError as e:
+        if built is not None:
+            del built[key]
         raise _dry_error(src, pre, e, keys, origins) from None
-    T_end = opts["T"][1] if isinstance(opts["T"], list) else opts["T"]
-    if opts.get("feedforward"):
-        _check_samples(src, f"{pre}.rate", opts["rate"], T_end, f"a {_fmt(T_end)} s table")
-    if {"trajectory", "arm"} & set(resolved["outputs"]["plots"]):  # plotted at <= 200 Hz
-        rate = min(opts["rate"], 200.0)
-        _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
 
 
 def _limit_violation(e: Exception) -> bool:
@@ -379,14 +405,81 @@ def _dry_simulate(src: str, resolved: dict, robot) -> None:
 _DRY_BUILDS = {"solve": _dry_solve, "feedforward": _dry_feedforward, "simulate": _dry_simulate}
 
 
-def _check_against_model(src: str, resolved: dict) -> None:
+def _check_against_model(src: str, resolved: dict, memo: dict | None = None) -> None:
     """Build the case's robot and dry-build its task through the adapter as the run will
     (no NLP, no solve, no simulation), so that a spec that cannot run is a spec error
-    (exit 2), not a failed case."""
-    robot = _robot_of(src, resolved["model"])
+    (exit 2), not a failed case. ``memo`` (one per sweep) remembers the model sections
+    checked (by content) and the Problems built: the cases that share them check them once."""
     kind = resolved["task"]["kind"]
+    if memo is None:
+        robot = _robot_of(src, resolved["model"])
+        _check_lengths(src, kind, resolved["task"][kind], robot)
+        _DRY_BUILDS[kind](src, resolved, robot)
+        return
+    key = _canonical(resolved["model"])
+    robots = memo.setdefault("robots", {})
+    robot = robots.get(key)
+    if robot is None:
+        robot = robots[key] = _robot_of(src, resolved["model"])
     _check_lengths(src, kind, resolved["task"][kind], robot)
-    _DRY_BUILDS[kind](src, resolved, robot)
+    if kind == "solve":
+        _dry_solve(src, resolved, robot, memo.setdefault("problems", {}), key)
+    else:
+        _DRY_BUILDS[kind](src, resolved, robot)
+
+
+#: Sweep paths a rule across fields of the spec looks at (which model, which task, what
+#: is given with what, the outputs): a case that sweeps one is resolved as a whole spec.
+_WHOLE_CASE = re.compile(
+    r"^(?:model\.(?:builtin|urdf|base|tip|locked|params$)|task\.kind|outputs|seed|name"
+    r"|description|task\.\w+\.(?:objective|feedforward|torque|controller|reference)(?:\.|$))"
+)
+
+
+def _settable(base: dict, dotted: str) -> bool:
+    """Whether a case's value of ``dotted`` can be set into the resolved shared spec
+    ``base`` instead of resolving the case as a whole: no rule across fields looks at it
+    (see :data:`_WHOLE_CASE`; T with a time objective), and what holds it is already in
+    ``base`` (so no table is created, whose defaults the resolution would fill)."""
+    if _WHOLE_CASE.match(dotted):
+        return False
+    parts = dotted.split(".")
+    if parts[0] == "task" and len(parts) > 2 and parts[2] == "T":
+        obj = get_dotted(base, f"task.{parts[1]}.objective")
+        if obj == "time" or (isinstance(obj, dict) and "time" in obj):
+            return False
+    node: Any = base
+    for p in parts[:-1]:
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and p.isdigit() and int(p) < len(node):
+            node = node[int(p)]
+        else:
+            return False
+    last = parts[-1]
+    if isinstance(node, list):
+        return last.isdigit() and int(last) < len(node)
+    return isinstance(node, dict)
+
+
+def _tree_copy(x):
+    """A copy of a spec's tables and lists (their leaves, numbers and strings, shared)."""
+    if isinstance(x, dict):
+        return {k: _tree_copy(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_tree_copy(v) for v in x]
+    return x
+
+
+def _set_dotted(spec: dict, dotted: str, value) -> None:
+    parts = dotted.split(".")
+    node: Any = spec
+    for p in parts[:-1]:
+        node = node[int(p)] if isinstance(node, list) else node[p]
+    if isinstance(node, list):
+        node[int(parts[-1])] = value
+    else:
+        node[parts[-1]] = value
 
 
 def load_spec(path: str | os.PathLike) -> Spec:
@@ -425,20 +518,35 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
         keys, combos, places = _validate_sweep(source, data["sweep"], raw)
     swept = frozenset(keys)
     base = _resolve(source, base_dir, raw, swept)
+    # The shared structure is resolved once (above); a case whose swept fields no rule
+    # across fields looks at only sets its (checked, normalised) values into a copy.
+    settable = bool(keys) and all(set(c) == swept and _settable(base, k) for c in combos for k in c)
+    builtin_all = _builtin_of(raw)
+    normalised: dict[tuple[str, str], Any] = {}
+    memo: dict[str, dict] = {}  # model sections checked and Problems built, by content
     cases: list = []
     ids: dict[str, int] = {}  # case id -> index: a case given twice is an error
     for combo, (where, name) in zip(combos, places):
         label = f" (in {name} {case_label(combo)})" if combo else ""
-        if combo:
-            case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
-            for dotted, value in combo.items():
-                try:
-                    _apply(case_raw, dotted, copy.deepcopy(value), builtin)
-                except _PathError as e:
-                    raise SpecError(source, where[dotted], str(e)) from None
         try:
-            resolved = _resolve(source, base_dir, case_raw, frozenset()) if combo else base
-            _check_against_model(source, resolved)
+            if combo and settable:
+                resolved = _tree_copy(base)
+                for dotted, value in combo.items():
+                    nk = (dotted, _canonical(value))
+                    if nk not in normalised:  # the sweep checked it: this is its normal form
+                        normalised[nk] = _check_sweep_value(dotted, value, builtin_all)
+                    _set_dotted(resolved, dotted, copy.deepcopy(normalised[nk]))
+            elif combo:
+                case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
+                for dotted, value in combo.items():
+                    try:
+                        _apply(case_raw, dotted, copy.deepcopy(value), builtin)
+                    except _PathError as e:
+                        raise SpecError(source, where[dotted], str(e)) from None
+                resolved = _resolve(source, base_dir, case_raw, frozenset())
+            else:
+                resolved = base
+            _check_against_model(source, resolved, memo)
         except SpecError as e:
             raise SpecError(e.source, e.key, e.detail + label) from None
         overrides = {d: get_dotted(resolved, d) for d in combo}
@@ -460,13 +568,15 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
                     "same case; give each value once",
                 )
             ids[cid] = len(cases)
-        cases.append((overrides, copy.deepcopy(resolved)))
+        cases.append((overrides, resolved if combo else copy.deepcopy(resolved)))
     if keys:
         if "grid" in data["sweep"]:
             grid: dict[str, list] = {k: [] for k in keys}
+            listed: set[tuple[str, str]] = set()
             for o, _ in cases:
                 for k in keys:
-                    if o[k] not in grid[k]:
+                    if (k, _canonical(o[k])) not in listed:
+                        listed.add((k, _canonical(o[k])))
                         grid[k].append(o[k])
             base["sweep"] = {"grid": grid}
         else:
