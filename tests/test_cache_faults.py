@@ -25,19 +25,26 @@ _CHILD = """
 import sys, warnings
 warnings.simplefilter("always")
 import models
+if len(sys.argv) > 2:  # a compiler that fails from now on
+    from models import codegen
+
+    def broken(*_a, **_k):
+        raise codegen.CompilerUnavailable("the compiler broke")
+
+    codegen._compile = broken
 dyn = models.derive(models.planar_2r()).compile(["gravity"], cache_dir=sys.argv[1])
 print(dyn.compiled, *dyn.gravity([0.1, 0.2]).tolist())
 """
 
 
-def _child(cache: Path, **env) -> subprocess.CompletedProcess:
-    full = {**os.environ, "PYTHONPATH": str(ROOT), **env}
+def _child(cache: Path, *, compiler_broken: bool = False) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
-        [sys.executable, "-c", _CHILD, str(cache)],
+        [sys.executable, "-c", _CHILD, str(cache), *(["broken"] if compiler_broken else [])],
         capture_output=True,
         text=True,
         timeout=120,
-        env=full,
+        env=env,
     )
 
 
@@ -84,16 +91,17 @@ def test_damaged_library_is_recompiled_with_one_warning(cached, tmp_path, how):
     assert again.stdout.split()[0] == "True"
 
 
-def test_damaged_library_without_compiler_falls_back_to_the_vm(cached, tmp_path):
+def test_damaged_library_that_cannot_be_rebuilt_falls_back_to_the_vm(cached, tmp_path):
     d, so = cached
     _damage(so, "truncated", tmp_path)
-    r = _child(d, CC=str(tmp_path / "no-such-cc"))
+    r = _child(d, compiler_broken=True)
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     out = r.stdout.split()
     assert out[0] == "False"
     np.testing.assert_allclose([float(x) for x in out[1:]], _expected(), rtol=1e-12)
     warned = [ln for ln in r.stderr.splitlines() if "Warning:" in ln]
     assert len(warned) == 1 and "CasADi VM" in warned[0] and so.name in warned[0], r.stderr
+    assert "the compiler broke" in warned[0]
 
 
 def test_cache_home_that_is_a_file_falls_back_to_the_vm(tmp_path, monkeypatch):

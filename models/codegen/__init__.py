@@ -14,7 +14,10 @@ The cache
     temporary name and renamed into place atomically, so concurrent processes never see a
     half-written file. Loading a library runs its code: the directory is created with mode
     0700, and :class:`UnsafeCacheError` refuses a directory or file that is not owned by the
-    current user or that group/others can write.
+    current user or that group/others can write. Each library is sealed with a record of
+    its cache key, size and SHA-256 (:mod:`~models.codegen.integrity`), checked before it is
+    loaded: a truncated, empty or replaced library is recompiled with one warning, or the
+    Functions stay on the CasADi VM (also when the cache directory cannot be created).
 
 The default flags are ``-O2`` and no ``-march=native``: a cache in a shared home directory
 may be read by machines with different CPUs (the flags are part of the key anyway).
@@ -33,6 +36,7 @@ Batch loops
 Modules
     :mod:`~models.codegen.cache` (the cache, :func:`compile_functions`, :func:`load_source`),
     :mod:`~models.codegen.compiler` (finding and running the C compiler),
+    :mod:`~models.codegen.integrity` (the record sealed into each library),
     :mod:`~models.codegen.sources` (:func:`generate`; the C templates in ``templates/``),
     :mod:`~models.codegen.vectorise` (vector copies of straight-line bodies) and
     :mod:`~models.codegen.batch` (:class:`BatchFunction`, :func:`default_threads`). Every
@@ -45,6 +49,8 @@ from __future__ import annotations
 
 from .batch import MIN_THREAD_WORK, THREADS_ENV, BatchFunction, default_threads
 from .cache import (
+    CacheUnavailable,
+    DamagedLibrary,
     UnsafeCacheError,
     cache_directory,
     compile_functions,
@@ -63,7 +69,9 @@ __all__ = [
     "MIN_THREAD_WORK",
     "THREADS_ENV",
     "BatchFunction",
+    "CacheUnavailable",
     "CompilerUnavailable",
+    "DamagedLibrary",
     "UnsafeCacheError",
     "cache_directory",
     "compile_functions",

@@ -3,7 +3,11 @@
 Libraries are named by a hash of the C sources, the compiler's identity, the flags, the
 CasADi version and the machine type. Loading a library runs its code, so the directory is
 created with mode 0700 and :class:`UnsafeCacheError` refuses a directory or library that is
-not owned by the current user or that group/others can write.
+not owned by the current user or that group/others can write. Each library carries a
+record of its cache key, size and content hash (:mod:`~models.codegen.integrity`), checked
+before it is loaded: a damaged or replaced library is recompiled with one warning, or, when
+it cannot be, :class:`DamagedLibrary` sends the caller to the CasADi VM. A cache directory
+that cannot be created (:class:`CacheUnavailable`) does the same.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from models.errors import InputError, RobotOcpError
 
 from .batch import BatchFunction
 from .compiler import DEFAULT_FLAGS, LINK_FLAGS, CompilerUnavailable, _compiler, _compiler_identity
+from .integrity import damage
 from .sources import _PREFIX, VECTOR_LANES, generate
 
 if TYPE_CHECKING:
@@ -33,6 +38,15 @@ if TYPE_CHECKING:
 
 class UnsafeCacheError(RobotOcpError, PermissionError):
     """The cache directory or a cached library could be modified by someone else."""
+
+
+class CacheUnavailable(CompilerUnavailable):
+    """The cache directory cannot be created (the caller falls back to the CasADi VM)."""
+
+
+class DamagedLibrary(CompilerUnavailable):
+    """A cached library failed its integrity check and could not be rebuilt (the caller
+    falls back to the CasADi VM)."""
 
 
 def cache_directory(cache_dir: str | os.PathLike | None = None) -> Path:
@@ -89,14 +103,22 @@ def prepare_cache(cache_dir: str | os.PathLike | None = None) -> Path:
     ------
     UnsafeCacheError
         The path is not a directory, is owned by another user, or group/others can write it.
+    CacheUnavailable
+        The directory cannot be created (e.g. ``$XDG_CACHE_HOME`` is a file).
     """
     path = cache_directory(cache_dir)
     if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            os.mkdir(path, 0o700)
-        except FileExistsError:  # another process was faster
-            pass
+            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.mkdir(path, 0o700)
+            except FileExistsError:  # another process was faster
+                pass
+        except OSError as e:  # a file in the way, a read-only or missing file system
+            raise CacheUnavailable(
+                f"compiled-code cache '{path}' cannot be created: {e.strerror or e}"
+                f" ('{e.filename or path.parent}')"
+            ) from None
     _check_private(path, "directory")
     return path
 
@@ -116,12 +138,27 @@ def _cached_library(sources: Sequence[str], cache_dir, flags: tuple[str, ...]) -
             *sources,
         ]
     )
-    digest = hashlib.sha256(key.encode()).hexdigest()[:32]
-    so_path = directory / f"{_PREFIX}-{digest}.so"
+    key_hash = hashlib.sha256(key.encode()).digest()
+    so_path = directory / f"{_PREFIX}-{key_hash.hex()[:32]}.so"
+    # through the package, so that replacing models.codegen._compile takes effect
+    compile_ = sys.modules[__package__]._compile
     if not so_path.exists():
-        # through the package, so that replacing models.codegen._compile takes effect
-        sys.modules[__package__]._compile(sources, so_path, cc, flags)
+        compile_(sources, so_path, cc, flags, key=key_hash)
     _check_private(so_path, "file")
+    problem = damage(so_path, key_hash)
+    if problem is None:
+        return so_path
+    try:
+        compile_(sources, so_path, cc, flags, key=key_hash)
+    except CompilerUnavailable as e:
+        raise DamagedLibrary(
+            f"cached library '{so_path}' {problem} and cannot be recompiled: {e}"
+        ) from None
+    _check_private(so_path, "file")
+    again = damage(so_path, key_hash)
+    if again is not None:
+        raise DamagedLibrary(f"cached library '{so_path}' {problem}; recompiled, it {again}")
+    warnings.warn(f"cached library '{so_path}' {problem}: recompiled", RuntimeWarning, 2)
     return so_path
 
 
@@ -147,7 +184,8 @@ def library_path(
     Raises
     ------
     CompilerUnavailable
-        No working compiler.
+        No working compiler; :class:`CacheUnavailable` for a cache directory that cannot be
+        created, :class:`DamagedLibrary` for a damaged library that cannot be rebuilt.
     UnsafeCacheError
         An unsafe cache directory or library.
     InputError
@@ -162,6 +200,8 @@ def library_path(
     for lanes in dict.fromkeys((VECTOR_LANES, 0)):  # vector code needs GCC/Clang extensions
         try:
             return _cached_library(generate(functions, lanes=lanes), cache_dir, flags)
+        except (CacheUnavailable, DamagedLibrary):
+            raise  # not the compiler's fault: plain code would not help
         except CompilerUnavailable:
             if lanes == 0 or not VECTOR_LANES:
                 raise  # else try again with plain scalar code
@@ -222,7 +262,8 @@ def compile_functions(
     (externals, batches) or None
         name -> ``casadi.external`` Function with the same inputs and dense outputs, and
         name -> :class:`~models.codegen.BatchFunction`; ``({}, {})`` for no functions;
-        ``None`` after one ``RuntimeWarning`` when no working C compiler is available.
+        ``None`` after one ``RuntimeWarning`` when no working C compiler is available, the
+        cache directory cannot be created or a damaged cached library cannot be rebuilt.
 
     Raises
     ------

@@ -17,6 +17,8 @@ from pathlib import Path
 
 from models.errors import RobotOcpError
 
+from .integrity import seal
+
 #: Compiler flags used unless ``flags=`` is given (:data:`LINK_FLAGS` are always added).
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
 #: Flags always added when building a library (part of the cache key). No fused
@@ -50,12 +52,15 @@ def _compiler_identity(cc: str) -> str:
     return (out.stdout or out.stderr).splitlines()[0] if (out.stdout or out.stderr) else cc
 
 
-def _compile(sources: Sequence[str], so_path: Path, cc: str, flags: Sequence[str]) -> None:
+def _compile(
+    sources: Sequence[str], so_path: Path, cc: str, flags: Sequence[str], *, key: bytes
+) -> None:
     """Compile C ``sources`` into the shared library ``so_path`` (mode 0700).
 
     The sources and the library are written under temporary names in the library's
-    directory, and the library is renamed into place atomically: concurrent processes see
-    the old file or the new one, never a half-written one.
+    directory; the library is sealed with its record for cache ``key`` (32 bytes, see
+    :mod:`~models.codegen.integrity`) and renamed into place atomically: concurrent
+    processes see the old file or the new one, never a half-written one.
     """
     directory = so_path.parent
     c_files = []
@@ -77,6 +82,7 @@ def _compile(sources: Sequence[str], so_path: Path, cc: str, flags: Sequence[str
             raise CompilerUnavailable(
                 f"C compiler failed (exit {res.returncode}): {shlex.join(cmd)}\n{tail}"
             )
+        seal(Path(so_tmp), key)
         os.chmod(so_tmp, 0o700)
         os.replace(so_tmp, so_path)  # atomic: readers see the old file or the new one
     finally:
