@@ -10,7 +10,7 @@ import numpy as np
 from models.description import Joint, JointLimits, Link, Robot
 from models.errors import InputError
 from models.spatial import homogeneous, matrix_to_rpy, rot_x, rot_z
-from models.validation import finite_number
+from models.validation import finite_number, real_array
 
 
 @dataclass(frozen=True)
@@ -54,12 +54,11 @@ def _row(i: int, r) -> DHRow:
         )
     for k in ("a", "alpha", "d", "theta"):
         finite_number(f"from_dh: row {i}: {k}", getattr(r, k))
+    for k in ("mass", "viscous", "coulomb", "armature"):
+        finite_number(f"from_dh: row {i}: {k}", getattr(r, k))  # signs: Link and Joint
     for k, shape in (("com", (3,)), ("inertia", (3, 3))):
         v = getattr(r, k)
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError.broken(f"from_dh: row {i}: {k}", v, "must be numeric") from None
+        a = real_array(f"from_dh: row {i}: {k}", v)
         if a.shape != shape:
             raise InputError.broken(
                 f"from_dh: row {i}: {k}", v, f"must have shape {shape}", got=a.shape

@@ -9,17 +9,29 @@ import numpy as np
 
 from models.errors import InputError
 
+#: What the number checks refuse although ``float()`` takes it (``T="2"``, ``mass=True``
+#: or ``rate=True`` are mistakes): a number must be a real number.
+_NOT_NUMBERS = (str, bytes, bool, np.bool_)
+
 
 def _where(i: int, names: Sequence[str] | None) -> str:
     return f"joint '{names[i]}'" if names is not None else f"index {i}"
 
 
-def _array(field: str, value: Any) -> np.ndarray:
-    """``value`` as a new float array, or an InputError naming ``field``."""
+def real_array(field: str, value: Any) -> np.ndarray:
+    """``value`` as a new float array, or an InputError naming ``field``: strings and
+    booleans are not numbers (:data:`_NOT_NUMBERS`), neither alone nor as entries."""
     try:
-        return np.array(value, dtype=float)
+        kind = "b" if isinstance(value, _NOT_NUMBERS) else np.asarray(value).dtype.kind
+        a = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError.broken(field, value, "must be numeric") from None
+    if kind in "bUS":
+        raise InputError.broken(field, value, "must be numeric")
+    return a
+
+
+_array = real_array
 
 
 def joint_vector(
@@ -89,11 +101,6 @@ def finite_vector(field: str, value: Any, size: int) -> np.ndarray:
     return a
 
 
-#: What :func:`positive` refuses as a number although ``float()`` takes it (``T="2"`` or
-#: ``rate=True`` are mistakes).
-_NOT_NUMBERS = (str, bytes, bool, np.bool_)
-
-
 def as_float(field: str, value: Any, rule: str = "must be a number") -> float:
     """``float(value)``, or the InputError ``f"{field} {rule}, got {value!r}"``."""
     try:
@@ -114,8 +121,10 @@ def _number(field: str, value: Any, *, refuse: tuple = (), allow_inf: bool = Fal
 
 
 def finite_number(field: str, value: Any, *, minimum: float | None = None) -> float:
-    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``."""
-    v = _number(field, value)
+    """``value`` as a finite float (>= ``minimum`` if given), or an InputError naming ``field``.
+
+    Strings and booleans are not numbers here (:data:`_NOT_NUMBERS`)."""
+    v = _number(field, value, refuse=_NOT_NUMBERS)
     if minimum is not None and v < minimum:
         raise InputError.broken(field, v, f"must be >= {minimum}", got=v)
     return v
