@@ -191,9 +191,11 @@ class _Body:
         xyz, rpy = _origin(inertial)
         _finite(f"link '{name}' inertial origin", np.concatenate([xyz, rpy]))
         R = rpy_to_matrix(rpy)
-        I = np.asarray(inertial.inertia.to_matrix(), dtype=float)
+        I = _finite(f"link '{name}': inertia", np.asarray(inertial.inertia.to_matrix(), float))
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow: Link says not finite
+            I = R @ I @ R.T
         try:
-            checked = Link(name, mass=inertial.mass, com=xyz, inertia=R @ I @ R.T)
+            checked = Link(name, mass=inertial.mass, com=xyz, inertia=I)
         except ValueError as e:
             raise _in_context(
                 "from_urdf: invalid <inertial>: ", e, f"from_urdf: link '{name}': <inertial>", None
@@ -253,15 +255,20 @@ def _limits(j, raw_joint) -> JointLimits:
         if v is None:
             return None
         v = float(v)
+        if np.isnan(v):
+            raise InputError.broken(
+                f"from_urdf: joint '{j.name}': limit {key}", v, "must not be NaN", got=v
+            )
         if v < 0:
             raise InputError.broken(
                 f"from_urdf: joint '{j.name}': limit {key}", v, "must be >= 0", got=v
             )
         return v if v > 0 else None  # 0 means "not given" in many hand-written URDFs
 
+    velocity, effort = rate("velocity"), rate("effort")
     limits = None
     try:
-        limits = JointLimits(lower, upper, rate("velocity"), rate("effort"))
+        limits = JointLimits(lower, upper, velocity, effort)
         return limits.validated(f"joint '{j.name}'")
     except ValueError as e:
         raise _in_context(
