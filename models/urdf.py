@@ -21,6 +21,8 @@ an XML bomb fails at its first declaration) and handed as an element tree to the
 from __future__ import annotations
 
 import os
+import stat
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -57,17 +59,35 @@ def _read_source(path_or_string: Any) -> tuple[str | bytes, str]:
             rule="must not be empty",
         )
     path = Path(path_or_string).expanduser()
-    if not path.is_file():
-        raise FileNotFoundError(f"from_urdf: URDF file not found: '{path}'")
-    size = path.stat().st_size
-    if size > _MAX_BYTES:
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"from_urdf: URDF file not found: '{path}'") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(
+            f"from_urdf: '{path}' is a directory, not a URDF file",
+            field="from_urdf: path_or_string",
+            value=str(path),
+            rule="must be a URDF file",
+        )
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(
+            f"from_urdf: '{path}' is not a regular file (a device, FIFO or socket)",
+            field="from_urdf: path_or_string",
+            value=str(path),
+            rule="must be a regular file",
+        )
+    with open(path, "rb") as fh:
+        data = fh.read(_MAX_BYTES + 1)  # the file may have grown since stat()
+    if max(st.st_size, len(data)) > _MAX_BYTES:
+        size = max(st.st_size, len(data))
         raise InputError(
             f"from_urdf: '{path}' is {size} bytes, larger than the {_MAX_BYTES} limit",
             field=f"from_urdf: '{path}'",
             value=size,
             rule=f"must be at most {_MAX_BYTES} bytes",
         )
-    return path.read_bytes(), str(path.resolve())
+    return data, str(path.resolve())
 
 
 def _parse_safely(text: str | bytes, source: str):
