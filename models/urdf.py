@@ -36,6 +36,14 @@ from models.validation import finite_number
 
 _MOVING = ("revolute", "continuous", "prismatic")
 _MAX_BYTES = 64 * 1024 * 1024
+#: Most XML elements a URDF may have: real robots have a few thousand; a cap keeps the
+#: parse time and memory bounded (a 64 MiB file of small elements is refused quickly).
+_MAX_ELEMENTS = 100_000
+#: What of a <link> the chain needs; visuals, collisions and materials are dropped before
+#: urdf_parser_py reads the tree (they cost time and warnings, and mean nothing here).
+_KEPT_IN_LINK = ("inertial",)
+#: urdf_parser_py's reporting hook is module state; one reader at a time patches it.
+_PARSER_HOOK = threading.Lock()
 
 
 # ---------------------------------------------------------------------------- parsing
@@ -104,8 +112,30 @@ def _parse_safely(text: str | bytes, source: str):
             value=len(text),
             rule=f"must be at most {_MAX_BYTES} bytes",
         )
+
+    class _Counted(ET.TreeBuilder):
+        """A tree builder that refuses the element after the first _MAX_ELEMENTS."""
+
+        count = 0
+
+        def start(self, tag, attrs):
+            self.count += 1
+            if self.count > _MAX_ELEMENTS:
+                raise InputError(
+                    f"from_urdf: {source}: more than {_MAX_ELEMENTS} XML elements"
+                    " (a URDF of a serial robot has a few thousand)",
+                    field=f"from_urdf: {source}: elements",
+                    value=self.count,
+                    rule=f"at most {_MAX_ELEMENTS} elements",
+                )
+            return super().start(tag, attrs)
+
     try:
-        root = DET.fromstring(text, forbid_dtd=False, forbid_entities=True, forbid_external=True)
+        parser = DET.DefusedXMLParser(
+            target=_Counted(), forbid_dtd=False, forbid_entities=True, forbid_external=True
+        )
+        parser.feed(text)
+        root = parser.close()
     except defusedxml.EntitiesForbidden as e:
         raise InputError.at(
             f"from_urdf: {source}",
@@ -135,24 +165,43 @@ def _parse_safely(text: str | bytes, source: str):
     return root
 
 
-def _read_urdf(root, source: str):
-    """urdf_parser_py model of an element tree; unknown-tag chatter is swallowed."""
+def _kinematic_tree(root):
+    """A copy of the <robot> element with only its links (their <inertial>) and joints:
+    what urdf_parser_py reads then grows with the chain, not with visuals or materials."""
     import xml.etree.ElementTree as ET
 
+    kept = ET.Element(root.tag, root.attrib)
+    for el in root:
+        if el.tag == "joint":
+            kept.append(el)
+        elif el.tag == "link":
+            link = ET.SubElement(kept, "link", el.attrib)
+            link.extend(child for child in el if child.tag in _KEPT_IN_LINK)
+    return kept
+
+
+def _read_urdf(root, source: str):
+    """urdf_parser_py model of the links and joints of an element tree; the parser's
+    chatter (unknown tags, materials) is swallowed."""
+    import xml.etree.ElementTree as ET
+
+    import urdf_parser_py.xml_reflection as xmlr
     from urdf_parser_py import urdf as U
     from urdf_parser_py.xml_reflection import core
 
+    tree = _kinematic_tree(root)
     notes: list[str] = []
-    saved = core.on_error
-    core.on_error = notes.append
-    try:
-        model = U.URDF.from_xml(root, core.Path("robot", tree=ET.ElementTree(root)))
-    except Exception as e:  # urdf_parser_py raises bare Exception / AssertionError / ParseError
-        raise InputError.at(
-            f"from_urdf: {source}", f"invalid URDF: {e}", str(e), "must be a valid URDF"
-        ) from None
-    finally:
-        core.on_error = saved
+    with _PARSER_HOOK:  # core reports through its own on_error, urdf.py through xmlr's copy
+        saved = core.on_error, xmlr.on_error
+        core.on_error = xmlr.on_error = notes.append
+        try:
+            model = U.URDF.from_xml(tree, core.Path("robot", tree=ET.ElementTree(tree)))
+        except Exception as e:  # urdf_parser_py raises bare Exception/AssertionError/ParseError
+            raise InputError.at(
+                f"from_urdf: {source}", f"invalid URDF: {e}", str(e), "must be a valid URDF"
+            ) from None
+        finally:
+            core.on_error, xmlr.on_error = saved
     return model
 
 
@@ -494,10 +543,14 @@ def _tip_link(tree: _Tree, base: str, tip: str | None, source: str) -> str:
             value=base,
             rule="must have a moving joint below it",
         )
-    names = {j.name for j in moving}
+    # The moving joints form one path iff one of them has all of them above it (itself
+    # included): count them on the way down, once per link.
+    above = {base: 0}
+    for lk in below:  # parents come before children in subtree order
+        if lk != base:
+            above[lk] = above[pj[lk].parent] + (not tree.is_fixed(pj[lk]))
     for j in moving:
-        on_path = {k.name for k in tree.path(base, j.child) if not tree.is_fixed(k)}
-        if on_path == names:
+        if above[j.child] == len(moving):
             return j.child
     leaves = sorted(lk for lk in below if not tree.children[lk])
     raise InputError(

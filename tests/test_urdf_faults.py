@@ -109,27 +109,45 @@ def test_64_mib_of_materials_is_refused_within_seconds(tmp_path):
     assert e.value.rule.startswith("at most")
 
 
-def test_load_time_is_linear_in_the_chain_length():
-    def chain(n):
-        links = "".join(
-            f'<link name="l{i}"><inertial><mass value="1"/><inertia {INERTIA}/></inertial>'
-            '<visual><geometry><box size="1 1 1"/></geometry><material name="m"/></visual>'
-            "</link>"
-            for i in range(n + 1)
-        )
-        joints = "".join(
-            f'<joint name="j{i}" type="revolute"><parent link="l{i}"/>'
-            f'<child link="l{i + 1}"/><axis xyz="0 0 1"/><limit {LIMIT}/></joint>'
-            for i in range(n)
-        )
-        return f'<robot name="c">{links}{joints}</robot>'
+def _chain(n):
+    links = "".join(
+        f'<link name="l{i}"><inertial><mass value="1"/><inertia {INERTIA}/></inertial>'
+        '<visual><geometry><box size="1 1 1"/></geometry><material name="m"/></visual>'
+        "</link>"
+        for i in range(n + 1)
+    )
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/>'
+        f'<child link="l{i + 1}"/><axis xyz="0 0 1"/><limit {LIMIT}/></joint>'
+        for i in range(n)
+    )
+    materials = '<material name="m"/>' * n
+    return f'<robot name="c">{materials}{links}{joints}</robot>'
 
-    def timed(n):
-        text = chain(n)
-        t = time.perf_counter()
-        assert models.from_urdf(text).n_dof == n
-        return time.perf_counter() - t
 
-    timed(50)  # warm up the imports
-    small, large = timed(250), timed(2000)
-    assert large < 16 * small + 0.2, (small, large)  # 8x the size: about 8x the time
+def test_load_work_is_linear_in_the_chain_length(monkeypatch):
+    """Counted, not timed: the chain walks and what urdf_parser_py reads grow like n."""
+    from urdf_parser_py import urdf as U
+
+    from models import urdf
+
+    walked, read = [], []
+    path, from_xml = urdf._Tree.path, U.URDF.from_xml
+
+    def counted_path(self, base, tip):
+        out = path(self, base, tip)
+        walked.append(len(out))
+        return out
+
+    def counted_from_xml(node, *a, **k):
+        read.append(sum(1 for _ in node.iter()))
+        return from_xml(node, *a, **k)
+
+    monkeypatch.setattr(urdf._Tree, "path", counted_path)
+    monkeypatch.setattr(U.URDF, "from_xml", counted_from_xml)
+    for n in (100, 800):
+        walked.clear()
+        read.clear()
+        assert models.from_urdf(_chain(n)).n_dof == n
+        assert sum(walked) <= 3 * n, (n, sum(walked))
+        assert read == [1 + (n + 1) * 4 + n * 5], (n, read)  # robot, links, joints
