@@ -21,6 +21,8 @@ an XML bomb fails at its first declaration) and handed as an element tree to the
 from __future__ import annotations
 
 import os
+import stat
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -34,6 +36,14 @@ from models.validation import finite_number
 
 _MOVING = ("revolute", "continuous", "prismatic")
 _MAX_BYTES = 64 * 1024 * 1024
+#: Most XML elements a URDF may have: real robots have a few thousand; a cap keeps the
+#: parse time and memory bounded (a 64 MiB file of small elements is refused quickly).
+_MAX_ELEMENTS = 100_000
+#: What of a <link> the chain needs; visuals, collisions and materials are dropped before
+#: urdf_parser_py reads the tree (they cost time and warnings, and mean nothing here).
+_KEPT_IN_LINK = ("inertial",)
+#: urdf_parser_py's reporting hook is module state; one reader at a time patches it.
+_PARSER_HOOK = threading.Lock()
 
 
 # ---------------------------------------------------------------------------- parsing
@@ -57,17 +67,35 @@ def _read_source(path_or_string: Any) -> tuple[str | bytes, str]:
             rule="must not be empty",
         )
     path = Path(path_or_string).expanduser()
-    if not path.is_file():
-        raise FileNotFoundError(f"from_urdf: URDF file not found: '{path}'")
-    size = path.stat().st_size
-    if size > _MAX_BYTES:
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"from_urdf: URDF file not found: '{path}'") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(
+            f"from_urdf: '{path}' is a directory, not a URDF file",
+            field="from_urdf: path_or_string",
+            value=str(path),
+            rule="must be a URDF file",
+        )
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(
+            f"from_urdf: '{path}' is not a regular file (a device, FIFO or socket)",
+            field="from_urdf: path_or_string",
+            value=str(path),
+            rule="must be a regular file",
+        )
+    with open(path, "rb") as fh:
+        data = fh.read(_MAX_BYTES + 1)  # the file may have grown since stat()
+    if max(st.st_size, len(data)) > _MAX_BYTES:
+        size = max(st.st_size, len(data))
         raise InputError(
             f"from_urdf: '{path}' is {size} bytes, larger than the {_MAX_BYTES} limit",
             field=f"from_urdf: '{path}'",
             value=size,
             rule=f"must be at most {_MAX_BYTES} bytes",
         )
-    return path.read_bytes(), str(path.resolve())
+    return data, str(path.resolve())
 
 
 def _parse_safely(text: str | bytes, source: str):
@@ -84,8 +112,30 @@ def _parse_safely(text: str | bytes, source: str):
             value=len(text),
             rule=f"must be at most {_MAX_BYTES} bytes",
         )
+
+    class _Counted(ET.TreeBuilder):
+        """A tree builder that refuses the element after the first _MAX_ELEMENTS."""
+
+        count = 0
+
+        def start(self, tag, attrs):
+            self.count += 1
+            if self.count > _MAX_ELEMENTS:
+                raise InputError(
+                    f"from_urdf: {source}: more than {_MAX_ELEMENTS} XML elements"
+                    " (a URDF of a serial robot has a few thousand)",
+                    field=f"from_urdf: {source}: elements",
+                    value=self.count,
+                    rule=f"at most {_MAX_ELEMENTS} elements",
+                )
+            return super().start(tag, attrs)
+
     try:
-        root = DET.fromstring(text, forbid_dtd=False, forbid_entities=True, forbid_external=True)
+        parser = DET.DefusedXMLParser(
+            target=_Counted(), forbid_dtd=False, forbid_entities=True, forbid_external=True
+        )
+        parser.feed(text)
+        root = parser.close()
     except defusedxml.EntitiesForbidden as e:
         raise InputError.at(
             f"from_urdf: {source}",
@@ -115,24 +165,43 @@ def _parse_safely(text: str | bytes, source: str):
     return root
 
 
-def _read_urdf(root, source: str):
-    """urdf_parser_py model of an element tree; unknown-tag chatter is swallowed."""
+def _kinematic_tree(root):
+    """A copy of the <robot> element with only its links (their <inertial>) and joints:
+    what urdf_parser_py reads then grows with the chain, not with visuals or materials."""
     import xml.etree.ElementTree as ET
 
+    kept = ET.Element(root.tag, root.attrib)
+    for el in root:
+        if el.tag == "joint":
+            kept.append(el)
+        elif el.tag == "link":
+            link = ET.SubElement(kept, "link", el.attrib)
+            link.extend(child for child in el if child.tag in _KEPT_IN_LINK)
+    return kept
+
+
+def _read_urdf(root, source: str):
+    """urdf_parser_py model of the links and joints of an element tree; the parser's
+    chatter (unknown tags, materials) is swallowed."""
+    import xml.etree.ElementTree as ET
+
+    import urdf_parser_py.xml_reflection as xmlr
     from urdf_parser_py import urdf as U
     from urdf_parser_py.xml_reflection import core
 
+    tree = _kinematic_tree(root)
     notes: list[str] = []
-    saved = core.on_error
-    core.on_error = notes.append
-    try:
-        model = U.URDF.from_xml(root, core.Path("robot", tree=ET.ElementTree(root)))
-    except Exception as e:  # urdf_parser_py raises bare Exception / AssertionError / ParseError
-        raise InputError.at(
-            f"from_urdf: {source}", f"invalid URDF: {e}", str(e), "must be a valid URDF"
-        ) from None
-    finally:
-        core.on_error = saved
+    with _PARSER_HOOK:  # core reports through its own on_error, urdf.py through xmlr's copy
+        saved = core.on_error, xmlr.on_error
+        core.on_error = xmlr.on_error = notes.append
+        try:
+            model = U.URDF.from_xml(tree, core.Path("robot", tree=ET.ElementTree(tree)))
+        except Exception as e:  # urdf_parser_py raises bare Exception/AssertionError/ParseError
+            raise InputError.at(
+                f"from_urdf: {source}", f"invalid URDF: {e}", str(e), "must be a valid URDF"
+            ) from None
+        finally:
+            core.on_error, xmlr.on_error = saved
     return model
 
 
@@ -191,9 +260,11 @@ class _Body:
         xyz, rpy = _origin(inertial)
         _finite(f"link '{name}' inertial origin", np.concatenate([xyz, rpy]))
         R = rpy_to_matrix(rpy)
-        I = np.asarray(inertial.inertia.to_matrix(), dtype=float)
+        I = _finite(f"link '{name}': inertia", np.asarray(inertial.inertia.to_matrix(), float))
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow: Link says not finite
+            I = R @ I @ R.T
         try:
-            checked = Link(name, mass=inertial.mass, com=xyz, inertia=R @ I @ R.T)
+            checked = Link(name, mass=inertial.mass, com=xyz, inertia=I)
         except ValueError as e:
             raise _in_context(
                 "from_urdf: invalid <inertial>: ", e, f"from_urdf: link '{name}': <inertial>", None
@@ -253,15 +324,20 @@ def _limits(j, raw_joint) -> JointLimits:
         if v is None:
             return None
         v = float(v)
+        if np.isnan(v):
+            raise InputError.broken(
+                f"from_urdf: joint '{j.name}': limit {key}", v, "must not be NaN", got=v
+            )
         if v < 0:
             raise InputError.broken(
                 f"from_urdf: joint '{j.name}': limit {key}", v, "must be >= 0", got=v
             )
         return v if v > 0 else None  # 0 means "not given" in many hand-written URDFs
 
+    velocity, effort = rate("velocity"), rate("effort")
     limits = None
     try:
-        limits = JointLimits(lower, upper, rate("velocity"), rate("effort"))
+        limits = JointLimits(lower, upper, velocity, effort)
         return limits.validated(f"joint '{j.name}'")
     except ValueError as e:
         raise _in_context(
@@ -467,10 +543,14 @@ def _tip_link(tree: _Tree, base: str, tip: str | None, source: str) -> str:
             value=base,
             rule="must have a moving joint below it",
         )
-    names = {j.name for j in moving}
+    # The moving joints form one path iff one of them has all of them above it (itself
+    # included): count them on the way down, once per link.
+    above = {base: 0}
+    for lk in below:  # parents come before children in subtree order
+        if lk != base:
+            above[lk] = above[pj[lk].parent] + (not tree.is_fixed(pj[lk]))
     for j in moving:
-        on_path = {k.name for k in tree.path(base, j.child) if not tree.is_fixed(k)}
-        if on_path == names:
+        if above[j.child] == len(moving):
             return j.child
     leaves = sorted(lk for lk in below if not tree.children[lk])
     raise InputError(
