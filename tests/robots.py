@@ -21,12 +21,13 @@ PANDA_LOCKED = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
 _FILES = {
     "panda": "panda_description/urdf/panda.urdf",
     "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
 }
 TOOL_FRAME = {"panda": "panda_hand_tcp", "ur5": "tool0"}
 
 
 def urdf_path(name: str) -> Path:
-    """Path of an example-robot-data URDF ('panda' or 'ur5')."""
+    """Path of an example-robot-data URDF ('panda', 'ur5' or 'xarm7')."""
     dist = importlib.metadata.distribution("example-robot-data")
     root = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
     path = root / _FILES[name]

@@ -688,3 +688,56 @@ def test_controller_evaluate_names_sample_and_joint(dyn_2r):
         ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z, qr, z)
     with pytest.raises(ValueError, match=r"evaluate: qd has 2 samples, the others 3"):
         ocp.PD(1.0, 1.0).evaluate(dyn_2r, z, z[:2], z, z)
+
+
+# -------------------- stiff joint friction: the default settings must integrate it
+def _stiff_chain():
+    """A light planar 3R chain with URDF-like friction (damping 5, friction 1): the smoothed
+    Coulomb term (slope 1/ε at rest) on links of 10 g makes the dynamics stiff (~1e5 /s)."""
+    r = models.planar_nr(3, masses=(0.01,) * 3, lengths=(0.2,) * 3)
+    return models.derive(r.with_joint_values(viscous=5.0, coulomb=1.0))
+
+
+def test_stiff_friction_chain_integrates_with_default_settings():
+    dyn = _stiff_chain()
+    t = np.linspace(0.0, 1.0, 101)
+    tr = simulate(dyn, [0.5, 0.2, 0.1], 0.0, t)  # Adams/functional: CV_TOO_MUCH_WORK at 0.01 s
+    assert np.all(np.isfinite(tr.q))
+    stiff = tr.meta["stiffness"]
+    assert stiff["stiff"] is True and stiff["spectral_radius"] > stiff["threshold"]
+    assert tr.meta["integrator_options"]["linear_multistep_method"] == "bdf"
+    assert tr.meta["integrator_options"]["nonlinear_solver_iteration"] == "newton"
+    # friction only dissipates: the passive chain loses energy and hangs ever slower
+    assert np.abs(tr.qd[-1]).max() < np.abs(tr.qd[1:]).max()
+    # the same motion from the other implicit integrator (IDAS, BDF with Newton)
+    ref = simulate(dyn, [0.5, 0.2, 0.1], 0.0, t, method="idas")
+    np.testing.assert_allclose(tr.q, ref.q, atol=1e-5)
+
+
+def test_non_stiff_run_keeps_adams_and_says_so(dyn_2r):
+    tr = simulate(dyn_2r, [0.3, -0.2], 0.0, np.linspace(0.0, 1.0, 11))
+    assert tr.meta["stiffness"]["stiff"] is False
+    assert tr.meta["integrator_options"]["linear_multistep_method"] == "adams"
+
+
+def test_explicit_options_are_not_overridden():
+    dyn = _stiff_chain()
+    opts = {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
+    with pytest.raises(SimulationError, match="CV_TOO_MUCH_WORK"):
+        simulate(dyn, [0.5, 0.2, 0.1], 0.0, [0.0, 0.01], options=opts)
+
+
+def test_xarm7_passive_with_urdf_friction_integrates_one_second():
+    """example-robot-data's xarm7 (damping 2-10, friction 1) stopped with CV_TOO_MUCH_WORK at
+    t = 0.01 s under the default cvodes settings."""
+    from tests import robots
+
+    try:
+        path = robots.urdf_path("xarm7")
+    except Exception as e:  # example-robot-data not installed (or without xarm7)
+        pytest.skip(f"example-robot-data xarm7 unavailable: {e}")
+    dyn = models.derive(models.from_urdf(path))
+    t = np.linspace(0.0, 1.0, 101)
+    tr = simulate(dyn, np.zeros(7), 0.0, t)
+    assert np.all(np.isfinite(tr.q)) and tr.meta["stiffness"]["stiff"] is True
+    assert tr.meta["wall_time"] < 10.0

@@ -324,3 +324,22 @@ def test_from_urdf_locked_must_be_a_dict():
 def test_from_urdf_empty_string():
     with pytest.raises(ValueError, match=r"from_urdf: path_or_string is empty"):
         models.from_urdf("  ")
+
+
+def test_friction_false_zeroes_friction_and_keeps_the_rigid_body():
+    text = _two_link("continuous", '<dynamics damping="0.5" friction="0.25"/>')
+    with_f = models.from_urdf(text)
+    without = models.from_urdf(text, friction=False)
+    assert [(j.viscous, j.coulomb) for j in without.joints] == [(0.0, 0.0), (0.0, 0.0)]
+    assert without.digest() == with_f.with_joint_values(viscous=0.0, coulomb=0.0).digest()
+    # the rigid-body dynamics are unchanged: friction was the only difference
+    q, qd, qdd = [0.3, -0.4], [0.5, -1.0], [0.2, 0.1]
+    a, b = models.derive(with_f), models.derive(without)
+    np.testing.assert_allclose(a.mass_matrix(q), b.mass_matrix(q), rtol=0, atol=1e-15)
+    tau_f = a.inverse_dynamics(q, qd, qdd) - b.inverse_dynamics(q, qd, qdd)
+    np.testing.assert_allclose(tau_f, [0.0, 0.5 * -1.0 + 0.25 * np.tanh(-1.0 / 0.01)], atol=1e-12)
+
+
+def test_friction_must_be_a_bool():
+    with pytest.raises(ValueError, match="friction"):
+        models.from_urdf(_two_link(), friction="no")
