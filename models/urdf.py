@@ -14,7 +14,8 @@ an XML bomb fails at its first declaration) and handed as an element tree to the
 * fixed joints between two moving joints fold into the next joint's origin; the links before
   the first moving joint are the fixed base (their mass does not matter);
 * continuous joints become revolute joints without position limits; ``<limit>`` fills
-  :class:`~models.JointLimits` and ``<dynamics damping friction>`` fills ``viscous``/``coulomb``;
+  :class:`~models.JointLimits` and ``<dynamics damping friction>`` fills ``viscous``/``coulomb``
+  (``friction=False`` reads them as zero: the rigid-body model alone);
 * the tool frame is the ``tip`` link frame (it may be a fixed child such as ``tool0``).
 """
 
@@ -519,15 +520,18 @@ def _moving_joints_of_chain(tree: _Tree, path: list, base: str, tip: str) -> lis
     return chain
 
 
-def _chain_joint(j, raw_joint, prefix: np.ndarray | None) -> Joint:
+def _chain_joint(j, raw_joint, prefix: np.ndarray | None, friction: bool) -> Joint:
     """The models.Joint of URDF joint ``j``; ``prefix`` (fixed joints folded in since the
-    previous chain link frame) is prepended to its origin."""
+    previous chain link frame) is prepended to its origin; ``friction=False`` leaves out its
+    ``<dynamics>`` (still checked)."""
     xyz, rpy = _origin(j)
     _finite(f"joint '{j.name}' origin", np.concatenate([xyz, rpy]))
     if prefix is not None:
         T = prefix @ transform(xyz, rpy)
         xyz, rpy = T[:3, 3].copy(), matrix_to_rpy(T[:3, :3])
     viscous, coulomb = _friction(j)
+    if not friction:
+        viscous, coulomb = 0.0, 0.0
     return Joint(
         j.name,
         type="prismatic" if j.type == "prismatic" else "revolute",
@@ -558,6 +562,7 @@ def from_urdf(
     base: str | None = None,
     tip: str | None = None,
     locked: Mapping[str, float] | None = None,
+    friction: bool = True,
 ) -> Robot:
     """Load the serial chain ``base`` → ``tip`` of a URDF (file path or XML text) as a Robot.
 
@@ -571,6 +576,12 @@ def from_urdf(
     locked : mapping, optional
         Joint name -> value [rad or m] at which it is frozen (it then acts as a fixed
         joint), e.g. ``{"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}``.
+    friction : bool, default True
+        Whether a joint's ``<dynamics damping="b" friction="f_c"/>`` becomes its friction
+        torque b·q̇ + f_c·tanh(q̇/ε) (``Joint.viscous``/``coulomb``; ε is ``derive``'s
+        ``coulomb_smoothing``). ``False`` gives the frictionless rigid-body model (every
+        ``viscous`` and ``coulomb`` zero, everything else unchanged), e.g. to compare with a
+        rigid-body library such as Pinocchio.
 
     Returns
     -------
@@ -591,6 +602,8 @@ def from_urdf(
     >>> robot.n_dof, robot.joint_names[0]
     (7, 'panda_joint1')
     """
+    if not isinstance(friction, (bool, np.bool_)):
+        raise InputError.wrong_type("from_urdf: friction", friction, "True or False")
     text, source = _read_source(path_or_string)
     root_el = _parse_safely(text, source)
     model = _read_urdf(root_el, source)
@@ -608,7 +621,7 @@ def from_urdf(
         if tree.is_fixed(j):
             prefix = (np.eye(4) if prefix is None else prefix) @ tree.T_fixed(j)
             continue
-        rjoints.append(_chain_joint(j, raw_joints.get(j.name), prefix))
+        rjoints.append(_chain_joint(j, raw_joints.get(j.name), prefix, bool(friction)))
         rlinks.append(_lumped_link(tree, j.child, on_chain))
         prefix = None
     tool = np.eye(4) if prefix is None else prefix  # fixed joints from the last moving link

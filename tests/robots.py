@@ -39,19 +39,15 @@ def urdf_path(name: str) -> Path:
 def panda(*, friction: bool = True) -> tuple[models.Robot, Path]:
     """(Robot, urdf path) of the Panda with locked fingers; ``friction=False`` zeroes it."""
     path = urdf_path("panda")
-    robot = models.from_urdf(path, tip=TOOL_FRAME["panda"], locked=PANDA_LOCKED)
-    if not friction:
-        robot = robot.with_joint_values(viscous=0.0, coulomb=0.0)
-    return robot, path
+    return models.from_urdf(
+        path, tip=TOOL_FRAME["panda"], locked=PANDA_LOCKED, friction=friction
+    ), path
 
 
 def ur5(*, friction: bool = True) -> tuple[models.Robot, Path]:
     """(Robot, urdf path) of the UR5 with tool frame ``tool0``."""
     path = urdf_path("ur5")
-    robot = models.from_urdf(path, tip=TOOL_FRAME["ur5"])
-    if not friction:
-        robot = robot.with_joint_values(viscous=0.0, coulomb=0.0)
-    return robot, path
+    return models.from_urdf(path, tip=TOOL_FRAME["ur5"], friction=friction), path
 
 
 def robot(name: str, **kw) -> tuple[models.Robot, Path]:
