@@ -707,11 +707,23 @@ def test_stiff_friction_chain_integrates_with_default_settings():
     assert stiff["stiff"] is True and stiff["spectral_radius"] > stiff["threshold"]
     assert tr.meta["integrator_options"]["linear_multistep_method"] == "bdf"
     assert tr.meta["integrator_options"]["nonlinear_solver_iteration"] == "newton"
-    # friction only dissipates: the passive chain loses energy and hangs ever slower
-    assert np.abs(tr.qd[-1]).max() < np.abs(tr.qd[1:]).max()
+    E = dyn.energy(tr.q, tr.qd)  # friction only dissipates: the energy never rises
+    assert np.all(np.diff(E) <= 1e-9 * abs(E).max()) and E[-1] < E[0]
     # the same motion from the other implicit integrator (IDAS, BDF with Newton)
     ref = simulate(dyn, [0.5, 0.2, 0.1], 0.0, t, method="idas")
     np.testing.assert_allclose(tr.q, ref.q, atol=1e-5)
+
+
+def test_stiffness_missed_by_the_estimate_is_retried_with_bdf(monkeypatch):
+    import importlib
+
+    sim_mod = importlib.import_module("ocp.simulation.integrators")
+    monkeypatch.setattr(sim_mod, "STIFF_RHO", float("inf"))  # the estimate never fires
+    tr = simulate(_stiff_chain(), [0.5, 0.2, 0.1], 0.0, np.linspace(0.0, 0.2, 21))
+    assert np.all(np.isfinite(tr.q))
+    assert "adams/functional failed" in tr.meta["stiffness"]["handled"]
+    assert "CV_TOO_MUCH_WORK" in tr.meta["stiffness"]["handled"]
+    assert tr.meta["integrator_options"]["linear_multistep_method"] == "bdf"
 
 
 def test_non_stiff_run_keeps_adams_and_says_so(dyn_2r):
