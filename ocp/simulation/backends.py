@@ -83,11 +83,13 @@ def _plugin_integrator(method, rhs, lay, n, grid, U, opts, a, b):
     return cs.integrator("sim", method, dae, float(g[0]), g, opts), uarg
 
 
-def _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts):
-    """Integrate over grid in one call; on failure, bisect to find the failing interval."""
+def _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts, retry_opts=None):
+    """Integrate over grid in one call: (X, "") or, when ``opts`` failed and ``retry_opts``
+    (stiff settings) did not, (X, why ``opts`` failed). When both fail, bisect with ``opts``
+    to find the failing interval."""
 
-    def attempt(a: int, b: int, xa):
-        F, uarg = _plugin_integrator(method, rhs, lay, n, grid, U, opts, a, b)
+    def attempt(a: int, b: int, xa, o=opts):
+        F, uarg = _plugin_integrator(method, rhs, lay, n, grid, U, o, a, b)
         args = {"x0": xa, "p": w}
         if uarg is not None:
             args["u"] = uarg
@@ -102,7 +104,11 @@ def _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts):
     M = grid.size
     X, why = attempt(0, M - 1, x0)
     if X is not None:
-        return X
+        return X, ""
+    if retry_opts is not None:
+        X, _ = attempt(0, M - 1, x0, retry_opts)
+        if X is not None:
+            return X, _reason(why)
     # Locate the failure: the prefix [0, lo] is known good, (lo, hi] fails somewhere.
     Xg = np.full((M, 2 * n), np.nan)
     Xg[0] = x0
@@ -115,10 +121,15 @@ def _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts):
         else:
             Xg[lo : mid + 1] = out
             lo = mid
+    raise _diverged(method, grid, Xg, hi, n, f"integrator '{method}' failed ({_reason(why)})")
+
+
+def _reason(why: str) -> str:
+    """The short form of an integrator's failure message (e.g. 'returned "CV_TOO_MUCH_WORK"')."""
     reason = why.strip().splitlines()[-1] if why else "integrator failure"
     if "returned" in reason:
         reason = reason[reason.index("returned") :].split(".")[0]
-    raise _diverged(method, grid, Xg, hi, n, f"integrator '{method}' failed ({reason})")
+    return reason
 
 
 def _run_callable(method, rhs, step, lay, f, x0, grid, w, n, opts):

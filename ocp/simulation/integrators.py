@@ -26,6 +26,17 @@ zero-order over the step (documented slow path: one CasADi call per step).
 
 Torques on passive joints (``Joint.actuated=False``) are zeroed; the largest dropped value is
 reported in ``meta["passive_torque_dropped"]``.
+
+Stiffness: cvodes' default (Adams, functional iteration) needs no Jacobian but converges only
+for steps below about 1/ρ, ρ the spectral radius of ∂ẋ/∂x. Joint friction makes ρ large:
+the smoothed Coulomb term f_c·tanh(q̇/ε) is a damping of f_c/ε at rest (100 N·m·s/rad for
+f_c = 1, ε = 0.01), and on light links ρ reaches 1e5-1e6 /s (xarm7's URDF friction: cvodes
+stopped with CV_TOO_MUCH_WORK at t = 0.01 s). So ρ is estimated before the run (finite
+differences of the right-hand side at the initial state and at rest, q̇ = 0, where the
+friction is stiffest); above :data:`STIFF_RHO`, or when the Adams run fails anyway, cvodes
+runs BDF with a Newton iteration (:data:`STIFF_OPTIONS`). ``meta["stiffness"]`` says what
+was found and done, ``meta["integrator_options"]`` the options used. Options given in
+``options=`` are never overridden.
 """
 
 from __future__ import annotations
@@ -52,6 +63,12 @@ from ocp.trajectory import Trajectory, joint_units_of, provenance
 #: dynamics (no Jacobian is built). Override with ``options=``.
 DEFAULT_OPTIONS = {
     "cvodes": {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"},
+}
+#: spectral radius [1/s] of ∂ẋ/∂x above which cvodes runs :data:`STIFF_OPTIONS`: time
+#: constants under 1 ms. Adams would need steps of ~1/ρ; BDF with Newton costs a Jacobian.
+STIFF_RHO = 1e3
+STIFF_OPTIONS = {
+    "cvodes": {"linear_multistep_method": "bdf", "nonlinear_solver_iteration": "newton"},
 }
 _QUIET = {"disable_internal_warnings": True, "show_eval_warnings": False}
 # rk4 steps per CasADi call: building mapaccum(N) grows faster than N (0.02 s for 1,000
@@ -101,7 +118,9 @@ def simulate(
         (``max_step_size``; a callable torque's per-interval integrators excepted). For rk4
         the default step is the output spacing.
     p : plant parameters (``dyn.parameter_names``) as vector or dict; defaults otherwise.
-    options : extra CasADi integrator options (merged over :data:`DEFAULT_OPTIONS`).
+    options : extra CasADi integrator options (merged over :data:`DEFAULT_OPTIONS`; with
+        cvodes, a stiff run switches to :data:`STIFF_OPTIONS` unless ``options`` names
+        ``linear_multistep_method`` or ``nonlinear_solver_iteration``).
     compiled : run the rk4 step as generated C code (compiled once, cached per user by
         :mod:`models.codegen`); default: when ``dyn`` is compiled (``dyn.compile()``). The
         plugins always evaluate the right-hand side on the CasADi VM (they may need its
@@ -150,13 +169,22 @@ def simulate(
     entry, rhs, tau_f, step = _functions(dyn, st, lay, meta_compiled)
     meta_compiled = meta_compiled and step.class_name() == "External"
     x0 = np.concatenate([q0, qd0])
+    stiffness = {"spectral_radius": _spectral_radius(rhs, x0, n, grid[0], U[:, 0], w)}
+    stiffness.update(stiff=stiffness["spectral_radius"] > STIFF_RHO, threshold=STIFF_RHO)
+    stiff_opts = _stiff_options(method, options, opts)
+    if stiff_opts is not None and stiffness["stiff"]:
+        opts, stiff_opts = stiff_opts, None
+        stiffness["handled"] = "bdf/newton: spectral radius above threshold"
     try:
         if st.kind == "callable":
             X, U = _run_callable(method, rhs, step, lay, st.callable, x0, grid, w, n, opts)
         elif method == "rk4":
             X = _run_rk4(entry, step, x0, grid, U, w, n, _CHUNK)
         else:
-            X = _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts)
+            X, why = _run_plugin(method, rhs, lay, x0, grid, U, w, n, opts, stiff_opts)
+            if why:  # the default settings failed; the stiff ones did not
+                opts = stiff_opts
+                stiffness["handled"] = f"bdf/newton: adams/functional failed ({why})"
     except RuntimeError as e:  # a CasADi error we did not anticipate: never a bare traceback
         raise InputError(
             f"simulate: integration with '{method}' failed: {e}",
@@ -181,6 +209,8 @@ def simulate(
         raise _diverged(method, t, Xs, e.sample, n, "the acceleration became non-finite") from None
 
     meta = _meta(dyn, st, method, rtol, atol, max_step, hold, pv, grid.size - 1, meta_compiled)
+    meta["integrator_options"] = dict(opts) if method in PLUGINS else None
+    meta["stiffness"] = {"handled": None, **stiffness}
     return _result(dyn, t, q, qd, qdd, tau, tau_raw, reference, meta, wall0)
 
 
@@ -214,6 +244,38 @@ def _integrator_options(method, options, rtol, atol, max_step, kind) -> dict:
     elif method in PLUGINS:
         opts = {"show_eval_warnings": False, **opts}
     return opts
+
+
+def _stiff_options(method, options, opts) -> dict | None:
+    """``opts`` with :data:`STIFF_OPTIONS` for ``method``, or None when there are none or the
+    caller chose the method's iteration in ``options``."""
+    stiff = STIFF_OPTIONS.get(method)
+    if stiff is None or any(k in (options or {}) for k in stiff):
+        return None
+    return {**opts, **stiff}
+
+
+def _spectral_radius(rhs, x0, n, t0, u0, w) -> float:
+    """max |λ(∂ẋ/∂x)| [1/s] by central differences at x0 and at rest (q̇ = 0), the larger;
+    inf when the right-hand side is not finite there (the run then reports the failure)."""
+
+    def f(x):
+        return np.asarray(rhs(x, t0, u0, w)).reshape(-1)
+
+    rho = 0.0
+    points = [x0] if not np.any(x0[n:]) else [x0, np.concatenate([x0[:n], np.zeros(n)])]
+    with np.errstate(all="ignore"):
+        for x in points:
+            J = np.empty((2 * n, 2 * n))
+            for i in range(2 * n):
+                e = 1e-6 * max(1.0, abs(x[i]))
+                dx = np.zeros(2 * n)
+                dx[i] = e
+                J[:, i] = (f(x + dx) - f(x - dx)) / (2 * e)
+            if not np.all(np.isfinite(J)):
+                return float("inf")
+            rho = max(rho, float(np.abs(np.linalg.eigvals(J)).max()))
+    return rho
 
 
 def _torque_at_samples(entry, tau_f, batch, Xs, t, Us, w, n) -> np.ndarray:
@@ -259,4 +321,13 @@ def _result(dyn, t, q, qd, qdd, tau, tau_raw, reference, meta, wall0) -> Traject
     )
 
 
-__all__ = ["DEFAULT_OPTIONS", "METHODS", "SimulationError", "State", "limit_violations", "simulate"]
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "METHODS",
+    "STIFF_OPTIONS",
+    "STIFF_RHO",
+    "SimulationError",
+    "State",
+    "limit_violations",
+    "simulate",
+]
