@@ -21,12 +21,13 @@ PANDA_LOCKED = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
 _FILES = {
     "panda": "panda_description/urdf/panda.urdf",
     "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
 }
 TOOL_FRAME = {"panda": "panda_hand_tcp", "ur5": "tool0"}
 
 
 def urdf_path(name: str) -> Path:
-    """Path of an example-robot-data URDF ('panda' or 'ur5')."""
+    """Path of an example-robot-data URDF ('panda', 'ur5' or 'xarm7')."""
     dist = importlib.metadata.distribution("example-robot-data")
     root = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
     path = root / _FILES[name]
@@ -38,19 +39,15 @@ def urdf_path(name: str) -> Path:
 def panda(*, friction: bool = True) -> tuple[models.Robot, Path]:
     """(Robot, urdf path) of the Panda with locked fingers; ``friction=False`` zeroes it."""
     path = urdf_path("panda")
-    robot = models.from_urdf(path, tip=TOOL_FRAME["panda"], locked=PANDA_LOCKED)
-    if not friction:
-        robot = robot.with_joint_values(viscous=0.0, coulomb=0.0)
-    return robot, path
+    return models.from_urdf(
+        path, tip=TOOL_FRAME["panda"], locked=PANDA_LOCKED, friction=friction
+    ), path
 
 
 def ur5(*, friction: bool = True) -> tuple[models.Robot, Path]:
     """(Robot, urdf path) of the UR5 with tool frame ``tool0``."""
     path = urdf_path("ur5")
-    robot = models.from_urdf(path, tip=TOOL_FRAME["ur5"])
-    if not friction:
-        robot = robot.with_joint_values(viscous=0.0, coulomb=0.0)
-    return robot, path
+    return models.from_urdf(path, tip=TOOL_FRAME["ur5"], friction=friction), path
 
 
 def robot(name: str, **kw) -> tuple[models.Robot, Path]:
