@@ -1,7 +1,6 @@
 """The one spec → objects adapter: robots from a model section, cached by content."""
 
-import defusedxml.ElementTree as DET
-
+import models.urdf as URDF
 from ocp.experiments import adapter
 from tests.robots import urdf_path
 
@@ -13,8 +12,8 @@ def test_joint_types_parse_a_urdf_once_and_follow_its_content(tmp_path, monkeypa
     copy.write_text(urdf_path("ur5").read_text() + f"<!-- {tmp_path} -->\n")
     model = {"urdf": str(copy), "tip": "tool0", "locked": {"elbow_joint": 0.0}}
     calls = []
-    parse = DET.fromstring
-    monkeypatch.setattr(DET, "fromstring", lambda *a, **k: calls.append(a) or parse(*a, **k))
+    parse = URDF._parse_safely
+    monkeypatch.setattr(URDF, "_parse_safely", lambda *a, **k: calls.append(a) or parse(*a, **k))
     for _ in range(3):
         types = adapter.joint_types(model)
         assert types["elbow_joint"] == "revolute"  # a locked joint keeps its type

@@ -501,11 +501,11 @@ def test_locked_joint_units_follow_the_joints_type_in_the_urdf(tmp_path, monkeyp
     copy = tmp_path / "ur5.urdf"
     copy.write_text(urdf_path("ur5").read_text())
     types = _joint_types(models.from_urdf(copy, tip="tool0"))
-    import defusedxml.ElementTree as DET
+    import models.urdf as URDF
 
     calls = []
-    parse = DET.fromstring
-    monkeypatch.setattr(DET, "fromstring", lambda *a, **k: calls.append(a) or parse(*a, **k))
+    parse = URDF._parse_safely
+    monkeypatch.setattr(URDF, "_parse_safely", lambda *a, **k: calls.append(a) or parse(*a, **k))
     for _ in range(3):
         assert unit("model.locked.elbow_joint", spec={"model": {"urdf": str(copy)}}) == "rad or m"
         assert unit("model.locked.elbow_joint", joint_types=types) == "rad"
