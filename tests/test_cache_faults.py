@@ -62,17 +62,22 @@ def cached(tmp_path):
 
 
 def _damage(so: Path, how: str, tmp_path: Path) -> None:
+    """Damage the cached library as a new file renamed over it: this process has the
+    library mapped (the fixture compiled it), and truncating a mapped file in place would
+    kill this process with SIGBUS, not the child under test."""
+    bad = so.with_name(so.name + ".damaged")
     if how == "truncated":
         data = so.read_bytes()
-        so.write_bytes(data[: len(data) // 2])
+        bad.write_bytes(data[: len(data) // 2])
     elif how == "empty":
-        so.write_bytes(b"")
+        bad.write_bytes(b"")
     elif how == "replaced":  # a valid library of other functions, under this name
         other = tmp_path / "other"
         models.derive(models.planar_2r()).compile(["mass_matrix"], cache_dir=other)
         (lib,) = other.glob("*.so")
-        shutil.copyfile(lib, so)
-    os.chmod(so, 0o700)
+        shutil.copyfile(lib, bad)
+    os.chmod(bad, 0o700)
+    os.replace(bad, so)
 
 
 @pytest.mark.parametrize("how", ["truncated", "empty", "replaced"])
