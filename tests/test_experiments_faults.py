@@ -333,3 +333,31 @@ def test_two_sigterms_in_a_row_print_no_traceback(tmp_path, delay):
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 143, stderr
     assert "Traceback" not in stderr and "interrupted" in stderr, stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX signals")
+def test_sigterm_swallowed_by_native_code_still_stops_an_in_process_run(monkeypatch):
+    """CasADi's IPOPT callback catches the KeyboardInterrupt that the SIGTERM handler
+    raises, stops "on request" and returns: the run must stop anyway, with that case not
+    recorded (before: the sweep went on case after case, and the case was a failure)."""
+    from ocp.experiments import cli, executors
+
+    def swallowing_case(task):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler raises here
+        except KeyboardInterrupt:  # what the solver's callback does
+            pass
+        return ("outcome of", task)
+
+    monkeypatch.setattr(executors, "run_case", swallowing_case)
+    monkeypatch.setattr(executors, "STOPS", [])
+    old = signal.signal(signal.SIGTERM, cli._on_sigterm)
+    got = []
+    try:
+        with pytest.raises(cli.Terminated):
+            for outcome in executors._iter_local(["a", "b", "c"], 1):
+                got.append(outcome)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert got == []

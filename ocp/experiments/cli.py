@@ -52,7 +52,21 @@ def _on_sigterm(signum, frame):
     import signal
 
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _note_stop(Terminated)
     raise Terminated
+
+
+def _on_sigint(signum, frame):
+    # Python's own behaviour (raise KeyboardInterrupt), noted for a case run in this
+    # process: native code (IPOPT) may swallow the exception and go on.
+    _note_stop(KeyboardInterrupt)
+    raise KeyboardInterrupt
+
+
+def _note_stop(kind: type[BaseException]) -> None:
+    executors = sys.modules.get("ocp.experiments.executors")  # no case ran if not imported
+    if executors is not None:
+        executors.note_stop(kind)
 
 
 def _interrupted(e: KeyboardInterrupt) -> int:
@@ -352,6 +366,7 @@ def _entry() -> int:
     import signal
 
     signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGINT, _on_sigint)
     try:
         code = main()
         # Everything is written and closed. Exempt the live objects from the collections

@@ -37,6 +37,17 @@ def _warm_plotting() -> None:
     png_bytes(fig)
 
 
+#: The interrupts (KeyboardInterrupt or a subclass) that the ``ocp`` command's signal
+#: handlers raised, in order. Native code may swallow one: CasADi's IPOPT callback turns
+#: it into "stopped on request" and returns, so a case run in this process checks here.
+STOPS: list[type[BaseException]] = []
+
+
+def note_stop(kind: type[BaseException]) -> None:
+    """Record that a signal handler is raising ``kind`` to stop the run."""
+    STOPS.append(kind)
+
+
 _MARKERS: Path | None = None  # in a pool worker: where it notes the case it is running
 
 
@@ -147,7 +158,10 @@ def _iter_local(tasks, workers: int):
     new pool."""
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
-            yield run_case(t)
+            outcome = run_case(t)
+            if STOPS:  # the signal came in native code, which went on: the case is no result
+                raise STOPS[0]()
+            yield outcome
         return
     import tempfile
     from concurrent.futures import ProcessPoolExecutor, as_completed
