@@ -233,8 +233,7 @@ def test_a_scheduler_that_accepts_tcp_but_is_not_dask_times_out(tmp_path):
 
     threading.Thread(target=accept, daemon=True).start()
     address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
-    t0 = time.time()
-    try:
+    try:  # a hang is a TimeoutExpired (the limit is a guard, far above the 2 s asked)
         r = subprocess.run(
             [
                 sys.executable,
@@ -256,7 +255,6 @@ def test_a_scheduler_that_accepts_tcp_but_is_not_dask_times_out(tmp_path):
     finally:
         server.close()
     assert r.returncode == 2, r.stderr
-    assert time.time() - t0 < 30
     assert f"--scheduler {address}" in r.stderr and "2 s" in r.stderr, r.stderr
     assert "--scheduler-timeout" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert accepted  # it did connect

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -96,17 +95,26 @@ def test_parser_chatter_is_silenced_in_its_own_namespace():
     assert r.stderr == ""
 
 
-def test_64_mib_of_materials_is_refused_within_seconds(tmp_path):
+def test_64_mib_of_materials_is_refused_within_seconds(tmp_path, monkeypatch):
+    """Counted, not timed: the parse stops at the element after the limit, before
+    urdf_parser_py (whose work grew with every element: 112 s for 6 MB) sees any of it."""
+    from urdf_parser_py import urdf as U
+
+    from models import urdf
+
+    read = []
+    from_xml = U.URDF.from_xml
+    monkeypatch.setattr(U.URDF, "from_xml", lambda *a, **k: read.append(1) or from_xml(*a, **k))
     f = tmp_path / "big.urdf"
     one = b'<material name="m"/>'
     head, tail = _arm().split("</robot>")[0].encode(), b"</robot>"
     n = (64 * 1024 * 1024 - len(head) - len(tail)) // len(one)
     f.write_bytes(head + one * n + tail)
-    t = time.perf_counter()
     with pytest.raises(InputError, match="elements") as e:
         models.from_urdf(f)
-    assert time.perf_counter() - t < 5.0
     assert e.value.rule.startswith("at most")
+    assert e.value.value == urdf._MAX_ELEMENTS + 1 < n  # refused at the first one too many
+    assert read == []
 
 
 def _chain(n):
