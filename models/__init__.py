@@ -23,7 +23,7 @@ _LAZY = {
     "Equations": "models.closed_form",
 }
 
-__getattr__ = lazy_exports(__name__, _LAZY)[0]
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [

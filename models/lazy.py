@@ -27,7 +27,8 @@ def lazy_exports(
     e.g. made by :func:`by_module`).
 
     ``__getattr__`` imports the module that holds a name on first use and caches the value in
-    the package's namespace; ``__dir__`` lists the exported names, sorted.
+    the package's namespace; ``__dir__`` lists the package's names, the lazy ones included
+    before their first use, sorted.
     """
     names = sorted(exports)
 
@@ -40,6 +41,6 @@ def lazy_exports(
         return value
 
     def __dir__() -> list[str]:
-        return names
+        return sorted(set(names).union(vars(sys.modules[package])))
 
     return __getattr__, __dir__

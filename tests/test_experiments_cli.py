@@ -302,3 +302,31 @@ def test_one_line_result_of_solve():
     assert _solve_line(failed, Path("o"), False) == (
         "failed  no cost (not converged)  1000 iterations  → o/cases/f/"
     )
+
+
+def test_version_from_the_command_and_from_python_m(capsys):
+    import subprocess
+    import sys
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"ocp {version('robot-ocp')}"
+    r = subprocess.run(
+        [sys.executable, "-m", "ocp", "--version"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0 and r.stdout.strip() == f"ocp {version('robot-ocp')}", r.stderr
+
+
+def test_dir_lists_the_lazy_names_before_their_first_use():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, models, ocp; "
+        "print('from_urdf' in dir(models), 'equations' in dir(models), 'derive' in dir(models),"
+        " 'solve' in dir(ocp), 'models.urdf' in sys.modules)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["True", "True", "True", "True", "False"], r.stderr

@@ -210,6 +210,16 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _version() -> str:
+    """The installed distribution's version (robot-ocp), or "unknown" from a bare checkout."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("robot-ocp")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ocp`` command (sub-commands run, models, show, solve,
     feedforward, simulate)."""
@@ -220,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(a full disk, the Dask scheduler lost), 2 bad spec or arguments, "
         "130 interrupted (Ctrl-C), 143 terminated (SIGTERM). Joint vectors are comma-separated: --q0 -1.57,0 (or --q0=-1.57,0).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
