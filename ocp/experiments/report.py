@@ -16,7 +16,7 @@ from ocp.experiments.adapter import build_robot, joint_types
 from ocp.experiments.schema import get_dotted
 from ocp.experiments.store import STATUS_OK, RunError, _case_summary, _read_json, _write_error
 from ocp.experiments.validation import Spec
-from ocp.files import _json_default, atomic_write_text
+from ocp.files import atomic_write_text, strict_json
 
 
 def _versions() -> dict:
@@ -99,7 +99,7 @@ def _finish(
         "workers": workers if not scheduler else None,
         "scheduler": scheduler,
     }
-    text = json.dumps(manifest, indent=2, default=_json_default)
+    text = strict_json(manifest)
     attempt(out / "manifest.json", lambda: atomic_write_text(out / "manifest.json", text))
     if errors:
         raise errors[0]

@@ -21,7 +21,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from models.errors import RobotOcpError
-from ocp.files import _json_default
+from ocp.files import _json_default, strict_json
 
 STATUS_OK = "ok"
 
@@ -156,9 +156,7 @@ def _outcome(task: CaseTask, summary: dict, files: dict, elapsed: float) -> Case
     summary["file_sha256"] = {
         name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())
     }
-    files["summary.json"] = json.dumps(
-        _json_safe(summary), indent=2, default=_json_default
-    ).encode()
+    files["summary.json"] = strict_json(_json_safe(summary)).encode()
     return CaseOutcome(task.case_id, _json_safe(summary), files)
 
 
