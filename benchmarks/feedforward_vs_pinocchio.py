@@ -88,7 +88,7 @@ def main(argv=None) -> int:
     def ours():
         ref = ocp.reference(Q0, QT, **kw)
         table = ocp.feedforward(dyn, ref, compile=True)
-        _ = table.margins  # per-joint peaks and margins are part of the table
+        _ = table.margins()  # per-joint peaks and margins are part of the table
         return table
 
     def ours_reference_only():

@@ -73,7 +73,7 @@ def main(argv=None) -> dict:
             raise SystemExit(f"cannot fit the limits: {fit.message}")
         ref, table, k = fit.reference, fit.table, fit.k
         print(table.check())
-    pk = table.peaks
+    pk = table.peaks()
     for name, tau, power in zip(table.joint_names, pk["torque"], pk["power"]):
         print(f"  {name:20s} peak |τ| {tau:8.3f} N·m   peak |τ·q̇| {power:8.2f} W")
 

@@ -118,13 +118,13 @@ def test_peaks_margins_and_check(panda_table, panda_model):
     robot, _ = panda_model
     _, table = panda_table
     tr = table.trajectory
-    pk = table.peaks
+    pk = table.peaks()
     j = 1
     assert pk["torque"][j] == pytest.approx(np.abs(tr.tau[:, j]).max())
     i = np.argmax(np.abs(tr.tau[:, j]))
     assert pk["t_torque"][j] == tr.t[i]
     assert pk["power"][j] == pytest.approx(np.abs(tr.tau[:, j] * tr.qd[:, j]).max())
-    m = table.margins
+    m = table.margins()
     assert np.allclose(m["effort"], robot.limits.effort - pk["torque"])
     c = table.check()
     assert c.ok and bool(c) and all(v.ok for v in c.joints)
@@ -194,7 +194,7 @@ def test_a_solution_is_judged_against_its_problems_limits(tmp_path, dyn_2r, tigh
     assert [v.effort_limit for v in c.joints] == [40.0, 15.0]
     # the velocity bound is active in the solve: the table sits at it (between nodes a
     # hair above, which the URDF's limits would never show)
-    assert np.abs(table.margins["velocity_ratio"]).max() < 0.01
+    assert np.abs(table.margins()["velocity_ratio"]).max() < 0.01
     text = table.to_c_header(tmp_path / "ff.h", "ff").read_text()
     assert _header_array(text, "ff_velocity_limit") == [2.0, 2.0]
     assert _header_array(text, "ff_effort_limit") == [40.0, 15.0]
@@ -322,7 +322,7 @@ def test_fit_to_limits_non_ruckig_trajectory():
     traj = ocp.Trajectory(t, q, qd, qdd, joint_names=robot.joint_names)
     table = ocp.feedforward(dyn, traj)
     g_peak = np.abs(table.trajectory.extra["tau_gravity"]).max()
-    assert g_peak < 12.0 < table.peaks["torque"][0]
+    assert g_peak < 12.0 < table.peaks()["torque"][0]
     res = table.fit_to_limits()
     assert res.status == "stretched" and res.table.check().ok
     assert res.reference.duration == pytest.approx(res.k * 1.0)
@@ -577,7 +577,7 @@ def test_peak_time_of_a_tie_is_the_first_sample():
     tau = np.array([[0.0], [-5.0], [1.0], [5.0], [0.0]])
     zeros = np.zeros_like(tau)
     tr = ocp.Trajectory(t, zeros, zeros, zeros, tau, extra={k: zeros for k in TERMS})
-    pk = TorqueTable(tr).peaks
+    pk = TorqueTable(tr).peaks()
     assert pk["torque"][0] == 5.0 and pk["t_torque"][0] == 1.0
 
 

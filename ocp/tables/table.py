@@ -331,7 +331,8 @@ class TorqueTable(TimeStretching):
         )
 
     # ---------------------------------------------------------------- peaks and margins
-    @property
+    # What the table computes is a method (peaks(), margins(), check(), binding()); what
+    # it holds is a property (tau, terms, rate, metadata).
     def peaks(self) -> dict[str, np.ndarray]:
         """Per joint (n,): ``torque`` max |τ|, ``t_torque`` its time, ``power`` max |τ·q̇|,
         ``t_power``, ``velocity`` max |q̇|, ``t_velocity``."""
@@ -354,11 +355,10 @@ class TorqueTable(TimeStretching):
             self._peaks = out  # the trajectory's arrays are read-only: computed once
         return {k: v.copy() for k, v in self._peaks.items()}
 
-    @property
     def margins(self) -> dict[str, np.ndarray]:
         """Per joint (n,): ``effort`` = limit − peak |τ| [N·m or N] (inf if unlimited),
         ``effort_ratio`` = 1 − peak/limit, and the same for ``velocity``."""
-        pk = self.peaks
+        pk = self.peaks()
         with np.errstate(invalid="ignore", divide="ignore"):
             return {
                 "effort": self.limits.effort - pk["torque"],
@@ -383,7 +383,7 @@ class TorqueTable(TimeStretching):
             self.limits, tr.t, qd=tr.qd, tau=tr.tau, actuated=self.actuated, passive=True
         ):
             found.setdefault(v.joint, []).append(v)
-        pk = self.peaks
+        pk = self.peaks()
         joints = tuple(
             JointVerdict(
                 joint=name,
@@ -400,7 +400,7 @@ class TorqueTable(TimeStretching):
 
     def binding(self) -> dict:
         """The joint and limit kind with the largest peak/limit ratio."""
-        pk = self.peaks
+        pk = self.peaks()
         best = {"ratio": -np.inf}
         for kind, peak, lim in (
             ("effort", pk["torque"], np.where(self.actuated, self.limits.effort, np.inf)),
