@@ -330,3 +330,29 @@ def test_dir_lists_the_lazy_names_before_their_first_use():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["True", "True", "True", "True", "False"], r.stderr
+
+
+def _usage_error(capsys, argv) -> str:
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_mistyped_flag_gives_the_subcommands_usage_and_a_suggestion(capsys):
+    err = _usage_error(
+        capsys, ["solve", "planar_2r", "--metod", "radau", "--q0", "0,0", "--qT", "1,1", "--T", "1"]
+    )
+    assert err.startswith("usage: ocp solve") and "ocp solve: error:" in err, err
+    assert "--metod: did you mean --method?" in err and "radau:" not in err, err
+    err = _usage_error(capsys, ["run", "--wrokers", "2"])
+    assert err.startswith("usage: ocp run") and "did you mean --workers?" in err, err
+    err = _usage_error(capsys, ["run", "a.toml", "b.toml"])
+    assert "b.toml: ocp run takes no such argument" in err, err
+
+
+def test_space_separated_vector_says_vectors_are_comma_separated(capsys):
+    argv = ["solve", "planar_2r", "--q0", "0", "0", "--qT", "1", "-1", "--T", "1"]
+    err = _usage_error(capsys, argv)
+    assert "--q0 0 0: vectors are comma-separated, one argument: --q0 0,0" in err, err
+    assert "--qT 1 -1: vectors are comma-separated, one argument: --qT 1,-1" in err, err

@@ -367,6 +367,55 @@ def _value_options(parser: argparse.ArgumentParser) -> set[str]:
 _NEGATIVE = re.compile(r"-(\d|\.\d|inf\b|nan\b)", re.IGNORECASE)
 
 
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    for action in parser._subparsers._group_actions:  # argparse keeps them here
+        if command in getattr(action, "choices", {}):
+            return action.choices[command]
+    return parser
+
+
+def refuse_unrecognized(
+    parser: argparse.ArgumentParser, command: str, argv: list[str], extra: list[str]
+) -> None:
+    """Exit 2 with the sub-command's usage and what each unrecognized argument may have
+    meant: the closest option (``--metod``: did you mean ``--method``?) or, for a bare value
+    after a vector option (``--q0 0 0``), that vectors are comma-separated."""
+    import difflib
+
+    sub = _subparser(parser, command)
+    options = [o for a in sub._actions for o in a.option_strings if o.startswith("--")]
+    vector_options = {o for a in sub._actions if a.type is _floats for o in a.option_strings}
+    unplaced = list(extra)  # each unrecognized token, once explained
+    hints = []
+    for i, a in enumerate(argv):  # bare values after a vector option's one value
+        name = a.split("=", 1)[0]
+        if name not in vector_options:
+            continue
+        j = i + 1 if "=" in a else i + 2
+        values = [a.split("=", 1)[1]] if "=" in a else argv[i + 1 : i + 2]
+        while j < len(argv) and argv[j] in unplaced and not argv[j].startswith("--"):
+            values.append(argv[j])
+            unplaced.remove(argv[j])
+            j += 1
+        if len(values) > 1:
+            hints.append(
+                f"{name} {' '.join(values)}: vectors are comma-separated, one argument: "
+                f"{name} {','.join(values)}"
+            )
+    for k, token in enumerate(extra):
+        if token not in unplaced or not token.startswith("-"):
+            continue
+        unplaced.remove(token)
+        name = token.split("=", 1)[0]
+        close = difflib.get_close_matches(name.lstrip("-"), [o[2:] for o in options], n=1)
+        hints.append(f"{name}: did you mean --{close[0]}?" if close else f"{name}: no such option")
+        nxt = extra[k + 1] if k + 1 < len(extra) else None
+        if "=" not in token and nxt in unplaced and not nxt.startswith("-"):
+            unplaced.remove(nxt)  # the mistyped option's value
+    hints += [f"{token}: {sub.prog} takes no such argument" for token in unplaced]
+    sub.error("unrecognized arguments: " + " ".join(extra) + " (" + "; ".join(hints) + ")")
+
+
 def _join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
     """``--q0 -1.57,0`` -> ``--q0=-1.57,0``: argparse would take a value that starts with
     '-' (and is not one plain number) for an option."""

@@ -33,6 +33,7 @@ from ocp.experiments.arguments import (  # noqa: F401 (UsageError: part of the c
     _model_section,
     _shortcut_spec,
     build_parser,
+    refuse_unrecognized,
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -296,7 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     code (0 ok, 1 some case failed, 2 bad spec or arguments, 130 interrupted)."""
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(_join_negative_values(parser, argv))  # exits 2 on bad arguments
+    argv = _join_negative_values(parser, argv)
+    args, extra = parser.parse_known_args(argv)  # exits 2 on bad arguments
+    if extra:
+        refuse_unrecognized(parser, args.command, argv, extra)
     from ocp.experiments.schema import SpecError
     from ocp.experiments.validation import load_spec, validate
 
