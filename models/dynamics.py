@@ -324,12 +324,23 @@ class Dynamics:
         for k, a in enumerate(args):
             iname = f.name_in(k)
             size = f.size1_in(k)
+            if type(a).__module__.startswith("casadi") and type(a).__name__ in ("SX", "MX"):
+                raise InputError(
+                    f"{name}: {iname} is a CasADi {type(a).__name__}: this front takes numbers;"
+                    f" for symbols call the CasADi Function dyn.functions[{name!r}]"
+                    f" ({f.name()}: {', '.join(f.name_in())} -> {', '.join(f.name_out())})",
+                    field=f"{name}: {iname}",
+                    value=type(a).__name__,
+                    rule=f"must be numeric; symbols go to dyn.functions[{name!r}]",
+                )
             try:
                 a = np.asarray(a, dtype=float)
             except (TypeError, ValueError):
                 raise InputError.not_numeric(
                     f"{name}: {iname}", a, rule="must be numeric", show=False
                 ) from None
+            if a.ndim == 2 and a.shape == (size, 1) and size > 1:  # a column vector: one sample
+                a = a[:, 0]
             if a.ndim == 1 and a.shape[0] == size:
                 pass
             elif a.ndim == 2 and a.shape[1] == size:

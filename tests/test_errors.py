@@ -86,6 +86,27 @@ def test_inverse_dynamics_with_wrong_shape():
     assert "shape" in e.rule
 
 
+def test_inverse_dynamics_of_symbols_points_to_the_casadi_function():
+    import casadi as ca
+
+    dyn = models.derive(models.planar_2r())
+    q = ca.SX.sym("q", 2)
+    e = _raised(lambda: dyn.inverse_dynamics(q, q, q))
+    assert e.field == "inverse_dynamics: q" and e.value == "SX"
+    assert "dyn.functions['inverse_dynamics']" in str(e) and "q, qd, qdd -> tau" in str(e)
+    tau = dyn.functions["inverse_dynamics"](q, q, q)  # where the message points: it works
+    assert tau.shape == (2, 1)
+
+
+def test_column_vector_is_one_sample():
+    dyn = models.derive(models.planar_2r())
+    q, qd, qdd = np.array([0.3, -0.2]), np.array([0.1, 0.4]), np.array([1.0, -2.0])
+    col = dyn.inverse_dynamics(q[:, None], qd[:, None], qdd[:, None])
+    np.testing.assert_array_equal(col, dyn.inverse_dynamics(q, qd, qdd))
+    assert col.shape == (2,)
+    assert dyn.mass_matrix(q[:, None]).shape == (2, 2)
+
+
 def test_inverse_dynamics_with_nan_names_the_joint():
     dyn = models.derive(models.planar_2r())
     q = np.array([0.0, np.nan])
