@@ -25,6 +25,10 @@ def test_show_validates_like_run(cli_refused):
         ["show", "planar_2r", "--param", "bogus=1"],
         "model.params.bogus: unknown parameter of planar_2r",
     )
+    cli_refused(  # the equations print L1; the parameter is l1
+        ["show", "planar_2r", "--param", "L1=2"],
+        'model.params.L1: unknown parameter of planar_2r (did you mean "l1"?)',
+    )
     cli_refused(
         ["show", "planar_2r", "--param", "m1=heavy"],
         'model.params.m1: expected a number, got "heavy"',

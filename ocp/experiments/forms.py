@@ -78,7 +78,8 @@ def case_label(overrides: dict) -> str:
 
 def _suggest(key: str, options) -> str:
     options = [str(o) for o in options]
-    close = difflib.get_close_matches(key, options, n=1, cutoff=0.5)
+    same = [o for o in options if o.casefold() == key.casefold()]  # L1 printed, l1 the name
+    close = same or difflib.get_close_matches(key, options, n=1, cutoff=0.5)
     if close:
         return f" (did you mean {_toml(close[0])}?)"
     return f" (allowed: {', '.join(sorted(options))})" if options else ""
