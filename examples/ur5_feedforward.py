@@ -46,7 +46,12 @@ GAINS = {"Kp": 400.0, "Kd": 40.0}  # 1/s², 1/s: critically damped error dynamic
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("ur5_feedforward_out"), help="output folder")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/ur5_feedforward"),
+        help="output folder (default out/ur5_feedforward)",
+    )
     ap.add_argument("--urdf", type=Path, default=DEFAULT_URDF, help="UR5 URDF file")
     args = ap.parse_args(argv)
     if not args.urdf.is_file():
