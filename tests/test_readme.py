@@ -14,3 +14,17 @@ def test_readme_short_example_runs():
     assert scope["sol"].success
     assert scope["table"].check().ok
     assert abs(scope["sol"].trajectory.qd).max() <= 2.0 + 1e-6  # the replaced velocity limit
+
+
+def _commands(section: str) -> list[str]:
+    text = README.read_text(encoding="utf-8")
+    body = re.search(rf"## {section}\n(.*?)\n## ", text, re.S).group(1)
+    return re.findall(r"```bash\n(.*?)\n```", body, re.S)
+
+
+def test_ci_runs_the_readmes_test_command_exactly():
+    (test_command,) = _commands("Tests")
+    ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert test_command in ci, (test_command, ci)
+    (run_command,) = _commands("Install and run")  # the run command needs no test extra
+    assert "pip install -e . &&" in run_command and "[test" not in run_command
