@@ -753,3 +753,23 @@ def test_xarm7_passive_with_urdf_friction_integrates_one_second():
     tr = simulate(dyn, np.zeros(7), 0.0, t)
     assert np.all(np.isfinite(tr.q)) and tr.meta["stiffness"]["stiff"] is True
     assert tr.meta["wall_time"] < 10.0
+
+
+def test_output_grid_is_capped_by_the_sample_count_before_any_work(dyn_2r, monkeypatch):
+    """Issue 15 item 10: simulate refuses output times t of more than MAX_SAMPLES samples
+    (InputError naming t and the count) before setting up or integrating anything."""
+    from models.errors import InputError
+    from ocp.simulation import integrators
+    from ocp.trajectory import MAX_SAMPLES
+
+    def no_setup(*a, **k):
+        raise AssertionError("set up before the cap was checked")
+
+    monkeypatch.setattr(integrators, "_setup", no_setup)
+    t = np.linspace(0.0, 1.0, MAX_SAMPLES + 1)
+    with pytest.raises(InputError) as err:
+        simulate(dyn_2r, [0, 0], [0, 0], t)
+    assert err.value.field == "simulate: t" and err.value.value == MAX_SAMPLES + 1
+    assert f"{MAX_SAMPLES + 1} samples" in str(err.value) and f"{MAX_SAMPLES}" in str(err.value)
+    with pytest.raises(AssertionError, match="set up before"):  # at the cap: accepted
+        simulate(dyn_2r, [0, 0], [0, 0], t[:MAX_SAMPLES])

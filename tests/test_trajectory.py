@@ -152,6 +152,24 @@ def test_resample(traj):
             traj.resample(bad)
 
 
+def test_resample_is_capped_by_the_sample_count_before_any_work(traj, monkeypatch):
+    """Issue 15 item 10: resample(rate) refuses a rate giving more than MAX_SAMPLES samples
+    (InputError naming rate, the value and the count) before making any of them."""
+    from models.errors import InputError
+    from ocp import trajectory
+
+    def no_grid(*a, **k):
+        raise AssertionError("the grid was made before the cap was checked")
+
+    monkeypatch.setattr(trajectory, "uniform_times", no_grid)
+    with pytest.raises(InputError) as err:
+        traj.resample(2.5e6)  # 2 s: 5,000,001 samples
+    assert err.value.field == "Trajectory.resample: rate" and err.value.value == 2.5e6
+    assert "5000001 samples" in str(err.value) and f"{trajectory.MAX_SAMPLES}" in str(err.value)
+    monkeypatch.undo()
+    assert traj.resample(4.9e5).n_samples == 980_001  # below the cap: unchanged
+
+
 # ---------------------------------------------------------------------- slicing
 def test_slicing(traj):
     s = traj[5:10]
