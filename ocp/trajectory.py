@@ -478,8 +478,10 @@ class Trajectory:
         return out, extra
 
     def resample(self, rate: float) -> Trajectory:
-        """Uniform samples at ``rate`` [Hz] from t[0] to t[-1] (the end point included)."""
+        """Uniform samples at ``rate`` [Hz] from t[0] to t[-1] (the end point included);
+        InputError when they would be more than :data:`MAX_SAMPLES`."""
         rate = positive("Trajectory.resample: rate", rate)
+        check_sample_count("Trajectory.resample: rate", rate, self.duration)
         t_new = uniform_times(self.duration, rate, start=float(self.t[0]))
         return self.sample(np.minimum(t_new, self.t[-1]))  # t0 + duration may round past
 
@@ -643,7 +645,8 @@ def _checked_header(path: Path, header: Any) -> dict:
 GRID_TOLERANCE = 1e-9
 
 #: The most samples of one trajectory or table (rate × duration): the spec's bound
-#: (``ocp.experiments.schema``) and the Python API's (``ocp.feedforward(rate=...)``).
+#: (``ocp.experiments.schema``) and the Python API's (``ocp.feedforward(rate=...)``,
+#: ``Trajectory.resample(rate)``, ``ocp.simulate(t=...)``).
 MAX_SAMPLES = 1_000_000
 
 

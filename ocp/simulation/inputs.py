@@ -15,7 +15,7 @@ from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import joint_vector, positive
 from ocp.simulation.controllers import Controller
-from ocp.trajectory import Trajectory
+from ocp.trajectory import MAX_SAMPLES, Trajectory
 
 METHODS = ("cvodes", "idas", "rk", "collocation", "rk4")
 PLUGINS = ("cvodes", "idas", "rk", "collocation")
@@ -179,7 +179,8 @@ def _check_arguments(
 
 
 def _check_times(t) -> np.ndarray:
-    """The output times as a strictly increasing, finite (N,) float array, N >= 2."""
+    """The output times as a strictly increasing, finite (N,) float array,
+    2 <= N <= :data:`~ocp.trajectory.MAX_SAMPLES`."""
     try:
         t = np.array(t, dtype=float)
     except (TypeError, ValueError):
@@ -195,6 +196,14 @@ def _check_times(t) -> np.ndarray:
             field="simulate: t",
             value=t.shape,
             rule="1-D, at least 2 times",
+        )
+    if t.size > MAX_SAMPLES:
+        raise InputError(
+            f"simulate: t has {t.size} samples; at most {MAX_SAMPLES} (use fewer output "
+            "times: a coarser grid or a shorter span)",
+            field="simulate: t",
+            value=t.size,
+            rule=f"at most {MAX_SAMPLES} samples",
         )
     if not np.all(np.isfinite(t)):
         raise InputError(

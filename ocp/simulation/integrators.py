@@ -101,7 +101,8 @@ def simulate(
     ----------
     dyn : the plant, a :class:`models.Dynamics`.
     q0, qd0 : (n,) initial joint positions [rad or m] and velocities (a scalar broadcasts).
-    t : (N,) strictly increasing output times [s], N >= 2; the run starts at t[0].
+    t : (N,) strictly increasing output times [s], 2 <= N <= ``ocp.trajectory.MAX_SAMPLES``;
+        the run starts at t[0].
     torque : None (passive, τ = 0), a constant (n,) vector, a :class:`Trajectory` with tau
         (held per ``hold``; it must cover t), or a callable ``f(t, q, qd) -> (n,)`` (see the
         module docstring: symbolic when CasADi-compatible, else zero-order held per step).
