@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from ocp.experiments import load_spec
-from tests.experiments_helpers import SIMULATE, SOLVE, UR5, planar_2r, ur5_solve, write
+from tests.experiments_helpers import NR2, SIMULATE, SOLVE, UR5, planar_2r, ur5_solve, write
 
 pytestmark = pytest.mark.usefixtures("no_work")
 
@@ -198,3 +198,94 @@ def test_sweep_validates_the_shared_structure_once(monkeypatch):
     data["sweep"] = {"grid": {"task.solve.qT.1": [0.5, 3.0]}}
     with pytest.raises(validation.SpecError, match=r"task.solve.qT.*outside.*qT.1 = 3"):
         validation.validate(copy.deepcopy(data), "s.toml")
+
+
+def _grid(spec_text: str, grid: dict | None = None, cases: list | None = None) -> dict:
+    from ocp.experiments import validation
+
+    data = validation.tomllib.loads(spec_text)
+    data["sweep"] = {"grid": grid} if grid is not None else {"cases": cases}
+    return data
+
+
+def test_sweep_checks_per_distinct_model_and_problem_not_per_case(monkeypatch):
+    """Issue 15 item 6: a sweep of 100,000 cases validates in seconds because a case
+    only checks and sets its swept values; the spec is resolved once, and the lengths
+    check, the Problem's key and the model build are done once per distinct model and
+    Problem inputs (here 3 models of 30 horizons each), not once per case."""
+    import copy
+
+    from ocp.experiments import validation
+
+    names = ["_resolve", "_robot_of", "build_problem", "_check_lengths", "_problem_key"]
+    calls = dict.fromkeys([*names, "case_id"], 0)
+
+    def counted(name, fn):
+        def f(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+
+        return f
+
+    for name in names:
+        monkeypatch.setattr(validation, name, counted(name, getattr(validation, name)))
+    # the whole-case id is not worked out per case (the swept values tell cases apart)
+    monkeypatch.setattr(validation, "case_id", counted("case_id", validation.case_id))
+    Ts = [1.0 + 0.01 * i for i in range(30)]
+    data = _grid(SOLVE, {"task.solve.T": Ts, "model.params.m2": [0.5, 1.0, 2.0]})
+    spec = validation.validate(copy.deepcopy(data), "s.toml")
+    assert len(spec.cases()) == 90
+    assert calls == {
+        "_resolve": 1,  # the shared spec, once (no params table: the sweep makes one)
+        "_robot_of": 3,
+        "build_problem": 3,
+        "_check_lengths": 3,
+        "_problem_key": 3,
+        "case_id": 0,
+    }
+    assert {r["model"]["params"]["m2"] for _, r in spec.cases()} == {0.5, 1.0, 2.0}
+
+
+@pytest.mark.parametrize(
+    "text, grid, cases",
+    [
+        (SOLVE, {"task.solve.T": [1.0, 2.0], "model.params.m2": [0.5, 2]}, None),
+        (NR2, {"model.params.masses.1": [2.0, 3.0], "task.solve.qT.0": [0.1, -0.0]}, None),
+        (
+            SOLVE.replace('"planar_2r"', '"planar_2r"\nviscous = { joint1 = 0.1 }')
+            + "[task.solve.limits]\nvelocity = 3.0\n",
+            {"model.viscous.joint2": [0.2], "task.solve.limits.velocity": [1.0, [2.0, 4.0]]},
+            None,
+        ),
+        (
+            SOLVE,
+            None,
+            [{"task.solve.T": 2.0, "task.solve.N": 6}, {"task": {"solve": {"T": 3, "N": 5}}}],
+        ),
+        (SOLVE, None, [{"task.solve.T": 2.0}, {"task.solve.T": 2}]),  # the same case twice
+        (SOLVE, {"model.params.m2": [1.0, -1.0]}, None),  # the second does not build
+        (SOLVE, {"task.solve.q0": [[0.0, 0.0], [0.0, 0.0, 0.0]]}, None),  # one value too many
+        (SOLVE + "[task.solve.limits]\nq_upper = 1.0\n", {"task.solve.qT.1": [0.5, 3.0]}, None),
+        (SIMULATE, {"task.simulate.q0.0": [0.1, 0.2], "task.simulate.duration": [0.05, 1]}, None),
+    ],
+)
+def test_shared_sweep_cases_are_the_whole_case_resolutions(monkeypatch, text, grid, cases):
+    """The cases (and their order, the spec and any error) set into the shared spec are
+    what resolving and checking each case as a whole spec gives."""
+    import copy
+    import json
+
+    from ocp.experiments import validation
+
+    def outcome():
+        try:
+            spec = validation.validate(copy.deepcopy(_grid(text, grid, cases)), "s.toml")
+        except validation.SpecError as e:
+            return str(e)
+        return json.dumps([spec.data, spec.cases()])  # key order too
+
+    fast = outcome()
+    with monkeypatch.context() as m:  # every case resolved as a whole
+        m.setattr(validation, "_settable", lambda base, dotted: False)
+        slow = outcome()
+    assert fast == slow
