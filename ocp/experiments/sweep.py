@@ -11,6 +11,7 @@ too. Two swept paths of one grid or case may not overlap (``task.solve.qT`` and
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import json
 import re
@@ -84,6 +85,7 @@ def _bracket_hint(dotted: str) -> str | None:
     return fixed if fixed != dotted else None
 
 
+@functools.lru_cache(maxsize=256)  # a grid checks each of its values at the same path
 def _field_at(dotted: str, builtin: str | None = None) -> _Check:
     """The check of what a sweep path names: a schema leaf, or an entry of a leaf's value
     (a list element or a table entry; a built-in parameter as ``builtin`` takes it, or
@@ -334,14 +336,15 @@ def _validate_sweep(src: str, sweep: Any, base: dict) -> tuple[list[str], list[d
                     norm = _check_sweep_value(dotted, v, builtin)
                 except _PathError as e:
                     raise SpecError(src, key, str(e)) from None
-                if _same(norm) in seen:
+                same = _same(norm)
+                if same in seen:
                     raise SpecError(
                         src,
                         key,
-                        f"{toml_value(norm)} is listed twice (values {seen[_same(norm)]} and "
+                        f"{toml_value(norm)} is listed twice (values {seen[same]} and "
                         f"{i} of {toml_value(values)}): each value gives one case, give it once",
                     )
-                seen[_same(norm)] = i
+                seen[same] = i
             n *= len(values)
         pair = _overlap(grid)
         if pair:
