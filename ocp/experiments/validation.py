@@ -5,7 +5,9 @@ path, what was expected and what was given (in TOML syntax).
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import gc
 import json
 import os
 import re
@@ -274,7 +276,12 @@ def _problem_key(model_key: str, opts: dict) -> str:
 
 
 def _dry_solve(
-    src: str, resolved: dict, robot, built: dict | None = None, model_key: str = ""
+    src: str,
+    resolved: dict,
+    robot,
+    built: dict | None = None,
+    model_key: str = "",
+    problem_key: str | None = None,
 ) -> None:
     """Build the case's ocp.Problem as the run will (no NLP): its limit, boundary and
     objective checks are the spec's, mapped to task.solve keys. ``built`` remembers the
@@ -288,7 +295,7 @@ def _dry_solve(
         rate = min(opts["rate"], 200.0)
         _check_samples(src, f"{pre}.T", rate, T_end, f"plotting {_fmt(T_end)} s")
     if built is not None:
-        key = _problem_key(model_key, opts)
+        key = problem_key or _problem_key(model_key, opts)
         if key in built:
             return
         built[key] = True
@@ -405,25 +412,31 @@ def _dry_simulate(src: str, resolved: dict, robot) -> None:
 _DRY_BUILDS = {"solve": _dry_solve, "feedforward": _dry_feedforward, "simulate": _dry_simulate}
 
 
-def _check_against_model(src: str, resolved: dict, memo: dict | None = None) -> None:
+def _check_against_model(
+    src: str, resolved: dict, memo: dict | None = None, keys: tuple | None = None
+) -> None:
     """Build the case's robot and dry-build its task through the adapter as the run will
     (no NLP, no solve, no simulation), so that a spec that cannot run is a spec error
     (exit 2), not a failed case. ``memo`` (one per sweep) remembers the model sections
-    checked (by content) and the Problems built: the cases that share them check them once."""
+    checked (by content) and the Problems built: the cases that share them check them once.
+    ``keys``: the case's model key and :func:`_problem_key` when the sweep knows them
+    already, else None (computed here), and whether its lengths are still to be checked."""
     kind = resolved["task"]["kind"]
     if memo is None:
         robot = _robot_of(src, resolved["model"])
         _check_lengths(src, kind, resolved["task"][kind], robot)
         _DRY_BUILDS[kind](src, resolved, robot)
         return
-    key = _canonical(resolved["model"])
+    keys = keys or (None, None, True)
+    key = keys[0] or _canonical(resolved["model"])
     robots = memo.setdefault("robots", {})
     robot = robots.get(key)
     if robot is None:
         robot = robots[key] = _robot_of(src, resolved["model"])
-    _check_lengths(src, kind, resolved["task"][kind], robot)
+    if keys[2]:
+        _check_lengths(src, kind, resolved["task"][kind], robot)
     if kind == "solve":
-        _dry_solve(src, resolved, robot, memo.setdefault("problems", {}), key)
+        _dry_solve(src, resolved, robot, memo.setdefault("problems", {}), key, keys[1])
     else:
         _DRY_BUILDS[kind](src, resolved, robot)
 
@@ -440,7 +453,8 @@ def _settable(base: dict, dotted: str) -> bool:
     """Whether a case's value of ``dotted`` can be set into the resolved shared spec
     ``base`` instead of resolving the case as a whole: no rule across fields looks at it
     (see :data:`_WHOLE_CASE`; T with a time objective), and what holds it is already in
-    ``base`` (so no table is created, whose defaults the resolution would fill)."""
+    ``base`` (so no table is created, whose defaults the resolution would fill), or is
+    the built-in's parameter table (which has no defaults: it holds what is given)."""
     if _WHOLE_CASE.match(dotted):
         return False
     parts = dotted.split(".")
@@ -448,6 +462,8 @@ def _settable(base: dict, dotted: str) -> bool:
         obj = get_dotted(base, f"task.{parts[1]}.objective")
         if obj == "time" or (isinstance(obj, dict) and "time" in obj):
             return False
+    if len(parts) == 3 and parts[:2] == ["model", "params"] and "builtin" in base["model"]:
+        return True
     node: Any = base
     for p in parts[:-1]:
         if isinstance(node, dict) and p in node:
@@ -462,24 +478,143 @@ def _settable(base: dict, dotted: str) -> bool:
     return isinstance(node, dict)
 
 
-def _tree_copy(x):
-    """A copy of a spec's tables and lists (their leaves, numbers and strings, shared)."""
-    if isinstance(x, dict):
-        return {k: _tree_copy(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_tree_copy(v) for v in x]
-    return x
+#: The fields of task.solve :func:`_problem_key` looks at (besides T, when it is a range).
+_PROBLEM_INPUTS = frozenset({"objective", "limits", "q0", "qT", "qd0", "qdT"})
 
 
-def _set_dotted(spec: dict, dotted: str, value) -> None:
-    parts = dotted.split(".")
-    node: Any = spec
-    for p in parts[:-1]:
-        node = node[int(p)] if isinstance(node, list) else node[p]
-    if isinstance(node, list):
-        node[int(parts[-1])] = value
-    else:
-        node[parts[-1]] = value
+def _overlaps(a: str, b: str) -> bool:
+    """Whether dotted paths ``a`` and ``b`` name the same field or one holds the other."""
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+
+def _dependencies(base: dict, keys: list[str], combos: list[dict]) -> tuple[list, list, list]:
+    """The swept paths a settable sweep's case's model key, :func:`_check_lengths` and
+    :func:`_problem_key` depend on (the rest of the case is the shared spec's): cases
+    equal in those paths' values share that key or check."""
+    kind = base["task"]["kind"]
+    T = base["task"][kind].get("T")
+    per_joint = [f for f, _ in _JOINT_FIELDS[kind]] + ["waypoints"]
+    model, lengths, problem = [], [], []
+    for k in keys:
+        parts = k.split(".")
+        if parts[0] == "model":
+            model.append(k)
+        elif parts[:2] == ["task", kind]:
+            below = ".".join(parts[2:])
+            if any(_overlaps(below, f) for f in per_joint):
+                lengths.append(k)
+            if parts[2] in _PROBLEM_INPUTS or (
+                parts[2] == "T"
+                and (
+                    len(parts) > 3
+                    or isinstance(T, list)
+                    or any(isinstance(c[k], list) for c in combos)
+                )
+            ):
+                problem.append(k)
+    return model, model + lengths, model + problem
+
+
+def _copy_along(tree, plan: dict):
+    """A copy of ``tree`` (a table or a list) that copies the tables and lists on the
+    paths of ``plan`` (a tree of keys and list indices) and shares all else."""
+    out = tree.copy()
+    for step, sub in plan.items():
+        out[step] = _copy_along(tree[step], sub)
+    return out
+
+
+def _form(value) -> Any:
+    """A hashable form of a (raw) swept value: equal forms, equal values (0.0 is not
+    -0.0, 1 is not 1.0 nor true)."""
+    if isinstance(value, (int, float, str)):
+        return type(value), repr(value)
+    return _canonical(value)
+
+
+class _SharedCases:
+    """The cases of a sweep whose swept fields can all be set into the shared spec
+    (:func:`_settable`): the shared spec is resolved and checked once, a case only
+    checks its swept values and sets them into a copy of the tables holding them (the
+    rest of its tree is shared by all cases; nothing changes it, and
+    :meth:`Spec.cases` hands out deep copies). What a case's checks depend on is keyed
+    by the normal forms of the swept values it depends on (:func:`_dependencies`), so
+    a model key, a Problem key or a lengths check is worked out once per distinct
+    value of those, not per case."""
+
+    def __init__(self, base: dict, keys: list[str], combos: list[dict], builtin: str | None):
+        self.template = copy.deepcopy(base)  # not base itself: Spec.data stays apart
+        if any(k.startswith("model.params.") for k in keys):
+            self.template["model"].setdefault("params", {})  # a case sets one at least
+        self.plan: dict = {}
+        self.steps: dict[str, list] = {}
+        for k in keys:
+            node, sub, steps = self.template, self.plan, []
+            for p in k.split("."):
+                steps.append(int(p) if isinstance(node, list) else p)
+                if len(steps) < len(k.split(".")):
+                    node, sub = node[steps[-1]], sub.setdefault(steps[-1], {})
+            self.steps[k] = steps
+        self.deps = _dependencies(base, keys, combos)
+        self.in_id = [k for k in keys if k.split(".")[0] in ("model", "task", "outputs", "seed")]
+        self.builtin = builtin
+        self.normalised: dict[tuple, tuple] = {}  # (path, raw form) -> (value, canonical)
+        self.known: dict[tuple, Any] = {}  # (what, dependencies' forms) -> key, or checked
+
+    def resolve(self, combo: dict) -> tuple[dict, dict, dict]:
+        """The case's resolved spec, its swept values (as set) and their canonical forms."""
+        resolved = _copy_along(self.template, self.plan)
+        values, forms = {}, {}
+        for dotted, value in combo.items():
+            nk = (dotted, _form(value))
+            if nk not in self.normalised:  # the sweep checked it: this is its normal form
+                v = _check_sweep_value(dotted, value, self.builtin)
+                self.normalised[nk] = (v, _canonical(v))
+            v, forms[dotted] = self.normalised[nk]
+            *path, last = self.steps[dotted]
+            node = resolved
+            for s in path:
+                node = node[s]
+            node[last] = values[dotted] = (
+                v if isinstance(v, (int, float, str)) else copy.deepcopy(v)
+            )
+        return resolved, values, forms
+
+    def keys(self, resolved: dict, forms: dict) -> tuple:
+        """The case's model key, its Problem key (a solve), whether its lengths are to be
+        checked, and what they depend on (see :func:`_check_against_model`)."""
+        mk, lk, pk = (tuple(forms[k] for k in d) for d in self.deps)
+        model_key = self.known.get(("model", mk))
+        if model_key is None:
+            model_key = self.known["model", mk] = _canonical(resolved["model"])
+        problem_key = None
+        if resolved["task"]["kind"] == "solve":
+            problem_key = self.known.get(("problem", pk))
+            if problem_key is None:
+                opts = resolved["task"]["solve"]
+                problem_key = self.known["problem", pk] = _problem_key(model_key, opts)
+        return model_key, problem_key, ("lengths", lk) not in self.known, lk
+
+    def checked(self, lk: tuple) -> None:
+        """The lengths of the cases with these forms were checked."""
+        self.known["lengths", lk] = True
+
+    def case_id(self, forms: dict) -> tuple:
+        """What tells the case from the others (as :func:`case_id` does, the rest being
+        shared): its swept values' normal forms."""
+        return tuple(forms[k] for k in self.in_id)
+
+
+@contextlib.contextmanager
+def _gc_paused():
+    """The cyclic garbage collector off for the block (on again after, if it was on)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def load_spec(path: str | os.PathLike) -> Spec:
@@ -520,63 +655,69 @@ def validate(data: dict, source: str = "<spec>", base_dir: str | os.PathLike = "
     base = _resolve(source, base_dir, raw, swept)
     # The shared structure is resolved once (above); a case whose swept fields no rule
     # across fields looks at only sets its (checked, normalised) values into a copy.
-    settable = bool(keys) and all(set(c) == swept and _settable(base, k) for c in combos for k in c)
-    builtin_all = _builtin_of(raw)
-    normalised: dict[tuple[str, str], Any] = {}
+    shared = None
+    if keys and all(set(c) == swept for c in combos) and all(_settable(base, k) for k in keys):
+        shared = _SharedCases(base, keys, combos, _builtin_of(raw))
     memo: dict[str, dict] = {}  # model sections checked and Problems built, by content
     cases: list = []
-    ids: dict[str, int] = {}  # case id -> index: a case given twice is an error
-    for combo, (where, name) in zip(combos, places):
-        label = f" (in {name} {case_label(combo)})" if combo else ""
-        try:
-            if combo and settable:
-                resolved = _tree_copy(base)
-                for dotted, value in combo.items():
-                    nk = (dotted, _canonical(value))
-                    if nk not in normalised:  # the sweep checked it: this is its normal form
-                        normalised[nk] = _check_sweep_value(dotted, value, builtin_all)
-                    _set_dotted(resolved, dotted, copy.deepcopy(normalised[nk]))
-            elif combo:
-                case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
-                for dotted, value in combo.items():
-                    try:
-                        _apply(case_raw, dotted, copy.deepcopy(value), builtin)
-                    except _PathError as e:
-                        raise SpecError(source, where[dotted], str(e)) from None
-                resolved = _resolve(source, base_dir, case_raw, frozenset())
-            else:
-                resolved = base
-            _check_against_model(source, resolved, memo)
-        except SpecError as e:
-            raise SpecError(e.source, e.key, e.detail + label) from None
-        overrides = {d: get_dotted(resolved, d) for d in combo}
-        if combo:
-            cid = case_id(resolved)
-            if cid in ids:
-                j = ids[cid]
-                if "cases" in data["sweep"]:
+    forms_of: list[dict] = []  # a shared sweep's cases' swept values' canonical forms
+    ids: dict[Any, int] = {}  # case id -> index: a case given twice is an error
+    # The cases' trees stay alive: the cyclic GC would scan them again and again as they
+    # grow in number (half the CPU time of 100,000 cases); the loop makes no cycles.
+    with _gc_paused():
+        for combo, (where, name) in zip(combos, places):
+            try:
+                if shared is not None:
+                    resolved, overrides, forms = shared.resolve(combo)
+                    *fixed, lk = shared.keys(resolved, forms)
+                    _check_against_model(source, resolved, memo, tuple(fixed))
+                    shared.checked(lk)
+                    cid: Any = shared.case_id(forms)
+                    forms_of.append(forms)
+                else:
+                    if combo:
+                        case_raw, builtin = copy.deepcopy(raw), _builtin_of(raw, combo)
+                        for dotted, value in combo.items():
+                            try:
+                                _apply(case_raw, dotted, copy.deepcopy(value), builtin)
+                            except _PathError as e:
+                                raise SpecError(source, where[dotted], str(e)) from None
+                        resolved = _resolve(source, base_dir, case_raw, frozenset())
+                    else:
+                        resolved = base
+                    _check_against_model(source, resolved, memo)
+                    overrides = {d: get_dotted(resolved, d) for d in combo}
+                    cid = case_id(resolved) if combo else None
+            except SpecError as e:
+                label = f" (in {name} {case_label(combo)})" if combo else ""
+                raise SpecError(e.source, e.key, e.detail + label) from None
+            if combo:
+                if cid in ids:
+                    j = ids[cid]
+                    if "cases" in data["sweep"]:
+                        raise SpecError(
+                            source,
+                            f"sweep.cases[{len(cases)}]",
+                            f"{case_label(combo)} repeats sweep.cases[{j}] ({case_label(combos[j])}): "
+                            "both resolve to the same case; give each case once",
+                        )
                     raise SpecError(
                         source,
-                        f"sweep.cases[{len(cases)}]",
-                        f"{case_label(combo)} repeats sweep.cases[{j}] ({case_label(combos[j])}): "
-                        "both resolve to the same case; give each case once",
+                        "sweep.grid",
+                        f"the cases {case_label(combos[j])} and {case_label(combo)} resolve to the "
+                        "same case; give each value once",
                     )
-                raise SpecError(
-                    source,
-                    "sweep.grid",
-                    f"the cases {case_label(combos[j])} and {case_label(combo)} resolve to the "
-                    "same case; give each value once",
-                )
-            ids[cid] = len(cases)
-        cases.append((overrides, resolved if combo else copy.deepcopy(resolved)))
+                ids[cid] = len(cases)
+            cases.append((overrides, resolved if combo else copy.deepcopy(resolved)))
     if keys:
         if "grid" in data["sweep"]:
             grid: dict[str, list] = {k: [] for k in keys}
             listed: set[tuple[str, str]] = set()
-            for o, _ in cases:
+            for c, (o, _) in enumerate(cases):
                 for k in keys:
-                    if (k, _canonical(o[k])) not in listed:
-                        listed.add((k, _canonical(o[k])))
+                    form = (k, forms_of[c][k] if shared else _canonical(o[k]))
+                    if form not in listed:
+                        listed.add(form)
                         grid[k].append(o[k])
             base["sweep"] = {"grid": grid}
         else:
