@@ -162,7 +162,7 @@ def test_friction_of_a_locked_joint_says_it_is_locked(refused):
 def test_sweep_validates_the_shared_structure_once(monkeypatch):
     """Issue 15 item 6: a sweep's cases share their model and their Problem's inputs; the
     per-case work checks only the swept values and does not repeat the dry build of what
-    they share (100,000 such cases validated in about 12 s, down from minutes)."""
+    they share (100,000 such cases validated in 6-9 s on 2 loaded cores, down from minutes)."""
     import copy
 
     from ocp.experiments import validation
