@@ -15,6 +15,7 @@ _EXPORTS = by_module(
         "models.description": ("Limits",),
         "models.errors": ("InputError", "RobotOcpError"),
         "ocp.trajectory": ("Trajectory",),
+        "ocp.verdict": ("Verdict",),
         # simulation
         "ocp.simulation.integrators": ("simulate", "SimulationError"),
         "ocp.simulation.controllers": ("PD", "GravityCompensatedPD", "ComputedTorque"),

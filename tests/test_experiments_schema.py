@@ -89,3 +89,19 @@ def test_spec_error_attributes():
     with pytest.raises(SpecError) as e:
         validate({"model": {"builtin": "planar_2r"}, "task": {"kind": "solve", "solve": {}}})
     assert e.value.key == "task.solve.T" and e.value.detail == "missing required field"
+
+
+def test_docs_spec_md_is_generated_from_the_schema_and_current():
+    """docs/spec.md is spec_reference.spec_markdown(); a new field needs a meaning written."""
+    from pathlib import Path
+
+    from ocp.experiments import spec_reference
+
+    missing = [path for path, _, _, doc in spec_reference.fields() if not doc]
+    assert missing == [], f"fields without a line in spec_reference.FIELD_DOCS: {missing}"
+    stale = set(spec_reference.FIELD_DOCS) - {path for path, *_ in spec_reference.fields()}
+    assert stale == set(), f"FIELD_DOCS entries of no schema field: {stale}"
+    doc = Path(__file__).resolve().parents[1] / "docs" / "spec.md"
+    assert doc.read_text(encoding="utf-8") == spec_reference.spec_markdown(), (
+        "docs/spec.md is stale: python -m ocp.experiments.spec_reference > docs/spec.md"
+    )
