@@ -435,7 +435,7 @@ class _Tree:
 
     def rigid_group(self, link: str, on_chain: set[str]) -> list[tuple[str, np.ndarray]]:
         """Links rigidly attached to ``link`` (itself included) with their transforms."""
-        out, stack = [], [(link, np.eye(4))]
+        out, stack, off = [], [(link, np.eye(4))], []
         while stack:
             lk, T = stack.pop()
             out.append((lk, T))
@@ -443,13 +443,21 @@ class _Tree:
                 if self.is_fixed(j):
                     stack.append((j.child, T @ self.T_fixed(j)))
                 elif j.name not in on_chain:
-                    raise InputError(
-                        f"from_urdf: moving joint '{j.name}' branches off the chain at link "
-                        f"'{lk}'; lock it with locked={{'{j.name}': value}} or choose another tip",
-                        field=f"from_urdf: joint '{j.name}'",
-                        value=j.name,
-                        rule="a moving joint must be on the chain or locked",
-                    )
+                    off.append((j.name, lk))
+        if off:  # all of them in one message, not one lock per try
+            off.sort()
+            (first, at), rest = off[0], off[1:]
+            also = "".join(f", and so does '{n}' (at link '{lk}')" for n, lk in rest)
+            names = [n for n, _ in off]
+            lock = ", ".join(f"'{n}': value" for n in names)
+            raise InputError(
+                f"from_urdf: moving joint '{first}' branches off the chain at link '{at}'"
+                f"{also}; lock {'it' if not rest else 'them'} with locked={{{lock}}} (a joint "
+                "that mimics a locked one locks with it) or choose another tip",
+                field=f"from_urdf: joint '{first}'",
+                value=names if rest else first,
+                rule="a moving joint must be on the chain or locked",
+            )
         return out
 
 
@@ -463,6 +471,7 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
             got=type(locked).__name__,
         )
     lock_T: dict[str, np.ndarray] = {}
+    values: dict[str, float] = {}
     movable = sorted(n for n, j in tree.joints.items() if j.type in _MOVING)
     for name, value in dict(locked or {}).items():
         if name not in tree.joints:
@@ -496,6 +505,21 @@ def _locked_motions(tree: _Tree, locked, raw_joints: dict) -> dict[str, np.ndarr
                 rule=f"must lie within the joint limits [{lo:.6g}, {up:.6g}]",
             )
         lock_T[name] = _joint_motion(j, value)
+        values[name] = value
+    # A joint that mimics a locked joint (a gripper's second finger) locks with it, at
+    # multiplier·value + offset, unless it is locked itself; mimics of mimics follow.
+    changed = True
+    while changed:
+        changed = False
+        for name in movable:
+            j = tree.joints[name]
+            if name in lock_T or j.mimic is None or j.mimic.joint not in values:
+                continue
+            mult = 1.0 if j.mimic.multiplier is None else float(j.mimic.multiplier)
+            offset = 0.0 if j.mimic.offset is None else float(j.mimic.offset)
+            values[name] = mult * values[j.mimic.joint] + offset
+            lock_T[name] = _joint_motion(j, values[name])
+            changed = True
     return lock_T
 
 

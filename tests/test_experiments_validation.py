@@ -147,6 +147,8 @@ def test_python_hints_become_spec_syntax():
 
     msg = "from_urdf: ...; lock it with locked={'wrist_3_joint': value} or choose another tip"
     assert "locked = { wrist_3_joint = VALUE }" in _spec_syntax(msg)
+    two = "lock them with locked={'a': value, 'b': value} (a joint that mimics"
+    assert "lock them with locked = { a = VALUE, b = VALUE } (a joint" in _spec_syntax(two)
 
 
 def test_friction_of_a_locked_joint_says_it_is_locked(refused):

@@ -343,3 +343,35 @@ def test_friction_false_zeroes_friction_and_keeps_the_rigid_body():
 def test_friction_must_be_a_bool():
     with pytest.raises(ValueError, match="friction"):
         models.from_urdf(_two_link(), friction="no")
+
+
+def test_a_mimic_joint_locks_with_the_joint_it_mimics():
+    """Issue 19: Panda's panda_finger_joint2 mimics panda_finger_joint1; locking the first
+    locks the second at multiplier·value + offset, as a real gripper moves."""
+    from tests.robots import urdf_path
+
+    p = urdf_path("panda")
+    one = models.from_urdf(p, tip="panda_hand", locked={"panda_finger_joint1": 0.03})
+    both = models.from_urdf(
+        p, tip="panda_hand", locked={"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03}
+    )
+    other = models.from_urdf(
+        p, tip="panda_hand", locked={"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.0}
+    )
+    assert one.n_dof == 7
+    q = np.linspace(-0.5, 0.5, 7)
+    M1, M2, M3 = (models.derive(r).mass_matrix(q) for r in (one, both, other))
+    np.testing.assert_allclose(M1, M2, rtol=0, atol=1e-14)
+    assert np.abs(M1 - M3).max() > 1e-6  # the mimic's value matters, and was followed
+
+
+def test_every_joint_off_the_chain_is_named_in_one_message():
+    from tests.robots import urdf_path
+
+    with pytest.raises(models.InputError) as e:
+        models.from_urdf(urdf_path("panda"), tip="panda_hand")
+    msg = str(e.value)
+    assert "'panda_finger_joint1' branches off the chain at link 'panda_hand'" in msg
+    assert "and so does 'panda_finger_joint2' (at link 'panda_hand')" in msg
+    assert "locked={'panda_finger_joint1': value, 'panda_finger_joint2': value}" in msg
+    assert e.value.value == ["panda_finger_joint1", "panda_finger_joint2"]

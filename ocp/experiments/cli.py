@@ -159,7 +159,11 @@ def _usage_message(e: Exception, shortcut: bool) -> str:
 
     msg = str(e)
     if shortcut and isinstance(e, SpecError):
-        msg = re.sub(r"locked = \{ (\S+) = VALUE \}", r"--lock \1=VALUE", msg)
+        msg = re.sub(
+            r"locked = \{ ((?:\S+ = VALUE(?:, )?)+) \}",
+            lambda m: " ".join(f"--lock {n}=VALUE" for n in re.findall(r"(\S+) = VALUE", m[1])),
+            msg,
+        )
         flag = _flag_of(e.key)
         if flag and not e.detail.startswith("unknown"):
             msg += f" (set with {flag})"

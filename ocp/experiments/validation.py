@@ -110,7 +110,12 @@ def _model_error_key(model: dict, msg: str) -> str:
 
 def _spec_syntax(msg: str) -> str:
     """Python-API hints in a library message, in spec (TOML) syntax."""
-    return re.sub(r"locked=\{'([^']*)': value\}", r"locked = { \1 = VALUE }", msg)
+
+    def table(m: re.Match) -> str:
+        names = re.findall(r"'([^']*)': value", m.group(1))
+        return "locked = { " + ", ".join(f"{n} = VALUE" for n in names) + " }"
+
+    return re.sub(r"locked=\{((?:'[^']*': value(?:, )?)+)\}", table, msg)
 
 
 def _check_friction_joints(src: str, model: dict, robot) -> None:
