@@ -26,6 +26,7 @@ def lazy_exports(
     """The module ``__getattr__`` and ``__dir__`` of ``package`` for ``exports`` (name -> module,
     e.g. made by :func:`by_module`).
 
+    A name that maps to ``f"{package}.{name}"`` is that submodule itself.
     ``__getattr__`` imports the module that holds a name on first use and caches the value in
     the package's namespace; ``__dir__`` lists the package's names, the lazy ones included
     before their first use, sorted.
@@ -36,7 +37,8 @@ def lazy_exports(
         mod = exports.get(name)
         if mod is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        value = getattr(importlib.import_module(mod), name)
+        module = importlib.import_module(mod)
+        value = module if mod == f"{package}.{name}" else getattr(module, name)  # a submodule
         setattr(sys.modules[package], name, value)
         return value
 

@@ -27,6 +27,8 @@ _EXPORTS = by_module(
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),
+        # figures
+        "ocp.plot": ("plot",),
         # experiments
         "ocp.experiments.runner": ("run_experiment",),
         "ocp.experiments.validation": ("load_spec",),

@@ -739,3 +739,20 @@ def test_sweep_axes_carry_units():
     rows = [{"task.solve.T": T, "cost": 1.0 / T, "status": "ok"} for T in (1.0, 2.0)]
     ax = plot_sweep(rows, "task.solve.T", value_label="cost [J]").axes[0]
     assert ax.get_xlabel() == "task.solve.T [s]" and ax.get_ylabel() == "cost [J]"
+
+
+def test_ocp_plot_is_the_public_face_of_the_figures(tmp_path):
+    import ocp
+
+    dyn = models.derive(models.planar_2r())
+    traj = ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=2.0, a_max=4.0, j_max=20.0, rate=100.0)
+    table = ocp.feedforward(dyn, traj)
+    for name, fig_of in (
+        ("trajectory", lambda p: ocp.plot.trajectory(traj, p)),
+        ("terms", lambda p: ocp.plot.terms(table.trajectory, p)),
+        ("arm", lambda p: ocp.plot.arm(dyn, traj, p)),
+    ):
+        path = tmp_path / f"{name}.png"
+        fig = fig_of(path)
+        assert fig.axes and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert ocp.plot.sweep is ocp.plotting.plot_sweep
