@@ -6,7 +6,8 @@ from pathlib import Path
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_short_example_runs():
+def test_readme_short_example_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # it writes out/traj.png
     text = README.read_text(encoding="utf-8")
     code = re.search(r"## A short example\n\n```python\n(.*?)```", text, re.S).group(1)
     scope: dict = {}
@@ -14,6 +15,7 @@ def test_readme_short_example_runs():
     assert scope["sol"].success
     assert scope["table"].check().ok
     assert abs(scope["sol"].trajectory.qd).max() <= 2.0 + 1e-6  # the replaced velocity limit
+    assert (tmp_path / "out" / "traj.png").stat().st_size > 0
 
 
 def _commands(section: str) -> list[str]:
