@@ -93,8 +93,10 @@ class Equations:
     prismatic); ``parameters``: name -> SymPy symbol; ``values``: name -> the robot's value
     (SI units in ``units``). ``tau`` (n×1), ``M`` (n×n), ``C`` (n×n, Christoffel form),
     ``g`` (n×1), ``friction`` (n×1) are SymPy matrices; ``kinetic_energy``,
-    ``potential_energy`` and ``lagrangian`` SymPy expressions. :meth:`text` and
-    :meth:`latex` print all of them in the lecture's notation.
+    ``potential_energy`` and ``lagrangian`` SymPy expressions. The short names have long
+    aliases and the long ones short: ``torque``, ``mass_matrix``, ``coriolis``,
+    ``gravity``; ``K``, ``P``, ``L``. :meth:`text` and :meth:`latex` print all of them in
+    the lecture's notation.
     """
 
     robot_name: str
@@ -119,6 +121,42 @@ class Equations:
     @property
     def n_dof(self) -> int:
         return len(self.q)
+
+    # The lecture's short names beside the long ones (and the long beside the short).
+    @property
+    def K(self) -> sp.Expr:
+        """The kinetic energy K (same as ``kinetic_energy``)."""
+        return self.kinetic_energy
+
+    @property
+    def P(self) -> sp.Expr:
+        """The potential energy P (same as ``potential_energy``)."""
+        return self.potential_energy
+
+    @property
+    def L(self) -> sp.Expr:
+        """The Lagrangian L = K − P (same as ``lagrangian``)."""
+        return self.lagrangian
+
+    @property
+    def torque(self) -> sp.Matrix:
+        """τ (same as ``tau``)."""
+        return self.tau
+
+    @property
+    def mass_matrix(self) -> sp.Matrix:
+        """M(q) (same as ``M``)."""
+        return self.M
+
+    @property
+    def coriolis(self) -> sp.Matrix:
+        """C(q, q̇), Christoffel form (same as ``C``)."""
+        return self.C
+
+    @property
+    def gravity(self) -> sp.Matrix:
+        """g(q) (same as ``g``)."""
+        return self.g
 
     def substitutions(self) -> dict:
         """{parameter symbol: the robot's value}, for ``expr.subs(...)``."""

@@ -371,3 +371,13 @@ def test_main_prints_text_and_latex(capsys):
     assert r"\tau_{2} &=" in capsys.readouterr().out
     assert main(["planar_3r", "--numeric"]) == 0
     assert "Parameters: none" in capsys.readouterr().out
+
+
+def test_short_and_long_names_are_the_same_objects(eq2r):
+    assert eq2r.K is eq2r.kinetic_energy and eq2r.P is eq2r.potential_energy
+    assert eq2r.L is eq2r.lagrangian
+    assert eq2r.torque is eq2r.tau and eq2r.mass_matrix is eq2r.M
+    assert eq2r.coriolis is eq2r.C and eq2r.gravity is eq2r.g
+    import sympy as sp
+
+    assert sp.simplify(eq2r.L - (eq2r.K - eq2r.P)) == 0
