@@ -143,3 +143,29 @@ def test_ur5_reach_on_the_command_line_is_ok_on_its_dense_samples(tmp_path, caps
     _, summary = _case(tmp_path)
     assert summary["verdict"]["ok"] and summary["verdict"]["status"] == "ok"
     assert [c["name"] for c in summary["verdict"]["checks"]] == ["converged", "residual", "limits"]
+
+
+def test_feedforward_and_simulate_lines_say_what_their_numbers_are(tmp_path, capsys):
+    """Issue 19: `ocp feedforward` printed "cost 1797.02 feasible", `ocp simulate` "cost 0"."""
+    from tests.robots import urdf_path
+
+    ur5 = str(urdf_path("ur5"))
+    ff = ["feedforward", ur5, "--tip", "tool0", "--q0", "0,0,0,0,0,0", "--qT", "1,1,1,1,1,1"]
+    ff += ["--v-max", "2", "--a-max", "4", "--j-max", "20", "--out", str(tmp_path / "ff")]
+    assert main(ff) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    m = re.fullmatch(
+        r"ok  T ([.\d]+) s  ∫τᵀτ dt ([.\d]+) N²·m²·s  peak effort ([.\d]+), velocity ([.\d]+)"
+        r" of limits  → (\S+)/",
+        line,
+    )
+    assert m, line
+    folder, summary = _case(tmp_path / "ff")
+    assert Path(m[5]) == folder and abs(float(m[1]) - summary["T"]) <= 1e-3 * summary["T"]
+    assert 0 < float(m[3]) <= 1 and 0 < float(m[4]) <= 1  # the table holds the UR5's limits
+    assert summary["message"] == "the table holds its limits"
+    assert summary["cost_unit"] == "N^2*m^2*s"
+    sim = ["simulate", "planar_2r", "--q0", "0.3,0", "--duration", "0.5"]
+    assert main([*sim, "--out", str(tmp_path / "sim")]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert re.fullmatch(r"ok  T 0.5 s  ∫τᵀτ dt 0 N²·m²·s  → \S+/", line), line

@@ -249,6 +249,28 @@ def _cost_unit(problem, objective) -> str | None:
     return objective_unit(terms[0], units)
 
 
+def _torque_integral_unit(dyn) -> str | None:
+    """ASCII unit of ∫τᵀτ dt on ``dyn``'s robot, the cost a table or a simulation reports."""
+    from models.units import objective_unit
+    from ocp.trajectory import joint_units_of
+
+    return objective_unit("torque", joint_units_of(dyn.robot))
+
+
+def _table_peak_ratios(table) -> dict:
+    """Peak |τ| / effort and peak |q̇| / velocity limit over the joints that have one (None
+    when none has), on the table's samples."""
+    peaks, limits = table.peaks(), table.limits
+    out = {}
+    for key, peak, limit in (
+        ("peak_effort_ratio", peaks["torque"], limits.effort),
+        ("peak_velocity_ratio", peaks["velocity"], limits.velocity),
+    ):
+        finite = np.isfinite(limit)
+        out[key] = float(np.max(peak[finite] / limit[finite])) if finite.any() else None
+    return out
+
+
 def _refinement_summary(sol) -> dict:
     """The verdict and the refinement of a solve for its summary: residual, peak effort
     and velocity ratios (peak / limit on the dense samples), final intervals, refinement
@@ -301,7 +323,7 @@ def _run_feedforward(
     t0 = time.perf_counter()
     ref = build_feedforward_reference(dyn, o).resample(o["rate"])
     table = _feedforward(dyn, model, ref)
-    status, message = STATUS_OK, "feasible"
+    status, message = STATUS_OK, "the table holds its limits"
     if o.get("fit_to_limits"):
         fit = table.fit_to_limits()
         if getattr(fit, "success", True) is False:
@@ -322,9 +344,11 @@ def _run_feedforward(
         status=status,
         message=message,
         cost=float(np.trapezoid(np.sum(tt.tau**2, axis=1), tt.t)),
+        cost_unit=_torque_integral_unit(dyn),
         T=tt.duration,
         wall_time=time.perf_counter() - t0,
         feedforward=verdict,
+        **_table_peak_ratios(table),
     )
     _table_files(table, outputs["formats"], files)
     _plots(dyn, tt[:: max(1, tt.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
@@ -384,6 +408,7 @@ def _run_simulate(
     summary["cost"] = (
         float(np.trapezoid(np.sum(sim.tau**2, axis=1), sim.t)) if sim.tau is not None else None
     )
+    summary["cost_unit"] = _torque_integral_unit(dyn)
     files.update(_trajectory_files(sim, "trajectory", outputs["formats"]))
     _plots(dyn, sim[:: max(1, sim.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
 

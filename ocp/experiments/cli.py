@@ -248,15 +248,41 @@ def _solve_line(row: dict, out_dir: Path, earlier: bool) -> str:
     return line + ("  (done in an earlier run)" if earlier else "")
 
 
+def _task_line(row: dict, out_dir: Path, earlier: bool) -> str:
+    """The one-line result of ``ocp feedforward`` and ``ocp simulate``: status, duration,
+    ∫τᵀτ dt with its unit, the table's peak limit ratios or the tracking error, the folder."""
+    parts = [str(row.get("status", "?"))]
+    if isinstance(row.get("T"), (int, float)):
+        parts.append(f"T {row['T']:.4g} s")
+    cost, unit = row.get("cost"), row.get("cost_unit")
+    if isinstance(cost, (int, float)):
+        parts.append(f"∫τᵀτ dt {cost:.6g}" + (f" {display_unit(unit)}" if unit else ""))
+    peaks = [
+        f"{name} {_ratio(row[key])}"
+        for name, key in (("effort", "peak_effort_ratio"), ("velocity", "peak_velocity_ratio"))
+        if isinstance(row.get(key), (int, float))
+    ]
+    if peaks:
+        parts.append(f"peak {', '.join(peaks)} of limits")
+    elif row.get("task") == "feedforward":
+        parts.append("no effort or velocity limits")
+    tracking = row.get("tracking_error") or (row.get("tracking") or {})
+    if isinstance(tracking, dict) and isinstance(tracking.get("max"), (int, float)):
+        parts.append(f"tracking error max {tracking['max']:.3g} (rad or m, by joint)")
+    line = "  ".join(parts) + f"  → {out_dir / 'cases' / str(row.get('case_id'))}/"
+    return line + ("  (done in an earlier run)" if earlier else "")
+
+
 def _report(result, retry_failed: bool = False, command: str | None = None) -> int:
     """Print what a run did (for ``ocp solve``: its one-line result) and return the exit
     code: 1 when some case failed, else 0."""
     from ocp.experiments.forms import case_label
 
     rows = result.rows
-    if command == "solve" and len(rows) == 1:
+    if command in ("solve", "feedforward", "simulate") and len(rows) == 1:
         row = rows[0]
-        print(_solve_line(row, result.out_dir, bool(result.n_skipped)))
+        line = _solve_line if command == "solve" else _task_line
+        print(line(row, result.out_dir, bool(result.n_skipped)))
         message = str(row.get("message") or "")
         if row.get("status") != "ok" and message:
             for text in _wrap(message, "  "):
