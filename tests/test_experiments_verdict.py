@@ -169,3 +169,22 @@ def test_feedforward_and_simulate_lines_say_what_their_numbers_are(tmp_path, cap
     assert main([*sim, "--out", str(tmp_path / "sim")]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert re.fullmatch(r"ok  T 0.5 s  ∫τᵀτ dt 0 N²·m²·s  → \S+/", line), line
+
+
+def test_solve_writes_its_trajectory_at_the_rate_and_its_nodes_apart(tmp_path):
+    """Issue 19: `--rate` without `--feedforward` was ignored and trajectory.csv held only
+    the collocation points."""
+    import numpy as np
+
+    from ocp.trajectory import Trajectory
+
+    out = tmp_path / "o"
+    code = main([*ARGV, "--max-refinements", "0", "--rate", "250", "--out", str(out)])
+    assert code in (0, 1)
+    folder, summary = _case(out)
+    dense, nodes = (Trajectory.load(folder / f"{name}.npz") for name in ("trajectory", "nodes"))
+    assert dense.n_samples == 251 and np.allclose(np.diff(dense.t), 1 / 250)  # T = 1 s
+    assert nodes.n_samples == 11  # Hermite-Simpson on 5 intervals: 6 nodes, 5 midpoints
+    rows = (folder / "trajectory.csv").read_text().strip().splitlines()
+    assert len([r for r in rows if not r.startswith("#")]) == 1 + 251  # header and samples
+    np.testing.assert_allclose(dense.sample(nodes.t).q, nodes.q, atol=1e-9)  # the same motion

@@ -302,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
     )
     p.add_argument("--feedforward", action="store_true", help="also write the feedforward table")
-    p.add_argument("--rate", type=float, default=1000.0, help="feedforward table rate [Hz]")
+    p.add_argument("--rate", type=float, default=1000.0, help="controller rate [Hz]: trajectory.csv, the table and the dense limit checks (default 1000)")
     _add_run_args(p)
 
     p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")

@@ -205,8 +205,11 @@ def _run_solve(
             k: (float(x) if isinstance(x, (int, float, np.floating)) else x)
             for k, x in _as_dict(v).items()
         }
+    # What a controller runs: the solution sampled at the rate on its own interpolant; the
+    # collocation nodes (reloadable, Hermite-interpolated) in their own files.
+    files.update(_trajectory_files(traj.resample(o["rate"]), "trajectory", outputs["formats"]))
     files.update(
-        _trajectory_files(traj.replace(interpolation="hermite"), "trajectory", outputs["formats"])
+        _trajectory_files(traj.replace(interpolation="hermite"), "nodes", outputs["formats"])
     )
     # At most 200 Hz and 2000 samples: enough for a figure, whatever the horizon.
     plot_rate = min(o["rate"], 200.0, 2000.0 / traj.duration) if traj.duration > 0 else 0

@@ -62,7 +62,8 @@ FIELD_DOCS: dict[str, str] = {
     "task.solve.verify": "Replay the solution open-loop and closed-loop (computed torque) and "
     "record the drift and the tracking error in summary.json.",
     "task.solve.feedforward": "Also make the solution's feedforward table (table.csv/.npz/.h).",
-    "task.solve.rate": "Controller rate [Hz]: the dense limit checks and the table's samples.",
+    "task.solve.rate": "Controller rate [Hz]: the samples of trajectory.csv/.npz and of the "
+    "table, and of the dense limit checks.",
     "task.feedforward.q0": "Start configuration [rad or m] of the reference.",
     "task.feedforward.qT": "Goal configuration [rad or m] of the reference.",
     "task.feedforward.waypoints": "Instead of q0/qT: joint vectors the reference passes "
@@ -150,7 +151,8 @@ _FILES = """## Where the files land
 |---|---|
 | `DIR/cases/<case-id>/` | one folder per case, written atomically when the case ends; the id hashes the case's resolved spec (a URDF by its content) |
 | `…/summary.json` | the case's status, message, verdict (its checks and why one failed), cost and unit, mesh history, peaks, timings, the resolved spec and each file's size and SHA-256; strict JSON (`null` for a non-finite number, noted under `non_finite`) |
-| `…/trajectory.csv`, `…/trajectory.npz` | a solve's or a simulation's trajectory: time [s], q, q̇, q̈, τ per joint (npz: with its header and interpolant) |
+| `…/trajectory.csv`, `…/trajectory.npz` | a solve's or a simulation's trajectory at `rate` (a solve's sampled on its collocation interpolant): time [s], q, q̇, q̈, τ per joint (npz: with its header) |
+| `…/nodes.csv`, `…/nodes.npz` | a solve's values at its collocation nodes (the npz reloads with Hermite interpolation) |
 | `…/table.csv`, `…/table.npz`, `…/table.h` | a feedforward table: time, q, q̇, q̈, τ and its terms (inertia, Coriolis, gravity, friction, armature) per joint; the C header has the samples as arrays with the limits and rate |
 | `…/trajectory.png`, `…/arm.png`, `…/terms.png` | the case's figures (`outputs.plots`) |
 | `DIR/summary.csv` | one row per case: the swept values, status, cost and unit, residual, peak ratios, iterations, refinements, intervals, times |
