@@ -695,6 +695,7 @@ SOURCES = {
     "ruckig": "a jerk-limited reference (ocp.reference, ocp.reference_through)",
     "feedforward": "a feedforward torque table (ocp.feedforward)",
     "simulate": "a simulation (ocp.simulate)",
+    "retime": "a time-optimal retiming along a path (ocp.retime)",
 }
 
 

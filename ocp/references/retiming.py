@@ -1,0 +1,563 @@
+"""Time-optimal retiming of a trajectory along its own path: :func:`retime`.
+
+Given a path q(s) (that of any Trajectory, see :mod:`ocp.references.paths`), find the
+fastest time law s(t) with, per joint, |q̇| ≤ v, |q̈| ≤ a, |τ| ≤ effort where τ =
+ID(q, q̇, q̈) is the model's full inverse dynamics (armature and friction included), and
+|d³q/dt³| ≤ jerk when a jerk limit is given. With q̇ = q' ṡ, q̈ = q' s̈ + q'' ṡ²,
+
+    τ = A(s) s̈ + B(s) ṡ² + C(s) + b_v q' ṡ + f_c tanh(q' ṡ / ε),
+
+A = M q', B = M q'' + C(q, q') q', C = g: the coefficients are evaluated for all grid
+nodes in one batched CasADi call.
+
+Method, and why
+---------------
+* Without friction and jerk the problem is convex in b = ṡ² and a = s̈ (Verscheure et al.,
+  IEEE TAC 2009): every bound is linear in (a, b). We solve it by TOPP-RA's reachability
+  analysis (Pham & Pham, T-RO 2018; :mod:`ocp.references.reachability`): a backward pass
+  of controllable sets and a greedy forward pass, one tiny two-variable projection per
+  grid interval, exact by Fourier-Motzkin elimination, in numpy. It needs no solver,
+  nothing to build, and every limit is an argument, so a sweep over limits re-solves at
+  the cost of a few milliseconds. It is the method toppra uses (we match its durations).
+  Our discretisation keeps s̈ constant on each interval, so b is exactly linear in s and
+  s(t) piecewise quadratic in t, and bounds each interval's acceleration at both of its
+  ends (TOPP-RA's "collocation" checks only the start), which leaves only the O(Δ²)
+  variation of the path's coefficients between nodes.
+* Friction depends on ṡ alone (viscous ∝ √b, Coulomb tanh), which makes the set
+  non-convex. For a fixed b it is a known torque offset, so we iterate: freeze the
+  friction at the previous solution's b, solve the convex problem again, until the
+  friction changes by < 1e-6 of the effort limits (a fixed point, typically 3-6 passes;
+  the dense check below certifies the result whatever happens).
+* A jerk limit needs s̈ to be continuous: then s⃛ is the pseudo-jerk, piecewise constant
+  in time, s(t) piecewise cubic, and d³q/dt³ = q''' ṡ³ + 3 q'' ṡ s̈ + q' s⃛. This is
+  non-convex, so (the standard route) the convex solution above warm-starts an NLP in
+  (ṡ, s̈ at the nodes, s⃛ and the duration of each interval) solved by IPOPT through
+  CasADi (:mod:`ocp.references.jerk_retiming`), friction exact at the nodes. The NLP is
+  built once per (number of joints, grid size) and takes the path's coefficients and the
+  limits as parameters, so new limits or a new path of the same grid re-solve it without
+  rebuilding. With a jerk limit the motion starts and ends with s̈ = 0.
+
+Dense guarantee: the result is sampled at ``rate`` (default 1 kHz) exactly (the path's
+own interpolation at s(t)), τ is evaluated there, and the samples are checked by
+:func:`ocp.limit_checks.violations`. Where a sample exceeds a bound between nodes, the
+bound is tightened at that interval's nodes by the excess (and 1e-4) and the problem
+solved again (a few passes at most); the final check is the result's verdict
+(``meta["verdict"]``).
+
+Degenerate paths: where q'(s) = 0 (a path that stops mid-way, or a rest-to-rest
+reference at its ends) nothing bounds ṡ from the velocity limits, and the accelerations
+bound it through q''; the retimed motion stops there only if it must (a corner: q'' ≠ 0
+and a reversal). A path that dwells (q constant over an interval of s) is crossed at the
+largest path speed considered, ṡ = 10⁶ (:data:`~ocp.references.reachability.B_MAX`), so
+the dwell takes no time.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Any
+
+import casadi as cs
+import numpy as np
+from numpy.typing import ArrayLike
+
+from models.description import Limits
+from models.dynamics import Dynamics
+from models.errors import InputError, RobotOcpError
+from models.validation import joint_vector, positive
+from ocp.limit_checks import KINDS, violations
+from ocp.references.paths import GeometricPath
+from ocp.references.reachability import (
+    B_MAX,
+    Infeasible,
+    solve_reachability,
+    stage_constraints,
+)
+from ocp.trajectory import (
+    Trajectory,
+    check_sample_count,
+    provenance,
+    uniform_times,
+)
+from ocp.verdict import Check, Verdict
+
+__all__ = ["RetimeInfeasible", "TimeLaw", "retime"]
+
+#: Grid intervals when ``grid`` is not given.
+DEFAULT_GRID = 100
+#: How much further than the excess a bound is tightened in a refinement pass.
+REFINE_MARGIN = 1e-4
+
+
+class RetimeInfeasible(RobotOcpError, ValueError):
+    """No time law on this path meets the limits (e.g. gravity alone needs more than the
+    effort limit somewhere); ``s`` is where it fails [path parameter, s of the input]."""
+
+    def __init__(self, message: str, s: float):
+        super().__init__(message)
+        self.s = s
+
+
+# ---------------------------------------------------------------------------- coefficients
+_COEFFS: dict[int, tuple[Any, cs.Function]] = {}
+
+
+def _coefficient_function(dyn: Dynamics) -> cs.Function:
+    """(q, q', q''[, p]) → [A; B; C] (3n,): τ = A s̈ + B ṡ² + C + friction(q' ṡ), built
+    once per model from its inverse dynamics and friction."""
+    hit = _COEFFS.get(id(dyn))
+    if hit is not None and hit[0]() is dyn:
+        return hit[1]
+    n = dyn.n_dof
+    q, dq, ddq = (cs.SX.sym(k, n) for k in ("q", "dq", "ddq"))
+    p = cs.SX.sym("p", dyn.n_p)
+    pk = {"p": p} if dyn.n_p else {}
+    zero = cs.SX.zeros(n)
+    C = dyn.call("inverse_dynamics", q, zero, zero, **pk)
+    A = dyn.call("inverse_dynamics", q, zero, dq, **pk) - C
+    B = dyn.call("inverse_dynamics", q, dq, ddq, **pk) - C - dyn.call("friction", dq, **pk)
+    ins = [q, dq, ddq] + ([p] if dyn.n_p else [])
+    f = cs.Function("retime_coefficients", ins, [cs.vertcat(A, B, C)])
+    if len(_COEFFS) > 16:
+        _COEFFS.clear()
+    _COEFFS[id(dyn)] = (weakref.ref(dyn), f)
+    return f
+
+
+def path_coefficients(
+    dyn: Dynamics, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, p: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C), each (M, n) [N·m or N per (s-unit)²], of τ = A s̈ + B ṡ² + C + friction
+    at M path points, in one batched (``map``) call."""
+    f = _coefficient_function(dyn)
+    M, n = q.shape
+    args = [q.T, dq.T, ddq.T] + ([np.tile(p[:, None], (1, M))] if dyn.n_p else [])
+    out = np.asarray(f.map(M)(*args)).T  # (M, 3n)
+    return out[:, :n], out[:, n : 2 * n], out[:, 2 * n :]
+
+
+# ---------------------------------------------------------------------------- the time law
+class TimeLaw:
+    """s(t) on the grid: node times ``T`` (N+1,) [s from the start], path parameters ``s``
+    (N+1,), path speeds ``sd`` (N+1,) [s-units/s], and per interval the path acceleration
+    at its start ``sdd`` (N,) and the constant path jerk ``sddd`` (N,) (zero without a
+    jerk limit: then s̈ is constant on each interval)."""
+
+    def __init__(self, s, sd, sdd, sddd, dt):
+        self.s = np.asarray(s, dtype=float)
+        self.sd = np.asarray(sd, dtype=float)
+        self.sdd = np.asarray(sdd, dtype=float)
+        self.sddd = np.asarray(sddd, dtype=float)
+        self.dt = np.asarray(dt, dtype=float)
+        self.T = np.concatenate([[0.0], np.cumsum(self.dt)])
+
+    @property
+    def duration(self) -> float:
+        return float(self.T[-1])
+
+    @classmethod
+    def from_b_a(cls, s: np.ndarray, b: np.ndarray, a: np.ndarray) -> TimeLaw:
+        """The law of constant s̈ = a_i on each interval, b = ṡ² at the nodes."""
+        sd = np.sqrt(np.maximum(b, 0.0))
+        den = sd[:-1] + sd[1:]
+        if np.any(den <= 0):
+            i = int(np.flatnonzero(den <= 0)[0])
+            raise RetimeInfeasible(
+                f"retime: the path speed is zero at both ends of grid interval {i} "
+                f"(s in [{s[i]:.6g}, {s[i + 1]:.6g}]): the limits do not let the motion pass",
+                float(s[i]),
+            )
+        dt = 2.0 * np.diff(s) / den
+        return cls(s, sd, a, np.zeros_like(a), dt)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(s, ṡ, s̈, s⃛) at times ``t`` (M,) [s from the start], each (M,)."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        k = np.clip(np.searchsorted(self.T, t, side="right") - 1, 0, self.dt.size - 1)
+        u = t - self.T[k]
+        sd0, a0, j = self.sd[k], self.sdd[k], self.sddd[k]
+        s = self.s[k] + u * (sd0 + u * (0.5 * a0 + u * j / 6.0))
+        sd = sd0 + u * (a0 + 0.5 * j * u)
+        sdd = a0 + j * u
+        s = np.clip(s, self.s[0], self.s[-1])
+        return s, np.maximum(sd, 0.0), sdd, j
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k).tolist() for k in ("s", "sd", "sdd", "sddd", "dt", "T")}
+
+
+class Retimed:
+    """The interpolation of a retimed trajectory: exact values at any times (the path's
+    own interpolation at s(t)), τ by the model's inverse dynamics."""
+
+    def __init__(self, path: GeometricPath, law: TimeLaw, dyn: Dynamics, p, t0: float):
+        self.path, self.law, self.dyn, self.p, self.t0 = path, law, dyn, p, t0
+
+    def __call__(self, t: ArrayLike) -> dict[str, np.ndarray]:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        s, sd, sdd, sddd = self.law.evaluate(t - self.t0)
+        q, dq, ddq, dddq = self.path(s)
+        sd_, sdd_, j_ = sd[:, None], sdd[:, None], sddd[:, None]
+        qd = dq * sd_
+        qdd = dq * sdd_ + ddq * sd_**2
+        jerk = dddq * sd_**3 + 3.0 * ddq * sd_ * sdd_ + dq * j_
+        tau = self.dyn.inverse_dynamics(q, qd, qdd, p=self.p)
+        return {"q": q, "qd": qd, "qdd": qdd, "tau": tau, "jerk": jerk, "s": s, "sd": sd}
+
+
+# ---------------------------------------------------------------------------- the problem
+class _Nodes:
+    """Everything the solvers need at the grid nodes (arrays (N+1, n) unless noted)."""
+
+    def __init__(self, dyn, path, s, p, limits, jerk):
+        q, dq, ddq, dddq = path(s)
+        A, B, C = path_coefficients(dyn, q, dq, ddq, p)
+        self.s, self.delta = s, np.diff(s)
+        self.q, self.dq, self.ddq, self.dddq = q, dq, ddq, dddq
+        self.A, self.B, self.C = A, B, C
+        joints = dyn.robot.joints
+        self.viscous = np.array([j.viscous for j in joints], dtype=float)
+        self.coulomb = np.array([j.coulomb for j in joints], dtype=float)
+        self.eps = float(dyn.coulomb_smoothing)
+        self.friction = bool(np.any(self.viscous) or np.any(self.coulomb))
+        act = dyn.robot.actuated
+        self.base = {
+            "velocity": np.asarray(limits.velocity, dtype=float),
+            "acceleration": np.asarray(limits.acceleration, dtype=float),
+            "effort": np.where(act, limits.effort, np.inf),
+            "jerk": np.asarray(jerk, dtype=float),
+        }
+        self.scale = {k: np.ones_like(q) for k in self.base}
+
+    def limit(self, kind: str) -> np.ndarray:
+        """(N+1, n) bounds of ``kind`` at the nodes, tightened by the refinement passes."""
+        return self.base[kind] * self.scale[kind]
+
+    def friction_at(self, sd: np.ndarray) -> np.ndarray:
+        """(N+1, n) friction torque at path speeds ``sd`` (N+1,)."""
+        v = self.dq * sd[:, None]
+        return self.viscous * v + self.coulomb * np.tanh(v / self.eps)
+
+    def bmax(self) -> np.ndarray:
+        vel = self.limit("velocity")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(np.abs(self.dq) > 0, (vel / np.abs(self.dq)) ** 2, np.inf)
+        return np.minimum(np.min(r, axis=1), B_MAX)
+
+
+def _convex(nodes: _Nodes, sd0: float, sdT: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """(b, a, friction passes): reachability, iterated on the frozen friction."""
+    F = np.zeros_like(nodes.C)
+    acc, eff, bmax = nodes.limit("acceleration"), nodes.limit("effort"), nodes.bmax()
+    zero = np.zeros_like(F)
+    scale = float(np.max(np.where(np.isfinite(eff), eff, 1.0), initial=1.0))
+    passes = 0
+    for passes in range(1, 41):
+        sc = stage_constraints(
+            nodes.delta,
+            [nodes.dq, nodes.A],
+            [nodes.ddq, nodes.B],
+            [zero, nodes.C + F],
+            [acc, eff],
+            bmax,
+        )
+        try:
+            b, a, _ = solve_reachability(sc, sd0**2, sdT**2)
+        except Infeasible as e:
+            i = e.stage
+            raise RetimeInfeasible(
+                f"retime: no time law meets the limits near s = {nodes.s[i]:.6g} (grid "
+                f"interval {i}): {e}; e.g. gravity alone needs more than the effort limit, "
+                "or the boundary path velocities are too high",
+                float(nodes.s[i]),
+            ) from None
+        if not nodes.friction:
+            break
+        Fn = nodes.friction_at(np.sqrt(np.maximum(b, 0.0)))
+        change = float(np.max(np.abs(Fn - F)))
+        F = Fn if passes < 10 else 0.5 * (F + Fn)  # damped if it is slow to settle
+        if change <= 1e-6 * scale:
+            break
+    return b, a, passes
+
+
+# ---------------------------------------------------------------------------- checks
+def _ratios(traj_vals: dict, nodes: _Nodes, kinds: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """|x| / bound per sample and joint for each kind (0 where unbounded)."""
+    key = {"velocity": "qd", "acceleration": "qdd", "effort": "tau", "jerk": "jerk"}
+    out = {}
+    for kind in kinds:
+        lim = nodes.base[kind]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(np.isfinite(lim), np.abs(traj_vals[key[kind]]) / lim, 0.0)
+        out[kind] = r
+    return out
+
+
+def _binding(nodes: _Nodes, law: TimeLaw, names, kinds) -> dict:
+    """The constraint closest to its bound at every node: kind, joint and ratio."""
+    sd = law.sd
+    sdd = np.append(law.sdd, law.sdd[-1] + law.sddd[-1] * law.dt[-1])
+    j = np.append(law.sddd, law.sddd[-1])
+    dq, ddq = nodes.dq, nodes.ddq
+    vals = {
+        "qd": dq * sd[:, None],
+        "qdd": dq * sdd[:, None] + ddq * sd[:, None] ** 2,
+        "tau": nodes.A * sdd[:, None]
+        + nodes.B * sd[:, None] ** 2
+        + nodes.C
+        + nodes.friction_at(sd),
+        "jerk": nodes.dddq * sd[:, None] ** 3 + 3 * ddq * (sd * sdd)[:, None] + dq * j[:, None],
+    }
+    r = _ratios(vals, nodes, kinds)
+    stack = np.stack([r[k] for k in kinds])  # (K, N+1, n)
+    flat = stack.transpose(1, 0, 2).reshape(stack.shape[1], -1)
+    best = np.argmax(flat, axis=1)
+    n = dq.shape[1]
+    return {
+        "s": nodes.s.tolist(),
+        "kind": [kinds[i // n] for i in best],
+        "joint": [names[i % n] for i in best],
+        "ratio": flat[np.arange(flat.shape[0]), best].tolist(),
+    }
+
+
+# ---------------------------------------------------------------------------- entry point
+def _check_inputs(dyn, traj, limits, jerk, rate, grid, sd0, sdT):
+    if not isinstance(dyn, Dynamics):
+        raise InputError.not_dynamics("retime: dyn", dyn, rule="a models.Dynamics")
+    path = GeometricPath(traj, field="retime: traj")
+    n = dyn.n_dof
+    if traj.n_dof != n:
+        raise InputError(
+            f"retime: traj has {traj.n_dof} joints, model '{dyn.name}' has {n}",
+            field="retime: traj",
+            value=traj.n_dof,
+            rule=f"{n} joints, as the model",
+        )
+    if limits is None:
+        limits = dyn.robot.limits
+    if not isinstance(limits, Limits):
+        raise InputError.wrong_type(
+            "retime: limits", limits, "a models.Limits", rule="a models.Limits"
+        )
+    if limits.n_dof != n:
+        raise InputError(
+            f"retime: limits has {limits.n_dof} joints, model '{dyn.name}' has {n}",
+            field="retime: limits",
+            value=limits.n_dof,
+            rule=f"{n} joints, as the model",
+        )
+    if jerk is not None:
+        jv = joint_vector("retime: jerk", jerk, n, names=dyn.robot.joint_names, allow_inf=True)
+        bad = ~(jv > 0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"retime: jerk must be > 0 [rad/s³ or m/s³], got {jv[i]:g} at joint "
+                f"'{dyn.robot.joint_names[i]}'",
+                field=f"retime: jerk at joint '{dyn.robot.joint_names[i]}'",
+                value=float(jv[i]),
+                rule="> 0",
+            )
+        limits = limits.replace(jerk=jv)
+    rate = positive("retime: rate", rate)
+    if grid is None:
+        grid = DEFAULT_GRID
+    if isinstance(grid, (bool, np.bool_)) or not isinstance(grid, (int, np.integer)):
+        s = np.asarray(grid, dtype=float) if not isinstance(grid, (bool, str)) else None
+        if s is None or s.ndim != 1 or s.size < 2 or not np.all(np.isfinite(s)):
+            raise InputError.broken(
+                "retime: grid",
+                grid,
+                "must be a number of intervals (>= 2) or (N+1,) path parameters",
+            )
+        if not (
+            np.all(np.diff(s) > 0)
+            and abs(s[0]) <= 1e-12
+            and abs(s[-1] - path.length) <= 1e-9 * max(1.0, path.length)
+        ):
+            raise InputError.broken(
+                "retime: grid",
+                "(array)",
+                f"must increase strictly from 0 to the path length {path.length:g} (the input's duration)",
+                got=f"[{s[0]:g} .. {s[-1]:g}]",
+            )
+        s = s.copy()
+        s[0], s[-1] = 0.0, path.length
+    else:
+        if grid < 2:
+            raise InputError.broken("retime: grid", grid, "must be >= 2 intervals", got=grid)
+        s = np.linspace(0.0, path.length, int(grid) + 1)
+    sd0 = positive("retime: sd0", sd0, allow_zero=True)
+    sdT = positive("retime: sdT", sdT, allow_zero=True)
+    return path, limits, rate, s, sd0, sdT
+
+
+def retime(
+    dyn: Dynamics,
+    traj: Trajectory,
+    *,
+    limits: Limits | None = None,
+    jerk: ArrayLike | None = None,
+    rate: float = 1000.0,
+    grid: int | ArrayLike | None = None,
+    sd0: float = 0.0,
+    sdT: float = 0.0,
+    p: ArrayLike | dict | None = None,
+    max_refinements: int = 8,
+) -> Trajectory:
+    """The fastest timing of ``traj``'s path that meets the limits.
+
+    Parameters
+    ----------
+    dyn : the model, a :class:`models.Dynamics` with n joints (τ = its inverse dynamics,
+        armature and friction included).
+    traj : the path, a :class:`Trajectory` with at least 2 samples: a ruckig reference, a
+        collocation solution, a chain through waypoints, or samples of q and q̇ with
+        Hermite interpolation. Its timing is discarded; its geometry q(s) is kept (s is
+        its time from the start, see :mod:`ocp.references.paths`).
+    limits : a :class:`models.Limits`; velocity [rad/s], acceleration [rad/s²] and effort
+        [N·m] (actuated joints) bound the result, per joint, and its jerk [rad/s³] if
+        finite (the robot's limits by default: no acceleration or jerk bounds in a URDF).
+        Position limits are the path's business, not checked.
+    jerk : (n,) or scalar jerk bound [rad/s³ or m/s³] (> 0), overriding ``limits.jerk``.
+    rate : sampling rate [Hz] of the result (> 0); the limits are checked on these samples.
+    grid : number of grid intervals in s (>= 2, default 100), or the (N+1,) grid itself,
+        increasing from 0 to ``traj.duration``.
+    sd0, sdT : path speeds ṡ >= 0 at the start and the end (default 0: from rest to rest;
+        ṡ = 1 is the input's own speed).
+    p : model parameters (``dyn.parameter_names``), as for :func:`ocp.feedforward`.
+    max_refinements : passes that tighten the bounds where a dense sample exceeds one.
+
+    Returns
+    -------
+    Trajectory
+        t (M,) [s] at ``rate`` from ``traj.t[0]``, q, qd, qdd, tau (M, n), extra ``jerk``
+        (M, n), ``s`` and ``sd`` (M,); exact at any time (its interpolation evaluates the
+        path at s(t)). ``meta``: ``source`` "retime", ``duration`` [s], ``grid`` (the
+        nodes' s and times), ``binding`` (the constraint closest to its bound at every
+        node: kind, joint, ratio), ``limits`` (those met; they travel to
+        :func:`ocp.feedforward`), ``verdict`` (the dense check of the samples),
+        ``refinements``, ``friction_passes``, ``method`` and ``solve_time`` [s].
+
+    Raises
+    ------
+    models.errors.InputError
+        (a ValueError) for a bad model, trajectory (one sample, an interpolation with
+        corners), limits, jerk, rate or grid, naming the field.
+    RetimeInfeasible
+        (a ValueError) when no time law meets the limits (e.g. gravity alone exceeds an
+        effort limit), with the path parameter where it fails.
+
+    Examples
+    --------
+    >>> ref = ocp.reference(q0, qT, v_max=1.0, a_max=2.0, j_max=10.0, robot=robot)
+    >>> fast = ocp.retime(dyn, ref, limits=robot.limits.replace(acceleration=5.0))
+    >>> fast.meta["duration"], fast.meta["verdict"]["ok"]
+    """
+    import time
+
+    t_start = time.perf_counter()
+    path, limits, rate, s, sd0, sdT = _check_inputs(dyn, traj, limits, jerk, rate, grid, sd0, sdT)
+    max_refinements = int(positive("retime: max_refinements", max_refinements, allow_zero=True))
+    pv = dyn.parameter_vector(p) if dyn.n_p else None
+    if p is not None and not dyn.n_p:
+        raise InputError(
+            f"retime: model '{dyn.name}' has no parameters, but p was given",
+            field="retime: p",
+            value=p,
+            rule="only for a model with parameters",
+        )
+    jerk_limited = bool(np.any(np.isfinite(limits.jerk)))
+    nodes = _Nodes(dyn, path, s, pv, limits, limits.jerk)
+    kinds = ("velocity", "acceleration", "effort") + (("jerk",) if jerk_limited else ())
+    t0 = float(traj.t[0])
+    names = list(traj.joint_names)
+    warm = None
+    refinements = 0
+    passes = 0
+    nlp_stats: dict = {}
+    while True:
+        b, a, passes = _convex(nodes, sd0, sdT)
+        if jerk_limited:
+            from ocp.references.jerk_retiming import solve_jerk
+
+            law, nlp_stats = solve_jerk(nodes, b, a, sd0, sdT, warm=warm)
+            warm = law
+        else:
+            law = TimeLaw.from_b_a(s, b, a)
+        check_sample_count("retime: rate", rate, law.duration)
+        times = uniform_times(law.duration, rate, start=t0)
+        interp = Retimed(path, law, dyn, pv, t0)
+        vals = interp(np.minimum(times, t0 + law.duration))
+        ratios = _ratios(vals, nodes, kinds)
+        worst = max(float(r.max(initial=0.0)) for r in ratios.values())
+        if worst <= 1.0 + 1e-9 or refinements >= max_refinements:
+            break
+        refinements += 1
+        k = np.clip(np.searchsorted(law.T, times - t0, side="right") - 1, 0, s.size - 2)
+        for kind, r in ratios.items():
+            over = r > 1.0 + 1e-9
+            if not over.any():
+                continue
+            i, j = np.nonzero(over)
+            f = 1.0 / r[i, j] * (1.0 - REFINE_MARGIN)
+            for side in (0, 1):
+                np.minimum.at(
+                    nodes.scale[kind], (k[i] + side, j), nodes.scale[kind][k[i] + side, j] * f
+                )
+
+    found = violations(
+        limits,
+        times,
+        qd=vals["qd"],
+        qdd=vals["qdd"],
+        jerk=vals["jerk"] if jerk_limited else None,
+        tau=vals["tau"],
+        actuated=dyn.robot.actuated,
+    )
+    checked = ", ".join(
+        KINDS[k] for k in ("velocity", "acceleration", "effort", "jerk")[: len(kinds)]
+    )
+    if found:
+        v = max(found, key=lambda v: v.excess_ratio)
+        msg = (
+            f"{len(found)} limit(s) exceeded on the {rate:g} Hz samples after {refinements} "
+            f"refinement passes; worst {v.kind} of joint '{v.joint}' by {100 * v.excess_ratio:.3g} % "
+            f"at t = {v.t_worst:.4g} s (a finer grid helps)"
+        )
+    else:
+        msg = f"every limit held on the {rate:g} Hz samples ({checked}); peak ratio {worst:.6f}"
+    verdict = Verdict((Check("limits", not found, worst, 1.0, msg),))
+    meta = provenance(
+        "retime",
+        dyn.robot,
+        path_source=traj.meta.get("source", ""),
+        duration=law.duration,
+        rate=rate,
+        method="reachability" + ("+ipopt (jerk)" if jerk_limited else ""),
+        grid={"N": int(s.size - 1), "s": s.tolist(), "t": (t0 + law.T).tolist()},
+        binding=_binding(nodes, law, names, kinds),
+        limits=limits.as_dict(),
+        boundary_path_speeds=[sd0, sdT],
+        verdict=verdict.as_dict(),
+        violations=[v.as_dict() for v in found],
+        refinements=refinements,
+        friction_passes=passes,
+        solve_time=time.perf_counter() - t_start,
+        **({"nlp": nlp_stats} if nlp_stats else {}),
+    )
+    extra = {"jerk": vals["jerk"], "s": vals["s"], "sd": vals["sd"]}
+    return Trajectory(
+        times,
+        vals["q"],
+        vals["qd"],
+        vals["qdd"],
+        vals["tau"],
+        joint_names=names,
+        joint_units=traj.joint_units,
+        interpolation=interp,
+        extra=extra,
+        meta=meta,
+    )
