@@ -65,7 +65,7 @@ from models.description import Limits
 from models.dynamics import Dynamics
 from models.errors import InputError, RobotOcpError
 from models.validation import joint_vector, positive
-from ocp.limit_checks import KINDS, violations
+from ocp.limit_checks import violations
 from ocp.references.paths import GeometricPath
 from ocp.references.reachability import (
     B_MAX,
@@ -73,6 +73,7 @@ from ocp.references.reachability import (
     solve_reachability,
     stage_constraints,
 )
+from ocp.references.retiming_nlp import solve_friction, solve_jerk
 from ocp.trajectory import (
     Trajectory,
     check_sample_count,
@@ -245,40 +246,43 @@ class _Nodes:
         return np.minimum(np.min(r, axis=1), B_MAX)
 
 
-def _convex(nodes: _Nodes, sd0: float, sdT: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """(b, a, friction passes): reachability, iterated on the frozen friction."""
-    F = np.zeros_like(nodes.C)
+def _convex(nodes: _Nodes, sd0: float, sdT: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of the convex problem (no friction, no jerk) by reachability."""
     acc, eff, bmax = nodes.limit("acceleration"), nodes.limit("effort"), nodes.bmax()
-    zero = np.zeros_like(F)
-    scale = float(np.max(np.where(np.isfinite(eff), eff, 1.0), initial=1.0))
-    passes = 0
-    for passes in range(1, 41):
-        sc = stage_constraints(
-            nodes.delta,
-            [nodes.dq, nodes.A],
-            [nodes.ddq, nodes.B],
-            [zero, nodes.C + F],
-            [acc, eff],
-            bmax,
-        )
-        try:
-            b, a, _ = solve_reachability(sc, sd0**2, sdT**2)
-        except Infeasible as e:
-            i = e.stage
-            raise RetimeInfeasible(
-                f"retime: no time law meets the limits near s = {nodes.s[i]:.6g} (grid "
-                f"interval {i}): {e}; e.g. gravity alone needs more than the effort limit, "
-                "or the boundary path velocities are too high",
-                float(nodes.s[i]),
-            ) from None
-        if not nodes.friction:
-            break
-        Fn = nodes.friction_at(np.sqrt(np.maximum(b, 0.0)))
-        change = float(np.max(np.abs(Fn - F)))
-        F = Fn if passes < 10 else 0.5 * (F + Fn)  # damped if it is slow to settle
-        if change <= 1e-6 * scale:
-            break
-    return b, a, passes
+    zero = np.zeros_like(nodes.C)
+    sc = stage_constraints(
+        nodes.delta,
+        [nodes.dq, nodes.A],
+        [nodes.ddq, nodes.B],
+        [zero, nodes.C],
+        [acc, eff],
+        bmax,
+    )
+    try:
+        return solve_reachability(sc, sd0**2, sdT**2)[:2]
+    except Infeasible as e:
+        i = e.stage
+        raise RetimeInfeasible(
+            f"retime: no time law meets the limits near s = {nodes.s[i]:.6g} (grid "
+            f"interval {i}): {e}; e.g. gravity alone needs more than the effort limit, "
+            "or the boundary path velocities are too high",
+            float(nodes.s[i]),
+        ) from None
+
+
+def _integrated(s: np.ndarray, sd0: float, jk: np.ndarray, dt: np.ndarray) -> TimeLaw:
+    """The jerk-limited law from rest acceleration: the node states integrated forward
+    from (s_0, ṡ_0, s̈_0 = 0) with the pieces' s⃛ and Δt, so that s, ṡ and s̈ are exactly
+    continuous (the nodes' s then differ from the grid by the solver's tolerance)."""
+    N = dt.size
+    S, SD, SDD = np.empty(N + 1), np.empty(N + 1), np.empty(N + 1)
+    S[0], SD[0], SDD[0] = s[0], sd0, 0.0
+    for i in range(N):
+        h, j = dt[i], jk[i]
+        S[i + 1] = S[i] + h * (SD[i] + h * (SDD[i] / 2 + h * j / 6))
+        SD[i + 1] = SD[i] + h * (SDD[i] + h * j / 2)
+        SDD[i + 1] = SDD[i] + h * j
+    return TimeLaw(S, np.maximum(SD, 0.0), SDD[:-1], jk, dt)
 
 
 # ---------------------------------------------------------------------------- checks
@@ -439,7 +443,8 @@ def retime(
         nodes' s and times), ``binding`` (the constraint closest to its bound at every
         node: kind, joint, ratio), ``limits`` (those met; they travel to
         :func:`ocp.feedforward`), ``verdict`` (the dense check of the samples),
-        ``refinements``, ``friction_passes``, ``method`` and ``solve_time`` [s].
+        ``refinements``, ``method``, ``nlp`` (IPOPT status and iterations, when used) and
+        ``solve_time`` [s].
 
     Raises
     ------
@@ -471,20 +476,33 @@ def retime(
         )
     jerk_limited = bool(np.any(np.isfinite(limits.jerk)))
     nodes = _Nodes(dyn, path, s, pv, limits, limits.jerk)
+    if jerk_limited and (grid is None or isinstance(grid, (int, np.integer))):
+        # nodes equally spaced in the time of the jerk-free solution: fine where the
+        # motion is slow (the start from rest with s̈ = 0 costs ~ √Δ_0)
+        b, a = _convex(nodes, sd0, sdT)
+        free = TimeLaw.from_b_a(s, b, a)
+        graded = free.evaluate(np.linspace(0.0, free.duration, s.size))[0]
+        graded[0], graded[-1] = 0.0, path.length
+        if np.all(np.diff(graded) > 1e-9 * path.length):
+            s = graded
+            nodes = _Nodes(dyn, path, s, pv, limits, limits.jerk)
     kinds = ("velocity", "acceleration", "effort") + (("jerk",) if jerk_limited else ())
     t0 = float(traj.t[0])
     names = list(traj.joint_names)
     warm = None
     refinements = 0
-    passes = 0
     nlp_stats: dict = {}
     while True:
-        b, a, passes = _convex(nodes, sd0, sdT)
+        b, a = _convex(nodes, sd0, sdT)
         if jerk_limited:
-            from ocp.references.jerk_retiming import solve_jerk
-
-            law, nlp_stats = solve_jerk(nodes, b, a, sd0, sdT, warm=warm)
-            warm = law
+            warm = solve_jerk(nodes, b, a, sd0, sdT, warm=warm)
+            nlp_stats = warm[-1]
+            law = _integrated(s, sd0, warm[2], warm[3])
+        elif nodes.friction:
+            sd, a, nlp_stats = solve_friction(nodes, b, a, sd0, sdT)
+            b = sd**2
+            a = np.diff(b) / (2.0 * nodes.delta)
+            law = TimeLaw.from_b_a(s, b, a)
         else:
             law = TimeLaw.from_b_a(s, b, a)
         check_sample_count("retime: rate", rate, law.duration)
@@ -517,9 +535,7 @@ def retime(
         tau=vals["tau"],
         actuated=dyn.robot.actuated,
     )
-    checked = ", ".join(
-        KINDS[k] for k in ("velocity", "acceleration", "effort", "jerk")[: len(kinds)]
-    )
+    checked = ", ".join(kinds)
     if found:
         v = max(found, key=lambda v: v.excess_ratio)
         msg = (
@@ -529,14 +545,26 @@ def retime(
         )
     else:
         msg = f"every limit held on the {rate:g} Hz samples ({checked}); peak ratio {worst:.6f}"
-    verdict = Verdict((Check("limits", not found, worst, 1.0, msg),))
+    checks = [Check("limits", not found, worst, 1.0, msg)]
+    if nlp_stats:
+        checks.append(
+            Check(
+                "converged",
+                nlp_stats["success"],
+                message=f"IPOPT: {nlp_stats['status']} after {nlp_stats['iterations']} "
+                "iterations"
+                + ("" if nlp_stats["success"] else " (the timing may be slower than optimal)"),
+            )
+        )
+    verdict = Verdict(tuple(checks))
     meta = provenance(
         "retime",
         dyn.robot,
         path_source=traj.meta.get("source", ""),
         duration=law.duration,
         rate=rate,
-        method="reachability" + ("+ipopt (jerk)" if jerk_limited else ""),
+        method="reachability"
+        + (" + ipopt (jerk)" if jerk_limited else " + ipopt (friction)" if nodes.friction else ""),
         grid={"N": int(s.size - 1), "s": s.tolist(), "t": (t0 + law.T).tolist()},
         binding=_binding(nodes, law, names, kinds),
         limits=limits.as_dict(),
@@ -544,7 +572,6 @@ def retime(
         verdict=verdict.as_dict(),
         violations=[v.as_dict() for v in found],
         refinements=refinements,
-        friction_passes=passes,
         solve_time=time.perf_counter() - t_start,
         **({"nlp": nlp_stats} if nlp_stats else {}),
     )
