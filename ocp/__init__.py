@@ -25,6 +25,7 @@ _EXPORTS = by_module(
         "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
+        "ocp.references.retiming": ("retime", "RetimeInfeasible"),
         "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),
         # experiments
         "ocp.experiments.runner": ("run_experiment",),

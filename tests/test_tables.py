@@ -216,7 +216,7 @@ def test_explicit_limits_override_the_travelling_ones(tmp_path, dyn_2r, tight_so
     text = table.to_c_header(tmp_path / "ff.h", "ff").read_text()
     assert _header_array(text, "ff_velocity_limit") == [1.0, 1.0]
     # the stretch that fits them judges the stretched table by them too
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     assert res.ok and res.k > 1.9 and res.table.limits == slower and res.table.check().ok
 
 
@@ -257,7 +257,7 @@ def test_fit_to_limits_effort():
     ref = ocp.reference(Q0, QT, a_max=15.0, j_max=100.0, robot=robot)
     table = ocp.feedforward(dyn, ref)
     assert not table.check().ok
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     new_ref, new_table = res  # unpacks as (reference, table)
     assert res.status == "stretched" and res.ok and res.k > 1
     assert new_table.check().ok
@@ -279,7 +279,7 @@ def test_fit_to_limits_effort():
 
 def test_fit_to_limits_velocity_and_already_feasible(panda_table):
     _, table = panda_table
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     assert res.status == "feasible" and res.k == 1.0 and res.table is table
     robot, _ = panda(friction=False)
     for name in robot.joint_names:
@@ -288,7 +288,7 @@ def test_fit_to_limits_velocity_and_already_feasible(panda_table):
     v = 1.5 * robot.limits.velocity
     ref = ocp.reference(Q0, QT, v_max=v, a_max=15.0, j_max=100.0, robot=robot)
     t = ocp.feedforward(dyn, ref)
-    res = t.fit_to_limits()
+    res = t.fit_to_limits(method="uniform")
     assert res.status == "stretched" and res.binding["kind"] == "velocity"
     assert res.table.check().ok
     assert 1 - 0.005 <= res.binding["ratio"] <= 1.0
@@ -305,7 +305,7 @@ def test_fit_to_limits_with_coulomb_friction():
     ref = ocp.reference_through(W, a_max=20.0, j_max=200.0, robot=robot, mode="pass")
     table = ocp.feedforward(dyn, ref)
     assert not table.check().ok
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     assert res.status == "stretched", res.message
     assert res.table.check().ok and 1 - 0.005 <= res.binding["ratio"] <= 1.0
 
@@ -323,7 +323,7 @@ def test_fit_to_limits_non_ruckig_trajectory():
     table = ocp.feedforward(dyn, traj)
     g_peak = np.abs(table.trajectory.extra["tau_gravity"]).max()
     assert g_peak < 12.0 < table.peaks["torque"][0]
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     assert res.status == "stretched" and res.table.check().ok
     assert res.reference.duration == pytest.approx(res.k * 1.0)
 
@@ -489,7 +489,7 @@ def test_rate_follows_the_samples_through_the_stretch():
     ref = ocp.reference([0.0, 0.0], [1.5, -1.0], a_max=30.0, j_max=300.0, robot=robot)
     table = ocp.feedforward(dyn, ref.resample(250.0))
     assert table.rate == 250.0 and not table.check().ok
-    res = table.fit_to_limits()
+    res = table.fit_to_limits(method="uniform")
     assert res.ok and res.table.rate == 250.0
     assert np.allclose(np.diff(res.table.trajectory.t)[:-1], 1 / 250.0)
 

@@ -270,13 +270,32 @@ def _convex(nodes: _Nodes, sd0: float, sdT: float) -> tuple[np.ndarray, np.ndarr
         ) from None
 
 
-def _integrated(s: np.ndarray, sd0: float, jk: np.ndarray, dt: np.ndarray) -> TimeLaw:
-    """The jerk-limited law from rest acceleration: the node states integrated forward
-    from (s_0, ṡ_0, s̈_0 = 0) with the pieces' s⃛ and Δt, so that s, ṡ and s̈ are exactly
-    continuous (the nodes' s then differ from the grid by the solver's tolerance)."""
+def _solve(nodes: _Nodes, s, sd0: float, sdT: float, jerk_limited: bool, warm):
+    """(law, warm start for the next pass, NLP stats) with the nodes' current bounds."""
+    b, a = _convex(nodes, sd0, sdT)
+    if jerk_limited:
+        top = float(np.abs(nodes.dq).max(initial=0.0))
+        rest = [
+            sd == 0.0 and bool(np.all(np.abs(nodes.dq[k]) <= 1e-9 * top))
+            for k, sd in ((0, sd0), (-1, sdT))
+        ]
+        warm = solve_jerk(nodes, b, a, sd0, sdT, warm=warm, free=tuple(rest))
+        sd, sdd = warm[0], warm[1]
+        return _integrated(s, float(sd[0]), float(sdd[0]), warm[2], warm[3]), warm, warm[-1]
+    if nodes.friction:
+        sd, a, stats = solve_friction(nodes, b, a, sd0, sdT)
+        b = sd**2
+        return TimeLaw.from_b_a(s, b, np.diff(b) / (2.0 * nodes.delta)), None, stats
+    return TimeLaw.from_b_a(s, b, a), None, {}
+
+
+def _integrated(s: np.ndarray, sd0: float, sdd0: float, jk: np.ndarray, dt: np.ndarray) -> TimeLaw:
+    """The jerk-limited law: the node states integrated forward from (s_0, ṡ_0, s̈_0)
+    with the pieces' s⃛ and Δt, so that s, ṡ and s̈ are exactly continuous (the nodes'
+    s then differ from the grid by the solver's tolerance)."""
     N = dt.size
     S, SD, SDD = np.empty(N + 1), np.empty(N + 1), np.empty(N + 1)
-    S[0], SD[0], SDD[0] = s[0], sd0, 0.0
+    S[0], SD[0], SDD[0] = s[0], sd0, sdd0
     for i in range(N):
         h, j = dt[i], jk[i]
         S[i + 1] = S[i] + h * (SD[i] + h * (SDD[i] / 2 + h * j / 6))
@@ -492,19 +511,16 @@ def retime(
     warm = None
     refinements = 0
     nlp_stats: dict = {}
+    last = None
     while True:
-        b, a = _convex(nodes, sd0, sdT)
-        if jerk_limited:
-            warm = solve_jerk(nodes, b, a, sd0, sdT, warm=warm)
-            nlp_stats = warm[-1]
-            law = _integrated(s, sd0, warm[2], warm[3])
-        elif nodes.friction:
-            sd, a, nlp_stats = solve_friction(nodes, b, a, sd0, sdT)
-            b = sd**2
-            a = np.diff(b) / (2.0 * nodes.delta)
-            law = TimeLaw.from_b_a(s, b, a)
-        else:
-            law = TimeLaw.from_b_a(s, b, a)
+        try:
+            law, warm, nlp_stats = _solve(nodes, s, sd0, sdT, jerk_limited, warm)
+        except RetimeInfeasible:
+            if last is None:
+                raise
+            # the tightened bounds leave no timing: keep the last one, its verdict says
+            law, vals, times, interp, ratios, worst, nlp_stats = last
+            break
         check_sample_count("retime: rate", rate, law.duration)
         times = uniform_times(law.duration, rate, start=t0)
         interp = Retimed(path, law, dyn, pv, t0)
@@ -513,6 +529,7 @@ def retime(
         worst = max(float(r.max(initial=0.0)) for r in ratios.values())
         if worst <= 1.0 + 1e-9 or refinements >= max_refinements:
             break
+        last = (law, vals, times, interp, ratios, worst, nlp_stats)
         refinements += 1
         k = np.clip(np.searchsorted(law.T, times - t0, side="right") - 1, 0, s.size - 2)
         for kind, r in ratios.items():

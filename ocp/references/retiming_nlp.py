@@ -190,15 +190,26 @@ def solve_friction(nodes: Any, b: np.ndarray, a: np.ndarray, sd0: float, sdT: fl
     return np.maximum(x[: N + 1], 0.0), x[N + 1 :], _stats(solver)
 
 
-def solve_jerk(nodes: Any, b: np.ndarray, a: np.ndarray, sd0: float, sdT: float, warm=None):
+def solve_jerk(
+    nodes: Any,
+    b: np.ndarray,
+    a: np.ndarray,
+    sd0: float,
+    sdT: float,
+    warm=None,
+    free: tuple[bool, bool] = (False, False),
+):
     """(ṡ (N+1,), s̈ (N+1,), s⃛ (N,), Δt (N,), stats), warm-started from ``warm`` (a
-    previous solution's tuple) or from the jerk-free (b, a)."""
+    previous solution's tuple) or from the jerk-free (b, a). An end marked ``free`` (the
+    path is at rest there: q' = 0) has ṡ and s̈ free, as q̇ = q̈ = 0 there anyway; the
+    others have the given ṡ and s̈ = 0."""
     N, n = nodes.delta.size, nodes.dq.shape[1]
     solver, order, lbg, ubg = _build("jerk", N, n)
     if warm is None:
         sd = np.sqrt(np.maximum(b, 0.0))
         sd = np.maximum(sd, 1e-3 * max(sd.max(), 1e-9))
-        sd[0], sd[-1] = max(sd0, 0.0), max(sdT, 0.0)
+        sd[0] = sd[1] if free[0] else sd0
+        sd[-1] = sd[-2] if free[1] else sdT
         dt = 2.0 * nodes.delta / (sd[:-1] + sd[1:])
         sdd = np.zeros(N + 1)
         sdd[1:-1] = 0.5 * (a[:-1] + a[1:])
@@ -208,10 +219,12 @@ def solve_jerk(nodes: Any, b: np.ndarray, a: np.ndarray, sd0: float, sdT: float,
         x0 = np.concatenate(warm[:4])
     lbx = np.concatenate([np.zeros(N + 1), -np.inf * np.ones(2 * N + 1), 1e-12 * np.ones(N)])
     ubx = np.inf * np.ones(4 * N + 2)
-    lbx[0] = ubx[0] = sd0
-    lbx[N] = ubx[N] = sdT
-    lbx[N + 1] = ubx[N + 1] = 0.0
-    lbx[2 * N + 1] = ubx[2 * N + 1] = 0.0
+    if not free[0]:
+        lbx[0] = ubx[0] = sd0
+        lbx[N + 1] = ubx[N + 1] = 0.0
+    if not free[1]:
+        lbx[N] = ubx[N] = sdT
+        lbx[2 * N + 1] = ubx[2 * N + 1] = 0.0
     r = solver(x0=x0, p=_parameter_vector(nodes, order), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     x = np.asarray(r["x"]).reshape(-1)
     sd, sdd = x[: N + 1], x[N + 1 : 2 * N + 2]

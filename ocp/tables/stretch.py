@@ -17,8 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from models.description import Limits
 from models.errors import InputError
 from models.validation import positive
+from ocp.references.retiming import RetimeInfeasible, retime
 from ocp.references.ruckig_profiles import RuckigProfiles, stretched
 from ocp.trajectory import Trajectory
 
@@ -27,7 +29,8 @@ from ocp.trajectory import Trajectory
 class TimeStretch:
     """Result of :meth:`TorqueTable.fit_to_limits`; unpacks as ``reference, table``.
 
-    status: ``"feasible"`` (already within limits, k = 1), ``"stretched"``,
+    status: ``"retimed"`` (the fastest timing of the path, :func:`ocp.retime`; k = new
+    duration / old), ``"feasible"`` (already within limits, k = 1), ``"stretched"``,
     ``"gravity_infeasible"`` (no stretch helps; ``where`` says joint, time, torque, limit),
     ``"passive_infeasible"``, ``"not_converged"``. ``binding``: the joint and limit kind
     whose peak is closest to its limit, with peak, limit and ratio = peak/limit.
@@ -44,7 +47,7 @@ class TimeStretch:
 
     @property
     def ok(self) -> bool:
-        return self.status in ("feasible", "stretched")
+        return self.status in ("feasible", "stretched", "retimed")
 
     @property
     def success(self) -> bool:
@@ -213,10 +216,26 @@ class TimeStretching:
         return new, self._table_of(new)
 
     def fit_to_limits(
-        self, *, margin: float = 1e-3, tolerance: float = 5e-3, max_iter: int = 6
+        self,
+        *,
+        method: str = "retime",
+        margin: float = 1e-3,
+        tolerance: float = 5e-3,
+        max_iter: int = 6,
     ) -> TimeStretch:
-        """Smallest uniform time stretch k >= 1 that brings the table within its effort and
-        velocity limits; returns a :class:`TimeStretch` that unpacks as (reference, table).
+        """The timing of the table's path that fits its limits; returns a
+        :class:`TimeStretch` that unpacks as (reference, table).
+
+        ``method="retime"`` (the default) is the fastest timing of the same path
+        (:func:`ocp.retime`): every limit of the table (effort through the full dynamics,
+        velocity) and the reference's own acceleration and jerk bounds (a ruckig
+        reference's ``reference_limits``) held on the samples at the table's rate; status
+        ``"retimed"``, ``k`` = new duration / old duration (< 1 when the reference was
+        slower than it had to be). When no such timing exists or it fails its dense
+        check, the uniform stretch below is returned instead (its message says why).
+
+        ``method="uniform"``: the smallest uniform time stretch k >= 1 that brings the
+        table within its effort and velocity limits.
 
         k comes from :meth:`stretch_factor` with the limits reduced by ``margin``; the
         reference is re-made with ruckig at v/k, a/k², j/k³ (:func:`ocp.references.ruckig_profiles.stretched`;
@@ -228,6 +247,8 @@ class TimeStretching:
         ``"gravity_infeasible"`` with the joint, time and gravity torque in ``where``.
         """
         self._needs_model("fit_to_limits", "a table")
+        if method not in ("retime", "uniform"):
+            raise InputError.not_one_of("fit_to_limits: method", method, ["retime", "uniform"])
         margin = positive("fit_to_limits: margin", margin, allow_zero=True)
         tolerance = positive("fit_to_limits: tolerance", tolerance)
         if margin >= tolerance:
@@ -262,9 +283,18 @@ class TimeStretching:
                 f"(beyond the limit from {g['t_first']:.4g} to {g['t_last']:.4g} s)",
                 where=g,
             )
+        if method == "retime":
+            fit, why = self._retimed(ref)
+            if fit is not None:
+                return fit
         if c.ok:
             return TimeStretch(
-                "feasible", 1.0, ref, self, "already within the limits", binding=self.binding()
+                "feasible",
+                1.0,
+                ref,
+                self,
+                "already within the limits" + (f" (retime: {why})" if method == "retime" else ""),
+                binding=self.binding(),
             )
         k = self.stretch_factor(margin=margin)
         if not np.isfinite(k):
@@ -307,7 +337,52 @@ class TimeStretching:
         )
         if status != "stretched":
             msg = f"not converged after {it} re-made references: " + msg + "\n" + str(c)
+        if method == "retime":
+            msg += f" (uniform: retime {why})"
         return TimeStretch(status, k, new_ref, table, msg, iterations=it, binding=b)
+
+    def _retime_limits(self, ref: Trajectory) -> Limits:
+        """The table's limits, with the reference's acceleration and jerk bounds (a ruckig
+        reference's) where the table has none."""
+        lim = self.limits
+        kin = ref.meta.get("reference_limits")
+        if not isinstance(kin, dict):
+            return lim
+        changes = {}
+        for key in ("acceleration", "jerk"):
+            own = getattr(lim, key)
+            theirs = np.array([np.inf if x is None else x for x in kin.get(key) or []], float)
+            if theirs.shape == own.shape:
+                changes[key] = np.where(np.isfinite(own), own, theirs)
+        return lim.replace(**changes) if changes else lim
+
+    def _retimed(self, ref: Trajectory) -> tuple[TimeStretch | None, str]:
+        """(the retimed fit, "") or (None, why not)."""
+        try:
+            new = retime(
+                self.dyn,
+                ref,
+                limits=self._retime_limits(ref),
+                rate=self.rate or 1000.0,
+                p=self.p,
+            )
+        except (RetimeInfeasible, InputError) as e:
+            return None, f"not possible: {e}"
+        v = new.meta["verdict"]
+        if not v["checks"][0]["passed"]:
+            return None, "failed its dense check: " + v["checks"][0]["message"]
+        table = self._table_of(new)
+        c = table.check()
+        if not c.ok:
+            return None, "failed the table's check:\n" + str(c)
+        b = table.binding()
+        k = new.duration / ref.duration
+        msg = (
+            f"retimed along the path: {new.duration:.6g} s instead of {ref.duration:.6g} s "
+            f"(k = {k:.4g}); binding {b['kind']} limit of joint '{b['joint']}' at "
+            f"{100 * b['ratio']:.3f} % ({b['peak']:.5g} of {b['limit']:.5g})"
+        )
+        return TimeStretch("retimed", k, new, table, msg, binding=b), ""
 
 
 __all__ = ["TimeStretch", "TimeStretching"]
