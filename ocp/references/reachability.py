@@ -43,13 +43,17 @@ class Infeasible(Exception):
 
 @dataclass
 class StageConstraints:
-    """The stage polygons α a + β b ≤ γ, each (N, m) (m constraints per stage), with
-    the Fourier-Motzkin normal forms precomputed (see :func:`stage_constraints`)."""
+    """The stage polygons in Fourier-Motzkin normal form, each array (N, ·): upper bounds
+    on a, ``a <= gu − bu·b``; lower bounds, ``a >= bl·b − gl``; bounds without a,
+    ``zb·b <= zg``; and the (N,) interval lengths ``delta``."""
 
-    alpha: np.ndarray
-    beta: np.ndarray
-    gamma: np.ndarray
-    delta: np.ndarray  # (N,) interval lengths in s
+    bu: np.ndarray
+    gu: np.ndarray
+    bl: np.ndarray
+    gl: np.ndarray
+    zb: np.ndarray
+    zg: np.ndarray
+    delta: np.ndarray
 
 
 def stage_constraints(
@@ -68,26 +72,50 @@ def stage_constraints(
     X, Y, Z, L : lists of (N+1, n) node arrays, one entry per kind of bound (e.g.
         acceleration, torque); L may hold inf (no bound).
     bmax : (N+1,) the largest b at each node (velocity limits), <= :data:`B_MAX`.
+
+    Notes
+    -----
+    At the node of side e (0: s_i, 1: s_{i+1}) a bound reads ±(α a + Y b) ≤ L ∓ Z with
+    α = X + 2Δ e Y. For α ≠ 0 one sign bounds a from above and the other from below:
+    a ≤ (L − σZ)/|α| − (Y/α) b and a ≥ −(Y/α) b − (L + σZ)/|α|, σ = sign α. For α = 0 both
+    bound b alone.
     """
     N = delta.size
     d2 = (2.0 * delta)[:, None]
-    al, be, ga = [], [], []
+    bu, gu, bl, gl, zb, zg = [], [], [], [], [], []
     for Xk, Yk, Zk, Lk in zip(X, Y, Z, L):
         for side in (0, 1):
             sl = slice(side, N + side)
-            x, y, z, lim = Xk[sl], Yk[sl], Zk[sl], Lk[sl]
-            a_coef = x + side * d2 * y
-            fin = np.isfinite(lim)
-            for sign in (1.0, -1.0):
-                al.append(np.where(fin, sign * a_coef, 0.0))
-                be.append(np.where(fin, sign * y, 0.0))
-                ga.append(np.where(fin, lim - sign * z, 1.0))
-    for side in (0, 1):  # b' <= bmax and b' >= 0 at both nodes, b' = b + 2Δ·side·a
-        sl = slice(side, N + side)
-        al += [side * d2, -side * d2]
-        be += [np.ones((N, 1)), -np.ones((N, 1))]
-        ga += [np.minimum(bmax[sl], B_MAX)[:, None], np.zeros((N, 1))]
-    return StageConstraints(np.hstack(al), np.hstack(be), np.hstack(ga), delta)
+            y, z, lim = Yk[sl], Zk[sl], Lk[sl]
+            al = Xk[sl] + side * d2 * y
+            live = (al != 0) & np.isfinite(lim)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(live, y / al, 0.0)
+                sg = np.sign(al)
+                bu.append(r)
+                bl.append(-r)
+                gu.append(np.where(live, (lim - sg * z) / np.abs(al), np.inf))
+                gl.append(np.where(live, (lim + sg * z) / np.abs(al), np.inf))
+            flat = (al == 0) & np.isfinite(lim)
+            zb += [np.where(flat, y, 0.0), np.where(flat, -y, 0.0)]
+            zg += [np.where(flat, lim - z, 1.0), np.where(flat, lim + z, 1.0)]
+    bm = np.minimum(bmax, B_MAX)
+    inv = 1.0 / d2
+    bu.append(inv)  # b + 2Δa <= bmax_{i+1}
+    gu.append(bm[1:, None] * inv)
+    bl.append(-inv)  # b + 2Δa >= 0
+    gl.append(np.zeros((N, 1)))
+    zb += [np.ones((N, 1)), -np.ones((N, 1))]  # 0 <= b <= bmax_i
+    zg += [bm[:-1, None], np.zeros((N, 1))]
+    return StageConstraints(
+        np.hstack(bu),
+        np.hstack(gu),
+        np.hstack(bl),
+        np.hstack(gl),
+        np.hstack(zb),
+        np.hstack(zg),
+        delta,
+    )
 
 
 def _interval(c: np.ndarray, d: np.ndarray, axis=-1) -> tuple[np.ndarray, np.ndarray]:
@@ -106,22 +134,13 @@ def solve_reachability(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The time-optimal (b, a) on the grid: b (N+1,) = ṡ², a (N,) = s̈, and the
     controllable sets K (N+1, 2). Raises :class:`Infeasible`."""
-    al, be, ga, delta = sc.alpha, sc.beta, sc.gamma, sc.delta
-    live = np.any((al != 0) | (be != 0), axis=0)  # drop the constraints of no bound
-    al, be, ga = al[:, live], be[:, live], ga[:, live]
+    bu, gu, bl, gl, delta = sc.bu, sc.gu, sc.bl, sc.gl, sc.delta
     N = delta.size
-    up, low = al > 0, al < 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bu = np.where(up, be / al, 0.0)  # a <= gu - bu b
-        gu = np.where(up, ga / al, np.inf)
-        bl = np.where(low, be / -al, 0.0)  # a >= bl b - gl
-        gl = np.where(low, ga / -al, np.inf)
     # the stage's own projection: pairs (upper, lower) and the constraints without a
     c = bu[:, :, None] + bl[:, None, :]
     d = gu[:, :, None] + gl[:, None, :]
     lo_s, hi_s = _interval(c.reshape(N, -1), d.reshape(N, -1))
-    zero = al == 0
-    lo_z, hi_z = _interval(np.where(zero, be, 0.0), np.where(zero, ga, 1.0))
+    lo_z, hi_z = _interval(sc.zb, sc.zg)
     lo_s = np.maximum(np.maximum(lo_s, lo_z), 0.0)
     hi_s = np.minimum(hi_s, hi_z)
     if np.any(lo_s > hi_s * (1 + 1e-12) + 1e-14):

@@ -101,6 +101,7 @@ class RetimeInfeasible(RobotOcpError, ValueError):
 
 # ---------------------------------------------------------------------------- coefficients
 _COEFFS: dict[int, tuple[Any, cs.Function]] = {}
+_MAPS: dict[tuple[int, int], cs.Function] = {}
 
 
 def _coefficient_function(dyn: Dynamics) -> cs.Function:
@@ -132,8 +133,14 @@ def path_coefficients(
     at M path points, in one batched (``map``) call."""
     f = _coefficient_function(dyn)
     M, n = q.shape
+    key = (id(f), M)
+    fm = _MAPS.get(key)
+    if fm is None:
+        if len(_MAPS) > 32:
+            _MAPS.clear()
+        fm = _MAPS[key] = f.map(M)
     args = [q.T, dq.T, ddq.T] + ([np.tile(p[:, None], (1, M))] if dyn.n_p else [])
-    out = np.asarray(f.map(M)(*args)).T  # (M, 3n)
+    out = np.asarray(fm(*args)).T  # (M, 3n)
     return out[:, :n], out[:, n : 2 * n], out[:, 2 * n :]
 
 
