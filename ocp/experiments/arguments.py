@@ -309,6 +309,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="stretch time to fit the effort limits",
     )
     p.add_argument(
+        "--retime",
+        action="store_true",
+        help="retime the reference along its path: the fastest timing within the limits",
+    )
+    p.add_argument(
         "--payload",
         type=float,
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
@@ -417,6 +422,7 @@ def _shortcut_spec(args) -> dict:
             "j_max": _one_or_many(args.j_max),
             "rate": args.rate,
             "fit_to_limits": bool(args.fit),
+            "retime": bool(args.retime),
         }
     else:
         o = {

@@ -302,13 +302,16 @@ def _run_feedforward(
     ref = build_feedforward_reference(dyn, o).resample(o["rate"])
     table = _feedforward(dyn, model, ref)
     status, message = STATUS_OK, "feasible"
-    if o.get("fit_to_limits"):
-        fit = table.fit_to_limits()
+    if o.get("fit_to_limits") or o.get("retime"):
+        # retime = true: the fastest timing of the path (ocp.retime); fit_to_limits alone:
+        # the uniform time stretch
+        fit = table.fit_to_limits(method="retime" if o.get("retime") else "uniform")
         if getattr(fit, "success", True) is False:
             status, message = "failed", fit.message
         else:
             ref, table = fit.reference, fit.table
             summary["stretch"] = float(fit.k)
+            summary["fit"] = {"status": fit.status, "k": float(fit.k), "message": fit.message}
     verdict = _verdict(table)
     if status == STATUS_OK and not verdict["ok"]:
         status, message = (

@@ -372,6 +372,7 @@ SCHEMA: dict[str, Any] = {
             "j_max": _ruckig_limit(),
             "rate": RATE,
             "fit_to_limits": boolean(False),
+            "retime": boolean(False),
             "track": {"Kp": _gain(), "Kd": _gain(), "payload_error": num(0)},
         },
         "simulate": {

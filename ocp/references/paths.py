@@ -83,7 +83,16 @@ class GeometricPath:
         out = f(self.t0 + s)
         q, dq, ddq = (np.asarray(out[k], dtype=float) for k in ("q", "qd", "qdd"))
         jerk = out.get("jerk")
-        if jerk is None or np.shape(jerk) != q.shape:
+        if jerk is not None and np.shape(jerk) == q.shape:
+            # the jerk is piecewise constant (ruckig): at the ends take it from inside
+            # the path (after its end a reference holds its state, with zero jerk)
+            ends = (s <= 0.0) | (s >= self.length)
+            if ends.any():
+                h = _FD_STEP * self.length
+                jerk = np.array(jerk, dtype=float)
+                inner = np.clip(s[ends], h, self.length - h)
+                jerk[ends] = np.asarray(f(self.t0 + inner)["jerk"], dtype=float)
+        else:
             h = _FD_STEP * self.length
             lo = np.clip(s - h, 0.0, self.length)
             hi = np.clip(s + h, 0.0, self.length)

@@ -236,6 +236,7 @@ class _Nodes:
             "jerk": np.asarray(jerk, dtype=float),
         }
         self.scale = {k: np.ones_like(q) for k in self.base}
+        self.jerk_scale = 1.0  # T⁴/S² of the jerk NLP's regularisation (set once solved)
 
     def limit(self, kind: str) -> np.ndarray:
         """(N+1, n) bounds of ``kind`` at the nodes, tightened by the refinement passes."""
@@ -281,6 +282,9 @@ def _solve(nodes: _Nodes, s, sd0: float, sdT: float, jerk_limited: bool, warm):
     """(law, warm start for the next pass, NLP stats) with the nodes' current bounds."""
     b, a = _convex(nodes, sd0, sdT)
     if jerk_limited:
+        if warm is None:  # the regularisation's scale T⁴/S² from the jerk-free law
+            T = TimeLaw.from_b_a(s, b, a).duration
+            nodes.jerk_scale = T**4 / max(float(s[-1] - s[0]), 1e-300) ** 2
         top = float(np.abs(nodes.dq).max(initial=0.0))
         rest = [
             sd == 0.0 and bool(np.all(np.abs(nodes.dq[k]) <= 1e-9 * top))

@@ -29,6 +29,11 @@ import numpy as np
 __all__ = ["solve_friction", "solve_jerk"]
 
 _CACHE: OrderedDict = OrderedDict()
+#: Relative weight of the regularisation ∫ s⃛² dt added to the duration in the jerk NLP
+#: (scaled by T⁴/S², T the jerk-free duration and S the path length, so that it does not
+#: depend on units): it settles s⃛ where the bounds leave it free (at a path's rest ends,
+#: where q' = 0) and costs ~1e-4 of the duration elsewhere.
+JERK_WEIGHT = 1e-5
 _INSIDE = 1.0 - 1e-7
 _OPTIONS = {
     "ipopt.print_level": 0,
@@ -48,6 +53,7 @@ def _params(N: int, n: int) -> dict[str, cs.SX]:
     P["visc"] = cs.SX.sym("visc", 1, n)
     P["coul"] = cs.SX.sym("coul", 1, n)
     P["ieps"] = cs.SX.sym("ieps")
+    P["wj"] = cs.SX.sym("wj")  # weight of ∫ s⃛² dt (a tiny regularisation)
     return P
 
 
@@ -126,7 +132,7 @@ def _build(kind: str, N: int, n: int):
                 + dq[rows, :] * _col(jk, n)
             )
             bounded(jerk, P["ij"][rows, :])
-        f = cs.sum1(dt)
+        f = cs.sum1(dt) + P["wj"] * cs.sum1(jk**2 * dt)
     order = list(P)
     p = cs.vertcat(*[cs.vec(P[k]) for k in order])
     solver = cs.nlpsol(
@@ -161,6 +167,7 @@ def _parameter_vector(nodes: Any, order: list[str]) -> np.ndarray:
         "visc": nodes.viscous.reshape(1, n),
         "coul": nodes.coulomb.reshape(1, n),
         "ieps": np.array([1.0 / nodes.eps]),
+        "wj": np.array([JERK_WEIGHT * nodes.jerk_scale]),
     }
     return np.concatenate([np.asarray(vals[k], dtype=float).reshape(-1, order="F") for k in order])
 

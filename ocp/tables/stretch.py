@@ -371,6 +371,10 @@ class TimeStretching:
         v = new.meta["verdict"]
         if not v["checks"][0]["passed"]:
             return None, "failed its dense check: " + v["checks"][0]["message"]
+        if new.duration >= ref.duration and self.check().ok:
+            return None, (
+                f"no faster ({new.duration:.6g} s) than the reference, which is within the limits"
+            )
         table = self._table_of(new)
         c = table.check()
         if not c.ok:
