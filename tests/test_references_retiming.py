@@ -206,13 +206,13 @@ def test_a_sweep_over_limits_reuses_the_nlp(ur5_rigid):
     robot, dyn = ur5_rigid
     ref = ocp.reference(Q0, QT, v_max=1.0, a_max=1.0, j_max=5.0, sync="phase", robot=robot)
     lim = robot.limits.replace(acceleration=5.0, effort=TIGHT)
-    durations = []
+    durations, solvers = [], []
     for J in (30.0, 60.0):
         durations.append(ocp.retime(dyn, ref, limits=lim, jerk=J, grid=40).duration)
-        solver = retiming_nlp._CACHE[("jerk", 40, 6)][0]
-        if J == 30.0:
-            first = solver
-    assert solver is first  # built once, re-solved with new parameters
+        key = next(reversed(retiming_nlp._CACHE))  # the last used
+        solvers.append((key, retiming_nlp._CACHE[key][0]))
+    assert solvers[0][0][0] == "jerk" and solvers[1][0] == solvers[0][0]
+    assert solvers[1][1] is solvers[0][1]  # built once, re-solved with new parameters
     assert durations[1] < durations[0]
 
 

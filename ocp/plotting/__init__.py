@@ -10,6 +10,7 @@ and writes a PNG when ``path`` is given.
 * :mod:`ocp.plotting.labels` -- units and texts of spec fields (:func:`parameter_label`,
   :func:`case_title`).
 * :mod:`ocp.plotting.sweeps` -- :func:`plot_sweep`.
+* :mod:`ocp.plotting.path_velocity` -- :func:`plot_path_velocity` (a retimed ṡ(s)).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ocp.plotting.arm import plot_arm
 from ocp.plotting.figures import _new_figure as _new_figure  # ocp.experiments warms up with it
 from ocp.plotting.figures import png_bytes, save_figure
 from ocp.plotting.labels import case_title, format_value, parameter_label, parameter_unit
+from ocp.plotting.path_velocity import plot_path_velocity
 from ocp.plotting.sweeps import FAILED_LABEL, MAX_LINES, plot_sweep
 from ocp.plotting.trajectories import LIMIT_LABEL, TERMS, plot_torque_terms, plot_trajectory
 
@@ -33,6 +35,7 @@ __all__ = [
     "parameter_label",
     "parameter_unit",
     "plot_arm",
+    "plot_path_velocity",
     "plot_sweep",
     "plot_torque_terms",
     "plot_trajectory",

@@ -70,6 +70,27 @@ class GeometricPath:
         self.length = float(traj.duration)
         self.n_dof = traj.n_dof
 
+    def breaks(self) -> np.ndarray:
+        """Path parameters inside (0, S) where the third derivative jumps: a ruckig
+        reference's phase switches, the knots of Hermite samples; empty when unknown."""
+        source = getattr(self.traj.interpolation, "switch_times", None)
+        if callable(source):
+            s = np.asarray(source(), dtype=float) - self.t0
+        elif not self.callable:
+            s = self.traj.t - self.t0
+        else:
+            s = np.empty(0)
+        tol = 1e-9 * self.length
+        return np.unique(s[(s > tol) & (s < self.length - tol)])
+
+    def third_sides(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d³q/ds³ just after, just before) each of ``s`` (M,): the one-sided values
+        where it jumps (at :meth:`breaks`), each (M, n)."""
+        h = 1e-7 * self.length
+        right = self(np.clip(s + h, 0.0, self.length - h))[3]
+        left = self(np.clip(s - h, h, self.length))[3]
+        return right, left
+
     def __call__(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(q, q', q'', q''') at path parameters ``s`` (M,) in [0, S]; each (M, n) [rad or
         m per s^k]."""

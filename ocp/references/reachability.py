@@ -196,3 +196,31 @@ def solve_reachability(
     b[N] = bN
     a = np.diff(b) * inv
     return b, a, K
+
+
+def max_path_speed_squared(
+    X: list[np.ndarray], Y: list[np.ndarray], Z: list[np.ndarray], L: list[np.ndarray]
+) -> np.ndarray:
+    """(M,) the largest b = ṡ² at each of M path points for which some a = s̈ meets every
+    |X a + Y b + Z| <= L there (the "maximum velocity curve" of those bounds; arrays
+    (M, n) per kind of bound), by the same projection as the stages; <= :data:`B_MAX`."""
+    bu, gu, bl, gl, zb, zg = [], [], [], [], [], []
+    for x, y, z, lim in zip(X, Y, Z, L):
+        live = (x != 0) & np.isfinite(lim)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(live, y / x, 0.0)
+            sg = np.sign(x)
+            bu.append(r)
+            bl.append(-r)
+            gu.append(np.where(live, (lim - sg * z) / np.abs(x), np.inf))
+            gl.append(np.where(live, (lim + sg * z) / np.abs(x), np.inf))
+        flat = (x == 0) & np.isfinite(lim)
+        zb += [np.where(flat, y, 0.0), np.where(flat, -y, 0.0)]
+        zg += [np.where(flat, lim - z, 1.0), np.where(flat, lim + z, 1.0)]
+    bu, gu, bl, gl = (np.hstack(v) for v in (bu, gu, bl, gl))
+    M = bu.shape[0]
+    c = (bu[:, :, None] + bl[:, None, :]).reshape(M, -1)
+    d = (gu[:, :, None] + gl[:, None, :]).reshape(M, -1)
+    _, hi = _interval(c, d)
+    _, hi_z = _interval(np.hstack(zb), np.hstack(zg))
+    return np.clip(np.minimum(hi, hi_z), 0.0, B_MAX)

@@ -70,6 +70,7 @@ from ocp.references.paths import GeometricPath
 from ocp.references.reachability import (
     B_MAX,
     Infeasible,
+    max_path_speed_squared,
     solve_reachability,
     stage_constraints,
 )
@@ -222,6 +223,8 @@ class _Nodes:
         A, B, C = path_coefficients(dyn, q, dq, ddq, p)
         self.s, self.delta = s, np.diff(s)
         self.q, self.dq, self.ddq, self.dddq = q, dq, ddq, dddq
+        #: d³q/ds³ on the side of each node's next interval and of its previous one
+        self.dddq_right, self.dddq_left = path.third_sides(s)
         self.A, self.B, self.C = A, B, C
         joints = dyn.robot.joints
         self.viscous = np.array([j.viscous for j in joints], dtype=float)
@@ -237,6 +240,17 @@ class _Nodes:
         }
         self.scale = {k: np.ones_like(q) for k in self.base}
         self.jerk_scale = 1.0  # T⁴/S² of the jerk NLP's regularisation (set once solved)
+        self._dyn, self._path, self._p = dyn, path, p
+        self.mid: dict | None = None  # the path at the intervals' middles in time (jerk NLP)
+
+    def set_midpoints(self, law: TimeLaw) -> None:
+        """The path's coefficients where ``law`` is at the middle (in time) of each
+        interval, for the jerk NLP's midpoint bounds."""
+        sm = law.evaluate(law.T[:-1] + 0.5 * law.dt)[0]
+        sm = np.clip(sm, self.s[:-1], self.s[1:])
+        q, dq, ddq, dddq = self._path(sm)
+        A, B, C = path_coefficients(self._dyn, q, dq, ddq, self._p)
+        self.mid = {"dq": dq, "ddq": ddq, "dddq": dddq, "A": A, "B": B, "C": C}
 
     def limit(self, kind: str) -> np.ndarray:
         """(N+1, n) bounds of ``kind`` at the nodes, tightened by the refinement passes."""
@@ -283,7 +297,8 @@ def _solve(nodes: _Nodes, s, sd0: float, sdT: float, jerk_limited: bool, warm):
     b, a = _convex(nodes, sd0, sdT)
     if jerk_limited:
         if warm is None:  # the regularisation's scale T⁴/S² from the jerk-free law
-            T = TimeLaw.from_b_a(s, b, a).duration
+            free = TimeLaw.from_b_a(s, b, a)
+            T = free.duration
             nodes.jerk_scale = T**4 / max(float(s[-1] - s[0]), 1e-300) ** 2
         top = float(np.abs(nodes.dq).max(initial=0.0))
         rest = [
@@ -292,7 +307,9 @@ def _solve(nodes: _Nodes, s, sd0: float, sdT: float, jerk_limited: bool, warm):
         ]
         warm = solve_jerk(nodes, b, a, sd0, sdT, warm=warm, free=tuple(rest))
         sd, sdd = warm[0], warm[1]
-        return _integrated(s, float(sd[0]), float(sdd[0]), warm[2], warm[3]), warm, warm[-1]
+        law = _integrated(s, float(sd[0]), float(sdd[0]), warm[2], warm[3])
+        nodes.set_midpoints(law)  # bounded in the next pass, if there is one
+        return law, warm, warm[-1]
     if nodes.friction:
         sd, a, stats = solve_friction(nodes, b, a, sd0, sdT)
         b = sd**2
@@ -328,21 +345,53 @@ def _ratios(traj_vals: dict, nodes: _Nodes, kinds: tuple[str, ...]) -> dict[str,
     return out
 
 
-def _binding(nodes: _Nodes, law: TimeLaw, names, kinds) -> dict:
-    """The constraint closest to its bound at every node: kind, joint and ratio."""
+def _node_values(nodes: _Nodes, law: TimeLaw) -> dict[str, np.ndarray]:
+    """q̇, q̈, τ and d³q/dt³ at the nodes (N+1, n) under ``law`` (the nodes' s̈ and s⃛ are
+    those of the interval that starts there; the last node's, of the last interval)."""
     sd = law.sd
     sdd = np.append(law.sdd, law.sdd[-1] + law.sddd[-1] * law.dt[-1])
     j = np.append(law.sddd, law.sddd[-1])
     dq, ddq = nodes.dq, nodes.ddq
-    vals = {
+    return {
         "qd": dq * sd[:, None],
         "qdd": dq * sdd[:, None] + ddq * sd[:, None] ** 2,
         "tau": nodes.A * sdd[:, None]
         + nodes.B * sd[:, None] ** 2
         + nodes.C
         + nodes.friction_at(sd),
-        "jerk": nodes.dddq * sd[:, None] ** 3 + 3 * ddq * (sd * sdd)[:, None] + dq * j[:, None],
+        "jerk": np.vstack([nodes.dddq_right[:-1], nodes.dddq_left[-1:]]) * sd[:, None] ** 3
+        + 3 * ddq * (sd * sdd)[:, None]
+        + dq * j[:, None],
     }
+
+
+def _tighten(nodes: _Nodes, law: TimeLaw, t: np.ndarray, ratios: dict) -> None:
+    """Tighten the bounds at both nodes of every interval where a sample at times ``t``
+    [s from the start] exceeds one, by the excess (and :data:`REFINE_MARGIN`): the node's
+    bound becomes at most its current value there (at least half its bound) over the
+    excess, so that the nodes' values, and with them the peak between, come down."""
+    k = np.clip(np.searchsorted(law.T, t, side="right") - 1, 0, law.dt.size - 1)
+    at = _node_values(nodes, law)
+    key = {"velocity": "qd", "acceleration": "qdd", "effort": "tau", "jerk": "jerk"}
+    for kind, r in ratios.items():
+        over = r > 1.0 + 1e-9
+        if not over.any():
+            continue
+        i, j = np.nonzero(over)
+        f = (1.0 - REFINE_MARGIN) / r[i, j]
+        base = nodes.base[kind]
+        for side in (0, 1):
+            rows = k[i] + side
+            bound = base[j] * nodes.scale[kind][rows, j]
+            value = np.abs(at[key[kind]][rows, j])
+            new = np.minimum(bound, np.maximum(value, 0.5 * bound)) * f
+            np.minimum.at(nodes.scale[kind], (rows, j), new / base[j])
+
+
+def _binding(nodes: _Nodes, law: TimeLaw, names, kinds) -> dict:
+    """The constraint closest to its bound at every node: kind, joint and ratio."""
+    vals = _node_values(nodes, law)
+    dq = nodes.dq
     r = _ratios(vals, nodes, kinds)
     stack = np.stack([r[k] for k in kinds])  # (K, N+1, n)
     flat = stack.transpose(1, 0, 2).reshape(stack.shape[1], -1)
@@ -356,7 +405,43 @@ def _binding(nodes: _Nodes, law: TimeLaw, names, kinds) -> dict:
     }
 
 
+def _limit_curves(nodes: _Nodes) -> dict:
+    """The largest path speed ṡ at every node that the velocity limits allow, and that
+    the acceleration and rigid-body torque limits allow (friction and jerk aside)."""
+    dyn_b = max_path_speed_squared(
+        [nodes.dq, nodes.A],
+        [nodes.ddq, nodes.B],
+        [np.zeros_like(nodes.C), nodes.C],
+        [nodes.base["acceleration"], nodes.base["effort"]],
+    )
+    vel = nodes.base["velocity"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(np.abs(nodes.dq) > 0, vel / np.abs(nodes.dq), np.inf)
+    cap = float(np.sqrt(B_MAX))
+    return {
+        "s": nodes.s.tolist(),
+        "velocity": np.minimum(np.min(r, axis=1), cap).tolist(),
+        "dynamics": np.minimum(np.sqrt(dyn_b), cap).tolist(),
+    }
+
+
 # ---------------------------------------------------------------------------- entry point
+def _with_breaks(s: np.ndarray, breaks: np.ndarray) -> np.ndarray:
+    """The grid ``s`` with the path's ``breaks`` (where d³q/ds³ jumps) as nodes, so that
+    the jerk's coefficients are smooth inside every interval; a node of ``s`` closer to a
+    break than a quarter of its spacing gives way to the break."""
+    if breaks.size == 0:
+        return s
+    i = np.clip(np.searchsorted(s, breaks), 1, s.size - 1)
+    h = s[i] - s[i - 1]
+    near = np.zeros(s.size, dtype=bool)
+    for side in (i - 1, i):
+        close = np.abs(s[side] - breaks) < 0.25 * h
+        near[side[close]] = True
+    near[[0, -1]] = False
+    return np.union1d(s[~near], breaks)
+
+
 def _check_inputs(dyn, traj, limits, jerk, rate, grid, sd0, sdT):
     if not isinstance(dyn, Dynamics):
         raise InputError.not_dynamics("retime: dyn", dyn, rule="a models.Dynamics")
@@ -471,7 +556,9 @@ def retime(
         (M, n), ``s`` and ``sd`` (M,); exact at any time (its interpolation evaluates the
         path at s(t)). ``meta``: ``source`` "retime", ``duration`` [s], ``grid`` (the
         nodes' s and times), ``binding`` (the constraint closest to its bound at every
-        node: kind, joint, ratio), ``limits`` (those met; they travel to
+        node: kind, joint, ratio), ``limit_curves`` (the largest ṡ at every node that
+        the velocity limits allow, and the acceleration and torque limits), ``limits``
+        (those met; they travel to
         :func:`ocp.feedforward`), ``verdict`` (the dense check of the samples),
         ``refinements``, ``method``, ``nlp`` (IPOPT status and iterations, when used) and
         ``solve_time`` [s].
@@ -513,6 +600,7 @@ def retime(
         free = TimeLaw.from_b_a(s, b, a)
         graded = free.evaluate(np.linspace(0.0, free.duration, s.size))[0]
         graded[0], graded[-1] = 0.0, path.length
+        graded = _with_breaks(graded, path.breaks())
         if np.all(np.diff(graded) > 1e-9 * path.length):
             s = graded
             nodes = _Nodes(dyn, path, s, pv, limits, limits.jerk)
@@ -542,17 +630,7 @@ def retime(
             break
         last = (law, vals, times, interp, ratios, worst, nlp_stats)
         refinements += 1
-        k = np.clip(np.searchsorted(law.T, times - t0, side="right") - 1, 0, s.size - 2)
-        for kind, r in ratios.items():
-            over = r > 1.0 + 1e-9
-            if not over.any():
-                continue
-            i, j = np.nonzero(over)
-            f = 1.0 / r[i, j] * (1.0 - REFINE_MARGIN)
-            for side in (0, 1):
-                np.minimum.at(
-                    nodes.scale[kind], (k[i] + side, j), nodes.scale[kind][k[i] + side, j] * f
-                )
+        _tighten(nodes, law, times - t0, ratios)
 
     found = violations(
         limits,
@@ -595,6 +673,7 @@ def retime(
         + (" + ipopt (jerk)" if jerk_limited else " + ipopt (friction)" if nodes.friction else ""),
         grid={"N": int(s.size - 1), "s": s.tolist(), "t": (t0 + law.T).tolist()},
         binding=_binding(nodes, law, names, kinds),
+        limit_curves=_limit_curves(nodes),
         limits=limits.as_dict(),
         boundary_path_speeds=[sd0, sdT],
         verdict=verdict.as_dict(),

@@ -47,8 +47,10 @@ _OPTIONS = {
 
 
 def _params(N: int, n: int) -> dict[str, cs.SX]:
-    P = {k: cs.SX.sym(k, N + 1, n) for k in ("dq", "ddq", "dddq", "A", "B", "C")}
+    P = {k: cs.SX.sym(k, N + 1, n) for k in ("dq", "ddq", "dddq_r", "dddq_l", "A", "B", "C")}
     P |= {k: cs.SX.sym(k, N + 1, n) for k in ("iv", "ia", "ie", "ij")}  # 1/bound, 0: none
+    P |= {f"{k}_m": cs.SX.sym(f"{k}_m", N, n) for k in ("dq", "ddq", "dddq", "A", "B", "C")}
+    P |= {k: cs.SX.sym(k, N, n) for k in ("iv_m", "ia_m", "ie_m", "ij_m")}
     P["delta"] = cs.SX.sym("delta", N)
     P["visc"] = cs.SX.sym("visc", 1, n)
     P["coul"] = cs.SX.sym("coul", 1, n)
@@ -77,7 +79,7 @@ def _build(kind: str, N: int, n: int):
         _CACHE.move_to_end(key)
         return _CACHE[key]
     P = _params(N, n)
-    dq, ddq, dddq, A, B, C = (P[k] for k in ("dq", "ddq", "dddq", "A", "B", "C"))
+    dq, ddq, A, B, C = (P[k] for k in ("dq", "ddq", "A", "B", "C"))
     g, lbg, ubg = [], [], []
 
     def bounded(expr: cs.SX, inv: cs.SX) -> None:
@@ -124,14 +126,28 @@ def _build(kind: str, N: int, n: int):
         bounded(
             A * _col(sdd, n) + B * _col(sd**2, n) + C + _friction(P, sd, slice(None), n), P["ie"]
         )
-        for rows in (lo, hi):
+        for rows, third in ((lo, P["dddq_r"]), (hi, P["dddq_l"])):
             s_, a_ = sd[rows], sdd[rows]
             jerk = (
-                dddq[rows, :] * _col(s_**3, n)
+                third[rows, :] * _col(s_**3, n)
                 + 3 * ddq[rows, :] * _col(s_ * a_, n)
                 + dq[rows, :] * _col(jk, n)
             )
             bounded(jerk, P["ij"][rows, :])
+        # and at each interval's middle in time, with the path's coefficients at the s
+        # where the previous solution (or the warm start) was then
+        h = dt / 2
+        sm = s0 + a0 * h + jk * h**2 / 2
+        am = a0 + jk * h
+        M = {k: P[f"{k}_m"] for k in ("dq", "ddq", "dddq", "A", "B", "C")}
+        rows = slice(None)
+        bounded(M["dq"] * _col(sm, n), P["iv_m"])
+        bounded(M["dq"] * _col(am, n) + M["ddq"] * _col(sm**2, n), P["ia_m"])
+        vm = M["dq"] * _col(sm, n)
+        fr = cs.repmat(P["visc"], N, 1) * vm + cs.repmat(P["coul"], N, 1) * cs.tanh(vm * P["ieps"])
+        bounded(M["A"] * _col(am, n) + M["B"] * _col(sm**2, n) + M["C"] + fr, P["ie_m"])
+        jerk = M["dddq"] * _col(sm**3, n) + 3 * M["ddq"] * _col(sm * am, n) + M["dq"] * _col(jk, n)
+        bounded(jerk, P["ij_m"])
         f = cs.sum1(dt) + P["wj"] * cs.sum1(jk**2 * dt)
     order = list(P)
     p = cs.vertcat(*[cs.vec(P[k]) for k in order])
@@ -155,7 +171,8 @@ def _parameter_vector(nodes: Any, order: list[str]) -> np.ndarray:
     vals = {
         "dq": nodes.dq,
         "ddq": nodes.ddq,
-        "dddq": nodes.dddq,
+        "dddq_r": nodes.dddq_right,
+        "dddq_l": nodes.dddq_left,
         "A": nodes.A,
         "B": nodes.B,
         "C": nodes.C,
@@ -164,12 +181,32 @@ def _parameter_vector(nodes: Any, order: list[str]) -> np.ndarray:
         "ie": _inverse(nodes.limit("effort")),
         "ij": _inverse(nodes.limit("jerk")),
         "delta": nodes.delta,
+        **_midpoint_values(nodes),
         "visc": nodes.viscous.reshape(1, n),
         "coul": nodes.coulomb.reshape(1, n),
         "ieps": np.array([1.0 / nodes.eps]),
         "wj": np.array([JERK_WEIGHT * nodes.jerk_scale]),
     }
     return np.concatenate([np.asarray(vals[k], dtype=float).reshape(-1, order="F") for k in order])
+
+
+def _midpoint_values(nodes: Any) -> dict[str, np.ndarray]:
+    """The midpoint parameters (N, n): path coefficients at ``nodes.mid`` (or zeros
+    before any are set) and the stricter bound of the interval's two nodes."""
+    N, n = nodes.delta.size, nodes.dq.shape[1]
+    mid = getattr(nodes, "mid", None)
+    out = {}
+    for k in ("dq", "ddq", "dddq", "A", "B", "C"):
+        out[f"{k}_m"] = np.zeros((N, n)) if mid is None else mid[k]
+    for key, kind in (
+        ("iv_m", "velocity"),
+        ("ia_m", "acceleration"),
+        ("ie_m", "effort"),
+        ("ij_m", "jerk"),
+    ):
+        inv = _inverse(nodes.limit(kind))
+        out[key] = np.maximum(inv[:-1], inv[1:])
+    return out
 
 
 def _stats(solver) -> dict:
