@@ -39,10 +39,21 @@ def test_writes_table_files_and_plot(run):
         "ur5_feedforward.npz",
         "ur5_feedforward.h",
         "ur5_torque_terms.png",
+        "ur5_path_velocity.png",
     ):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     assert (out / "ur5_torque_terms.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "all joints within their limits" in stdout
+    # uniform and retimed side by side; the retimed one is exported, and faster
+    rows = {
+        ln.split()[0]: ln.split()[1:]
+        for ln in stdout.splitlines()
+        if ln.strip().split()[:1] in (["reference"], ["uniform"], ["retimed"])
+        and len(ln.split()) == 4
+    }
+    assert set(rows) == {"reference", "uniform", "retimed"}
+    assert float(rows["retimed"][0]) < float(rows["uniform"][0])
+    assert max(float(x) for x in rows["retimed"][1:]) <= 1.0 < float(rows["reference"][1])
     assert "tracking error (computed_torque)" in stdout and "2 kg payload" in stdout
 
 
@@ -51,14 +62,15 @@ def test_csv_matches_npz_and_carries_metadata(run):
     table = TorqueTable.load(out / "ur5_feedforward.npz")
     tr = table.trajectory
     assert tr.n_dof == 6 and tr.joint_names[0] == "shoulder_pan_joint"
-    assert np.allclose(np.diff(tr.t), 1e-3, rtol=1e-9)  # discrete duration: uniform 1 kHz grid
+    assert np.allclose(np.diff(tr.t), 1e-3, rtol=1e-9)  # retimed discrete: uniform 1 kHz
+    assert tr.meta["source"] == "feedforward" and tr.meta["reference_source"] == "retime"
     assert np.abs(sum(tr.extra[k] for k in TERMS) - tr.tau).max() <= 1e-12
     assert table.check().ok
     lines = (out / "ur5_feedforward.csv").read_text().splitlines()
     meta = json.loads(lines[0][2:])
     assert meta["model"] == table.metadata["model"] and meta["model_digest"]
     assert meta["rate"] == 1000.0 and meta["package_version"]
-    assert meta["limits"]["effort"][:3] == [150.0, 150.0, 150.0]
+    assert meta["limits"]["effort"][:3] == [60.0, 60.0, 60.0]  # 40 % of the URDF's
     header = lines[1].split(",")
     data = np.loadtxt(out / "ur5_feedforward.csv", delimiter=",", skiprows=2)
     col = header.index("tau[shoulder_lift_joint] [N*m]")

@@ -288,3 +288,68 @@ def test_bad_input_names_the_field(ur5_rigid):
     assert e.value.field == "retime: sd0"
     with pytest.raises(InputError):
         ocp.retime(models.derive(models.planar_2r()), path)
+
+
+# ---------------------------------------------------------------------------- integration
+@pytest.fixture(scope="module")
+def rated_2r():
+    robot = models.planar_2r().with_joint_values(
+        limits=models.JointLimits(lower=-3, upper=3, velocity=3.0, effort=40.0)
+    )
+    return robot, models.derive(robot)
+
+
+def test_fit_to_limits_retimes_by_default_and_beats_the_uniform_stretch(rated_2r):
+    robot, dyn = rated_2r
+    ref = ocp.reference([0.0, 0.0], [1.5, -1.0], a_max=30.0, j_max=300.0, robot=robot)
+    table = ocp.feedforward(dyn, ref)
+    assert not table.check().ok
+    uniform = table.fit_to_limits(method="uniform")
+    fit = table.fit_to_limits()
+    assert uniform.status == "stretched" and fit.status == "retimed" and fit.ok
+    assert fit.reference.duration < uniform.reference.duration
+    assert fit.k == pytest.approx(fit.reference.duration / ref.duration)
+    assert fit.table.check().ok and fit.table.limits == table.limits
+    assert fit.reference.meta["source"] == "retime"
+    kin = fit.reference.meta["limits"]  # within the reference's own kinematic bounds
+    assert kin["acceleration"] == [30.0, 30.0] and kin["jerk"] == [300.0, 300.0]
+    assert np.abs(fit.reference.extra["jerk"]).max() <= 300.0 * (1 + 1e-9)
+    assert np.allclose(np.diff(fit.table.trajectory.t), 1e-3)  # on the table's grid
+    with pytest.raises(InputError, match="method"):
+        table.fit_to_limits(method="fast")
+
+
+def test_spec_retime_and_cli_flag(tmp_path, rated_2r):
+    from ocp.experiments import run_experiment, validate
+    from ocp.experiments.arguments import build_parser
+
+    opts = {"q0": [0.0, 0.0], "qT": [1.5, -1.0], "v_max": 3.0, "a_max": 30.0, "j_max": 300.0}
+    spec = {
+        "name": "retime",
+        "model": {"builtin": "planar_2r"},
+        "task": {"kind": "feedforward", "feedforward": {**opts, "rate": 200.0, "retime": True}},
+        "outputs": {"plots": [], "formats": ["npz"]},
+    }
+    assert validate(spec).data["task"]["feedforward"]["retime"] is True
+    res = run_experiment(spec, tmp_path / "out", workers=1, progress=False)
+    (row,) = res.rows
+    assert row["status"] == "ok", row["message"]
+    assert row["fit"]["status"] in ("retimed", "feasible")
+    args = build_parser().parse_args(
+        [
+            "feedforward",
+            "planar_2r",
+            "--q0",
+            "0,0",
+            "--qT",
+            "1,1",
+            "--v-max",
+            "1",
+            "--a-max",
+            "2",
+            "--j-max",
+            "10",
+            "--retime",
+        ]
+    )
+    assert args.retime is True

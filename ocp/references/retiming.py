@@ -179,6 +179,10 @@ class TimeLaw:
         dt = 2.0 * np.diff(s) / den
         return cls(s, sd, a, np.zeros_like(a), dt)
 
+    def slowed(self, k: float) -> TimeLaw:
+        """The same law slower by ``k`` (t → k t): ṡ/k, s̈/k², s⃛/k³."""
+        return TimeLaw(self.s, self.sd / k, self.sdd / k**2, self.sddd / k**3, self.dt * k)
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
         """(s, ṡ, s̈, s⃛) at times ``t`` (M,) [s from the start], each (M,)."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
@@ -525,6 +529,7 @@ def retime(
     sdT: float = 0.0,
     p: ArrayLike | dict | None = None,
     max_refinements: int = 8,
+    discrete: bool = False,
 ) -> Trajectory:
     """The fastest timing of ``traj``'s path that meets the limits.
 
@@ -548,6 +553,8 @@ def retime(
         ṡ = 1 is the input's own speed).
     p : model parameters (``dyn.parameter_names``), as for :func:`ocp.feedforward`.
     max_refinements : passes that tighten the bounds where a dense sample exceeds one.
+    discrete : round the duration up to a whole number of periods 1/rate (the law slowed
+        uniformly by less than one period), so that every sample is on the uniform grid.
 
     Returns
     -------
@@ -620,6 +627,9 @@ def retime(
             # the tightened bounds leave no timing: keep the last one, its verdict says
             law, vals, times, interp, ratios, worst, nlp_stats = last
             break
+        if discrete:  # a whole number of sample periods: slower by k - 1 < 1/(rate T)
+            steps = np.ceil(law.duration * rate - 1e-9)
+            law = law.slowed(steps / (rate * law.duration))
         check_sample_count("retime: rate", rate, law.duration)
         times = uniform_times(law.duration, rate, start=t0)
         interp = Retimed(path, law, dyn, pv, t0)

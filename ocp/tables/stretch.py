@@ -228,8 +228,9 @@ class TimeStretching:
 
         ``method="retime"`` (the default) is the fastest timing of the same path
         (:func:`ocp.retime`): every limit of the table (effort through the full dynamics,
-        velocity) and the reference's own acceleration and jerk bounds (a ruckig
-        reference's ``reference_limits``) held on the samples at the table's rate; status
+        velocity) and the reference's own velocity, acceleration and jerk bounds (a ruckig
+        reference's ``reference_limits``) held on the samples at the table's rate, on its
+        uniform grid if the table is on one; status
         ``"retimed"``, ``k`` = new duration / old duration (< 1 when the reference was
         slower than it had to be). When no such timing exists or it fails its dense
         check, the uniform stretch below is returned instead (its message says why).
@@ -342,19 +343,28 @@ class TimeStretching:
         return TimeStretch(status, k, new_ref, table, msg, iterations=it, binding=b)
 
     def _retime_limits(self, ref: Trajectory) -> Limits:
-        """The table's limits, with the reference's acceleration and jerk bounds (a ruckig
-        reference's) where the table has none."""
+        """The table's limits, within the reference's own kinematic bounds (a ruckig
+        reference's velocity, acceleration and jerk, ``meta["reference_limits"]``)."""
         lim = self.limits
         kin = ref.meta.get("reference_limits")
         if not isinstance(kin, dict):
             return lim
         changes = {}
-        for key in ("acceleration", "jerk"):
+        for key in ("velocity", "acceleration", "jerk"):
             own = getattr(lim, key)
             theirs = np.array([np.inf if x is None else x for x in kin.get(key) or []], float)
             if theirs.shape == own.shape:
-                changes[key] = np.where(np.isfinite(own), own, theirs)
+                changes[key] = np.minimum(own, theirs)
         return lim.replace(**changes) if changes else lim
+
+    def _on_grid(self) -> bool:
+        """True when every sample of the table is on its uniform grid (1/rate apart, no
+        off-grid end): then a retimed table is made so too."""
+        t = self.trajectory.t
+        rate = self.rate
+        if not rate or t.size < 2:
+            return False
+        return bool(np.allclose(np.diff(t) * rate, 1.0, rtol=0.0, atol=1e-6))
 
     def _retimed(self, ref: Trajectory) -> tuple[TimeStretch | None, str]:
         """(the retimed fit, "") or (None, why not)."""
@@ -365,6 +375,7 @@ class TimeStretching:
                 limits=self._retime_limits(ref),
                 rate=self.rate or 1000.0,
                 p=self.p,
+                discrete=self._on_grid(),
             )
         except (RetimeInfeasible, InputError) as e:
             return None, f"not possible: {e}"
