@@ -302,7 +302,12 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
     )
     p.add_argument("--feedforward", action="store_true", help="also write the feedforward table")
-    p.add_argument("--rate", type=float, default=1000.0, help="controller rate [Hz]: trajectory.csv, the table and the dense limit checks (default 1000)")
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=1000.0,
+        help="controller rate [Hz]: trajectory.csv, the table and the dense limit checks (default 1000)",
+    )
     _add_run_args(p)
 
     p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")
@@ -318,6 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--fit-to-limits",
         action="store_true",
         help="stretch time to fit the effort limits",
+    )
+    p.add_argument(
+        "--retime",
+        action="store_true",
+        help="retime the reference along its path: the fastest timing within the limits",
     )
     p.add_argument(
         "--payload",
@@ -477,6 +487,7 @@ def _shortcut_spec(args) -> dict:
             "j_max": _one_or_many(args.j_max),
             "rate": args.rate,
             "fit_to_limits": bool(args.fit),
+            "retime": bool(args.retime),
         }
     else:
         o = {

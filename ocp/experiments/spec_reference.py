@@ -74,6 +74,9 @@ FIELD_DOCS: dict[str, str] = {
     "task.feedforward.rate": "Table rate [Hz].",
     "task.feedforward.fit_to_limits": "Stretch the reference in time until the table holds the "
     "effort and velocity limits.",
+    "task.feedforward.retime": "Retime the reference to the fastest timing of its path that "
+    "holds the velocity, acceleration, effort (and jerk) limits (`ocp.retime`), instead of "
+    "the uniform stretch of `fit_to_limits`.",
     "task.feedforward.track.Kp": "Simulate computed-torque tracking of the table with these "
     "gains [1/s²]; the report goes to summary.json.",
     "task.feedforward.track.Kd": "Derivative gains of that tracking [1/s].",
