@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike
 
 from models.description import Robot
 from models.errors import InputError, RobotOcpError
+from models.kinematics import frame_jacobian
 from models.validation import check_parameter, first_nonfinite
 
 # Output layout of each Function for the numpy front: "vector" (n,), "matrix" (r, c),
@@ -44,6 +45,11 @@ _LAYOUT = {
 }
 
 _MAX_MAPS = 32
+
+#: Name of the tool frame among :attr:`Dynamics.frame_names` (the other frames are the links').
+TOOL_FRAME = "tool"
+#: Kinds of per-frame Function: the world pose (4x4) and the world-axes Jacobian (6xn).
+FRAME_KINDS = ("pose", "jacobian")
 
 #: Functions compiled by :meth:`Dynamics.compile` when ``names`` is not given (the
 #: Coriolis matrix is left out: it is large, and rarely needed in batches).
@@ -102,7 +108,9 @@ class Dynamics:
     ``coriolis(q, qd)``, ``friction(qd)``, ``forward_dynamics(q, qd, tau)``,
     ``kinetic_energy(q, qd)``, ``potential_energy(q)``, ``tool_pose(q)`` (4x4),
     ``tool_jacobian(q)`` (6xn, linear rows first, world axes = Pinocchio's LOCAL_WORLD_ALIGNED), ``link_poses(q)`` (4x4n)
-    and ``link_coms(q)`` (3xn). When the model has symbolic parameters
+    and ``link_coms(q)`` (3xn). Every frame of :attr:`frame_names` (each link's and the
+    tool's) has its pose and Jacobian Functions too (:meth:`frame_function`,
+    :meth:`frame_pose`, :meth:`frame_jacobian`). When the model has symbolic parameters
     (``parameter_names``), each Function takes the parameter vector ``p`` as its last input.
     :meth:`compile` generates and loads C code for numeric evaluation.
     """
@@ -132,6 +140,7 @@ class Dynamics:
         self._batch: dict[str, Any] = {}  # name -> models.codegen.BatchFunction
         self._maps: OrderedDict = OrderedDict()
         self._maps_lock = threading.Lock()
+        self._frame_fns: dict[str, cs.Function] = {}  # "frame_pose:<frame>" -> Function
 
     # ------------------------------------------------------------------ basics
     @property
@@ -164,6 +173,9 @@ class Dynamics:
         return int(self._function(name).n_instructions())
 
     def _function(self, name: str) -> cs.Function:
+        f = self._frame_fns.get(name)
+        if f is not None:
+            return f
         if name not in _LAYOUT:
             raise InputError(
                 f"unknown dynamics function {name!r} (known: {sorted(_LAYOUT)})",
@@ -246,6 +258,78 @@ class Dynamics:
         if self.n_p:
             args = (*args, self.parameter_defaults if p is None else p)
         return f(*args)
+
+    # ------------------------------------------------------------------ frames
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of the frames with a pose and a Jacobian: every link's frame (``links[i]``,
+        moved by joints 0..i; the URDF link of joint i's child) and ``"tool"`` (the tool
+        frame, e.g. a URDF's ``tip``), base to tip."""
+        return (*(lk.name for lk in self.robot.links), TOOL_FRAME)
+
+    def check_frame(self, frame: Any, field: str = "frame") -> str:
+        """``frame`` if it names one of :attr:`frame_names`; else an InputError about
+        ``field`` listing the known frames."""
+        names = self.frame_names
+        if not isinstance(frame, str) or frame not in names:
+            raise InputError.unknown(
+                field, "frame", frame, list(names), field=field, listed=f"frames of '{self.name}'"
+            )
+        return frame
+
+    def frame_function(self, frame: str, kind: str = "pose") -> cs.Function:
+        """The CasADi SX Function of one frame (built once, then kept).
+
+        Parameters
+        ----------
+        frame : str
+            One of :attr:`frame_names`.
+        kind : {"pose", "jacobian"}
+            ``"pose"``: q -> T (4, 4), the frame's world pose (rotation [-], origin [m]);
+            ``"jacobian"``: q -> J (6, n), the origin's linear velocity [m/s] (rows 0-2) and
+            the angular velocity [rad/s] (rows 3-5) per unit q̇, world axes (Pinocchio's
+            ``LOCAL_WORLD_ALIGNED``). With model parameters, ``p`` is the last input.
+        """
+        frame = self.check_frame(frame)
+        if kind not in FRAME_KINDS:
+            raise InputError.not_one_of("frame_function: kind", kind, list(FRAME_KINDS))
+        key = f"frame_{kind}:{frame}"
+        f = self._frame_fns.get(key)
+        if f is None:
+            frames, T_tool = self.expressions["_frames"]
+            n = self.n_dof
+            link = n - 1 if frame == TOOL_FRAME else self.frame_names.index(frame)
+            T = T_tool if frame == TOOL_FRAME else frames[link]
+            expr = T if kind == "pose" else frame_jacobian(self.robot, frames, T, link)
+            ins, in_names = [self.symbols["q"]], ["q"]
+            if self.n_p:
+                ins, in_names = [*ins, self.symbols["p"]], [*in_names, "p"]
+            index = n if frame == TOOL_FRAME else link  # CasADi names must be identifiers
+            f = cs.Function(
+                f"frame_{kind}_{index}", ins, [expr], in_names, ["T" if kind == "pose" else "J"]
+            )
+            self._frame_fns[key] = f
+        return f
+
+    def _frame_evaluate(self, kind: str, frame: str, q: Any, p: Any) -> Any:
+        self.frame_function(frame, kind)
+        key = f"frame_{kind}:{frame}"
+        if isinstance(q, (cs.SX, cs.MX)):
+            return self.call(key, q, p=p)
+        return self.evaluate(key, q, p=p)
+
+    def frame_pose(self, frame: str, q: ArrayLike, p: Any = None) -> np.ndarray:
+        """World pose of ``frame`` (one of :attr:`frame_names`): (4, 4) or (N, 4, 4) for q
+        of shape (n,) or (N, n) [rad or m]; rotation [-], origin [m]. Given CasADi symbols
+        q (SX or MX, (n, 1)) it returns the 4x4 expression (for path constraints and
+        objectives)."""
+        return self._frame_evaluate("pose", frame, q, p)
+
+    def frame_jacobian(self, frame: str, q: ArrayLike, p: Any = None) -> np.ndarray:
+        """(6, n) or (N, 6, n) world-axes Jacobian of ``frame``: rows 0-2 map q̇ to its
+        origin's linear velocity [m/s], rows 3-5 to its angular velocity [rad/s]
+        (Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian); symbolic for symbolic q."""
+        return self._frame_evaluate("jacobian", frame, q, p)
 
     # ------------------------------------------------------------------ numeric front
     def numeric(self, name: str) -> cs.Function:
@@ -377,7 +461,7 @@ class Dynamics:
                 rule="must be None (this model has no symbolic parameters)",
             )
 
-        layout = _LAYOUT[name]
+        layout = _LAYOUT.get(name, "matrix")  # frame poses and Jacobians are matrices
         rows, cols = f.size1_out(0), f.size2_out(0)
         if N is None:
             out = np.asarray(f(*arrays)).reshape(rows, cols, order="F")

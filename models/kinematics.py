@@ -8,7 +8,8 @@ Two passes, both linear in the number of joints:
   the Lagrangian needs, and it never forms a world rotation matrix. Constant rotations cost
   nothing when they are signed permutations, and an origin rotation about the joint's own
   axis is folded into the joint angle (:func:`joint_rotation`).
-* :func:`world_frames` composes world poses for forward kinematics and Jacobians.
+* :func:`world_frames` composes world poses for forward kinematics, and
+  :func:`frame_jacobian` the world-axes Jacobian of any link frame (the tool's included).
 """
 
 from __future__ import annotations
@@ -274,17 +275,24 @@ def world_frames(robot: Robot, q) -> tuple[list, cs.SX]:
     return frames, cs.mtimes(T, T_tool)
 
 
-def geometric_jacobian(robot: Robot, q, frames: list, T_tool) -> cs.SX:
-    """(6, n) world-frame Jacobian of the tool: rows are linear [m/s] then angular [rad/s]."""
+def frame_jacobian(robot: Robot, frames: list, T_frame, link: int) -> cs.SX:
+    """(6, n) world-axes Jacobian of a frame rigidly attached to link ``link`` (its pose
+    ``T_frame``, 4x4 SX): rows are the frame origin's linear velocity [m/s], then the
+    angular velocity [rad/s]; joints after ``link`` have zero columns."""
     n = robot.n_dof
     J = cs.SX.zeros(6, n)
-    p_tool = T_tool[:3, 3]
-    for i, joint in enumerate(robot.joints):
+    p_frame = T_frame[:3, 3]
+    for i, joint in enumerate(robot.joints[: link + 1]):
         T = frames[i]
         a_w = cs.mtimes(T[:3, :3], cs.SX(joint.axis))
         if joint.type == "revolute":
-            J[:3, i] = _cross(a_w, p_tool - T[:3, 3])
+            J[:3, i] = _cross(a_w, p_frame - T[:3, 3])
             J[3:, i] = a_w
         else:
             J[:3, i] = a_w
     return J
+
+
+def geometric_jacobian(robot: Robot, q, frames: list, T_tool) -> cs.SX:
+    """(6, n) world-frame Jacobian of the tool: rows are linear [m/s] then angular [rad/s]."""
+    return frame_jacobian(robot, frames, T_tool, robot.n_dof - 1)

@@ -98,6 +98,24 @@ def test_tool_jacobian_vs_frame_jacobian(case):
     np.testing.assert_allclose(ours, np.array(ref), rtol=0, atol=TOL)
 
 
+def test_every_frame_pose_and_jacobian_vs_pinocchio(case):
+    """dyn.frame_pose / frame_jacobian of each link frame and of "tool" (batched) are
+    Pinocchio's frame placement and LOCAL_WORLD_ALIGNED frame Jacobian."""
+    name, _, dyn, model, data, (q, _, _) = case
+    q = q[:20]
+    for frame in dyn.frame_names:
+        fid = model.getFrameId(robots.TOOL_FRAME[name] if frame == "tool" else frame)
+        poses, jacobians = dyn.frame_pose(frame, q), dyn.frame_jacobian(frame, q)
+        assert poses.shape == (20, 4, 4) and jacobians.shape == (20, 6, dyn.n_dof)
+        for k in range(20):
+            pin.computeJointJacobians(model, data, q[k])
+            pin.framesForwardKinematics(model, data, q[k])
+            ref = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            np.testing.assert_allclose(poses[k], data.oMf[fid].homogeneous, rtol=0, atol=TOL)
+            np.testing.assert_allclose(jacobians[k], ref, rtol=0, atol=TOL)
+    np.testing.assert_allclose(dyn.frame_pose("tool", q[0]), dyn.tool_pose(q[0]), atol=0)
+
+
 def test_coriolis_vs_pinocchio(case):
     """C q̇ agrees with Pinocchio's computeCoriolisMatrix (both are Christoffel matrices,
     so the matrices themselves agree, not only their product with q̇)."""
