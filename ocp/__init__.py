@@ -23,6 +23,7 @@ _EXPORTS = by_module(
         "ocp.collocation.methods": ("Trapezoidal", "HermiteSimpson", "Radau"),
         "ocp.collocation.solving": ("solve", "Solution", "Verification"),
         "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
+        "ocp.collocation.targets": ("FramePose", "FramePosition"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),

@@ -12,9 +12,12 @@ from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
+from ocp.collocation.targets import FramePose, FramePosition
 
 __all__ = [
     "OBJECTIVE_TERMS",
+    "FramePose",
+    "FramePosition",
     "HermiteSimpson",
     "Problem",
     "Radau",

@@ -146,7 +146,8 @@ class Waypoint(_Timed):
 
 @dataclass(frozen=True, eq=False)
 class ToolPosition(_Timed):
-    """Tool-frame origin at world position ``target`` at ``t`` or ``fraction``.
+    """Tool-frame origin at world position ``target`` at ``t`` or ``fraction``
+    (``ocp.FramePosition("tool", target, ...)``).
 
     Parameters
     ----------
@@ -166,10 +167,22 @@ class ToolPosition(_Timed):
         self._set_time()
         self._set("target", _vec("ToolPosition", "target", self.target, 3))
 
+    # the tool-frame case of ocp.FramePosition: what the transcription reads of a target
+    frame = "tool"
+    rotation = None
+    axis = None
+    direction = None
+
+    @property
+    def position(self) -> np.ndarray:
+        """The target, (3,) [m] (as ``FramePosition.position``)."""
+        return self.target
+
 
 @dataclass(frozen=True, eq=False)
 class ToolBox(_Timed):
-    """Tool-frame origin inside the world box ``lower`` <= p <= ``upper``.
+    """Origin of the tool frame (or of ``frame``) inside the world box
+    ``lower`` <= p <= ``upper``.
 
     Parameters
     ----------
@@ -180,17 +193,24 @@ class ToolBox(_Timed):
     fraction : float or None
         Fraction of the horizon in [0, 1]. With neither t nor fraction the box holds at
         every collocation point of the path.
+    frame : str
+        The frame whose origin is boxed, one of ``dyn.frame_names`` (default the tool).
     """
 
     lower: Any
     upper: Any
     t: float | None = None
     fraction: float | None = None
+    frame: str = "tool"
 
     _whole_path = True
 
     def __post_init__(self):
         self._set_time()
+        if not isinstance(self.frame, str) or not self.frame:
+            raise InputError.broken(
+                "ToolBox: frame", self.frame, "must be a frame name (one of dyn.frame_names)"
+            )
         lo = _vec("ToolBox", "lower", self.lower, 3, allow_inf=True)
         up = _vec("ToolBox", "upper", self.upper, 3, allow_inf=True)
         if np.any(lo > up):

@@ -10,6 +10,7 @@ breaks.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as cs
@@ -19,7 +20,8 @@ from models.description import Limits, Robot
 from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive, within_limits
-from ocp.collocation.constraints import CONSTRAINTS, ToolBox, ToolPosition, Waypoint
+from ocp.collocation.constraints import CONSTRAINTS, ToolBox, Waypoint
+from ocp.collocation.targets import FRAME_TARGETS
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
 OBJECTIVE_TERMS = {
@@ -38,28 +40,68 @@ ABS_POWER_EPS = 1.0
 _FIELDS = ("T", "q0", "qT", "qd0", "qdT", "objective", "limits", "constraints", "p")
 
 
-def tool_axes(dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
-    """World axes of the tool position that move with q, and the values of those that don't.
+def frame_axes(dyn: Dynamics, frame: str = "tool") -> tuple[np.ndarray, np.ndarray]:
+    """World axes of a frame's origin that move with q, and the values of those that don't.
 
     Parameters
     ----------
     dyn : models.Dynamics
-        A model with a ``tool_pose`` function.
+        The model.
+    frame : str
+        One of ``dyn.frame_names`` (default the tool frame).
 
     Returns
     -------
     moving : ndarray of int, shape (k,)
-        Indices (0 = x, 1 = y, 2 = z) of the tool-position coordinates that depend on q.
+        Indices (0 = x, 1 = y, 2 = z) of the origin's coordinates that depend on q.
     constant : ndarray, shape (3,)
         The value [m] of each coordinate that never changes (e.g. z of a planar arm), NaN
         for the moving ones.
     """
-    sp = dyn.functions["tool_pose"].jac_sparsity(0, 0)
+    sp = dyn.frame_function(frame).jac_sparsity(0, 0)
     nnz = np.array(cs.DM(sp, 1)).sum(axis=1)[12:15]
     moving = np.flatnonzero(nnz > 0)
     pkw = {"p": dyn.parameter_defaults} if dyn.n_p else {}
-    values = dyn.tool_pose(np.zeros(dyn.n_dof), **pkw)[:3, 3]
+    values = dyn.frame_pose(frame, np.zeros(dyn.n_dof), **pkw)[:3, 3]
     return moving, np.where(nnz == 0, values, np.nan)
+
+
+def tool_axes(dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`frame_axes` of the tool frame."""
+    return frame_axes(dyn, "tool")
+
+
+def turning_axes(dyn: Dynamics, frame: str) -> np.ndarray:
+    """(k,) indices of the world axes a frame turns about: the rows of its angular
+    Jacobian that are non-zero at some of 16 seeded random configurations (z alone for a
+    planar arm in the x-y plane)."""
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(16, dyn.n_dof))
+    pkw = {"p": dyn.parameter_defaults} if dyn.n_p else {}
+    J = dyn.frame_jacobian(frame, q, **pkw)[:, 3:, :]
+    return np.flatnonzero(np.max(np.abs(J), axis=(0, 2)) > 1e-12)
+
+
+@dataclass(frozen=True)
+class FrameRows:
+    """What a frame target constrains (part of the problem's structure).
+
+    Attributes
+    ----------
+    frame : str
+        The frame.
+    axes : tuple of int
+        World axes of the position rows (those the origin moves along; () for none).
+    turning : tuple of int or None
+        World axes of the rotation-error rows (those the frame turns about; None when the
+        target has no rotation).
+    pointing : bool
+        Whether the target has an axis/direction pair (two rows and a cone row).
+    """
+
+    frame: str
+    axes: tuple = ()
+    turning: tuple | None = None
+    pointing: bool = False
 
 
 def _boundary(field: str, value: Any, n: int, names: list[str]) -> np.ndarray:
@@ -140,9 +182,10 @@ class Problem:
         none). Position and velocity limits hold at every collocation point; effort limits
         bound the actuated torques. Passive joints (``Joint.actuated=False``) always have
         τ = 0.
-    constraints : sequence of Waypoint, ToolPosition or ToolBox
-        Path constraints (:class:`ocp.Waypoint`, :class:`ocp.ToolPosition`,
-        :class:`ocp.ToolBox`); a single one needs no list.
+    constraints : sequence of Waypoint, FramePose, FramePosition, ToolPosition or ToolBox
+        Path constraints and targets (:class:`ocp.Waypoint`, :class:`ocp.FramePose`,
+        :class:`ocp.FramePosition`, :class:`ocp.ToolPosition`, :class:`ocp.ToolBox`); a
+        single one needs no list.
     p : array_like, shape (n_p,), dict or None
         Model parameters (``dyn.parameter_names``, e.g. payload mass [kg]) as a vector or
         dict; the model's defaults otherwise.
@@ -286,8 +329,11 @@ class Problem:
         return out
 
     def _path_constraints(self, constraints: Any) -> tuple[tuple, tuple]:
-        """(constraints, resolved): resolved holds (constraint, fraction or None, joints)."""
-        if isinstance(constraints, CONSTRAINTS):
+        """(constraints, resolved): resolved holds (constraint, fraction or None, what it
+        constrains: joint indices of a waypoint, FrameRows of a frame target, the frame
+        of a box)."""
+        kinds = (*CONSTRAINTS, *FRAME_TARGETS)
+        if isinstance(constraints, kinds):
             constraints = (constraints,)
         try:
             constraints = tuple(constraints or ())
@@ -298,22 +344,25 @@ class Problem:
                 "must be a list",
                 got=type(constraints).__name__,
             ) from None
-        tool = any(isinstance(c, (ToolPosition, ToolBox)) for c in constraints)
-        fixed_axes = tool_axes(self.dyn)[1] if tool else None  # once, not per constraint
+        names = [f"ocp.{k.__name__}" for k in kinds]
+        names = ", ".join(names[:-1]) + f" or {names[-1]}"
+        self._frame_axes: dict[str, tuple] = {}  # per frame, once: (moving, constant)
         resolved = []
         for i, c in enumerate(constraints):
-            if not isinstance(c, CONSTRAINTS):
+            if not isinstance(c, kinds):
                 raise InputError.broken(
-                    f"Problem: constraints[{i}]",
-                    c,
-                    "must be ocp.Waypoint, ocp.ToolPosition or ocp.ToolBox",
-                    got=type(c).__name__,
+                    f"Problem: constraints[{i}]", c, f"must be {names}", got=type(c).__name__
                 )
-            resolved.append(self._resolve(i, c, fixed_axes))
+            resolved.append(self._resolve(i, c))
         return tuple(constraints), tuple(resolved)
 
-    def _resolve(self, i: int, c: Any, fixed_axes: np.ndarray | None) -> tuple:
-        """(c, fraction of the horizon or None for a whole-path box, joint indices or None)."""
+    def _axes_of(self, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        if frame not in self._frame_axes:
+            self._frame_axes[frame] = frame_axes(self.dyn, frame)
+        return self._frame_axes[frame]
+
+    def _resolve(self, i: int, c: Any) -> tuple:
+        """(c, fraction of the horizon or None for a whole-path box, what it constrains)."""
         what = f"constraints[{i}] ({type(c).__name__})"
         if c.t is not None:
             if self.free_T:
@@ -333,7 +382,6 @@ class Problem:
             fraction = min(c.t / self.T, 1.0)
         else:
             fraction = c.fraction
-        joints = None
         if isinstance(c, Waypoint):
             joints = self._waypoint_joints(what, c)
             names = self.dyn.robot.joint_names
@@ -345,9 +393,57 @@ class Problem:
                 self.limits.q_upper[sel],
                 [names[j] for j in sel],
             )
-        elif isinstance(c, (ToolPosition, ToolBox)):
-            self._check_tool_reachable(what, c, fixed_axes)
-        return (c, fraction, joints)
+            return (c, fraction, joints)
+        frame = self.dyn.check_frame(c.frame, f"Problem: {what}: frame")
+        if isinstance(c, ToolBox):
+            self._check_reachable(what, frame, c.lower, c.upper)
+            return (c, fraction, frame)
+        return (c, fraction, self._frame_rows(what, frame, c))
+
+    def _frame_rows(self, what: str, frame: str, c: Any) -> FrameRows:
+        """The FrameRows of a frame target, after checking that it can be reached."""
+        axes: tuple = ()
+        if c.position is not None:
+            self._check_reachable(what, frame, c.position, c.position)
+            axes = tuple(int(a) for a in self._axes_of(frame)[0])
+        turning = None
+        if c.rotation is not None or c.axis is not None:
+            turns = tuple(int(a) for a in turning_axes(self.dyn, frame))
+            if c.rotation is not None:
+                self._check_turnable(what, frame, c.rotation, turns)
+                turning = turns
+            elif len(turns) < 3:
+                raise InputError(
+                    f"Problem: {what}: frame '{frame}' turns about the world axes "
+                    f"{['xyz'[a] for a in turns]} only; an axis target needs a frame that "
+                    "turns about all three (give rotation= instead)",
+                    field=f"Problem: {what}: axis",
+                    value=c.axis.tolist(),
+                    rule="needs a frame that turns about all three world axes",
+                )
+        return FrameRows(frame, axes, turning, c.axis is not None)
+
+    def _check_turnable(self, what: str, frame: str, R_t: np.ndarray, turns: tuple) -> None:
+        """Raise when a frame that turns about fewer than 2 world axes cannot reach R_t."""
+        if len(turns) >= 2:
+            return
+        pkw = {"p": self.dyn.parameter_defaults} if self.dyn.n_p else {}
+        R0 = self.dyn.frame_pose(frame, np.zeros(self.n), **pkw)[:3, :3]
+        D = R_t @ R0.T  # must be a rotation about the turning axis (or I)
+        gap = float(
+            np.max(np.abs(D[:, turns[0]] - np.eye(3)[turns[0]]))
+            if turns
+            else np.max(np.abs(D - np.eye(3)))
+        )
+        if gap > 1e-9:
+            about = f"about the world {'xyz'[turns[0]]} axis only" if turns else "never"
+            raise InputError(
+                f"Problem: {what}: frame '{frame}' of robot '{self.robot.name}' turns {about}, "
+                f"so this rotation cannot be reached (off by {gap:.3g})",
+                field=f"Problem: {what}: rotation",
+                value=R_t.tolist(),
+                rule=f"must be reachable by a frame that turns {about}",
+            )
 
     def _waypoint_joints(self, what: str, c: Waypoint) -> tuple[int, ...]:
         """Indices of the joints a waypoint constrains (all of them when it names none)."""
@@ -392,22 +488,21 @@ class Problem:
             )
         return tuple(idx)
 
-    def _check_tool_reachable(self, what: str, c: Any, fixed_axes: np.ndarray) -> None:
-        """Raise when a tool target asks for a value on an axis the tool never moves along."""
+    def _check_reachable(self, what: str, frame: str, lower: Any, upper: Any) -> None:
+        """Raise when a target or box asks for a value on an axis the frame's origin never
+        moves along."""
+        fixed_axes = self._axes_of(frame)[1]
+        name = "tool" if frame == "tool" else f"'{frame}' frame"
         for axis in np.flatnonzero(~np.isnan(fixed_axes)):
             v = fixed_axes[axis]
-            lo, up = (
-                (c.target[axis], c.target[axis])
-                if isinstance(c, ToolPosition)
-                else (c.lower[axis], c.upper[axis])
-            )
+            lo, up = lower[axis], upper[axis]
             if v < lo - 1e-9 or v > up + 1e-9:
                 raise InputError(
-                    f"Problem: {what}: the tool's {'xyz'[axis]} is always {v:.6g} m for robot "
+                    f"Problem: {what}: the {name}'s {'xyz'[axis]} is always {v:.6g} m for robot "
                     f"'{self.robot.name}', so {'xyz'[axis]} in [{lo:.6g}, {up:.6g}] cannot be reached",
                     field=f"Problem: {what}",
                     value=(float(lo), float(up)),
-                    rule=f"must contain the tool's constant {'xyz'[axis]} = {v:.6g} m",
+                    rule=f"must contain the {name}'s constant {'xyz'[axis]} = {v:.6g} m",
                 )
 
     # ------------------------------------------------------------------ public
@@ -476,4 +571,12 @@ class Problem:
         )
 
 
-__all__ = ["ABS_POWER_EPS", "OBJECTIVE_TERMS", "Problem", "tool_axes"]
+__all__ = [
+    "ABS_POWER_EPS",
+    "OBJECTIVE_TERMS",
+    "FrameRows",
+    "Problem",
+    "frame_axes",
+    "tool_axes",
+    "turning_axes",
+]

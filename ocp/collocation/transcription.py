@@ -40,9 +40,10 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from ocp.collocation.constraints import ToolPosition, Waypoint
+from ocp.collocation.constraints import Waypoint
 from ocp.collocation.methods import Method, integrate
-from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, tool_axes
+from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, FrameRows, Problem
+from ocp.collocation.targets import normal_basis
 
 FORMULATIONS = ("inverse", "forward")
 #: Relative inward margin of the limits at the limit points (see Transcription.bounds).
@@ -76,8 +77,9 @@ class _Rows:
 
     start: int
     size: int
-    kind: str  # "zero" | "waypoint" | "tool" | "box"
-    index: int = -1  # constraint index (waypoint / tool / box), -2: whole-path boxes
+    kind: str  # "zero" | "waypoint" | "frame" | "frame_cone" | "box" | "limit"
+    index: int = -1  # constraint index (waypoint / frame / box); -2 - g: whole-path boxes
+    # of the g-th boxed frame
 
 
 @dataclass
@@ -119,10 +121,10 @@ class Layout:
 
 
 def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarray]:
-    """SX building blocks at one point: dynamics residual, running cost, tool position.
+    """SX building blocks at one point: dynamics residual, running cost, frame positions.
 
-    Returns ({"dynamics", "running_terms", ["running"], ["tool"]}, indices of the actuated
-    joints)."""
+    Returns ({"dynamics", "running_terms", ["running"], "position": {frame: q, p -> xyz}},
+    indices of the actuated joints)."""
     dyn = problem.dyn
     n = problem.n
     act = np.flatnonzero(problem.actuated)
@@ -171,9 +173,13 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
         fns["running"] = cs.Function(
             "running_cost", [q, qd, a, tau, w], [ell], ["q", "qd", "qdd", "tau", "w"], ["l"]
         )
-    if problem.constraints:
-        Tt = dyn.call("tool_pose", q, **pargs)
-        fns["tool"] = _function("tool_position", [q, p], [Tt[:3, 3]], ["q", "p"], ["xyz"])
+    fns["position"] = {}
+    for _, _, what in problem._resolved:
+        frame = what if isinstance(what, str) else getattr(what, "frame", None)
+        if frame is not None and frame not in fns["position"]:
+            Tf = dyn.frame_function(frame)(q, *([p] if dyn.n_p else []))
+            name = f"position_{len(fns['position'])}"
+            fns["position"][frame] = _function(name, [q, p], [Tf[:3, 3]], ["q", "p"], ["xyz"])
     return fns, act
 
 
@@ -255,8 +261,11 @@ class Transcription:
         self._interior = interior = [j for j in range(self._m) if 0.0 < c[j] < 1.0]
         self._ni = ni = len(interior)
         self.layout = Layout(n=n, na=na, N=self._N, interior=interior, staged=staged)
-        self._boxes = [ci for ci, (_, f, _) in enumerate(problem._resolved) if f is None]
-        self._tool_axes = tool_axes(dyn)[0] if problem.constraints else np.arange(3)
+        self._boxes: dict[str, list] = {}  # whole-path boxes per frame, frames in order
+        for ci, (_, f, frame) in enumerate(problem._resolved):
+            if f is None:
+                self._boxes.setdefault(frame, []).append(ci)
+        self._box_frames = list(self._boxes)
         self._n_p = dyn.n_p
         # stage sizes: x_k (q, q̇, q̈, τ [, T]), one collocation point, u_k
         self._nxk = 3 * n + na + (1 if problem.free_T else 0)
@@ -279,6 +288,12 @@ class Transcription:
             size = n if t in PER_JOINT_TERMS else 1
             self._p_w[t] = slice(off, off + size)
             off += size
+        self._p_target: dict[int, slice] = {}  # frame targets: R_t (9) or a, [e1; e2; d] (12)
+        for ci, (_, _, what) in enumerate(problem._resolved):
+            if isinstance(what, FrameRows) and (what.turning or what.pointing):
+                size = 9 if what.turning else 12
+                self._p_target[ci] = slice(off, off + size)
+                off += size
         self.n_par = off
         P = cs.MX.sym("p", off)
         run_terms = self._fns["running_terms"]
@@ -386,10 +401,10 @@ class Transcription:
             cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr)
         if self._jerk:
             cost = self._add_jerk_cost(cost, values, wj, jerk_node)
-        if self._boxes:
-            rows.append(("box", False, fns["tool"](node[0], p)))
-            for pt in inner:
-                rows.append(("box", False, fns["tool"](pt[0], p)))
+        for g, frame in enumerate(self._box_frames):
+            position = fns["position"][frame]
+            for q_pt in [node[0]] + [pt[0] for pt in inner]:
+                rows.append(("box", False, position(q_pt, p), -2 - g))
         f = _function(
             "interval",
             [xk, uk, xn, T, frac, p, wr, wj, wn],
@@ -397,7 +412,7 @@ class Transcription:
             ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node"],
             ["g", "l"],
         )
-        out = f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+        out = f, _spec(rows)
         self._interval_functions[key] = out
         return out
 
@@ -550,8 +565,8 @@ class Transcription:
         wn = cs.SX.sym("w_node")
         node = self._split_point(xk, 0)
         rows = [("zero", True, fns["dynamics"](*node, p))]
-        if self._boxes:
-            rows.append(("box", False, fns["tool"](node[0], p)))
+        for g, frame in enumerate(self._box_frames):
+            rows.append(("box", False, fns["position"][frame](node[0], p), -2 - g))
         cost = T * wn * self._running_cost(node, wr)
         f = _function(
             "terminal",
@@ -560,7 +575,7 @@ class Transcription:
             ["x", "T", "p", "w_run", "w_node"],
             ["g", "l"],
         )
-        return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+        return f, _spec(rows)
 
     def _node_weight(self, k: int) -> float:
         """Quadrature weight of mesh node k (over T): b_0·frac_k + b_end·frac_{k−1} where
@@ -649,17 +664,43 @@ class Transcription:
                 return k, float(s)
         return k, None
 
-    def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, p_model):
-        """Rows of path constraint ``ci`` on the joint positions ``q_expr`` at its time."""
-        con, _, joints = problem._resolved[ci]
-        tool = self._fns.get("tool")
+    def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, P):
+        """Rows of timed constraint ``ci`` on the joint positions ``q_expr`` at its time."""
+        con, _, what = problem._resolved[ci]
+        p_model = P[self._p_model]
         if isinstance(con, Waypoint):
-            self._add_rows(g_parts, "waypoint", True, len(joints), ci, q_expr[list(joints)])
-        elif isinstance(con, ToolPosition):  # only the axes the robot can move along
-            axes = [int(i) for i in self._tool_axes]
-            self._add_rows(g_parts, "tool", True, len(axes), ci, tool(q_expr, p_model)[axes])
+            self._add_rows(g_parts, "waypoint", True, len(what), ci, q_expr[list(what)])
+        elif isinstance(what, FrameRows):
+            self._frame_target_rows(problem, g_parts, ci, what, q_expr, P)
         else:
-            self._add_rows(g_parts, "box", False, 3, ci, tool(q_expr, p_model))
+            position = self._fns["position"][what]
+            self._add_rows(g_parts, "box", False, 3, ci, position(q_expr, p_model))
+
+    def _frame_target_rows(self, problem, g_parts: list, ci: int, rows: FrameRows, q, P):
+        """Rows of a frame target (see :mod:`ocp.collocation.targets`): position on the
+        moving axes, rotation error on the turning axes or the axis rows (equalities), then
+        the cone row tr(R R_tᵀ) >= 1 or d·(R a) >= 0."""
+        dyn = problem.dyn
+        pose = dyn.frame_function(rows.frame)(q, *([P[self._p_model]] if dyn.n_p else []))
+        R = pose[:3, :3]
+        eq, cone = [], []
+        if rows.axes:
+            eq.append(pose[list(rows.axes), 3])
+        par = P[self._p_target[ci]] if ci in self._p_target else None
+        if rows.turning:
+            E = cs.mtimes(R, cs.reshape(par[0:9], 3, 3).T)  # R R_tᵀ
+            e = 0.5 * cs.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+            eq.append(e[list(rows.turning)])
+            cone.append(E[0, 0] + E[1, 1] + E[2, 2])
+        if rows.pointing:
+            w = cs.mtimes(cs.reshape(par[3:12], 3, 3), cs.mtimes(R, par[0:3]))  # [e1; e2; d]·v
+            eq.append(w[0:2])
+            cone.append(w[2])
+        if eq:
+            e_all = cs.vertcat(*eq)
+            self._add_rows(g_parts, "frame", True, int(e_all.shape[0]), ci, e_all)
+        if cone:
+            self._add_rows(g_parts, "frame_cone", False, len(cone), ci, cs.vertcat(*cone))
 
     def _constraints_and_cost(self, problem: Problem, X: list, U: list, P) -> tuple:
         """(J, g_parts): every stage's interval (or terminal) call, the time term and the
@@ -692,19 +733,19 @@ class Transcription:
                 f, spec = self._terminal
                 g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k))
             g_parts.append(g_k)
-            for kind, eq, size in spec:
-                self._add_rows(g_parts, kind, eq, size, -2 if kind == "box" else -1)
+            for kind, eq, size, index in spec:
+                self._add_rows(g_parts, kind, eq, size, index)
             J = J + l_k
             if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
             for ci in at_node.get(k, []):
-                self._path_constraint(problem, g_parts, ci, X[k][:n], p_model)
+                self._path_constraint(problem, g_parts, ci, X[k][:n], P)
             for ci, s in in_interval.get(k, []):
                 h, node, _, _, qd_all, _, _, _, _ = self._interval_values(
                     X[k], U[k], X[k + 1], Tk, self._frac[k]
                 )
                 q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
-                self._path_constraint(problem, g_parts, ci, q_s, p_model)
+                self._path_constraint(problem, g_parts, ci, q_s, P)
             if k < N and self._staged:
                 self._staged_limit_rows(g_parts, k)
         if not self._staged:
@@ -736,6 +777,12 @@ class Transcription:
         p[self._p_model] = problem.p
         for t, sl in self._p_w.items():
             p[sl] = problem.objective[t]
+        for ci, sl in self._p_target.items():
+            con = problem._resolved[ci][0]
+            if con.rotation is not None:
+                p[sl] = con.rotation.flatten(order="F")  # cs.reshape is column-major
+            else:
+                p[sl] = np.concatenate([con.axis, normal_basis(con.direction).flatten(order="F")])
         return p
 
     def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -785,8 +832,14 @@ class Transcription:
             sl = slice(r.start, r.start + r.size)
             if r.kind == "waypoint":
                 lbg[sl] = ubg[sl] = problem._resolved[r.index][0].q
-            elif r.kind == "tool":
-                lbg[sl] = ubg[sl] = problem._resolved[r.index][0].target[self._tool_axes]
+            elif r.kind == "frame":
+                con, _, rows = problem._resolved[r.index]
+                values = np.zeros(r.size)
+                values[: len(rows.axes)] = con.position[list(rows.axes)] if rows.axes else []
+                lbg[sl] = ubg[sl] = values
+            elif r.kind == "frame_cone":  # tr(R R_tᵀ) >= 1 or d·(R a) >= 0
+                lbg[sl] = 1.0 if problem._resolved[r.index][2].turning else 0.0
+                ubg[sl] = np.inf
             elif r.kind == "limit":
                 lo, up = self._limit_bounds(problem)
                 rows = self._limit_sel[r.index]
@@ -795,8 +848,8 @@ class Transcription:
                 if r.index >= 0:
                     con = problem._resolved[r.index][0]
                     lo, up = con.lower, con.upper
-                else:  # whole-path boxes: their intersection, at every point
-                    lo, up = self._box_bounds(problem)
+                else:  # whole-path boxes of one frame: their intersection, at every point
+                    lo, up = self._box_bounds(problem, self._box_frames[-2 - r.index])
                 lbg[sl] = np.tile(lo, r.size // 3)
                 ubg[sl] = np.tile(up, r.size // 3)
         return lbx, ubx, lbg, ubg
@@ -814,11 +867,12 @@ class Transcription:
         lo[fin_lo] += LIMIT_MARGIN * np.maximum(1.0, np.abs(lo[fin_lo]))
         return lo, up
 
-    def _box_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-        """(3,) lower and upper corners of the intersection of the whole-path boxes [m]."""
+    def _box_bounds(self, problem: Problem, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) lower and upper corners of the intersection of the whole-path boxes of
+        ``frame`` [m]."""
         lo = np.full(3, -np.inf)
         up = np.full(3, np.inf)
-        for ci in self._boxes:
+        for ci in self._boxes[frame]:
             con = problem._resolved[ci][0]
             lo = np.maximum(lo, con.lower)
             up = np.minimum(up, con.upper)
@@ -893,6 +947,11 @@ class Transcription:
             "qdd": pts["a"],
             "tau": pts["tau"],
         }
+
+
+def _spec(rows: list) -> list:
+    """(kind, equality, size, index) of each row block (kind, equality, expr[, index])."""
+    return [(r[0], r[1], int(r[2].shape[0]), r[3] if len(r) > 3 else -1) for r in rows]
 
 
 def structure_key(
