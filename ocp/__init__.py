@@ -24,6 +24,7 @@ _EXPORTS = by_module(
         "ocp.collocation.solving": ("solve", "Solution", "Verification"),
         "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
         "ocp.collocation.targets": ("FramePose", "FramePosition"),
+        "ocp.collocation.custom_terms": ("PathConstraint", "Objective"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),

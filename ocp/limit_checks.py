@@ -20,7 +20,7 @@ import numpy as np
 from models.description import Limits
 from models.errors import InputError
 
-__all__ = ["KINDS", "Violation", "peak_samples", "violations"]
+__all__ = ["KINDS", "Violation", "bound_peaks", "bound_violations", "peak_samples", "violations"]
 
 #: Kinds of violation, in the order they are reported: the quantity and its bound.
 KINDS = {
@@ -31,14 +31,18 @@ KINDS = {
     "acceleration": "|q̈| above acceleration",
     "jerk": "|d³q/dt³| above jerk",
     "passive": "a passive joint that would need torque",
+    "path_lower": "a path constraint below its lower bound",
+    "path_upper": "a path constraint above its upper bound",
 }
 
 
 @dataclass(frozen=True)
 class Violation:
-    """The samples of one joint beyond one bound.
+    """The samples of one joint (or one row of a path constraint) beyond one bound.
 
-    ``kind`` is a key of :data:`KINDS`; ``limit`` the bound [SI]; ``worst`` the (signed)
+    ``joint`` names the joint, or for the kinds ``path_lower``/``path_upper`` the path
+    constraint (``"name"``, ``"name[i]"`` for row i of a vector one); ``kind`` is a key of
+    :data:`KINDS`; ``limit`` the bound [SI]; ``worst`` the (signed)
     value at the worst sample; ``excess`` how far beyond the bound it is there (> 0) and
     ``excess_ratio`` = excess / |limit| (inf for a zero bound); ``t_first``, ``t_last`` and
     ``t_worst`` [s] the first, last and worst offending sample times; ``n_samples`` how many
@@ -161,10 +165,7 @@ def peak_samples(
         raise TypeError(f"peak_samples: unknown quantities {sorted(unknown)}")
     get = quantities.get
     t = np.asarray(t, dtype=float)
-    cut = np.zeros(t.size, dtype=bool)
-    if breaks is not None and t.size:
-        idx = np.searchsorted(t, np.asarray(breaks, dtype=float), side="right")
-        cut[idx[(idx > 0) & (idx < t.size)]] = True
+    cut = _cuts(t, breaks)
     found = []
     checks = _checks(
         "peak_samples", limits, get("q"), get("qd"), get("qdd"), get("jerk"), get("tau"), actuated
@@ -173,13 +174,80 @@ def peak_samples(
         for j, b, excess, bad in _excess(data, bound, side):
             if near > 0:
                 bad = bad | (excess > -near * max(1.0, abs(b)))
-            if not bad.any():
-                continue
-            start = bad & (np.concatenate([[True], ~bad[:-1]]) | cut)
-            run = np.cumsum(start) - 1
-            for r in range(int(run[bad].max()) + 1 if bad.any() else 0):
-                members = np.flatnonzero(bad & (run == r))
-                found.append((float(t[members[np.argmax(excess[members])]]), kind, int(j)))
+            found += [(tp, kind, int(j)) for tp in _run_peaks(t, cut, excess, bad)]
+    return sorted(found)
+
+
+def _cuts(t: np.ndarray, breaks: np.ndarray | None) -> np.ndarray:
+    """(N,) bool: the samples that start a new run (the first after each break time)."""
+    cut = np.zeros(t.size, dtype=bool)
+    if breaks is not None and t.size:
+        idx = np.searchsorted(t, np.asarray(breaks, dtype=float), side="right")
+        cut[idx[(idx > 0) & (idx < t.size)]] = True
+    return cut
+
+
+def _run_peaks(t: np.ndarray, cut: np.ndarray, excess: np.ndarray, bad: np.ndarray) -> list:
+    """Times [s] of the worst sample of each run of consecutive ``bad`` samples."""
+    if not bad.any():
+        return []
+    start = bad & (np.concatenate([[True], ~bad[:-1]]) | cut)
+    run = np.cumsum(start) - 1
+    out = []
+    for r in range(int(run[bad].max()) + 1):
+        members = np.flatnonzero(bad & (run == r))
+        out.append(float(t[members[np.argmax(excess[members])]]))
+    return out
+
+
+def _bound_checks(values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list:
+    """(kind, data, bound, side) of path-constraint rows: values (N, k), bounds (k,)."""
+    v = np.asarray(values, dtype=float)
+    return [
+        ("path_lower", v, np.asarray(lower, float), -1.0),
+        ("path_upper", v, np.asarray(upper, float), 1.0),
+    ]
+
+
+def bound_violations(
+    names: list[str], t: np.ndarray, values: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> list[Violation]:
+    """Path-constraint rows beyond their bounds, one :class:`Violation` per (kind, row),
+    with the same 1e-9 rule as the limits.
+
+    Parameters
+    ----------
+    names : list of str, length k
+        Row names (the constraint's name, ``"name[i]"`` for a vector one).
+    t : (N,) sample times [s].
+    values : (N, k) the rows at the samples [their unit].
+    lower, upper : (k,) bounds (±inf for none).
+    """
+    out: list[Violation] = []
+    for kind, data, bound, side in _bound_checks(values, lower, upper):
+        out += _scan(kind, data, bound, side, t, names)
+    return out
+
+
+def bound_peaks(
+    t: np.ndarray,
+    values: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    *,
+    near: float = 0.0,
+    breaks: np.ndarray | None = None,
+) -> list[tuple[float, str, int]]:
+    """:func:`peak_samples` for path-constraint rows: (t [s], kind, row index) of the worst
+    sample of every run beyond a bound (or within ``near`` · max(1, |bound|) of it)."""
+    t = np.asarray(t, dtype=float)
+    cut = _cuts(t, breaks)
+    found = []
+    for kind, data, bound, side in _bound_checks(values, lower, upper):
+        for j, b, excess, bad in _excess(data, bound, side):
+            if near > 0:
+                bad = bad | (excess > -near * max(1.0, abs(b)))
+            found += [(tp, kind, int(j)) for tp in _run_peaks(t, cut, excess, bad)]
     return sorted(found)
 
 

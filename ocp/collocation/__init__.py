@@ -9,6 +9,7 @@ Examples
 """
 
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
+from ocp.collocation.custom_terms import Objective, PathConstraint
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
@@ -19,6 +20,8 @@ __all__ = [
     "FramePose",
     "FramePosition",
     "HermiteSimpson",
+    "Objective",
+    "PathConstraint",
     "Problem",
     "Radau",
     "Solution",

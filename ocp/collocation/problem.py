@@ -21,6 +21,7 @@ from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive, within_limits
 from ocp.collocation.constraints import CONSTRAINTS, ToolBox, Waypoint
+from ocp.collocation.custom_terms import Objective, PathConstraint, Traced, bounded, trace
 from ocp.collocation.targets import FRAME_TARGETS
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
@@ -171,10 +172,12 @@ class Problem:
     qd0, qdT : array_like, shape (n,), float or None
         Initial and final joint velocities [rad/s or m/s], default 0 (rest to rest); a
         number broadcasts; None/NaN entries are free.
-    objective : str or dict
+    objective : str, dict, ocp.Objective or a list of those
         A term name or a dict ``{term: weight}`` of weighted terms, see
         :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk). A
         weight is a number >= 0, or (n,) for the per-joint terms torque, acceleration, jerk.
+        :class:`ocp.Objective` terms of your own add to them, e.g.
+        ``["torque", ocp.Objective(f, weight=10.0, kind="terminal")]``.
     limits : models.Limits, dict or None
         A :class:`models.Limits` (e.g. ``dyn.robot.limits.replace(velocity=2.0)``), or a dict
         of its fields overriding the robot's limits, keys ``q_lower``, ``q_upper`` [rad or m],
@@ -182,10 +185,11 @@ class Problem:
         none). Position and velocity limits hold at every collocation point; effort limits
         bound the actuated torques. Passive joints (``Joint.actuated=False``) always have
         τ = 0.
-    constraints : sequence of Waypoint, FramePose, FramePosition, ToolPosition or ToolBox
+    constraints : sequence of Waypoint, FramePose, FramePosition, ToolPosition, ToolBox or
+        PathConstraint
         Path constraints and targets (:class:`ocp.Waypoint`, :class:`ocp.FramePose`,
-        :class:`ocp.FramePosition`, :class:`ocp.ToolPosition`, :class:`ocp.ToolBox`); a
-        single one needs no list.
+        :class:`ocp.FramePosition`, :class:`ocp.ToolPosition`, :class:`ocp.ToolBox`,
+        :class:`ocp.PathConstraint`); a single one needs no list.
     p : array_like, shape (n_p,), dict or None
         Model parameters (``dyn.parameter_names``, e.g. payload mass [kg]) as a vector or
         dict; the model's defaults otherwise.
@@ -230,7 +234,7 @@ class Problem:
             robot.limits if limits is None else robot.limits._replaced("Problem: limits", limits)
         )
         self._boundary_states(q0, qT, qd0, qdT)
-        self.objective = self._objective(objective)
+        self.objective, self.custom_objectives = self._objectives(objective)
         self.p = self._model_parameters(p)
         self.constraints, self._resolved = self._path_constraints(constraints)
 
@@ -277,6 +281,32 @@ class Problem:
             within_limits(
                 f"Problem: {field}", getattr(self, field), -lim.velocity, lim.velocity, names
             )
+
+    def _objectives(self, objective: Any) -> tuple[dict, tuple]:
+        """({term: weight} of the named terms, ((Objective, Traced), ...) of the custom
+        ones): ``objective`` is a term name, a dict, an ocp.Objective or a list of those."""
+        items = list(objective) if isinstance(objective, (list, tuple)) else [objective]
+        named: dict = {}
+        custom = []
+        for i, item in enumerate(items):
+            if isinstance(item, Objective):
+                label = f"Problem: objective[{i}] (Objective '{item.name}')"
+                custom.append((item, trace(label, item.function, self.n, scalar=True)))
+            elif len(items) == 1:
+                named = item  # checked by _objective
+            elif isinstance(item, (str, dict)):
+                for k, w in ({item: 1.0} if isinstance(item, str) else item).items():
+                    named[k] = w
+            else:
+                raise InputError.broken(
+                    f"Problem: objective[{i}]",
+                    item,
+                    "must be a term name, a dict of weights or an ocp.Objective",
+                    got=type(item).__name__,
+                )
+        if custom and isinstance(named, dict) and not named:
+            return {}, tuple(custom)
+        return self._objective(named), tuple(custom)
 
     def _objective(self, objective: Any) -> dict:
         """{term: weight} in the order of OBJECTIVE_TERMS, weights checked."""
@@ -332,7 +362,7 @@ class Problem:
         """(constraints, resolved): resolved holds (constraint, fraction or None, what it
         constrains: joint indices of a waypoint, FrameRows of a frame target, the frame
         of a box)."""
-        kinds = (*CONSTRAINTS, *FRAME_TARGETS)
+        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint)
         if isinstance(constraints, kinds):
             constraints = (constraints,)
         try:
@@ -364,6 +394,9 @@ class Problem:
     def _resolve(self, i: int, c: Any) -> tuple:
         """(c, fraction of the horizon or None for a whole-path box, what it constrains)."""
         what = f"constraints[{i}] ({type(c).__name__})"
+        if isinstance(c, PathConstraint):
+            label = f"Problem: constraints[{i}] (PathConstraint '{c.name}')"
+            return (c, None, bounded(trace(label, c.function, self.n), c))
         if c.t is not None:
             if self.free_T:
                 raise InputError(
@@ -512,6 +545,12 @@ class Problem:
         return self.dyn.robot
 
     @property
+    def path_terms(self) -> tuple:
+        """The traced path constraints (:class:`~ocp.collocation.custom_terms.Traced`,
+        bounds set), in the order of ``constraints``."""
+        return tuple(w for _, _, w in self._resolved if isinstance(w, Traced))
+
+    @property
     def T_guess(self) -> float:
         """The horizon used for the default initial guess [s] (T, or the middle of the bounds)."""
         lo, hi = self.T_bounds
@@ -550,10 +589,9 @@ class Problem:
         """
         dyn = self.dyn
         cons = []
-        for c, fraction, joints in self._resolved:
-            cons.append(
-                (type(c).__name__, None if fraction is None else round(fraction, 12), joints)
-            )
+        for c, fraction, what in self._resolved:
+            what = (what.size, what.digest) if isinstance(what, Traced) else what
+            cons.append((type(c).__name__, None if fraction is None else round(fraction, 12), what))
         return (
             dyn.robot.digest(),
             dyn.parameter_names,
@@ -561,6 +599,7 @@ class Problem:
             self.free_T,
             tuple(self.objective),
             tuple(cons),
+            tuple((o.kind, tr.digest) for o, tr in self.custom_objectives),
         )
 
     def __repr__(self) -> str:

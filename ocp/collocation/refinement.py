@@ -10,7 +10,9 @@ After each solve, :func:`assess` measures on the method's own polynomials (those
   |τ| on the samples; a joint whose scale is still 0 (a passive joint, a joint at rest)
   takes the largest scale of the others (1 when all are 0);
 * every limit of the problem (q, q̇, q̈, jerk, τ) on the samples at the output rate
-  (:func:`ocp.limit_checks.violations`).
+  (:func:`ocp.limit_checks.violations`), and every path constraint
+  (:class:`ocp.PathConstraint`, :func:`ocp.limit_checks.bound_violations`; its violations
+  are named by the constraint and count as broken limits in the verdict).
 
 :func:`refine` then splits each interval whose residual exceeds the tolerance into
 ⌈(r_k / tol)^(1/m)⌉ parts (2 to 4; m the method's points per interval, about the order of
@@ -19,7 +21,8 @@ may be misplaced (:data:`MAX_VARIATION`). Every run of samples beyond a limit ad
 worst sample as a *limit point*, where the re-solve bounds that quantity on the
 polynomials (:meth:`ocp.collocation.transcription.Transcription.bounds`), and so do the
 midpoints between the collocation points of that interval (where a polynomial pinned at
-its points bulges next). Once a limit is broken, samples within :data:`NEAR_LIMIT` of a
+its points bulges next); a broken path constraint does the same (its rows follow the
+limit rows) and also splits the intervals where it broke. Once a limit is broken, samples within :data:`NEAR_LIMIT` of a
 bound get a limit point too, one per interval and quantity.
 
 Why the variation rule: the residual measures consistency, not whether the mesh resolves
@@ -35,8 +38,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ocp.collocation.custom_terms import row_names
 from ocp.collocation.methods import Method
-from ocp.limit_checks import peak_samples, violations
+from ocp.limit_checks import bound_peaks, bound_violations, peak_samples, violations
 from ocp.trajectory import Trajectory
 from ocp.verdict import Check, Verdict
 
@@ -134,7 +138,7 @@ class Assessment:
     scale : ndarray, shape (n,)
         What the residual is relative to, per joint [N·m or N].
     violations : list of ocp.limit_checks.Violation
-        Limits broken on the dense samples.
+        Limits and path constraints broken on the dense samples.
     new_points : list of (float, int)
         Limit points to add: (time as a fraction of T, row), see :func:`_limit_points`.
     ratios : dict
@@ -144,6 +148,11 @@ class Assessment:
         The dense samples at the rate.
     t_nodes : ndarray, shape (N+1,)
         The mesh node times [s].
+    path_broken : ndarray of bool, shape (N,)
+        The intervals with a dense sample beyond a path constraint (refine splits them).
+    path_margin : float
+        Min over the path constraints' rows and the dense samples of the distance to the
+        nearest bound (negative when broken; inf without path constraints) [their unit].
     """
 
     residual: float
@@ -156,6 +165,8 @@ class Assessment:
     ratios: dict
     samples: Trajectory = field(repr=False)
     t_nodes: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    path_broken: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0, bool))
+    path_margin: float = math.inf
 
 
 def _scale(tau_peak: np.ndarray, effort: np.ndarray) -> np.ndarray:
@@ -231,6 +242,9 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         "effort": _peak_ratio(np.max(np.abs(dense.tau), axis=0), act_eff),
         "velocity": _peak_ratio(np.max(np.abs(dense.qd), axis=0), lim.velocity),
     }
+    path = _path_checks(problem, dense, poly, bool(found))
+    found += path["violations"]
+    peaks += path["peaks"]
     new = _limit_points(problem, poly, peaks, float(trajectory.t[0]), T)
     return Assessment(
         residual=float(rel.max()),
@@ -243,12 +257,42 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         ratios=ratios,
         samples=dense,
         t_nodes=poly.t_nodes.copy(),
+        path_broken=path["broken"],
+        path_margin=path["margin"],
     )
+
+
+def _path_checks(problem, dense: Trajectory, poly, limits_broken: bool) -> dict:
+    """The path constraints on the dense samples: violations (Violation records named by
+    the constraint), peaks (t, kind, row) for limit points, the intervals broken and the
+    smallest margin to a bound."""
+    paths = problem.path_terms
+    out = {"violations": [], "peaks": [], "broken": np.zeros(poly.N, bool), "margin": math.inf}
+    if not paths:
+        return out
+    values = np.hstack(
+        [tr.evaluate(dense.t, dense.q, dense.qd, dense.qdd, dense.tau) for tr in paths]
+    )
+    lower = np.concatenate([tr.lower for tr in paths])
+    upper = np.concatenate([tr.upper for tr in paths])
+    names = [name for tr in paths for name in row_names(tr)]
+    found = bound_violations(names, dense.t, values, lower, upper)
+    with np.errstate(invalid="ignore"):
+        out["margin"] = float(np.nanmin(np.minimum(values - lower, upper - values)))
+    broken = bound_peaks(dense.t, values, lower, upper, breaks=poly.t_nodes)
+    if broken:
+        out["broken"][poly.locate(np.array([b[0] for b in broken]))[0]] = True
+    near = NEAR_LIMIT if (found or limits_broken) else 0.0
+    out["peaks"] = bound_peaks(dense.t, values, lower, upper, near=near, breaks=poly.t_nodes)
+    out["violations"] = found
+    return out
 
 
 def _row(problem, kind: str, j: int) -> int:
     """Row of (kind, joint j) in a limit point's [q; q̇; q̈; jerk; τ_actuated]."""
     n = problem.n
+    if kind in ("path_lower", "path_upper"):
+        return 4 * n + int(np.count_nonzero(problem.actuated)) + j
     if kind == "effort":
         return 4 * n + int(np.flatnonzero(np.flatnonzero(problem.actuated) == j)[0])
     offset = {"position_lower": 0, "position_upper": 0, "velocity": n, "acceleration": 2 * n}
@@ -280,7 +324,9 @@ def refine(method: Method, found: Assessment, tolerance: float, rate: float) -> 
     (None when none is over, or when the split mesh would exceed :data:`MAX_INTERVALS`)."""
     res, var = found.interval_residual, found.interval_variation
     h = np.diff(found.t_nodes)
-    over = (res > tolerance) | ((var > MAX_VARIATION) & (h > 2.0 / rate))
+    long = h > 2.0 / rate
+    broken = found.path_broken if found.path_broken.size == h.size else np.zeros(h.size, bool)
+    over = (res > tolerance) | ((var > MAX_VARIATION) & long) | (broken & long)
     if not over.any():
         return None
     m = method.points.size
@@ -301,10 +347,17 @@ def merge_points(points: tuple, new) -> tuple:
 
 def _limits_check(found: list) -> Check:
     if not found:
-        return Check("limits", True, 0.0, 0.0, "every limit holds on the dense samples")
+        return Check(
+            "limits", True, 0.0, 0.0, "every limit and path constraint holds on the dense samples"
+        )
     worst = max(found, key=lambda v: v.excess_ratio)
     parts = [
-        f"{v.joint} {v.kind} {v.worst:.4g} beyond {v.limit:.4g} at t = {v.t_worst:.4g} s"
+        (
+            f"path constraint '{v.joint}' {v.worst:.4g} "
+            f"{'below' if v.kind == 'path_lower' else 'above'} {v.limit:.4g} at t = {v.t_worst:.4g} s"
+            if v.kind.startswith("path_")
+            else f"{v.joint} {v.kind} {v.worst:.4g} beyond {v.limit:.4g} at t = {v.t_worst:.4g} s"
+        )
         for v in sorted(found, key=lambda v: -v.excess_ratio)[:3]
     ]
     more = f" and {len(found) - 3} more" if len(found) > 3 else ""

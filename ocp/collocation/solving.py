@@ -21,6 +21,7 @@ import numpy as np
 
 from models.errors import InputError
 from models.validation import positive
+from ocp.collocation.custom_terms import check_finite
 from ocp.collocation.diagnosis import _message, diagnose
 from ocp.collocation.guesses import _check_guess, _guess_values
 from ocp.collocation.methods import CollocationPolynomial, HermiteSimpson, Method
@@ -642,6 +643,7 @@ def _check_refinement(
     except (TypeError, ValueError):
         raise InputError.broken("solve: limit_points", limit_points, rule) from None
     rows = 4 * problem.n + int(np.count_nonzero(problem.actuated))
+    rows += sum(tr.size for tr in problem.path_terms)
     if not all(0.0 <= f <= 1.0 and 0 <= r < rows for f, r in pts):
         raise InputError.broken("solve: limit_points", limit_points, rule)
     return {
@@ -674,7 +676,7 @@ def _solve_on(
             {"build_time": 0.0, "cached": False},
         )
     build_time = 0.0 if cached else tr.build_time
-    x0, bounds, par = _initial_guess(problem, tr, guess)
+    x0, bounds, par = _initial_guess(problem, tr, guess, check=not warm)
     res, solver_error, solve_time = _run_solver(tr, key, x0, par, bounds, solver, options)
     if res is None:
         return _failed(
@@ -752,11 +754,21 @@ def _transcription(
 
 
 def _initial_guess(
-    problem: Problem, tr: Transcription, guess: Trajectory | None
+    problem: Problem, tr: Transcription, guess: Trajectory | None, check: bool = False
 ) -> tuple[np.ndarray, dict, np.ndarray]:
     """(x0, bounds, parameters): the initial guess clipped to the bounds
-    {lbx, ubx, lbg, ubg} of ``problem``, and its NLP parameter vector."""
+    {lbx, ubx, lbg, ubg} of ``problem``, and its NLP parameter vector. ``check``: raise an
+    InputError when a path constraint or custom objective is not finite at the guess."""
     T_g, nodes, points = _guess_values(problem, tr, guess)
+    terms = [*problem.path_terms, *(t for _, t in problem.custom_objectives)]
+    if check and terms:
+        n, c = problem.n, tr.method.points
+        t_nodes = T_g * tr.method.nodes
+        t_pts = t_nodes[:-1, None] + c[None, :] * (T_g * tr.method.mesh)[:, None]
+        t = np.concatenate([t_nodes, t_pts.reshape(-1)])
+        at = {k: np.vstack([nodes[k], points[k].reshape(-1, n)]) for k in ("q", "qd", "qdd")}
+        tau = np.vstack([nodes["tau"], points["tau"].reshape(-1, n)])
+        check_finite(terms, t, at["q"], at["qd"], at["qdd"], tau)
     x0 = tr.pack(T_g, nodes, points)
     lbx, ubx, lbg, ubg = tr.bounds(problem)
     x0 = np.clip(x0, lbx, ubx)

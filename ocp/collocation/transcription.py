@@ -40,7 +40,8 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from ocp.collocation.constraints import Waypoint
+from ocp.collocation.constraints import ToolBox, Waypoint
+from ocp.collocation.custom_terms import PATH_MARGIN
 from ocp.collocation.methods import Method, integrate
 from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, FrameRows, Problem
 from ocp.collocation.targets import normal_basis
@@ -173,6 +174,20 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
         fns["running"] = cs.Function(
             "running_cost", [q, qd, a, tau, w], [ell], ["q", "qd", "qdd", "tau", "w"], ["l"]
         )
+    point = [q, qd, a, tau, cs.SX.sym("t")]
+    point_names = ["q", "qd", "qdd", "tau", "t"]
+    paths = problem.path_terms
+    if paths:  # every path constraint's rows at one point
+        rows = cs.vertcat(*[tr(*point[:3], tau_full, point[4]) for tr in paths])
+        fns["path"] = _function("path_rows", point, [rows], point_names, ["y"])
+    for kind in ("integral", "terminal"):  # Σ w_i f_i of the custom objectives of a kind
+        terms = [(i, tr) for i, (o, tr) in enumerate(problem.custom_objectives) if o.kind == kind]
+        if terms:
+            wc = cs.SX.sym("w_custom", len(problem.custom_objectives))
+            ell = sum(wc[i] * tr(*point[:3], tau_full, point[4]) for i, tr in terms)
+            fns[f"custom_{kind}"] = cs.Function(
+                f"custom_{kind}", [*point, wc], [ell], [*point_names, "w_custom"], ["l"]
+            )
     fns["position"] = {}
     for _, _, what in problem._resolved:
         frame = what if isinstance(what, str) else getattr(what, "frame", None)
@@ -262,9 +277,13 @@ class Transcription:
         self._ni = ni = len(interior)
         self.layout = Layout(n=n, na=na, N=self._N, interior=interior, staged=staged)
         self._boxes: dict[str, list] = {}  # whole-path boxes per frame, frames in order
-        for ci, (_, f, frame) in enumerate(problem._resolved):
-            if f is None:
+        for ci, (c, f, frame) in enumerate(problem._resolved):
+            if f is None and isinstance(c, ToolBox):
                 self._boxes.setdefault(frame, []).append(ci)
+        self._paths = problem.path_terms
+        self._path_size = sum(tr.size for tr in self._paths)
+        self._n_custom = len(problem.custom_objectives)
+        self._limit_base = 4 * n + na  # limit-point rows >= this are path-constraint rows
         self._box_frames = list(self._boxes)
         self._n_p = dyn.n_p
         # stage sizes: x_k (q, q̇, q̈, τ [, T]), one collocation point, u_k
@@ -294,6 +313,8 @@ class Transcription:
                 size = 9 if what.turning else 12
                 self._p_target[ci] = slice(off, off + size)
                 off += size
+        self._p_custom = slice(off, off + len(problem.custom_objectives))
+        off += len(problem.custom_objectives)
         self.n_par = off
         P = cs.MX.sym("p", off)
         run_terms = self._fns["running_terms"]
@@ -338,10 +359,22 @@ class Transcription:
         q_e = integrate(A[m - 1], h, node[0], qd_all)
         return h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e
 
-    def _running_cost(self, pt: tuple, wr):
-        """The running-cost integrand at one point (0 without running terms)."""
+    def _running_cost(self, pt: tuple, wr, t=None, wc=None):
+        """The running-cost integrand at one point at time t (0 without running terms):
+        the named terms and the custom integral objectives."""
         fns = self._fns
-        return fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if fns["running_terms"] else 0
+        ell = fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if fns["running_terms"] else 0
+        if "custom_integral" in fns:
+            ell = ell + fns["custom_integral"](*pt, t, wc)
+        return ell
+
+    def _point_rows(self, rows: list, pt: tuple, t, p) -> None:
+        """Append the rows that hold at every collocation point: whole-path boxes and path
+        constraints of the point ``pt`` = (q, q̇, q̈, τ) at time t."""
+        for g, frame in enumerate(self._box_frames):
+            rows.append(("box", False, self._fns["position"][frame](pt[0], p), -2 - g))
+        if self._paths:
+            rows.append(("path", False, self._fns["path"](*pt, t), -1))
 
     def _defect_constraints(self, xn, T, values: tuple) -> list:
         """Rows of gap closing (x_{k+1} = the interval's end) and of collocation at the
@@ -388,28 +421,38 @@ class Transcription:
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wj = cs.SX.sym("w_jerk", self._jerk_w.shape[0])
         wn = cs.SX.sym("w_node")
+        t0 = cs.SX.sym("t0")  # the interval's start time [s]
+        wc = cs.SX.sym("w_custom", self._n_custom)
         values = self._interval_values(xk, uk, xn, T, frac)
         h, node, inner = values[:3]
+        c = self.method.points
         rows = self._defect_constraints(xn, T, values)
         # dynamics and cost at the node and the interior points
         cost = 0
         if node_dyn:
             rows.append(("zero", True, fns["dynamics"](*node, p)))
-            cost = cost + T * wn * self._running_cost(node, wr)
+            cost = cost + T * wn * self._running_cost(node, wr, t0, wc)
         for i, j in enumerate(self._interior):
             rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
-            cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr)
+            t_j = t0 + float(c[j]) * h
+            cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr, t_j, wc)
         if self._jerk:
             cost = self._add_jerk_cost(cost, values, wj, jerk_node)
+        # whole-path boxes at every point, path constraints at the collocated ones
         for g, frame in enumerate(self._box_frames):
             position = fns["position"][frame]
             for q_pt in [node[0]] + [pt[0] for pt in inner]:
                 rows.append(("box", False, position(q_pt, p), -2 - g))
+        if self._paths:
+            if node_dyn:
+                rows.append(("path", False, fns["path"](*node, t0), -1))
+            for i, j in enumerate(self._interior):
+                rows.append(("path", False, fns["path"](*inner[i], t0 + float(c[j]) * h), -1))
         f = _function(
             "interval",
-            [xk, uk, xn, T, frac, p, wr, wj, wn],
+            [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node"],
+            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0", "w_custom"],
             ["g", "l"],
         )
         out = f, _spec(rows)
@@ -478,7 +521,11 @@ class Transcription:
     def _limit_rows(self, g_parts: list, X: list, U: list, P) -> None:
         """Rows of the limit points (see :meth:`bounds`): for fatrop one call per point in
         its interval's stage (call per stage k, in order); for IPOPT one mapped call."""
-        groups = self._limit_groups()
+        base = self._limit_base
+        both = self._limit_groups()
+        lin = [(f, r[r < base]) for f, r in both if (r < base).any()]
+        path = [(f, r[r >= base]) for f, r in both if (r >= base).any()]
+        groups = lin + path
         self._limit_sel = [rows for _, rows in groups]
         if not groups:
             return
@@ -486,9 +533,16 @@ class Transcription:
             by_stage: dict[int, list] = {}
             for gi, (fraction, rows) in enumerate(groups):
                 k, args = self._limit_arguments(fraction, X, U, P)
-                by_stage.setdefault(k, []).append((gi, rows, args))
+                by_stage.setdefault(k, []).append((gi, fraction, rows, args))
             self._staged_limits = by_stage
             return
+        for gi, (fraction, rows) in enumerate(path, start=len(lin)):
+            _, args = self._limit_arguments(fraction, X, U, P)
+            g_parts.append(self._limit_point_rows(fraction, rows, args))
+            self._add_rows(g_parts, "limit", False, rows.size, gi)
+        if not lin:
+            return
+        groups = lin
         A = self._limit_matrices(groups)
         x = cs.vertcat(*self._w_all)
         T = X[0][self._iT] if self._free_T else P[self._p_T]
@@ -551,9 +605,22 @@ class Transcription:
     def _staged_limit_rows(self, g_parts: list, k: int) -> None:
         """fatrop: the rows of the limit points in interval k, in its stage."""
         f = self._limit_function()
-        for gi, rows, args in getattr(self, "_staged_limits", {}).get(k, []):
-            y = f(*args)
-            self._add_rows(g_parts, "limit", False, rows.size, gi, y[[int(r) for r in rows]])
+        for gi, fraction, rows, args in getattr(self, "_staged_limits", {}).get(k, []):
+            if rows[0] >= self._limit_base:
+                y = self._limit_point_rows(fraction, rows, args)
+            else:
+                y = f(*args)[[int(r) for r in rows]]
+            self._add_rows(g_parts, "limit", False, rows.size, gi, y)
+
+    def _limit_point_rows(self, fraction: float, rows: np.ndarray, args: list):
+        """Path-constraint rows (indices >= the limit base) at a limit point: the path
+        functions of q, q̇, q̈, τ on the method's polynomials at t = fraction·T."""
+        n, na = self.n, self._na
+        y = self._limit_function()(*args)
+        t = args[3] * float(fraction)
+        tau = y[4 * n : 4 * n + na] if na else cs.MX(0, 1)
+        values = self._fns["path"](y[:n], y[n : 2 * n], y[2 * n : 3 * n], tau, t)
+        return values[[int(r) - self._limit_base for r in rows]]
 
     def _terminal_function(self) -> tuple:
         """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
@@ -563,16 +630,18 @@ class Transcription:
         p = cs.SX.sym("p", self._n_p)
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wn = cs.SX.sym("w_node")
+        wc = cs.SX.sym("w_custom", self._n_custom)
         node = self._split_point(xk, 0)
         rows = [("zero", True, fns["dynamics"](*node, p))]
-        for g, frame in enumerate(self._box_frames):
-            rows.append(("box", False, fns["position"][frame](node[0], p), -2 - g))
-        cost = T * wn * self._running_cost(node, wr)
+        self._point_rows(rows, node, T, p)
+        cost = T * wn * self._running_cost(node, wr, T, wc)
+        if "custom_terminal" in fns:
+            cost = cost + fns["custom_terminal"](*node, T, wc)
         f = _function(
             "terminal",
-            [xk, T, p, wr, wn],
+            [xk, T, p, wr, wn, wc],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "T", "p", "w_run", "w_node"],
+            ["x", "T", "p", "w_run", "w_node", "w_custom"],
             ["g", "l"],
         )
         return f, _spec(rows)
@@ -728,10 +797,12 @@ class Transcription:
                     run_w,
                     jerk_w,
                     self._node_weight(k),
+                    Tk * float(self._t_frac[k]),
+                    P[self._p_custom],
                 )
             else:
                 f, spec = self._terminal
-                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k))
+                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
             g_parts.append(g_k)
             for kind, eq, size, index in spec:
                 self._add_rows(g_parts, kind, eq, size, index)
@@ -777,6 +848,7 @@ class Transcription:
         p[self._p_model] = problem.p
         for t, sl in self._p_w.items():
             p[sl] = problem.objective[t]
+        p[self._p_custom] = [o.weight for o, _ in problem.custom_objectives]
         for ci, sl in self._p_target.items():
             con = problem._resolved[ci][0]
             if con.rotation is not None:
@@ -840,6 +912,9 @@ class Transcription:
             elif r.kind == "frame_cone":  # tr(R R_tᵀ) >= 1 or d·(R a) >= 0
                 lbg[sl] = 1.0 if problem._resolved[r.index][2].turning else 0.0
                 ubg[sl] = np.inf
+            elif r.kind == "path":  # every path constraint's rows at one point
+                lo, up = self._path_bounds(problem, PATH_MARGIN)
+                lbg[sl], ubg[sl] = np.tile(lo, r.size // lo.size), np.tile(up, r.size // up.size)
             elif r.kind == "limit":
                 lo, up = self._limit_bounds(problem)
                 rows = self._limit_sel[r.index]
@@ -865,6 +940,24 @@ class Transcription:
         fin_up, fin_lo = np.isfinite(up), np.isfinite(lo)
         up[fin_up] -= LIMIT_MARGIN * np.maximum(1.0, np.abs(up[fin_up]))
         lo[fin_lo] += LIMIT_MARGIN * np.maximum(1.0, np.abs(lo[fin_lo]))
+        path_lo, path_up = self._path_bounds(problem, LIMIT_MARGIN)
+        return np.concatenate([lo, path_lo]), np.concatenate([up, path_up])
+
+    @staticmethod
+    def _path_bounds(problem: Problem, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """(K,) bounds of every path constraint's rows, each finite bound moved inwards by
+        ``margin`` · max(1, |bound|) (never past the middle of a narrower gap)."""
+        paths = problem.path_terms
+        lo = np.concatenate([tr.lower for tr in paths]) if paths else np.zeros(0)
+        up = np.concatenate([tr.upper for tr in paths]) if paths else np.zeros(0)
+        both = np.isfinite(lo) & np.isfinite(up)
+        mid = np.where(both, 0.5 * (lo + up), 0.0)
+        fin = np.isfinite(lo)
+        lo[fin] += margin * np.maximum(1.0, np.abs(lo[fin]))
+        fin = np.isfinite(up)
+        up[fin] -= margin * np.maximum(1.0, np.abs(up[fin]))
+        lo = np.where(both, np.minimum(lo, mid), lo)
+        up = np.where(both, np.maximum(up, mid), up)
         return lo, up
 
     def _box_bounds(self, problem: Problem, frame: str) -> tuple[np.ndarray, np.ndarray]:
