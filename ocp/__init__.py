@@ -24,6 +24,8 @@ _EXPORTS = by_module(
         "ocp.collocation.methods": ("Trapezoidal", "HermiteSimpson", "Radau"),
         "ocp.collocation.solving": ("solve", "Solution", "Verification"),
         "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
+        "ocp.collocation.targets": ("FramePose", "FramePosition"),
+        "ocp.collocation.custom_terms": ("PathConstraint", "Objective"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.references.retiming": ("retime", "RetimeInfeasible"),

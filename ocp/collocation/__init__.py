@@ -9,13 +9,19 @@ Examples
 """
 
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
+from ocp.collocation.custom_terms import Objective, PathConstraint
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
+from ocp.collocation.targets import FramePose, FramePosition
 
 __all__ = [
     "OBJECTIVE_TERMS",
+    "FramePose",
+    "FramePosition",
     "HermiteSimpson",
+    "Objective",
+    "PathConstraint",
     "Problem",
     "Radau",
     "Solution",

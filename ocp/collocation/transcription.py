@@ -40,9 +40,11 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
-from ocp.collocation.constraints import ToolPosition, Waypoint
+from ocp.collocation.constraints import ToolBox, Waypoint
+from ocp.collocation.custom_terms import PATH_MARGIN
 from ocp.collocation.methods import Method, integrate
-from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, Problem, tool_axes
+from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, FrameRows, Problem
+from ocp.collocation.targets import normal_basis
 
 FORMULATIONS = ("inverse", "forward")
 #: Relative inward margin of the limits at the limit points (see Transcription.bounds).
@@ -76,8 +78,9 @@ class _Rows:
 
     start: int
     size: int
-    kind: str  # "zero" | "waypoint" | "tool" | "box"
-    index: int = -1  # constraint index (waypoint / tool / box), -2: whole-path boxes
+    kind: str  # "zero" | "waypoint" | "frame" | "frame_cone" | "box" | "limit"
+    index: int = -1  # constraint index (waypoint / frame / box); -2 - g: whole-path boxes
+    # of the g-th boxed frame
 
 
 @dataclass
@@ -119,10 +122,10 @@ class Layout:
 
 
 def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarray]:
-    """SX building blocks at one point: dynamics residual, running cost, tool position.
+    """SX building blocks at one point: dynamics residual, running cost, frame positions.
 
-    Returns ({"dynamics", "running_terms", ["running"], ["tool"]}, indices of the actuated
-    joints)."""
+    Returns ({"dynamics", "running_terms", ["running"], "position": {frame: q, p -> xyz}},
+    indices of the actuated joints)."""
     dyn = problem.dyn
     n = problem.n
     act = np.flatnonzero(problem.actuated)
@@ -171,9 +174,27 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
         fns["running"] = cs.Function(
             "running_cost", [q, qd, a, tau, w], [ell], ["q", "qd", "qdd", "tau", "w"], ["l"]
         )
-    if problem.constraints:
-        Tt = dyn.call("tool_pose", q, **pargs)
-        fns["tool"] = _function("tool_position", [q, p], [Tt[:3, 3]], ["q", "p"], ["xyz"])
+    point = [q, qd, a, tau, cs.SX.sym("t")]
+    point_names = ["q", "qd", "qdd", "tau", "t"]
+    paths = problem.path_terms
+    if paths:  # every path constraint's rows at one point
+        rows = cs.vertcat(*[tr(*point[:3], tau_full, point[4]) for tr in paths])
+        fns["path"] = _function("path_rows", point, [rows], point_names, ["y"])
+    for kind in ("integral", "terminal"):  # Σ w_i f_i of the custom objectives of a kind
+        terms = [(i, tr) for i, (o, tr) in enumerate(problem.custom_objectives) if o.kind == kind]
+        if terms:
+            wc = cs.SX.sym("w_custom", len(problem.custom_objectives))
+            ell = sum(wc[i] * tr(*point[:3], tau_full, point[4]) for i, tr in terms)
+            fns[f"custom_{kind}"] = cs.Function(
+                f"custom_{kind}", [*point, wc], [ell], [*point_names, "w_custom"], ["l"]
+            )
+    fns["position"] = {}
+    for _, _, what in problem._resolved:
+        frame = what if isinstance(what, str) else getattr(what, "frame", None)
+        if frame is not None and frame not in fns["position"]:
+            Tf = dyn.frame_function(frame)(q, *([p] if dyn.n_p else []))
+            name = f"position_{len(fns['position'])}"
+            fns["position"][frame] = _function(name, [q, p], [Tf[:3, 3]], ["q", "p"], ["xyz"])
     return fns, act
 
 
@@ -255,8 +276,15 @@ class Transcription:
         self._interior = interior = [j for j in range(self._m) if 0.0 < c[j] < 1.0]
         self._ni = ni = len(interior)
         self.layout = Layout(n=n, na=na, N=self._N, interior=interior, staged=staged)
-        self._boxes = [ci for ci, (_, f, _) in enumerate(problem._resolved) if f is None]
-        self._tool_axes = tool_axes(dyn)[0] if problem.constraints else np.arange(3)
+        self._boxes: dict[str, list] = {}  # whole-path boxes per frame, frames in order
+        for ci, (c, f, frame) in enumerate(problem._resolved):
+            if f is None and isinstance(c, ToolBox):
+                self._boxes.setdefault(frame, []).append(ci)
+        self._paths = problem.path_terms
+        self._path_size = sum(tr.size for tr in self._paths)
+        self._n_custom = len(problem.custom_objectives)
+        self._limit_base = 4 * n + na  # limit-point rows >= this are path-constraint rows
+        self._box_frames = list(self._boxes)
         self._n_p = dyn.n_p
         # stage sizes: x_k (q, q̇, q̈, τ [, T]), one collocation point, u_k
         self._nxk = 3 * n + na + (1 if problem.free_T else 0)
@@ -279,6 +307,14 @@ class Transcription:
             size = n if t in PER_JOINT_TERMS else 1
             self._p_w[t] = slice(off, off + size)
             off += size
+        self._p_target: dict[int, slice] = {}  # frame targets: R_t (9) or a, [e1; e2; d] (12)
+        for ci, (_, _, what) in enumerate(problem._resolved):
+            if isinstance(what, FrameRows) and (what.turning or what.pointing):
+                size = 9 if what.turning else 12
+                self._p_target[ci] = slice(off, off + size)
+                off += size
+        self._p_custom = slice(off, off + len(problem.custom_objectives))
+        off += len(problem.custom_objectives)
         self.n_par = off
         P = cs.MX.sym("p", off)
         run_terms = self._fns["running_terms"]
@@ -323,10 +359,22 @@ class Transcription:
         q_e = integrate(A[m - 1], h, node[0], qd_all)
         return h, node, inner, a_all, qd_all, q_e, qd_e, a_e, tau_e
 
-    def _running_cost(self, pt: tuple, wr):
-        """The running-cost integrand at one point (0 without running terms)."""
+    def _running_cost(self, pt: tuple, wr, t=None, wc=None):
+        """The running-cost integrand at one point at time t (0 without running terms):
+        the named terms and the custom integral objectives."""
         fns = self._fns
-        return fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if fns["running_terms"] else 0
+        ell = fns["running"](pt[0], pt[1], pt[2], pt[3], wr) if fns["running_terms"] else 0
+        if "custom_integral" in fns:
+            ell = ell + fns["custom_integral"](*pt, t, wc)
+        return ell
+
+    def _point_rows(self, rows: list, pt: tuple, t, p) -> None:
+        """Append the rows that hold at every collocation point: whole-path boxes and path
+        constraints of the point ``pt`` = (q, q̇, q̈, τ) at time t."""
+        for g, frame in enumerate(self._box_frames):
+            rows.append(("box", False, self._fns["position"][frame](pt[0], p), -2 - g))
+        if self._paths:
+            rows.append(("path", False, self._fns["path"](*pt, t), -1))
 
     def _defect_constraints(self, xn, T, values: tuple) -> list:
         """Rows of gap closing (x_{k+1} = the interval's end) and of collocation at the
@@ -373,31 +421,41 @@ class Transcription:
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wj = cs.SX.sym("w_jerk", self._jerk_w.shape[0])
         wn = cs.SX.sym("w_node")
+        t0 = cs.SX.sym("t0")  # the interval's start time [s]
+        wc = cs.SX.sym("w_custom", self._n_custom)
         values = self._interval_values(xk, uk, xn, T, frac)
         h, node, inner = values[:3]
+        c = self.method.points
         rows = self._defect_constraints(xn, T, values)
         # dynamics and cost at the node and the interior points
         cost = 0
         if node_dyn:
             rows.append(("zero", True, fns["dynamics"](*node, p)))
-            cost = cost + T * wn * self._running_cost(node, wr)
+            cost = cost + T * wn * self._running_cost(node, wr, t0, wc)
         for i, j in enumerate(self._interior):
             rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
-            cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr)
+            t_j = t0 + float(c[j]) * h
+            cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr, t_j, wc)
         if self._jerk:
             cost = self._add_jerk_cost(cost, values, wj, jerk_node)
-        if self._boxes:
-            rows.append(("box", False, fns["tool"](node[0], p)))
-            for pt in inner:
-                rows.append(("box", False, fns["tool"](pt[0], p)))
+        # whole-path boxes at every point, path constraints at the collocated ones
+        for g, frame in enumerate(self._box_frames):
+            position = fns["position"][frame]
+            for q_pt in [node[0]] + [pt[0] for pt in inner]:
+                rows.append(("box", False, position(q_pt, p), -2 - g))
+        if self._paths:
+            if node_dyn:
+                rows.append(("path", False, fns["path"](*node, t0), -1))
+            for i, j in enumerate(self._interior):
+                rows.append(("path", False, fns["path"](*inner[i], t0 + float(c[j]) * h), -1))
         f = _function(
             "interval",
-            [xk, uk, xn, T, frac, p, wr, wj, wn],
+            [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node"],
+            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0", "w_custom"],
             ["g", "l"],
         )
-        out = f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+        out = f, _spec(rows)
         self._interval_functions[key] = out
         return out
 
@@ -463,7 +521,11 @@ class Transcription:
     def _limit_rows(self, g_parts: list, X: list, U: list, P) -> None:
         """Rows of the limit points (see :meth:`bounds`): for fatrop one call per point in
         its interval's stage (call per stage k, in order); for IPOPT one mapped call."""
-        groups = self._limit_groups()
+        base = self._limit_base
+        both = self._limit_groups()
+        lin = [(f, r[r < base]) for f, r in both if (r < base).any()]
+        path = [(f, r[r >= base]) for f, r in both if (r >= base).any()]
+        groups = lin + path
         self._limit_sel = [rows for _, rows in groups]
         if not groups:
             return
@@ -471,9 +533,16 @@ class Transcription:
             by_stage: dict[int, list] = {}
             for gi, (fraction, rows) in enumerate(groups):
                 k, args = self._limit_arguments(fraction, X, U, P)
-                by_stage.setdefault(k, []).append((gi, rows, args))
+                by_stage.setdefault(k, []).append((gi, fraction, rows, args))
             self._staged_limits = by_stage
             return
+        for gi, (fraction, rows) in enumerate(path, start=len(lin)):
+            _, args = self._limit_arguments(fraction, X, U, P)
+            g_parts.append(self._limit_point_rows(fraction, rows, args))
+            self._add_rows(g_parts, "limit", False, rows.size, gi)
+        if not lin:
+            return
+        groups = lin
         A = self._limit_matrices(groups)
         x = cs.vertcat(*self._w_all)
         T = X[0][self._iT] if self._free_T else P[self._p_T]
@@ -536,9 +605,22 @@ class Transcription:
     def _staged_limit_rows(self, g_parts: list, k: int) -> None:
         """fatrop: the rows of the limit points in interval k, in its stage."""
         f = self._limit_function()
-        for gi, rows, args in getattr(self, "_staged_limits", {}).get(k, []):
-            y = f(*args)
-            self._add_rows(g_parts, "limit", False, rows.size, gi, y[[int(r) for r in rows]])
+        for gi, fraction, rows, args in getattr(self, "_staged_limits", {}).get(k, []):
+            if rows[0] >= self._limit_base:
+                y = self._limit_point_rows(fraction, rows, args)
+            else:
+                y = f(*args)[[int(r) for r in rows]]
+            self._add_rows(g_parts, "limit", False, rows.size, gi, y)
+
+    def _limit_point_rows(self, fraction: float, rows: np.ndarray, args: list):
+        """Path-constraint rows (indices >= the limit base) at a limit point: the path
+        functions of q, q̇, q̈, τ on the method's polynomials at t = fraction·T."""
+        n, na = self.n, self._na
+        y = self._limit_function()(*args)
+        t = args[3] * float(fraction)
+        tau = y[4 * n : 4 * n + na] if na else cs.MX(0, 1)
+        values = self._fns["path"](y[:n], y[n : 2 * n], y[2 * n : 3 * n], tau, t)
+        return values[[int(r) - self._limit_base for r in rows]]
 
     def _terminal_function(self) -> tuple:
         """(SX Function, row spec) of the last mesh node: dynamics, boxes, its cost share."""
@@ -548,19 +630,21 @@ class Transcription:
         p = cs.SX.sym("p", self._n_p)
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wn = cs.SX.sym("w_node")
+        wc = cs.SX.sym("w_custom", self._n_custom)
         node = self._split_point(xk, 0)
         rows = [("zero", True, fns["dynamics"](*node, p))]
-        if self._boxes:
-            rows.append(("box", False, fns["tool"](node[0], p)))
-        cost = T * wn * self._running_cost(node, wr)
+        self._point_rows(rows, node, T, p)
+        cost = T * wn * self._running_cost(node, wr, T, wc)
+        if "custom_terminal" in fns:
+            cost = cost + fns["custom_terminal"](*node, T, wc)
         f = _function(
             "terminal",
-            [xk, T, p, wr, wn],
+            [xk, T, p, wr, wn, wc],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "T", "p", "w_run", "w_node"],
+            ["x", "T", "p", "w_run", "w_node", "w_custom"],
             ["g", "l"],
         )
-        return f, [(kind, eq, int(e.shape[0])) for kind, eq, e in rows]
+        return f, _spec(rows)
 
     def _node_weight(self, k: int) -> float:
         """Quadrature weight of mesh node k (over T): b_0·frac_k + b_end·frac_{k−1} where
@@ -649,17 +733,43 @@ class Transcription:
                 return k, float(s)
         return k, None
 
-    def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, p_model):
-        """Rows of path constraint ``ci`` on the joint positions ``q_expr`` at its time."""
-        con, _, joints = problem._resolved[ci]
-        tool = self._fns.get("tool")
+    def _path_constraint(self, problem: Problem, g_parts: list, ci: int, q_expr, P):
+        """Rows of timed constraint ``ci`` on the joint positions ``q_expr`` at its time."""
+        con, _, what = problem._resolved[ci]
+        p_model = P[self._p_model]
         if isinstance(con, Waypoint):
-            self._add_rows(g_parts, "waypoint", True, len(joints), ci, q_expr[list(joints)])
-        elif isinstance(con, ToolPosition):  # only the axes the robot can move along
-            axes = [int(i) for i in self._tool_axes]
-            self._add_rows(g_parts, "tool", True, len(axes), ci, tool(q_expr, p_model)[axes])
+            self._add_rows(g_parts, "waypoint", True, len(what), ci, q_expr[list(what)])
+        elif isinstance(what, FrameRows):
+            self._frame_target_rows(problem, g_parts, ci, what, q_expr, P)
         else:
-            self._add_rows(g_parts, "box", False, 3, ci, tool(q_expr, p_model))
+            position = self._fns["position"][what]
+            self._add_rows(g_parts, "box", False, 3, ci, position(q_expr, p_model))
+
+    def _frame_target_rows(self, problem, g_parts: list, ci: int, rows: FrameRows, q, P):
+        """Rows of a frame target (see :mod:`ocp.collocation.targets`): position on the
+        moving axes, rotation error on the turning axes or the axis rows (equalities), then
+        the cone row tr(R R_tᵀ) >= 1 or d·(R a) >= 0."""
+        dyn = problem.dyn
+        pose = dyn.frame_function(rows.frame)(q, *([P[self._p_model]] if dyn.n_p else []))
+        R = pose[:3, :3]
+        eq, cone = [], []
+        if rows.axes:
+            eq.append(pose[list(rows.axes), 3])
+        par = P[self._p_target[ci]] if ci in self._p_target else None
+        if rows.turning:
+            E = cs.mtimes(R, cs.reshape(par[0:9], 3, 3).T)  # R R_tᵀ
+            e = 0.5 * cs.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+            eq.append(e[list(rows.turning)])
+            cone.append(E[0, 0] + E[1, 1] + E[2, 2])
+        if rows.pointing:
+            w = cs.mtimes(cs.reshape(par[3:12], 3, 3), cs.mtimes(R, par[0:3]))  # [e1; e2; d]·v
+            eq.append(w[0:2])
+            cone.append(w[2])
+        if eq:
+            e_all = cs.vertcat(*eq)
+            self._add_rows(g_parts, "frame", True, int(e_all.shape[0]), ci, e_all)
+        if cone:
+            self._add_rows(g_parts, "frame_cone", False, len(cone), ci, cs.vertcat(*cone))
 
     def _constraints_and_cost(self, problem: Problem, X: list, U: list, P) -> tuple:
         """(J, g_parts): every stage's interval (or terminal) call, the time term and the
@@ -687,24 +797,26 @@ class Transcription:
                     run_w,
                     jerk_w,
                     self._node_weight(k),
+                    Tk * float(self._t_frac[k]),
+                    P[self._p_custom],
                 )
             else:
                 f, spec = self._terminal
-                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k))
+                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
             g_parts.append(g_k)
-            for kind, eq, size in spec:
-                self._add_rows(g_parts, kind, eq, size, -2 if kind == "box" else -1)
+            for kind, eq, size, index in spec:
+                self._add_rows(g_parts, kind, eq, size, index)
             J = J + l_k
             if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
             for ci in at_node.get(k, []):
-                self._path_constraint(problem, g_parts, ci, X[k][:n], p_model)
+                self._path_constraint(problem, g_parts, ci, X[k][:n], P)
             for ci, s in in_interval.get(k, []):
                 h, node, _, _, qd_all, _, _, _, _ = self._interval_values(
                     X[k], U[k], X[k + 1], Tk, self._frac[k]
                 )
                 q_s = integrate(self.method.integrated_basis([s])[0], h, node[0], qd_all)
-                self._path_constraint(problem, g_parts, ci, q_s, p_model)
+                self._path_constraint(problem, g_parts, ci, q_s, P)
             if k < N and self._staged:
                 self._staged_limit_rows(g_parts, k)
         if not self._staged:
@@ -736,6 +848,13 @@ class Transcription:
         p[self._p_model] = problem.p
         for t, sl in self._p_w.items():
             p[sl] = problem.objective[t]
+        p[self._p_custom] = [o.weight for o, _ in problem.custom_objectives]
+        for ci, sl in self._p_target.items():
+            con = problem._resolved[ci][0]
+            if con.rotation is not None:
+                p[sl] = con.rotation.flatten(order="F")  # cs.reshape is column-major
+            else:
+                p[sl] = np.concatenate([con.axis, normal_basis(con.direction).flatten(order="F")])
         return p
 
     def bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -785,8 +904,17 @@ class Transcription:
             sl = slice(r.start, r.start + r.size)
             if r.kind == "waypoint":
                 lbg[sl] = ubg[sl] = problem._resolved[r.index][0].q
-            elif r.kind == "tool":
-                lbg[sl] = ubg[sl] = problem._resolved[r.index][0].target[self._tool_axes]
+            elif r.kind == "frame":
+                con, _, rows = problem._resolved[r.index]
+                values = np.zeros(r.size)
+                values[: len(rows.axes)] = con.position[list(rows.axes)] if rows.axes else []
+                lbg[sl] = ubg[sl] = values
+            elif r.kind == "frame_cone":  # tr(R R_tᵀ) >= 1 or d·(R a) >= 0
+                lbg[sl] = 1.0 if problem._resolved[r.index][2].turning else 0.0
+                ubg[sl] = np.inf
+            elif r.kind == "path":  # every path constraint's rows at one point
+                lo, up = self._path_bounds(problem, PATH_MARGIN)
+                lbg[sl], ubg[sl] = np.tile(lo, r.size // lo.size), np.tile(up, r.size // up.size)
             elif r.kind == "limit":
                 lo, up = self._limit_bounds(problem)
                 rows = self._limit_sel[r.index]
@@ -795,8 +923,8 @@ class Transcription:
                 if r.index >= 0:
                     con = problem._resolved[r.index][0]
                     lo, up = con.lower, con.upper
-                else:  # whole-path boxes: their intersection, at every point
-                    lo, up = self._box_bounds(problem)
+                else:  # whole-path boxes of one frame: their intersection, at every point
+                    lo, up = self._box_bounds(problem, self._box_frames[-2 - r.index])
                 lbg[sl] = np.tile(lo, r.size // 3)
                 ubg[sl] = np.tile(up, r.size // 3)
         return lbx, ubx, lbg, ubg
@@ -812,13 +940,32 @@ class Transcription:
         fin_up, fin_lo = np.isfinite(up), np.isfinite(lo)
         up[fin_up] -= LIMIT_MARGIN * np.maximum(1.0, np.abs(up[fin_up]))
         lo[fin_lo] += LIMIT_MARGIN * np.maximum(1.0, np.abs(lo[fin_lo]))
+        path_lo, path_up = self._path_bounds(problem, LIMIT_MARGIN)
+        return np.concatenate([lo, path_lo]), np.concatenate([up, path_up])
+
+    @staticmethod
+    def _path_bounds(problem: Problem, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """(K,) bounds of every path constraint's rows, each finite bound moved inwards by
+        ``margin`` · max(1, |bound|) (never past the middle of a narrower gap)."""
+        paths = problem.path_terms
+        lo = np.concatenate([tr.lower for tr in paths]) if paths else np.zeros(0)
+        up = np.concatenate([tr.upper for tr in paths]) if paths else np.zeros(0)
+        both = np.isfinite(lo) & np.isfinite(up)
+        mid = np.where(both, 0.5 * (lo + up), 0.0)
+        fin = np.isfinite(lo)
+        lo[fin] += margin * np.maximum(1.0, np.abs(lo[fin]))
+        fin = np.isfinite(up)
+        up[fin] -= margin * np.maximum(1.0, np.abs(up[fin]))
+        lo = np.where(both, np.minimum(lo, mid), lo)
+        up = np.where(both, np.maximum(up, mid), up)
         return lo, up
 
-    def _box_bounds(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-        """(3,) lower and upper corners of the intersection of the whole-path boxes [m]."""
+    def _box_bounds(self, problem: Problem, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) lower and upper corners of the intersection of the whole-path boxes of
+        ``frame`` [m]."""
         lo = np.full(3, -np.inf)
         up = np.full(3, np.inf)
-        for ci in self._boxes:
+        for ci in self._boxes[frame]:
             con = problem._resolved[ci][0]
             lo = np.maximum(lo, con.lower)
             up = np.minimum(up, con.upper)
@@ -893,6 +1040,11 @@ class Transcription:
             "qdd": pts["a"],
             "tau": pts["tau"],
         }
+
+
+def _spec(rows: list) -> list:
+    """(kind, equality, size, index) of each row block (kind, equality, expr[, index])."""
+    return [(r[0], r[1], int(r[2].shape[0]), r[3] if len(r) > 3 else -1) for r in rows]
 
 
 def structure_key(
