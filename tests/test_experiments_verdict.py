@@ -188,3 +188,19 @@ def test_solve_writes_its_trajectory_at_the_rate_and_its_nodes_apart(tmp_path):
     rows = (folder / "trajectory.csv").read_text().strip().splitlines()
     assert len([r for r in rows if not r.startswith("#")]) == 1 + 251  # header and samples
     np.testing.assert_allclose(dense.sample(nodes.t).q, nodes.q, atol=1e-9)  # the same motion
+
+
+def test_verbose_solve_reports_each_round_quiet_prints_only_the_result(tmp_path, capfd):
+    """Issue 19: a long solve printed nothing until it ended."""
+    argv = [*ARGV, "--max-refinements", "3"]
+    assert main([*argv, "--verbose", "--out", str(tmp_path / "v")]) in (0, 1)
+    out, err = capfd.readouterr()
+    rounds = re.findall(r"^  round (\d+): (\d+) intervals, \d+ iterations", err, re.M)
+    assert rounds and rounds[0] == ("0", "5"), err
+    _, summary = _case(tmp_path / "v")
+    assert len(rounds) == len(summary["mesh_history"])
+    assert "EXIT: Optimal Solution Found." in out  # IPOPT's own iterations
+    assert main([*argv, "--quiet", "--out", str(tmp_path / "q")]) in (0, 1)
+    out, err = capfd.readouterr()
+    assert "round 0" not in err and "EXIT:" not in out
+    assert len(out.strip().splitlines()) == 1 and LINE.search(out), out

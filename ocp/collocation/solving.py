@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -496,6 +497,7 @@ def solve(
     max_refinements: int = 8,
     rate: float | None = None,
     limit_points: Any = (),
+    progress: Callable[[Round], None] | None = None,
 ) -> Solution:
     """Transcribe ``problem`` by direct collocation and solve it, refining the mesh until
     the result holds between the nodes.
@@ -538,6 +540,9 @@ def solve(
         Where limits are imposed between the nodes from the start: (time as a fraction
         of T, row of [q; q̇; q̈; jerk; τ_actuated]) pairs, e.g. a previous solution's
         ``limit_points``.
+    progress : callable or None
+        Called with each round's :class:`~ocp.collocation.refinement.Round` as soon as it
+        is solved and assessed (a long solve can report as it goes).
 
     Returns
     -------
@@ -575,6 +580,8 @@ def solve(
         if sol.success and sol.trajectory is not None:
             found = assess(problem, sol.trajectory, plan["rate"])
         history.append(_round(sol, found, points, time.perf_counter() - t_round))
+        if progress is not None:
+            progress(history[-1])
         if found is None and last is not None:
             # a refinement round that does not converge: keep the last converged round
             failed = sol

@@ -308,6 +308,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=1000.0,
         help="controller rate [Hz]: trajectory.csv, the table and the dense limit checks (default 1000)",
     )
+    talk = p.add_mutually_exclusive_group()
+    talk.add_argument(
+        "--verbose",
+        action="store_true",
+        help="print IPOPT's iterations and a line per refinement round on stderr",
+    )
+    talk.add_argument(
+        "--quiet", action="store_true", help="print only the result line (no progress)"
+    )
     _add_run_args(p)
 
     p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")

@@ -142,13 +142,20 @@ def _refinement(o: dict) -> dict:
     return out
 
 
+#: Console reporting of a solve run in this process (the ``ocp`` command sets it for a
+#: one-off solve; it does not change a case's result or id): ``progress`` is called with
+#: each refinement round, ``print_level`` is IPOPT's (0, the default, prints nothing).
+CONSOLE: dict = {"progress": None, "print_level": 0}
+
+
 def _solved(dyn, model: dict, o: dict, summary: dict):
     """The case's Solution: a new NLP, or the worker's NLP of the same structure re-solved
     with this case's values."""
     import ocp
 
     key = _solve_structure_key(model, o)
-    cached = _SOLUTIONS.get(key)
+    watched = CONSOLE["progress"] is not None or CONSOLE["print_level"]
+    cached = None if watched else _SOLUTIONS.get(key)  # a watched solve runs afresh
     if cached is not None:
         # Same NLP, new parameters, and the same initial guess and starting mesh as a
         # fresh solve (the straight line, the spec's mesh): a case's result depends on
@@ -168,11 +175,14 @@ def _solved(dyn, model: dict, o: dict, summary: dict):
             method=build_method(o),
             formulation=o["formulation"],
             solver=o["solver"],
-            options={"max_iter": o["max_iter"]},
+            options={"max_iter": o["max_iter"]}
+            | ({"print_level": CONSOLE["print_level"]} if CONSOLE["print_level"] else {}),
+            progress=CONSOLE["progress"],
             **_refinement(o),
         )
         summary["rebuilt"] = True
-    _SOLUTIONS[key] = sol
+    if not watched:
+        _SOLUTIONS[key] = sol
     return sol
 
 

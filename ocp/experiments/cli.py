@@ -154,6 +154,32 @@ def _show(args) -> None:
         )
 
 
+def _round_line(i: int, r) -> str:
+    """A refinement round as one progress line."""
+    residual = "" if r.residual != r.residual else f"  residual {r.residual:.2e}"
+    return (
+        f"  round {i}: {r.intervals} intervals, {r.iterations} iterations, {r.time:.2g} s"
+        f"{residual}  {r.violations} limit violation(s) on the dense samples"
+        f"{'' if r.success else '  (did not converge)'}"
+    )
+
+
+def _console(args) -> None:
+    """What a one-off ``ocp solve`` prints while it runs, on stderr: a line per refinement
+    round on a terminal or with --verbose (plus IPOPT's iterations), nothing with --quiet."""
+    from ocp.experiments import cases
+
+    cases.CONSOLE.update(progress=None, print_level=0)
+    if args.quiet or not (args.verbose or sys.stderr.isatty()):
+        return
+    count = iter(range(10**6))
+
+    def progress(r) -> None:
+        print(_round_line(next(count), r), file=sys.stderr, flush=True)
+
+    cases.CONSOLE.update(progress=progress, print_level=5 if args.verbose else 0)
+
+
 def _usage_message(e: Exception, shortcut: bool) -> str:
     from ocp.experiments.schema import SpecError
 
@@ -370,6 +396,8 @@ def main(argv: list[str] | None = None) -> int:
     from ocp.experiments.store import RunError
 
     kw = {"retry_failed": True} if args.retry_failed else {}
+    if args.command == "solve":
+        _console(args)
     try:
         result = runner.run_experiment(
             spec,
