@@ -487,8 +487,10 @@ class Trajectory:
 
     # ------------------------------------------------------------------ I/O
     def save(self, path: str | os.PathLike) -> Path:
-        """Lossless ``.npz`` (written atomically). A callable interpolant is not stored; the
-        loaded copy uses Hermite interpolation when q and q̇ exist, else linear."""
+        """Lossless ``.npz`` (written atomically). An interpolant that can save itself
+        (``to_saved()``, as a solution's collocation polynomial can) is stored with the
+        samples, so the loaded copy samples exactly as this one; another callable is not,
+        and the loaded copy uses Hermite interpolation when q and q̇ exist, else linear."""
         import io
 
         path = Path(path)
@@ -512,6 +514,15 @@ class Trajectory:
                 arrays[k] = getattr(self, k)
         for k, v in self.extra.items():
             arrays[f"extra__{k}"] = v
+        to_saved = getattr(self.interpolation, "to_saved", None)
+        if callable(to_saved):
+            provider, saved, saved_meta = to_saved()
+            header["interpolant"] = {
+                "provider": provider,
+                "meta": saved_meta,
+                "arrays": sorted(saved),
+            }
+            arrays.update({f"interp__{k}": np.asarray(v) for k, v in saved.items()})
         buf = io.BytesIO()
         np.savez(buf, __header__=np.array(json.dumps(header, default=_json_default)), **arrays)
         atomic_write_bytes(path, buf.getvalue())
@@ -543,6 +554,7 @@ class Trajectory:
                         )
                     extra[k] = z[f"extra__{k}"]
                 t = z["t"]
+                interpolation = _saved_interpolant(path, header, z)
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
             if isinstance(e, InputError):
                 raise
@@ -559,7 +571,7 @@ class Trajectory:
                 *(arrays[k] for k in FIELDS),
                 joint_names=header["joint_names"],
                 joint_units=header["joint_units"],
-                interpolation=header["interpolation"],
+                interpolation=interpolation,
                 extra=extra,
                 meta=header["meta"],
             )
@@ -616,6 +628,29 @@ class Trajectory:
 def _bad_header(path: Path, key: str, value: Any, rule: str, **got: Any) -> InputError:
     """The InputError of a saved Trajectory's header entry ``key`` that breaks ``rule``."""
     return InputError.broken(f"Trajectory.load: '{path}': key '{key}'", value, rule, **got)
+
+
+def _saved_interpolant(path: Path, header: dict, z) -> Any:
+    """The interpolant a saved header names (an ``ocp`` class with ``from_saved``, e.g. a
+    solution's collocation polynomial, rebuilt from its arrays), else the header's
+    interpolation name. Only classes of this package are looked up."""
+    spec = header.get("interpolant")
+    if spec is None:
+        return header["interpolation"]
+    provider = spec.get("provider") if isinstance(spec, dict) else None
+    module, _, name = provider.partition(":") if isinstance(provider, str) else ("", "", "")
+    if not (module == "ocp" or module.startswith("ocp.")) or not name:
+        raise _bad_header(path, "interpolant", spec, "must name an ocp class (module:class)")
+    import importlib
+
+    try:
+        cls = getattr(importlib.import_module(module), name)
+        arrays = {k: z[f"interp__{k}"] for k in spec.get("arrays", [])}
+        return cls.from_saved(arrays, spec.get("meta") or {})
+    except (ImportError, AttributeError, KeyError, TypeError, ValueError) as e:
+        raise _bad_header(
+            path, "interpolant", provider, f"must be restorable ({type(e).__name__}: {e})"
+        ) from None
 
 
 def _checked_header(path: Path, header: Any) -> dict:

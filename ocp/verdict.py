@@ -111,3 +111,23 @@ class Verdict:
             "status": self.status,
             "checks": [c.as_dict() for c in self.checks],
         }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Verdict:
+        """The Verdict of :meth:`as_dict`'s ``data`` (None is NaN, "inf" is infinity)."""
+
+        def number(v) -> float:
+            return math.nan if v is None else float(v)
+
+        return cls(
+            tuple(
+                Check(
+                    str(c["name"]),
+                    bool(c["passed"]),
+                    number(c.get("value")),
+                    number(c.get("limit")),
+                    str(c.get("message", "")),
+                )
+                for c in data.get("checks", ())
+            )
+        )

@@ -362,3 +362,35 @@ def test_solution_meta_carries_the_model_digest():
     dyn = models.derive(models.slider())
     sol = ocp.solve(ocp.Problem(dyn, T=1.0, q0=[0.0], qT=[1.0]), method=ocp.Trapezoidal(4))
     assert sol.trajectory.meta["model_digest"] == dyn.robot.digest()
+
+
+@pytest.mark.parametrize(
+    "method", [ocp.HermiteSimpson(N=6), ocp.Radau(N=5, degree=4)], ids=["hs", "radau"]
+)
+def test_saved_solution_samples_exactly_and_warm_starts(dyn_2r, tmp_path, method):
+    """Issue 19: a solution's .npz lost its collocation interpolant when reloaded."""
+    problem = ocp.Problem(dyn_2r, T=1.0, q0=[0.0, 0.0], qT=[1.0, 0.5])
+    sol = ocp.solve(problem, method=method, max_refinements=2)
+    assert sol.success and len(sol.mesh_history) >= 2  # a refined, non-uniform mesh
+    path = sol.save(tmp_path / "sol.npz")
+    back = ocp.Solution.load(path)
+    a, b = sol.trajectory.resample(1000.0), back.trajectory.resample(1000.0)
+    for k in ("q", "qd", "qdd", "tau"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    hermite = ocp.Trajectory.load(path).replace(interpolation="hermite").resample(1000.0)
+    assert np.abs(hermite.qdd - a.qdd).max() > 1e-6  # Hermite alone would not be exact
+    assert back.method == sol.method and back.limit_points == sol.limit_points
+    assert back.verdict.status == sol.verdict.status and back.cost == sol.cost
+    assert back.mesh_history == sol.mesh_history and back.problem is None
+    with pytest.raises(ocp.InputError, match="problem"):
+        back.warm_start()
+    again = back.warm_start(problem)
+    assert again.success and again.mesh_history[0].iterations <= sol.mesh_history[-1].iterations
+    assert again.cost == pytest.approx(sol.cost, rel=1e-6)
+
+
+def test_solution_load_of_a_plain_trajectory_file_says_so(dyn_2r, tmp_path):
+    traj = ocp.reference([0.0, 0.0], [1.0, 0.5], v_max=1.0, a_max=2.0, j_max=10.0, rate=100.0)
+    path = traj.save(tmp_path / "ref.npz")
+    with pytest.raises(ocp.InputError, match="Solution.save"):
+        ocp.Solution.load(path)

@@ -214,6 +214,28 @@ class Method:
         tail = "" if self.uniform else ", non-uniform mesh"
         return f"{type(self).__name__}(N={self.N}{tail})"
 
+    def describe(self) -> dict:
+        """A JSON description that :func:`method_from` turns back into this method."""
+        out: dict = {"name": self.name, "N": self.N}
+        if self._mesh is not None:
+            out["mesh"] = self._mesh.tolist()
+        if hasattr(self, "degree"):
+            out["degree"] = self.degree
+        return out
+
+
+def method_from(description: Any) -> Method:
+    """The Method of :meth:`Method.describe`'s ``description``; InputError otherwise."""
+    kinds = {"trapezoidal": Trapezoidal, "hermite_simpson": HermiteSimpson, "radau": Radau}
+    if not isinstance(description, dict) or description.get("name") not in kinds:
+        raise InputError.broken(
+            "method", description, f"must describe one of {', '.join(kinds)} (Method.describe)"
+        )
+    kw = {"mesh": description["mesh"]} if "mesh" in description else {"N": description.get("N")}
+    if description["name"] == "radau":
+        kw["degree"] = description.get("degree", 3)
+    return kinds[description["name"]](**kw)
+
 
 class Trapezoidal(Method):
     """Trapezoidal collocation (Lobatto IIIA, points 0 and 1) on N mesh intervals.
@@ -354,6 +376,28 @@ class CollocationPolynomial:
         t = np.asarray(t, dtype=float).reshape(-1)
         k = np.searchsorted(self._inner, t, side="left")
         return k, (t - self.t_nodes[k]) / self.h[k]
+
+    #: Where :meth:`ocp.Trajectory.load` finds :meth:`from_saved` (module:class).
+    SAVED_AS = "ocp.collocation.methods:CollocationPolynomial"
+
+    def to_saved(self) -> tuple[str, dict, dict]:
+        """(provider, arrays, meta): what :meth:`ocp.Trajectory.save` stores so that the
+        loaded trajectory samples exactly as this one does."""
+        arrays = {
+            "t_nodes": self.t_nodes,
+            "q_nodes": self.q_nodes,
+            "qd_nodes": self.qd_nodes,
+            "qd_pts": self.qd_pts,
+            "a_pts": self.a_pts,
+            "tau_pts": self.tau_pts,
+        }
+        return self.SAVED_AS, arrays, {"method": self.method.describe()}
+
+    @classmethod
+    def from_saved(cls, arrays: dict, meta: dict) -> CollocationPolynomial:
+        """The polynomial :meth:`to_saved` stored."""
+        names = ("t_nodes", "q_nodes", "qd_nodes", "qd_pts", "a_pts", "tau_pts")
+        return cls(method_from(meta.get("method")), *(arrays[k] for k in names))
 
     def __call__(self, t: Any) -> dict:
         """{"q", "qd", "qdd", "tau"}: (M, n) arrays at the times ``t`` (M,) [s]."""

@@ -12,10 +12,13 @@ raise :class:`~models.errors.InputError` (a ValueError) before anything is built
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import time
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -210,6 +213,90 @@ class Solution:
         if self._assessment is None:
             return {"effort": float("nan"), "velocity": float("nan")}
         return dict(self._assessment.ratios)
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the solution to ``path`` (.npz, atomically): its trajectory with the
+        method's own polynomials (so the loaded one samples exactly as this one), and the
+        method and mesh, limit points, verdict, cost, status, message, iterations, stats,
+        refinement settings and mesh history. :meth:`load` reads it back; re-solving from
+        it is ``ocp.solve(problem, method=s.method, initial_guess=s.trajectory,
+        limit_points=s.limit_points)`` (:meth:`warm_start`)."""
+        if self.trajectory is None:
+            raise InputError.broken(
+                "Solution.save", "no trajectory", "needs a solution with a trajectory"
+            )
+        record = {
+            "method": self.method.describe(),
+            "formulation": self.formulation,
+            "solver": self.solver,
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "cost": self.cost,
+            "iterations": self.iterations,
+            "stats": {k: v for k, v in self.stats.items() if isinstance(v, (int, float, str))},
+            "limit_points": [list(p) for p in self.limit_points],
+            "refinement": self.refinement,
+            "verdict": self.verdict.as_dict(),
+            "mesh_history": [dataclasses.asdict(r) for r in self.mesh_history],
+        }
+        meta = {**self.trajectory.meta, "solution": record}
+        return self.trajectory.replace(meta=meta).save(path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, problem: Problem | None = None) -> Solution:
+        """The Solution :meth:`save` wrote. ``problem`` (the one it solved, or None) is
+        needed only to re-solve; the trajectory samples exactly without it."""
+        traj = Trajectory.load(path)
+        record = traj.meta.get("solution")
+        if not isinstance(record, dict):
+            raise InputError.broken(
+                "Solution.load: path", str(path), "must be a file written by Solution.save"
+            )
+        if problem is not None and not isinstance(problem, Problem):
+            raise InputError.broken("Solution.load: problem", problem, "must be an ocp.Problem")
+        from ocp.collocation.methods import method_from
+
+        meta = {k: v for k, v in traj.meta.items() if k != "solution"}
+        return cls(
+            problem=problem,
+            method=method_from(record["method"]),
+            formulation=record["formulation"],
+            solver=record["solver"],
+            options={},
+            success=record["success"],
+            status=record["status"],
+            message=record["message"],
+            cost=float("nan") if record["cost"] is None else record["cost"],
+            iterations=record["iterations"],
+            stats=record["stats"],
+            trajectory=traj.replace(meta=meta),
+            mesh_history=[Round(**r) for r in record["mesh_history"]],
+            limit_points=[tuple(p) for p in record["limit_points"]],
+            refinement=record["refinement"],
+            verdict=Verdict.from_dict(record["verdict"]),
+        )
+
+    def warm_start(self, problem: Problem | None = None, **kw: Any) -> Solution:
+        """Solve ``problem`` (default: this solution's) again starting from this solution:
+        its final mesh, limit points and trajectory as the initial guess. ``kw`` go to
+        :func:`solve` (e.g. ``tolerance``)."""
+        problem = problem if problem is not None else self.problem
+        if problem is None:
+            raise InputError.broken(
+                "Solution.warm_start: problem", None, "must be given for a loaded solution"
+            )
+        kw = {
+            "method": self.method,
+            "formulation": self.formulation,
+            "solver": self.solver,
+            "initial_guess": self.trajectory,
+            "limit_points": self.limit_points,
+            **self.refinement,
+            **kw,
+        }
+        return solve(problem, **kw)
 
     # ------------------------------------------------------------------ re-solve
     def resolve(
