@@ -105,3 +105,22 @@ def test_docs_spec_md_is_generated_from_the_schema_and_current():
     assert doc.read_text(encoding="utf-8") == spec_reference.spec_markdown(), (
         "docs/spec.md is stale: python -m ocp.experiments.spec_reference > docs/spec.md"
     )
+
+
+def test_every_field_error_of_a_spec_is_reported_in_one_pass(tmp_path):
+    """Issue 19: spec errors arrived one per run."""
+    from ocp.experiments import load_spec
+    from ocp.experiments.schema import SpecError, SpecErrors
+
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        'name = "bad"\n[model]\nbuiltin = "planar_2r"\ncompile = "yes"\n[task]\nkind = "solve"\n'
+        '[task.solve]\nT = -1\nq0 = [0, 0]\nqT = [1, 1]\nmetod = "radau"\nN = 0\n'
+    )
+    with pytest.raises(SpecErrors) as e:
+        load_spec(path)
+    keys = [err.key for err in e.value.errors]
+    assert keys == ["model.compile", "task.solve.T", "task.solve.metod", "task.solve.N"]
+    text = str(e.value)
+    assert text.startswith(f"{path}: 4 errors:") and 'did you mean "method"?' in text
+    assert isinstance(e.value, SpecError) and e.value.field == "model.compile"  # the first

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ocp.experiments.forms import _toml, toml_value
 from ocp.experiments.model_params import _check_builtin_params
-from ocp.experiments.schema import SCHEMA, SpecError, _Check, _walk
+from ocp.experiments.schema import SCHEMA, SpecError, _Check, walk_all
 
 
 def _swept_test(swept):
@@ -117,7 +117,7 @@ def _resolve_task(src: str, task: dict | None, swept) -> tuple[str, dict]:
 def _resolve(src: str, base_dir: Path, raw: dict, swept) -> dict:
     """The checked, normalised spec ``raw`` (without its sweep), defaults filled in.
     Fields in ``swept`` may be missing (the sweep gives them)."""
-    out = _walk(src, raw, {k: v for k, v in SCHEMA.items() if k != "sweep"}, [], swept)
+    out = walk_all(src, raw, {k: v for k, v in SCHEMA.items() if k != "sweep"}, swept)
     model = _resolve_model(src, base_dir, out.get("model"), swept)
     kind, opts = _resolve_task(src, out.get("task"), swept)
     pre = f"task.{kind}"

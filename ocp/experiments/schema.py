@@ -428,26 +428,72 @@ def _schema_at(path: list[str]):
     return node
 
 
-def _walk(src: str, data: Any, node: dict, path: list[str], swept=frozenset()) -> dict:
+def _walk(
+    src: str,
+    data: Any,
+    node: dict,
+    path: list[str],
+    swept=frozenset(),
+    errors: list | None = None,
+) -> dict:
+    """``data`` checked against the schema ``node``. With ``errors`` (a list), every
+    field's error is appended there and the walk goes on; without, the first is raised."""
+
+    def fail(e: SpecError) -> None:
+        if errors is None:
+            raise e
+        errors.append(e)
+
     if not isinstance(data, dict):
-        raise SpecError(src, ".".join(path), f"expected a table, {_got(data)}")
+        fail(SpecError(src, ".".join(path), f"expected a table, {_got(data)}"))
+        return {}
     out = {}
     for k, v in data.items():
         key = ".".join([*path, toml_key(k)])
         if k not in node:
-            raise SpecError(src, key, f"unknown key{_suggest(k, node)}")
+            fail(SpecError(src, key, f"unknown key{_suggest(k, node)}"))
+            continue
         sub = node[k]
         if isinstance(sub, dict):
-            out[k] = _walk(src, v, sub, [*path, k], swept)
+            out[k] = _walk(src, v, sub, [*path, k], swept, errors)
         else:
             try:
                 out[k] = sub(v)
             except (_Bad, TypeError, ValueError) as e:
-                raise _fail(src, key, sub, v, e) from None
+                fail(_fail(src, key, sub, v, e))
     for k, sub in node.items():
         dotted = ".".join([*path, k])
         if isinstance(sub, _Check) and sub.required and k not in data and dotted not in swept:
-            raise SpecError(src, dotted, f"missing: expected {sub.expected}")
+            fail(SpecError(src, dotted, f"missing: expected {sub.expected}"))
+    return out
+
+
+class SpecErrors(SpecError):
+    """Several errors of one spec, found in one pass: ``errors`` is the list of
+    :class:`SpecError`; the field, value and rule are the first's, and ``str(err)`` lists
+    them all, one per line."""
+
+    def __init__(self, errors: list[SpecError]):
+        first = errors[0]
+        super().__init__(first.source, first.key, first.detail, value=first.value)
+        self.errors = list(errors)
+        lines = [f"{first.source}: {len(errors)} errors:"]
+        lines += [f"  {e.key}: {e.detail}" if e.key else f"  {e.detail}" for e in errors]
+        self.args = ("\n".join(lines),)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def walk_all(src: str, data: Any, node: dict, swept=frozenset()) -> dict:
+    """:func:`_walk` reporting every field's error at once: one SpecError is raised as it
+    is, several as :class:`SpecErrors`."""
+    errors: list[SpecError] = []
+    out = _walk(src, data, node, [], swept, errors)
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise SpecErrors(errors)
     return out
 
 
