@@ -52,9 +52,10 @@ def no_work(monkeypatch):
     import ocp.experiments.runner
 
     def refuse(*a, **k):
-        raise AssertionError("run_experiment was called: the spec should have been refused")
+        raise AssertionError("an experiment was run: the spec should have been refused")
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", refuse)
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", refuse)
 
 
 @pytest.fixture

@@ -54,6 +54,8 @@ def test_negative_joint_values_on_the_command_line(tmp_path, monkeypatch, capsys
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", fake)
     out = str(tmp_path / "o")
     argv = ["solve", "planar_2r", "--q0", "-1.57,0", "--qT", "0,-0.5", "--T", "1"]
     assert main([*argv, "--qd0", "-.1", "--out", out]) == 0
@@ -96,6 +98,8 @@ def test_solve_flags_and_default_workers(tmp_path, monkeypatch):
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", fake)
     monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0}, raising=False)
     argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", "--qdT", "0.5"]
     argv += ["--velocity", "2,3", "--solver", "fatrop", "--max-iter", "50"]
@@ -103,7 +107,8 @@ def test_solve_flags_and_default_workers(tmp_path, monkeypatch):
     solve = seen["spec"].data["task"]["solve"]
     assert solve["qdT"] == 0.5 and solve["limits"] == {"velocity": [2.0, 3.0]}
     assert solve["solver"] == "fatrop" and solve["max_iter"] == 50
-    assert seen["workers"] == 1 and "retry_failed" not in seen
+    # issue 19: a one-off command runs its one case in this process, no sweep machinery
+    assert "workers" not in seen and "retry_failed" not in seen
 
 
 def test_weighted_objective_on_the_command_line_as_in_a_spec(tmp_path, monkeypatch):
@@ -114,6 +119,8 @@ def test_weighted_objective_on_the_command_line_as_in_a_spec(tmp_path, monkeypat
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", fake)
     argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "0.5,0.5", "--T", "1", "--N", "5"]
     out = ["--out", str(tmp_path / "o")]
     assert main([*argv, "--objective", "torque=1,acceleration=0.01", *out]) == 0
@@ -175,6 +182,8 @@ def test_retry_failed_is_passed_on(tmp_path, monkeypatch):
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", fake)
     spec = write(tmp_path, SOLVE)
     assert main(["run", str(spec), "--out", str(tmp_path / "o"), "--retry-failed"]) == 0
     assert seen["retry_failed"] is True
@@ -185,6 +194,8 @@ def test_interrupt_exits_130_with_one_line(tmp_path, monkeypatch, capsys):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", interrupted)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", interrupted)
     assert main(["run", str(write(tmp_path, SOLVE)), "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err
     assert err == "interrupted: rerun the same command to resume; finished cases are kept\n"
@@ -198,6 +209,8 @@ def test_tolerance_and_max_refinements_flags_reach_the_spec(tmp_path, monkeypatc
         return SimpleNamespace(rows=[], n_ok=0, n_failed=0, n_skipped=0, out_dir=Path(out))
 
     monkeypatch.setattr(ocp.experiments.runner, "run_experiment", fake)
+
+    monkeypatch.setattr(ocp.experiments.runner, "run_single", fake)
     argv = ["solve", "planar_2r", "--q0", "0,0", "--qT", "1,1", "--T", "1", "--out", str(tmp_path)]
     assert main([*argv, "--tolerance", "1e-4", "--max-refinements", "0"]) == 0
     assert main(argv) == 0
@@ -287,24 +300,24 @@ def test_one_line_result_of_solve():
         "peak_velocity_ratio": 0.999999,
         "verdict": {"ok": True},
     }
-    assert _solve_line(row, Path("out/solve_ur5"), False) == (
+    assert _solve_line(row, Path("out/solve_ur5")) == (  # issue 19: the folder itself
         "ok  cost 722.381 N²·m²·s  52 iterations  3.1 s  peak effort 0.48, velocity 1.00"
-        " of limits  → out/solve_ur5/cases/abc/"
+        " of limits  → out/solve_ur5/"
     )
     over = {**row, "status": "limits", "peak_velocity_ratio": 1.000000012}
-    assert "peak effort 0.48, velocity 1.000000012 of limits" in _solve_line(over, Path("o"), 0)
+    assert "peak effort 0.48, velocity 1.000000012 of limits" in _solve_line(over, Path("o"))
     weighted = {
         **row,
         "cost_unit": None,
         "peak_effort_ratio": None,
         "spec": {"task": {"solve": {"objective": {"torque": 1.0, "acceleration": 0.01}}}},
     }
-    line = _solve_line(weighted, Path("o"), True)
+    line = _solve_line(weighted, Path("o"))
     assert "cost 722.381 (weighted sum of torque, acceleration: no single unit)" in line
-    assert "peak velocity 1.00 of limits" in line and line.endswith("(done in an earlier run)")
+    assert "peak velocity 1.00 of limits" in line  # (no "done in an earlier run": no resume)
     failed = {"case_id": "f", "status": "failed", "cost": None, "iterations": 1000}
-    assert _solve_line(failed, Path("o"), False) == (
-        "failed  no cost (not converged)  1000 iterations  → o/cases/f/"
+    assert (
+        _solve_line(failed, Path("o")) == "failed  no cost (not converged)  1000 iterations  → o/"
     )
 
 

@@ -22,7 +22,12 @@ LINE = re.compile(
 
 
 def _case(out: Path) -> tuple[Path, dict]:
-    (folder,) = (p for p in (out / "cases").iterdir() if not p.name.startswith("."))
+    """The case folder and summary: a one-off command's files are in ``out`` itself, a
+    run's in ``out/cases/<id>/``."""
+    if (out / "cases").is_dir():
+        (folder,) = (p for p in (out / "cases").iterdir() if not p.name.startswith("."))
+    else:
+        folder = out
     return folder, json.loads((folder / "summary.json").read_text())
 
 
@@ -62,7 +67,7 @@ def test_solve_whose_residual_misses_the_tolerance_exits_1(tmp_path, capsys):
     # the same problem with the default refinement holds the tolerance
     out = tmp_path / "refined"
     assert main([*ARGV, "--out", str(out)]) == 0
-    m = LINE.fullmatch(capsys.readouterr().out.strip())
+    m = LINE.fullmatch(capsys.readouterr().out.strip().splitlines()[0])  # then the files
     assert m and m["status"] == "ok"
     _, s = _case(out)
     assert s["status"] == "ok" and s["verdict"]["ok"] is True and s["residual"] <= 1e-3
@@ -153,7 +158,7 @@ def test_feedforward_and_simulate_lines_say_what_their_numbers_are(tmp_path, cap
     ff = ["feedforward", ur5, "--tip", "tool0", "--q0", "0,0,0,0,0,0", "--qT", "1,1,1,1,1,1"]
     ff += ["--v-max", "2", "--a-max", "4", "--j-max", "20", "--out", str(tmp_path / "ff")]
     assert main(ff) == 0
-    line = capsys.readouterr().out.strip().splitlines()[-1]
+    line = capsys.readouterr().out.strip().splitlines()[0]
     m = re.fullmatch(
         r"ok  T ([.\d]+) s  ∫τᵀτ dt ([.\d]+) N²·m²·s  peak effort ([.\d]+), velocity ([.\d]+)"
         r" of limits  → (\S+)/",
@@ -167,7 +172,7 @@ def test_feedforward_and_simulate_lines_say_what_their_numbers_are(tmp_path, cap
     assert summary["cost_unit"] == "N^2*m^2*s"
     sim = ["simulate", "planar_2r", "--q0", "0.3,0", "--duration", "0.5"]
     assert main([*sim, "--out", str(tmp_path / "sim")]) == 0
-    line = capsys.readouterr().out.strip().splitlines()[-1]
+    line = capsys.readouterr().out.strip().splitlines()[0]
     assert re.fullmatch(r"ok  T 0.5 s  ∫τᵀτ dt 0 N²·m²·s  → \S+/", line), line
 
 
@@ -203,4 +208,28 @@ def test_verbose_solve_reports_each_round_quiet_prints_only_the_result(tmp_path,
     assert main([*argv, "--quiet", "--out", str(tmp_path / "q")]) in (0, 1)
     out, err = capfd.readouterr()
     assert "round 0" not in err and "EXIT:" not in out
-    assert len(out.strip().splitlines()) == 1 and LINE.search(out), out
+    result, files = out.strip().splitlines()  # the result line and the files it wrote
+    assert LINE.search(result) and files.startswith("  files: "), out
+
+
+def test_one_off_solve_writes_plainly_and_a_rerun_overwrites(tmp_path, capsys):
+    """Issue 19: one-off commands carried the sweep machinery: resume on by default (a
+    rerun of a failed solve was "skipped: already done", exit 1) and a case store."""
+    out = tmp_path / "o"
+    assert main([*ARGV, "--max-refinements", "0", "--feedforward", "--out", str(out)]) == 1
+    assert not (out / "cases").exists() and (out / "table.csv").is_file()
+    first = json.loads((out / "summary.json").read_text())
+    assert first["status"] == "residual"
+    capsys.readouterr()
+    assert main([*ARGV, "--out", str(out)]) == 0  # run again, not skipped; now it refines
+    lines = capsys.readouterr().out.splitlines()
+    assert LINE.fullmatch(lines[0])["folder"] == str(out)
+    assert lines[1].startswith("  files: ") and "summary.json" in lines[1]
+    again = json.loads((out / "summary.json").read_text())
+    assert again["status"] == "ok" and again["started"] != first["started"]
+    assert not (out / "table.csv").exists()  # the earlier run's table is not this run's
+    (row,) = _csv(out)
+    assert row["status"] == "ok"
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
+        [*again["files"], "summary.json", "summary.csv"]
+    )

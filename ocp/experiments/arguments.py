@@ -168,6 +168,14 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     _add_pairs(p, "--lock", "JOINT=VALUE", "URDF: freeze a joint at a value (repeatable)")
 
 
+def _add_out_arg(p: argparse.ArgumentParser) -> None:
+    """A one-off command's output folder (no case store: the files land in it)."""
+    p.add_argument(
+        "--out",
+        help="output folder (default: out/<command>_<model>); a rerun overwrites its files",
+    )
+
+
 def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder (default: out/<spec name>)")
     p.add_argument(
@@ -317,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     talk.add_argument(
         "--quiet", action="store_true", help="print only the result line (no progress)"
     )
-    _add_run_args(p)
+    _add_out_arg(p)
 
     p = sub.add_parser("feedforward", help="a ruckig reference and its feedforward torque table")
     _add_model_args(p)
@@ -343,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
     )
-    _add_run_args(p)
+    _add_out_arg(p)
 
     p = sub.add_parser("simulate", help="simulate the robot under a constant torque")
     _add_model_args(p)
@@ -367,7 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
     )
-    _add_run_args(p)
+    _add_out_arg(p)
     return parser
 
 
@@ -391,6 +399,10 @@ def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.Argume
         if command in getattr(action, "choices", {}):
             return action.choices[command]
     return parser
+
+
+def _option_names(p: argparse.ArgumentParser) -> set[str]:
+    return {o for a in p._actions for o in a.option_strings}
 
 
 def refuse_unrecognized(
@@ -427,7 +439,12 @@ def refuse_unrecognized(
         unplaced.remove(token)
         name = token.split("=", 1)[0]
         close = difflib.get_close_matches(name.lstrip("-"), [o[2:] for o in options], n=1)
-        hints.append(f"{name}: did you mean --{close[0]}?" if close else f"{name}: no such option")
+        sweep_only = command != "run" and name in _option_names(_subparser(parser, "run"))
+        if sweep_only:
+            hint = f"{name}: an option of ocp run (sweeps); {sub.prog} runs one case here"
+        else:
+            hint = f"{name}: did you mean --{close[0]}?" if close else f"{name}: no such option"
+        hints.append(hint)
         nxt = extra[k + 1] if k + 1 < len(extra) else None
         if "=" not in token and nxt in unplaced and not nxt.startswith("-"):
             unplaced.remove(nxt)  # the mistyped option's value

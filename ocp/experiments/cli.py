@@ -258,7 +258,7 @@ def _peak_text(row: dict) -> str:
     return f"peak {', '.join(peaks)} of limits" if peaks else "no effort or velocity limits"
 
 
-def _solve_line(row: dict, out_dir: Path, earlier: bool) -> str:
+def _solve_line(row: dict, folder: Path) -> str:
     """The one-line result of ``ocp solve``: status, cost with its unit, iterations and time
     over all refinement rounds, the peak limit ratios and the case's folder."""
     parts = [str(row.get("status", "?")), _cost_text(row)]
@@ -269,12 +269,10 @@ def _solve_line(row: dict, out_dir: Path, earlier: bool) -> str:
     if isinstance(seconds, (int, float)):
         parts.append(f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s")
     parts.append(_peak_text(row))
-    line = "  ".join(p for p in parts if p)
-    line += f"  → {out_dir / 'cases' / str(row.get('case_id'))}/"
-    return line + ("  (done in an earlier run)" if earlier else "")
+    return "  ".join(p for p in parts if p) + f"  → {folder}/"
 
 
-def _task_line(row: dict, out_dir: Path, earlier: bool) -> str:
+def _task_line(row: dict, folder: Path) -> str:
     """The one-line result of ``ocp feedforward`` and ``ocp simulate``: status, duration,
     ∫τᵀτ dt with its unit, the table's peak limit ratios or the tracking error, the folder."""
     parts = [str(row.get("status", "?"))]
@@ -295,8 +293,7 @@ def _task_line(row: dict, out_dir: Path, earlier: bool) -> str:
     tracking = row.get("tracking_error") or (row.get("tracking") or {})
     if isinstance(tracking, dict) and isinstance(tracking.get("max"), (int, float)):
         parts.append(f"tracking error max {tracking['max']:.3g} (rad or m, by joint)")
-    line = "  ".join(parts) + f"  → {out_dir / 'cases' / str(row.get('case_id'))}/"
-    return line + ("  (done in an earlier run)" if earlier else "")
+    return "  ".join(parts) + f"  → {folder}/"
 
 
 def _report(result, retry_failed: bool = False, command: str | None = None) -> int:
@@ -308,12 +305,20 @@ def _report(result, retry_failed: bool = False, command: str | None = None) -> i
     if command in ("solve", "feedforward", "simulate") and len(rows) == 1:
         row = rows[0]
         line = _solve_line if command == "solve" else _task_line
-        print(line(row, result.out_dir, bool(result.n_skipped)))
+        print(line(row, result.out_dir))
+        files = sorted({*row.get("files", ()), "summary.json"})
+        print(f"  files: {', '.join(files)}")
         message = str(row.get("message") or "")
         if row.get("status") != "ok" and message:
             for text in _wrap(message, "  "):
                 print(text)
-        return _failed(result, retry_failed)
+        if result.n_failed:
+            print(
+                f"error: 1 case(s) failed (see {result.out_dir / 'summary.json'})",
+                file=sys.stderr,
+            )
+            return EXIT_FAILED
+        return EXIT_OK
     n_new = len(rows) - result.n_skipped
     head = f"{len(rows)} case(s): {result.n_ok} ok, {result.n_failed} failed"
     if result.n_skipped:
@@ -368,9 +373,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "show":
             _show(args)
             return EXIT_OK
-        if args.workers is not None and args.workers < 1:
+        if args.command == "run" and args.workers is not None and args.workers < 1:
             raise UsageError.broken("--workers", args.workers, "must be >= 1", got=args.workers)
-        if args.retry_failed and not args.resume:
+        if args.command == "run" and args.retry_failed and not args.resume:
             raise UsageError(
                 "--retry-failed needs --resume (--no-resume reruns every case)",
                 field="--retry-failed",
@@ -395,21 +400,25 @@ def main(argv: list[str] | None = None) -> int:
     from ocp.experiments.executors import _available_cores
     from ocp.experiments.store import RunError
 
-    kw = {"retry_failed": True} if args.retry_failed else {}
+    retry_failed = bool(getattr(args, "retry_failed", False))
+    kw = {"retry_failed": True} if retry_failed else {}
     if args.command == "solve":
         _console(args)
     try:
-        result = runner.run_experiment(
-            spec,
-            out,
-            workers=args.workers if args.workers is not None else _available_cores(),
-            scheduler=args.scheduler,
-            scheduler_timeout=args.scheduler_timeout,
-            resume=args.resume,
-            progress=args.progress,
-            wait=args.wait,
-            **kw,
-        )
+        if shortcut:  # one case, in this process, its files in the folder itself
+            result = runner.run_single(spec, out)
+        else:
+            result = runner.run_experiment(
+                spec,
+                out,
+                workers=args.workers if args.workers is not None else _available_cores(),
+                scheduler=args.scheduler,
+                scheduler_timeout=args.scheduler_timeout,
+                resume=args.resume,
+                progress=args.progress,
+                wait=args.wait,
+                **kw,
+            )
     except KeyboardInterrupt as e:
         print(INTERRUPTED, file=sys.stderr)
         return _interrupted(e)
@@ -421,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
-    return _report(result, args.retry_failed, args.command)
+    return _report(result, retry_failed, args.command)
 
 
 def _entry() -> int:

@@ -16,7 +16,7 @@ from ocp.experiments.executors import (
     _iter_local,
     check_scheduler,
 )
-from ocp.experiments.report import ExperimentResult, _finish
+from ocp.experiments.report import ExperimentResult, _finish, _write_summary_csv
 from ocp.experiments.store import (
     STATUS_OK,
     CaseTask,
@@ -26,6 +26,7 @@ from ocp.experiments.store import (
     _done,
     _remove_stale,
     _write_case,
+    _write_error,
     case_id,
     check_scratch,
 )
@@ -150,3 +151,70 @@ def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
                 raise
             stopped_by.add_note(f"also: {e}")
     return result
+
+
+def run_single(
+    spec: Spec | dict | str | os.PathLike, out_dir: str | os.PathLike | None = None
+) -> ExperimentResult:
+    """Run a spec of one case (no sweep) in this process and write its files into
+    ``out_dir`` itself (default ``out/<spec name>``), as the one-off commands ``ocp solve``,
+    ``ocp feedforward`` and ``ocp simulate`` do.
+
+    Each file is written atomically; a rerun overwrites them, and removes the files an
+    earlier run wrote there that this one does not (listed in its ``summary.json``). There
+    is no case store and no resume: ``summary.json`` is the result (and ``summary.csv``
+    its one row). The
+    folder is locked while the case runs, as a sweep's is."""
+    from ocp.experiments.cases import run_case
+    from ocp.experiments.executors import STOPS
+    from ocp.files import atomic_write_bytes
+
+    if isinstance(spec, dict):
+        spec = validate(spec)
+    elif not isinstance(spec, Spec):
+        spec = load_spec(spec)
+    cases = list(spec.cases())
+    if len(cases) != 1:
+        raise InputError.broken(
+            "run_single: spec", f"{len(cases)} cases", "must have exactly one case (no sweep)"
+        )
+    (overrides, resolved) = cases[0]
+    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        rule = "must be a folder that can be created"
+        raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
+    lock = FolderLock(out, wait=True)
+    try:
+        check_scratch()
+        outcome = run_case(CaseTask(case_id(resolved), _as_written(overrides), resolved))
+        if STOPS:  # a signal that native code swallowed: this is no result
+            raise STOPS[0]()
+        earlier = _earlier_files(out / "summary.json")
+        for name, data in sorted(outcome.files.items(), key=lambda kv: kv[0] == "summary.json"):
+            try:
+                atomic_write_bytes(out / name, data)  # summary.json last: it lists the rest
+            except OSError as e:
+                raise _write_error(e, out / name) from None
+        for name in earlier - set(outcome.files) - {"summary.csv"}:
+            (out / name).unlink(missing_ok=True)
+        row = dict(outcome.summary)
+        try:  # the same one-row table a sweep writes, for a spreadsheet
+            _write_summary_csv(out / "summary.csv", [row], spec)
+        except OSError as e:
+            raise _write_error(e, out / "summary.csv") from None
+    finally:
+        lock.release()
+    ok = row.get("status") == STATUS_OK
+    return ExperimentResult(out, [row], int(ok), int(not ok), 0)
+
+
+def _earlier_files(summary: Path) -> set[str]:
+    """The file names an earlier one-off run listed in ``summary`` (plain names only)."""
+    from ocp.experiments.store import _is_file_name, _read_json
+
+    files = (_read_json(summary) or {}).get("files")
+    names = {f for f in files if _is_file_name(f)} if isinstance(files, list) else set()
+    return names | ({"summary.json"} if summary.exists() else set())

@@ -162,6 +162,10 @@ _FILES = """## Where the files land
 | `DIR/manifest.json` | the spec, the package versions, Python, the platform, start and end times and the counts |
 | `DIR/sweep.png` | the cost against the swept fields |
 
+The one-off commands (`ocp solve`, `ocp feedforward`, `ocp simulate`) write the same
+files of their one case directly into their `--out` folder (default
+`out/<command>_<model>/`), with a one-row `summary.csv`; a rerun overwrites them.
+
 Compiled model code is cached per user in `$XDG_CACHE_HOME/robot-ocp` (else
 `~/.cache/robot-ocp`): the first use of a robot compiles it, later runs load it after
 checking its size and hash. Deleting that folder is always safe (`rm -rf
