@@ -530,39 +530,61 @@ def test_case_title_names_values_with_units():
 
 
 # ---------------------------------------------------------------------------- 4. limits
-def test_limits_are_dashed_lines_in_each_joints_colour_for_7_joints(panda_robot):
+def _use(fig, n_fields: int = 3) -> list:
+    """The utilisation panels (after the value panels) of a plot_trajectory figure."""
+    return fig.axes[n_fields:]
+
+
+def _use_lines(ax) -> list:
+    """(N,) y data of the joints' utilisation lines of ``ax`` (not the ±1 lines or marks)."""
+    return [
+        np.asarray(ln.get_ydata())
+        for ln in ax.get_lines()
+        if len(ln.get_ydata()) > 2 and ln.get_marker() in ("None", "", None)
+    ]
+
+
+def test_limits_are_one_line_at_plus_minus_one_in_utilisation_panels(panda_robot):
+    """Issue 19: per-joint dashed limit lines crossed other joints' traces (a -58 N·m
+    shoulder torque crossed the wrist's -28 N·m line): each field's use of its limits is
+    its own panel, every joint scaled to its own limits, the limit ±1 for all."""
     robot = panda_robot
     traj = _traj(robot, amplitude=1.5)
     fig = plotting.plot_trajectory(traj, robot=robot)
-    q_ax = fig.axes[0]
-    assert not q_ax.patches and not q_ax.collections  # no stacked translucent bands
-    drawn = _dashed(q_ax)
-    lo, hi = q_ax.get_ylim()
-    for j in range(robot.n_dof):
-        color = to_rgba(f"C{j}")
-        for v in (robot.limits.q_lower[j], robot.limits.q_upper[j]):
-            assert any(abs(y - v) < 1e-12 and c == color for y, c in drawn), (j, v)
-            assert lo < v < hi
-    assert len(drawn) == 2 * robot.n_dof
-    # joints sharing a limit alternate their colours along the line (dash offsets differ)
-    shared = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] == robot.limits.q_upper[0]]
-    assert len(shared) == 4 and len({ln._unscaled_dash_pattern[0] for ln in shared}) == 4
-    # nearly equal limits (joint 4's upper -0.07, joint 6's lower -0.02 rad) alternate too
-    near = [ln for ln in q_ax.get_lines() if ln.get_ydata()[0] in (-0.0698, -0.0175)]
-    assert len(near) == 2 and len({ln._unscaled_dash_pattern[0] for ln in near}) == 2
+    assert len(fig.axes) == 6
+    for ax in fig.axes[:3]:  # the values: no limit lines at all
+        assert not _dashed(ax)
+    q_use = _use(fig)[0]
+    assert sorted({y for y, _ in _dashed(q_use)}) == [-1.0, 1.0]
+    assert {c for _, c in _dashed(q_use)} == {to_rgba("k")}
+    lo, up = robot.limits.q_lower, robot.limits.q_upper
+    expected = 2 * (traj.q - (lo + up) / 2) / (up - lo)
+    lines = _use_lines(q_use)
+    assert len(lines) == robot.n_dof
+    for j, y in enumerate(lines):
+        np.testing.assert_allclose(y, expected[:, j], rtol=1e-12)
     assert plotting.LIMIT_LABEL in _legend_texts(fig)
+    assert q_use.get_ylim()[0] <= -1 and q_use.get_ylim()[1] >= 1
 
 
-def test_limit_legend_entry_when_joint_0_has_no_visible_limit(ur5_robot):
-    traj = _traj(ur5_robot, amplitude=2.0)  # ±2π of shoulder_pan is off the axis, ±π not
-    fig = plotting.plot_trajectory(traj, robot=ur5_robot, fields=("q",))
-    drawn = _dashed(fig.axes[0])
-    assert drawn and all(c != to_rgba("C0") for _, c in drawn)
-    assert plotting.LIMIT_LABEL in _legend_texts(fig)
-    # no limits at all: no legend entry
+def test_samples_beyond_a_limit_are_marked_and_free_joints_named(ur5_robot):
+    traj = _traj(ur5_robot, amplitude=2.0)
+    tight = ur5_robot.limits.replace(velocity=0.5)
+    fig = plotting.plot_trajectory(traj, robot=ur5_robot, limits=tight, fields=("q", "qd"))
+    qd_use = _use(fig, 2)[1]
+    marks = [ln for ln in qd_use.get_lines() if ln.get_marker() == "x"]
+    assert marks and all(np.all(np.abs(ln.get_ydata()) > 1) for ln in marks)
+    assert plotting.BEYOND_LABEL in _legend_texts(fig)
+    # a joint without a limit is named, not drawn
+    free = ur5_robot.limits.replace(velocity=[np.inf, 3.0, 3.0, 3.0, 3.0, 3.0])
+    fig = plotting.plot_trajectory(traj, robot=ur5_robot, limits=free, fields=("qd",))
+    (use,) = _use(fig, 1)
+    assert len(_use_lines(use)) == 5
+    assert any("no limit: shoulder_pan_joint" in t.get_text() for t in use.texts)
+    # no limits at all: no utilisation panels and no legend entry
     free = models.planar_2r()
     fig = plotting.plot_trajectory(_traj(free), robot=free)
-    assert plotting.LIMIT_LABEL not in _legend_texts(fig)
+    assert len(fig.axes) == 3 and plotting.LIMIT_LABEL not in _legend_texts(fig)
     assert not any(_dashed(ax) for ax in fig.axes)
 
 
@@ -570,27 +592,32 @@ def test_limit_legend_entry_when_joint_0_has_no_visible_limit(ur5_robot):
 def test_partial_limits_merge_with_the_robots(panda_robot):
     robot = panda_robot
     traj = _traj(robot, amplitude=1.5)
+
+    def used(fig, k: int, x: np.ndarray, limit) -> bool:  # panel k shows x / limit
+        lines = _use_lines(_use(fig)[k])
+        return len(lines) == x.shape[1] and all(
+            np.allclose(y, x[:, j] / np.broadcast_to(limit, x.shape[1])[j])
+            for j, y in enumerate(lines)
+        )
+
     fig = plotting.plot_trajectory(traj, robot=robot, limits={"tau": ([-4.0] * 7, [4.0] * 7)})
-    q_ax, qd_ax, tau_ax = fig.axes
-    assert {y for y, _ in _dashed(tau_ax)} == {-4.0, 4.0}
-    assert {y for y, _ in _dashed(q_ax)} == set(robot.limits.q_lower) | set(robot.limits.q_upper)
+    assert used(fig, 2, traj.tau, 4.0)
     # the keys of Problem limits: scalars broadcast, one side replaces one side
     fig = plotting.plot_trajectory(
         traj, robot=robot, limits={"effort": 5.0, "q_upper": 2.0, "velocity": np.full(7, 9.0)}
     )
-    q_ax, qd_ax, tau_ax = fig.axes
-    assert {y for y, _ in _dashed(tau_ax)} == {-5.0, 5.0}
-    assert {y for y, _ in _dashed(qd_ax)} == {-9.0, 9.0}
-    assert {y for y, _ in _dashed(q_ax)} == set(robot.limits.q_lower) | {2.0}
+    assert used(fig, 2, traj.tau, 5.0) and used(fig, 1, traj.qd, 9.0)
+    lo = robot.limits.q_lower
+    q_lines = _use_lines(_use(fig)[0])
+    np.testing.assert_allclose(q_lines[0], 2 * (traj.q[:, 0] - (lo[0] + 2.0) / 2) / (2.0 - lo[0]))
     # a Problem's own (complete) limits dict works as is
     mid = (robot.limits.q_lower + robot.limits.q_upper) / 2
     problem = ocp.Problem(models.derive(robot), T=1.0, q0=mid, qT=mid, limits={"effort": 6.0})
     fig = plotting.plot_trajectory(traj, robot=robot, limits=problem.limits)
-    assert {y for y, _ in _dashed(fig.axes[2])} == {-6.0, 6.0}
-    # without a robot, the given limits alone
-    fig = plotting.plot_trajectory(traj, limits={"tau": (None, 3.0)})
-    assert {y for y, _ in _dashed(fig.axes[2])} == {3.0}
-    assert not _dashed(fig.axes[0])
+    assert used(fig, 2, traj.tau, 6.0)
+    # without a robot, the given limits alone: one-sided limits have no utilisation
+    fig = plotting.plot_trajectory(traj, limits={"tau": (-3.0, 3.0)})
+    assert len(fig.axes) == 4 and used(fig, 0, traj.tau, 3.0)
 
 
 def test_bad_limits_name_the_key(dyn_2r):

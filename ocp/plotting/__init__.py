@@ -22,9 +22,16 @@ from ocp.plotting.figures import png_bytes, save_figure
 from ocp.plotting.labels import case_title, format_value, parameter_label, parameter_unit
 from ocp.plotting.path_velocity import plot_path_velocity
 from ocp.plotting.sweeps import FAILED_LABEL, MAX_LINES, plot_sweep
-from ocp.plotting.trajectories import LIMIT_LABEL, TERMS, plot_torque_terms, plot_trajectory
+from ocp.plotting.trajectories import (
+    BEYOND_LABEL,
+    LIMIT_LABEL,
+    TERMS,
+    plot_torque_terms,
+    plot_trajectory,
+)
 
 __all__ = [
+    "BEYOND_LABEL",
     "FAILED_LABEL",
     "LIMIT_LABEL",
     "MAX_LINES",

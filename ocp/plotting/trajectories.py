@@ -38,8 +38,8 @@ _TERM_LABEL = {
     "tau_friction": "friction",
     "tau_armature": "armature I_a q̈",
 }
-#: Legend text of the dashed per-joint limit lines.
-LIMIT_LABEL = "limit (dashed, joint colour)"
+#: Legend text of the limit lines: ±1 in the utilisation panels, each joint's own limit.
+LIMIT_LABEL = "limit: ±1 = each joint's own (right panels)"
 
 
 # ---------------------------------------------------------------------------- limits
@@ -113,40 +113,59 @@ def _limits_from(robot, limits: Limits | Mapping | None, n: int, names: Sequence
     return out
 
 
-def _draw_limits(ax, lo, up, colors, data_lo: float, data_hi: float) -> bool:
-    """Dashed lines at each joint's finite limits, in the joint's colour. Limits of several
-    joints that coincide (or lie within 1 % of the y range of each other) alternate their
-    colours along the line. Limits further than one data span beyond the data are left
-    out. Sets the y range; True when any line was drawn."""
-    span = data_hi - data_lo
-    if not span > 0:
-        span = max(abs(data_hi), 1.0) * 0.2
-    shown = sorted(
-        (float(v), j)
-        for side in (lo, up)
-        for j, v in enumerate(side)
-        if np.isfinite(v) and data_lo - span <= v <= data_hi + span
-    )
-    if not shown:
-        ax.set_ylim(data_lo - 0.05 * span, data_hi + 0.05 * span)
-        return False
-    ymin, ymax = min(data_lo, shown[0][0]), max(data_hi, shown[-1][0])
-    close = 0.01 * (ymax - ymin)
-    clusters = [[shown[0]]]
-    for v, j in shown[1:]:
-        if v - clusters[-1][-1][0] <= close:
-            clusters[-1].append((v, j))
+def _utilisation(f: str, x: np.ndarray, lo: np.ndarray, up: np.ndarray):
+    """(u, limited): ``x`` (N, n) as a fraction of each joint's own limits, ±1 at them,
+    and which joints (n,) have both. Position: 2(q − mid)/(upper − lower), −1 at the lower
+    limit and +1 at the upper; a rate or an effort: x / upper when x ≥ 0, x / |lower| else."""
+    lo, up = np.asarray(lo, dtype=float), np.asarray(up, dtype=float)
+    limited = np.isfinite(lo) & np.isfinite(up) & (up > lo)
+    if f != "q":
+        limited &= (up > 0) & (lo < 0)
+    u = np.full(x.shape, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if f == "q":
+            mid, half = (up + lo) / 2, (up - lo) / 2
+            u[:, limited] = ((x - mid) / half)[:, limited]
         else:
-            clusters.append([(v, j)])
-    dash = 3.0
-    for members in clusters:
-        k = len(members)
-        for i, (v, j) in enumerate(members):
-            ls = (0, (dash, dash)) if k == 1 else (i * dash, (dash, (k - 1) * dash))
-            ax.axhline(v, color=colors[j], ls=ls, lw=1.3)
-    pad = 0.05 * (ymax - ymin)
-    ax.set_ylim(ymin - pad, ymax + pad)
-    return True
+            ratio = np.where(x >= 0, x / up, x / -lo)
+            u[:, limited] = ratio[:, limited]
+    return u, limited
+
+
+_USE_LABEL = {
+    "q": "position in range",
+    "qd": "velocity / limit",
+    "qdd": "acceleration / limit",
+    "tau": "effort / limit",
+}
+
+#: Legend texts of the limit (±1 in the utilisation panels) and of samples beyond it.
+BEYOND_LABEL = "beyond its limit"
+
+
+def _draw_utilisation(ax, t, f: str, x, lo, up, styles, names) -> bool:
+    """Each limited joint's ``x`` as a fraction of its own limits (±1, dashed, the same for
+    every joint: no line can be read as another joint's limit), the region beyond shaded
+    and the samples beyond marked. True when a sample is beyond its limit."""
+    u, limited = _utilisation(f, x, lo, up)
+    beyond = False
+    for j in np.flatnonzero(limited):
+        color, ls = styles[j]
+        ax.plot(t, u[:, j], color=color, ls=ls, lw=1.3)
+        over = np.abs(u[:, j]) > 1.0
+        if over.any():
+            beyond = True
+            ax.plot(t[over], u[over, j], ls="none", marker="x", ms=4, color="crimson")
+    top = max(1.15, 1.05 * float(np.nanmax(np.abs(u)))) if limited.any() else 1.15
+    for sign in (1.0, -1.0):
+        ax.axhline(sign, color="k", ls=(0, (3, 3)), lw=1.1)
+        ax.axhspan(sign, sign * top * 1.5, color="crimson", alpha=0.08, lw=0)
+    ax.set_ylim(-top, top)
+    free = [names[j] for j in np.flatnonzero(~limited)]
+    if free:
+        text = "no limit: " + ", ".join(free) if limited.any() else "no limits"
+        ax.text(0.01, 0.03, text, transform=ax.transAxes, fontsize="small", color="0.35")
+    return beyond
 
 
 # ---------------------------------------------------------------------------- trajectory
@@ -160,10 +179,12 @@ def plot_trajectory(
     title: str | None = None,
     subtitle: str | None = None,
 ) -> Figure:
-    """Joint positions, velocities and torques against time, one panel per field.
-
-    Each joint's limits are dashed lines in the joint's colour (one legend entry); the
-    legend of the joints sits under the titles, outside the data.
+    """Joint positions, velocities and torques against time, one panel per field, and
+    beside each field that has limits its utilisation: every joint as a fraction of its
+    own limits, so that the limit is ±1 for all of them (one dashed line that no joint can
+    misread as another's), the region beyond shaded and the samples beyond marked ×.
+    Joints without a limit are named in that panel. The legend of the joints sits under
+    the titles, outside the data.
 
     Parameters
     ----------
@@ -214,45 +235,67 @@ def plot_trajectory(
             rule=f"must have the robot's {robot.n_dof} joints",
         )
     lim = _limits_from(robot, limits, traj.n_dof, traj.joint_names)
-    fig = _new_figure(8, 2.2 * len(fields))
-    axes = fig.subplots(len(fields), 1, sharex=True, squeeze=False)[:, 0]
+    used = [
+        f for f in fields if f in lim and _utilisation(f, getattr(traj, f)[:1], *lim[f])[1].any()
+    ]
+    ncol = 2 if used else 1
+    fig = _new_figure(8 * ncol, 2.2 * len(fields))
+    axes = []
+    for i in range(len(fields)):  # the values first (fig.axes[:len(fields)]), then their use
+        axes.append(
+            fig.add_subplot(len(fields), ncol, i * ncol + 1, sharex=axes[0] if axes else None)
+        )
     names = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "torque / force"}
     styles = [_style(j) for j in range(traj.n_dof)]
-    colors = [c for c, _ in styles]
-    any_limit = False
+    beyond = False
     for ax, f in zip(axes, fields):
         a = getattr(traj, f)
         for j, (color, ls) in enumerate(styles):
             ax.plot(traj.t, a[:, j], color=color, ls=ls, lw=1.5, label=traj.joint_names[j])
         units = sorted({display_unit(joint_unit(f, u)) for u in traj.joint_units})
         ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
-        if f in lim:
-            lo, up = lim[f]
-            any_limit |= _draw_limits(ax, lo, up, colors, float(a.min()), float(a.max()))
         ax.grid(True, alpha=0.3)
         if traj.duration > 0:
             ax.set_xlim(traj.t[0], traj.t[-1])
+    use_axes = []
+    for i, f in enumerate(fields):
+        if f not in used:
+            continue
+        ax = fig.add_subplot(len(fields), ncol, i * ncol + 2, sharex=axes[0])
+        beyond |= _draw_utilisation(
+            ax, traj.t, f, getattr(traj, f), *lim[f], styles, traj.joint_names
+        )
+        ax.set_ylabel(f"{_USE_LABEL.get(f, f)} [1 = limit]")
+        ax.grid(True, alpha=0.3)
+        use_axes.append(ax)
+    for ax in axes[:-1] + [a for a in use_axes if a is not use_axes[-1]]:
+        ax.tick_params(labelbottom=False)
     axes[-1].set_xlabel("time [s]")
+    if use_axes:
+        use_axes[-1].set_xlabel("time [s]")
     handles = [ln for ln in axes[0].get_lines()[: traj.n_dof]]
     labels = list(traj.joint_names)
-    if any_limit:
-        handles.append(Line2D([], [], color="0.3", ls=(0, (3, 3)), lw=1.3))
+    if use_axes:
+        handles.append(Line2D([], [], color="k", ls=(0, (3, 3)), lw=1.1))
         labels.append(LIMIT_LABEL)
+    if beyond:
+        handles.append(Line2D([], [], color="crimson", ls="none", marker="x", ms=5))
+        labels.append(BEYOND_LABEL)
     default = (
         f"{traj.meta['model']} ({traj.meta.get('source', '')})" if "model" in traj.meta else None
     )
     _layout(
         fig,
-        axes,
+        axes + use_axes,
         nrow=len(axes),
-        ncol=1,
-        fig_w=8.0,
+        ncol=ncol,
+        fig_w=6.0 * ncol + (2.0 if ncol == 1 else 0.0),
         axes_h=1.9,
         title=_titles(title, default),
         subtitle=subtitle,
         legend=(handles, labels),
         legend_at="top",
-        legend_ncol=4,
+        legend_ncol=4 * ncol,
     )
     if path is not None:
         save_figure(fig, path)
@@ -266,10 +309,9 @@ def plot_torque_terms(
     title: str | None = None,
     subtitle: str | None = None,
 ) -> Figure:
-    """Stacked per-joint breakdown of τ into the ``tau_*`` terms of ``traj.extra``.
-
-    Positive and negative parts stack separately (above and below zero); the black line is
-    the total τ. One panel per joint (two columns), one legend for all joints, outside the
+    """Per-joint breakdown of τ into the ``tau_*`` terms of ``traj.extra``: one line per
+    term, so that each term's size reads off the axis, and the total τ dashed black.
+    Terms that are zero everywhere (no friction, no armature) are left out. One panel per joint (two columns), one legend for all joints, outside the
     panels (in the empty cell of the grid when there is one).
 
     Parameters
@@ -292,14 +334,18 @@ def plot_torque_terms(
     fn = "plot_torque_terms"
     traj = _check_traj(fn, traj)
     title, subtitle = _check_text(fn, "title", title), _check_text(fn, "subtitle", subtitle)
-    terms = [k for k in TERMS if k in traj.extra]
-    if not terms:
+    present = [k for k in TERMS if k in traj.extra]
+    if not present:
         raise InputError(
             f"plot_torque_terms: the trajectory carries none of the terms {TERMS}",
             field="plot_torque_terms: traj",
             value=list(traj.extra),
             rule=f"must carry one of the terms {TERMS}",
         )
+    # a term that is zero everywhere (no friction, no armature) is left out, legend too
+    scale = max((float(np.abs(traj.extra[k]).max()) for k in present), default=0.0)
+    terms = [k for k in present if np.abs(traj.extra[k]).max() > 1e-12 * max(scale, 1.0)]
+    terms = terms or present[:1]
     n = traj.n_dof
     ncol = 2 if n > 1 else 1
     nrow = int(np.ceil(n / ncol))
@@ -310,16 +356,11 @@ def plot_torque_terms(
     for j in range(n):
         ax = axes[j]
         vals = np.array([traj.extra[k][:, j] for k in terms])
-        ax.stackplot(
-            traj.t,
-            np.clip(vals, 0, None),
-            colors=colors,
-            alpha=0.75,
-            labels=[_TERM_LABEL[k] for k in terms],
-        )
-        ax.stackplot(traj.t, np.clip(vals, None, 0), colors=colors, alpha=0.75)
+        for k, color, v in zip(terms, colors, vals):  # lines: each term's own size
+            ax.plot(traj.t, v, color=color, lw=1.4, label=_TERM_LABEL[k])
         total = traj.tau[:, j] if traj.tau is not None else vals.sum(axis=0)
-        ax.plot(traj.t, total, color="k", lw=1.2, label="total τ")
+        ax.plot(traj.t, total, color="k", lw=1.0, ls=(0, (4, 2)), label="total τ")
+        ax.axhline(0.0, color="0.6", lw=0.6)
         unit = joint_unit("tau", traj.joint_units[j])
         ax.set_title(traj.joint_names[j], fontsize="medium")
         ax.set_ylabel(f"{'torque' if unit == 'N*m' else 'force'} [{display_unit(unit)}]")
