@@ -42,22 +42,54 @@ def _poses(dyn: Dynamics, traj: Trajectory, n_frames: int, p: Any):
     return idx, pts, tool_path, bool(np.ptp(z) < 1e-9)
 
 
+def _draw(ax, pts, idx, t, tool_path, sliding, dims, colors, marker_size) -> list:
+    """The poses (each in its colour), the prismatic rails and the tool path on ``ax``;
+    the handles of the poses."""
+    handles = []
+    for k, color in enumerate(colors):
+        for i in range(pts.shape[1] - 1):
+            seg = pts[k, i : i + 2, dims].T
+            rail = sliding[i]
+            (ln,) = ax.plot(
+                *seg, ":" if rail else "-", color="0.5" if rail else color, lw=1 if rail else 2.2
+            )
+            if i == pts.shape[1] - 2:
+                handles.append(ln)
+        ax.plot(*pts[k, 1:-1, dims].T, "o", color=color, ms=marker_size)
+        ax.plot(*pts[k, -1:, dims].T, "s", color=color, ms=marker_size + 1)  # the tool
+    ax.plot(*tool_path[:, dims].T, "--", color="C3", lw=1.1)
+    return handles
+
+
+def _equal_box(ax, box: np.ndarray, dims3: bool) -> None:
+    """Equal scales on every axis around ``box`` (M, 3) [m]."""
+    lo, hi = box.min(axis=0), box.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    if dims3:
+        ax.set_zlim(mid[2] - half, mid[2] + half)
+        ax.set_box_aspect((1, 1, 1))
+    else:
+        ax.set_aspect("equal", adjustable="box")
+
+
 def plot_arm(
     dyn: Dynamics,
     traj: Trajectory,
     path: str | os.PathLike | None = None,
     *,
-    n_frames: int = 12,
+    n_frames: int | None = None,
     title: str | None = None,
     subtitle: str | None = None,
     p: Any = None,
 ) -> Figure:
-    """Stroboscopic drawing of the arm along ``traj``: planar (x-y) when every joint origin
-    stays in one z plane, a 3-D stick figure otherwise.
+    """The arm along ``traj``: a few poses, each in its own colour and labelled with its
+    time, and the tool path through every sample (one batched kinematics call).
 
-    The poses are drawn later ones darker, prismatic joints' travel dotted; the tool path
-    goes through every sample of ``traj`` (one batched kinematics call). The legend sits
-    right of the axes.
+    A planar arm (every joint origin in one z plane) is drawn in x-y; a spatial one in two
+    views, a 3-D perspective and the top view (x-y), both at equal scales. Prismatic
+    joints' travel is dotted, the tool a square. The legend sits above the axes.
 
     Parameters
     ----------
@@ -67,8 +99,9 @@ def plot_arm(
         The motion; its ``q`` (N, n) [rad or m per joint] is drawn.
     path : path-like, optional
         Where to write the figure as PNG.
-    n_frames : int
-        How many poses to draw (evenly spaced samples, at most N).
+    n_frames : int or None
+        How many poses to draw (evenly spaced samples, at most N); default 12 for a planar
+        arm and 4 for a spatial one, whose poses would tangle.
     title : str, optional
         Replaces the default title ("<model>: <k> poses").
     subtitle : str, optional
@@ -81,6 +114,8 @@ def plot_arm(
     matplotlib.figure.Figure
         The figure (also written to ``path`` when given); axes in m.
     """
+    from matplotlib import colormaps
+
     from models.dynamics import Dynamics
 
     fn = "plot_arm"
@@ -98,63 +133,65 @@ def plot_arm(
             traj.n_dof,
             f"must have the model's {dyn.n_dof} joints",
         )
-    if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):
+    if n_frames is not None and not (
+        isinstance(n_frames, (int, np.integer)) and not isinstance(n_frames, bool) and n_frames >= 1
+    ):
         raise InputError.broken("plot_arm: n_frames", n_frames, "must be a positive integer")
-    idx, pts, tool_path, planar = _poses(dyn, traj, n_frames, p)
-    shades = np.linspace(0.25, 1.0, len(idx))
+    idx, pts, tool_path, planar = _poses(dyn, traj, 12 if n_frames is None else n_frames, p)
+    if n_frames is None and not planar and len(idx) > 4:  # a spatial arm: 4 poses
+        keep = np.unique(np.linspace(0, len(idx) - 1, 4).round().astype(int))
+        idx, pts = idx[keep], pts[keep]
+    cmap = colormaps["viridis"]
+    colors = [cmap(0.85 * k / max(len(idx) - 1, 1)) for k in range(len(idx))]
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)
     sliding = [j.type == "prismatic" for j in dyn.robot.joints] + [False]
-    dims = slice(0, 2) if planar else slice(0, 3)
-    fig = _new_figure(6, 6)
-    ax = fig.add_subplot(1, 1, 1, **({} if planar else {"projection": "3d"}))
-    handles, labels = [], []
-    for k, a in enumerate(shades):
-        color = (0.1, 0.3, 0.8, a)
-        for i in range(pts.shape[1] - 1):
-            seg = pts[k, i : i + 2, dims].T
-            rail = sliding[i]
-            (ln,) = ax.plot(
-                *seg,
-                ":" if rail else "-",
-                color=(0.5, 0.5, 0.5, a) if rail else color,
-                lw=1 if rail else 1.8,
-            )
-            if k in (0, len(idx) - 1) and i == pts.shape[1] - 2 and (k == 0 or len(idx) > 1):
-                handles.append(ln)
-                labels.append(f"pose at t = {traj.t[idx[k]]:.2f} s")
-        ax.plot(*pts[k, 1:, dims].T, "o", color=color, ms=3 if planar else 2)
+    box = np.concatenate([pts.reshape(-1, 3), tool_path])
+    if planar:
+        fig = _new_figure(6, 6)
+        ax = fig.add_subplot(1, 1, 1)
+        handles = _draw(ax, pts, idx, traj.t, tool_path, sliding, slice(0, 2), colors, 3)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        axes = [ax]
+    else:
+        fig = _new_figure(11, 5.5)
+        ax = fig.add_subplot(1, 2, 1, projection="3d")
+        handles = _draw(ax, pts, idx, traj.t, tool_path, sliding, slice(0, 3), colors, 2.5)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.view_init(elev=25, azim=-60)
+        _equal_box(ax, box, True)
+        top = fig.add_subplot(1, 2, 2)
+        _draw(top, pts, idx, traj.t, tool_path, sliding, slice(0, 2), colors, 3)
+        top.set_xlabel("x [m]")
+        top.set_ylabel("y [m]")
+        top.set_title("top view (x-y)", fontsize="medium")
+        top.grid(True, alpha=0.3)
+        _equal_box(top, box, False)
+        axes = [ax, top]
+    labels = [f"t = {traj.t[i]:.2f} s" for i in idx]
+    if len(handles) > 8:  # many poses: the first and the last in the legend
+        handles, labels = [handles[0], handles[-1]], [labels[0], labels[-1]]
     if any(sliding):
         handles.append(Line2D([], [], ls=":", color="0.5"))
         labels.append("prismatic travel")
-    (tp,) = ax.plot(*tool_path[:, dims].T, "--", color="C3", lw=1)
-    handles.append(tp)
+    handles.append(Line2D([], [], ls="--", color="C3", lw=1.1))
     labels.append(f"tool path ({traj.n_samples} samples)")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    box = np.concatenate([pts.reshape(-1, 3), tool_path])
-    if planar:
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, alpha=0.3)
-    else:
-        ax.set_zlabel("z [m]")
-        lo, hi = box.min(axis=0), box.max(axis=0)
-        mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2, 1e-3)
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-        ax.set_zlim(mid[2] - half, mid[2] + half)
-        ax.set_box_aspect((1, 1, 1))
     _layout(
         fig,
-        [ax],
+        axes,
         nrow=1,
-        ncol=1,
-        axes_w=5.0 if planar else 5.5,
-        axes_h=5.0 if planar else 5.5,
+        ncol=len(axes),
+        axes_w=5.0,
+        axes_h=5.0,
         title=_titles(title, f"{dyn.name}: {len(idx)} poses"),
         subtitle=subtitle,
         legend=(handles, labels),
-        legend_at="right",
-        anchor=ax,
+        legend_at="top",
+        legend_ncol=6,
     )
     if path is not None:
         save_figure(fig, path)
