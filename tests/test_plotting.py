@@ -783,3 +783,33 @@ def test_ocp_plot_is_the_public_face_of_the_figures(tmp_path):
         fig = fig_of(path)
         assert fig.axes and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert ocp.plot.sweep is ocp.plotting.plot_sweep
+
+
+def test_a_case_breaking_its_neighbours_trend_is_circled():
+    """Issue 19: in one sweep T = 1.5 s cost 2615 against 564 at T = 1.0 s, unflagged."""
+    from ocp.plotting.sweeps import trend_breaks
+
+    T = np.array([0.8, 1.0, 1.2, 1.5, 1.8, 2.0])
+    cost = np.array([900.0, 564.0, 400.0, 2615.0, 300.0, 250.0])
+    assert trend_breaks(T, cost).tolist() == [False, False, False, True, False, False]
+    shuffled = np.array([3, 0, 5, 1, 4, 2])  # the order of the rows does not matter
+    assert trend_breaks(T[shuffled], cost[shuffled]).tolist() == [True] + [False] * 5
+    assert not trend_breaks(T, 1000.0 / T).any()  # a smooth trend: nothing
+    rows = [{"task.solve.T": t, "status": "ok", "cost": c} for t, c in zip(T, cost)]
+    fig = plotting.plot_sweep(rows, "task.solve.T", model="panda")
+    (ax,) = _data_axes(fig)
+    (ring,) = [ln for ln in ax.get_lines() if ln.get_label() == "_suspect"]
+    assert list(ring.get_xdata()) == [1.5] and list(ring.get_ydata()) == [2615.0]
+    assert plotting.sweeps.SUSPECT_LABEL in _legend_texts(fig)
+    assert fig._suptitle.get_text() == "panda: cost against the horizon T"
+
+
+def test_readable_names_of_swept_fields():
+    from ocp.plotting.labels import readable_name
+
+    assert readable_name("task.solve.T") == "the horizon T"
+    assert readable_name("model.params.m2") == "model parameter m2"
+    assert readable_name("task.solve.qT.1") == "the goal position of joint 2"
+    assert readable_name("model.locked.elbow_joint") == "the locked position of elbow_joint"
+    assert readable_name("model.viscous.j1") == "the viscous friction of j1"
+    assert readable_name("outputs.something") == "outputs.something"

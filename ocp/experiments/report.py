@@ -173,9 +173,9 @@ def _cost_labels() -> dict:
     tau, qdd, jerk = _unit("tau"), _unit("qdd"), _unit("jerk")
     power, T = _unit("power"), PARAMETER_UNITS["T"]
     return {
-        "torque": f"cost ∫ τᵀWτ dt [({tau})²·{T}]",
+        "torque": f"cost ∫ τᵀτ dt [({tau})²·{T}]",
         "time": f"cost: final time T [{T}]",
-        "acceleration": f"cost ∫ q̈ᵀWq̈ dt [({qdd})²·{T}]",
+        "acceleration": f"cost ∫ q̈ᵀq̈ dt [({qdd})²·{T}]",
         "jerk": f"cost ∫ |d q̈/dt|² dt [({jerk})²·{T}]",
         "power": f"cost ∫ (τᵀq̇)² dt [{power}²·{T}]",
         "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
@@ -188,9 +188,12 @@ def _cost_label(task: dict) -> str:
     objective = task.get(kind, {}).get("objective", "torque")
     if kind != "solve":  # feedforward and simulate cases report ∫ τᵀτ dt
         return f"cost ∫ τᵀτ dt [({_unit('tau')})²·{PARAMETER_UNITS['T']}]"
-    if isinstance(objective, str):
+    if isinstance(objective, str):  # one term of weight 1: W = I
         return _cost_labels().get(objective, f"cost ({objective})")
-    return f"cost (weighted sum of {', '.join(objective)})"
+    terms = ", ".join(
+        f"{w:g}·{k}" if isinstance(w, (int, float)) else k for k, w in objective.items()
+    )
+    return f"cost (weighted sum: {terms})"
 
 
 def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
@@ -221,4 +224,12 @@ def _sweep_plot(out: Path, rows: list, keys: list[str], spec: Spec) -> None:
         joint_units=units,
         spec=rows[0].get("spec"),
         joint_types=joint_types(model),
+        model=spec.data.get("name") if model is None else _model_name(model),
     )
+
+
+def _model_name(model: dict) -> str:
+    """The model's name for a title: the built-in's, or the URDF file's stem."""
+    if "builtin" in model:
+        return str(model["builtin"])
+    return Path(str(model.get("urdf", "model"))).stem

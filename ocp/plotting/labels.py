@@ -233,3 +233,47 @@ def case_title(
     return ", ".join(
         f"{k} = {format_value(v, parameter_unit(k, **kw))}" for k, v in parameters.items()
     )
+
+
+_READABLE = {
+    "T": "the horizon T",
+    "q0": "the start position",
+    "qT": "the goal position",
+    "qd0": "the start velocity",
+    "qdT": "the goal velocity",
+    "duration": "the duration",
+    "rate": "the rate",
+    "v_max": "the velocity limit",
+    "a_max": "the acceleration limit",
+    "j_max": "the jerk limit",
+    "N": "the mesh intervals N",
+    "payload_mass": "the payload mass",
+    "objective": "the objective",
+    "method": "the method",
+}
+
+
+def readable_name(dotted: str) -> str:
+    """A swept field in words, for titles: ``"task.solve.T"`` -> ``"the horizon T"``,
+    ``"model.params.m2"`` -> ``"model parameter m2"``, ``"task.solve.qT.1"`` -> ``"the goal
+    position of joint 2"``, ``"model.locked.elbow_joint"`` -> ``"the locked position of
+    elbow_joint"``; else the dotted path itself."""
+    parts = dotted.split(".")
+    index = None
+    if len(parts) > 1 and parts[-1].isdigit():
+        index, parts = int(parts[-1]), parts[:-1]
+    if parts[:2] == ["model", "params"] and len(parts) == 3:
+        text = f"model parameter {parts[2]}"
+    elif parts[:2] == ["model", "locked"] and len(parts) == 3:
+        text = f"the locked position of {parts[2]}"
+    elif parts[0] == "model" and len(parts) == 3 and parts[1] in ("viscous", "coulomb", "armature"):
+        text = (
+            f"the {parts[1]} friction of {parts[2]}"
+            if parts[1] != "armature"
+            else (f"the armature of {parts[2]}")
+        )
+    elif parts[-1] in _READABLE:
+        text = _READABLE[parts[-1]]
+    else:
+        return dotted
+    return text + (f" of joint {index + 1}" if index is not None else "")

@@ -30,6 +30,7 @@ from ocp.plotting.labels import (
     format_value,
     parameter_label,
     parameter_unit,
+    readable_name,
 )
 
 #: Legend text of failed sweep cases.
@@ -208,6 +209,31 @@ def _group(rows: Sequence[Mapping], params: list[str], units: dict, value: str) 
     )
 
 
+#: A case whose value exceeds both neighbours' by this factor, or falls below both by it,
+#: breaks their trend (e.g. a solve stuck in a local optimum): it is circled.
+TREND_FACTOR = 1.5
+
+#: Legend text of the circled cases.
+SUSPECT_LABEL = "breaks its neighbours' trend (a local optimum?)"
+
+
+def trend_breaks(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(M,) bool: the points of one line (x numeric, y > 0 finite, any order) whose y is more
+    than :data:`TREND_FACTOR` times both neighbours' (in x order), or less than both
+    divided by it. End points have one neighbour and are never flagged."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    out = np.zeros(len(y), dtype=bool)
+    order = np.argsort(x, kind="stable")
+    ys = y[order]
+    for k in range(1, len(ys) - 1):
+        left, mid, right = ys[k - 1], ys[k], ys[k + 1]
+        if not (left > 0 and mid > 0 and right > 0):
+            continue
+        if mid > TREND_FACTOR * max(left, right) or mid * TREND_FACTOR < min(left, right):
+            out[order[k]] = True
+    return out
+
+
 def _draw_line(panels: list, g: _Groups, li: int):
     """Draw line ``li`` of ``g`` in each panel (its failed cases as × at the bottom); the
     artist its legend entry shows."""
@@ -226,6 +252,19 @@ def _draw_line(panels: list, g: _Groups, li: int):
         marker = _MARKERS[li % len(_MARKERS)]
         ls_ = ls if g.numeric_x else ""
         (ln,) = ax.plot(xg[okg], yg[okg], marker, ls=ls_, lw=1.5, color=color, ms=ms)
+        if g.numeric_x and okg.sum() >= 3:
+            odd = trend_breaks(xg[okg], yg[okg])
+            if odd.any():
+                ax.plot(
+                    xg[okg][odd],
+                    yg[okg][odd],
+                    "o",
+                    ms=ms + 9,
+                    mfc="none",
+                    mec="crimson",
+                    mew=1.8,
+                    label="_suspect",
+                )
         if mark is None or (okg.any() and not len(mark.get_xdata())):
             mark = ln  # the legend shows a line with points if there is one
         if (~okg).any():
@@ -263,6 +302,9 @@ def _draw_lines(fig: Figure, panels: list, g: _Groups, rows, value: str) -> tupl
             labels.append(label)
     if g.line_keys:
         labels = _wrap_entries(fig, labels, _LEGEND_W, fig.canvas.get_renderer())
+    if any(ln.get_label() == "_suspect" for ax in panels for ln in ax.get_lines()):
+        handles.append(Line2D([], [], ls="", marker="o", mfc="none", mec="crimson", ms=12))
+        labels.append(SUSPECT_LABEL)
     if (~g.ok).any():
         handles.append(
             Line2D([], [], ls="", marker="x", color="C3" if L == 1 else "k", ms=9, mew=2)
@@ -319,6 +361,7 @@ def plot_sweep(
     joint_units: Sequence[str] | None = None,
     spec: Mapping | None = None,
     joint_types: Mapping[str, str] | None = None,
+    model: str | None = None,
 ) -> Figure:
     """Cost (or another ``value`` column) against the swept parameter(s).
 
@@ -332,7 +375,9 @@ def plot_sweep(
       with the most values (shared axes), the remaining combinations as lines.
 
     Failed cases (status not "ok", or no finite value) are × at the bottom of the axes,
-    at their x, labelled "failed".
+    at their x, labelled "failed". On a numeric x, a case whose value is more than
+    :data:`TREND_FACTOR` times both its neighbours' on its line (or less than both divided
+    by it) is circled: a suspected local optimum (:func:`trend_breaks`).
 
     Parameters
     ----------
@@ -350,7 +395,7 @@ def plot_sweep(
     value_label : str, optional
         The y label when no row has a ``"value_label"`` (default ``value``).
     title : str, optional
-        Replaces the default title ("cost against <x key>").
+        Replaces the default title ("<model>: cost against <the x field, in words>").
     joint_units : sequence of str, optional
         'rad'/'m' per joint of the robot, for the units of per-joint fields.
     spec : mapping, optional
@@ -358,6 +403,8 @@ def plot_sweep(
     joint_types : mapping of str to str, optional
         Joint name -> "revolute"/"prismatic" (locked joints included), for the units of
         fields named by joint; None: unknown ("rad or m"). See :func:`parameter_unit`.
+    model : str, optional
+        The robot's name, for the title.
 
     Returns
     -------
@@ -378,9 +425,11 @@ def plot_sweep(
     handles, labels = _draw_lines(fig, panels, g, rows, value)
     xlabel = parameter_label(g.xkey, **unit_kw)
     _label_panels(panels, g, ncol, axes_w, xlabel, _y_label(rows, value, value_label))
-    default = f"{value} against {g.xkey}"
+    default = f"{value} against {readable_name(g.xkey)}"
     if g.panel_key:
-        default += f", one panel per {g.panel_key}"
+        default += f", one panel per {readable_name(g.panel_key)}"
+    if model:
+        default = f"{model}: {default}"
     _layout(
         fig,
         panels,
