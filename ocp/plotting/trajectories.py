@@ -253,7 +253,12 @@ def plot_trajectory(
         for j, (color, ls) in enumerate(styles):
             ax.plot(traj.t, a[:, j], color=color, ls=ls, lw=1.5, label=traj.joint_names[j])
         units = sorted({display_unit(joint_unit(f, u)) for u in traj.joint_units})
-        ax.set_ylabel(f"{names.get(f, f)} [{', '.join(units)}]")
+        name = names.get(f, f)
+        if f == "tau" and set(traj.joint_units) == {"rad"}:
+            name = "torque"
+        elif f == "tau" and set(traj.joint_units) == {"m"}:
+            name = "force"
+        ax.set_ylabel(f"{name} [{', '.join(units)}]")
         ax.grid(True, alpha=0.3)
         if traj.duration > 0:
             ax.set_xlim(traj.t[0], traj.t[-1])
