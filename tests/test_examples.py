@@ -1,8 +1,11 @@
-"""examples/lecture_2r.py runs as a script and prints the lecture's torques (eqs. 18 and 23,
-corrected) at its state. (Other examples are exercised in their own test files.)"""
+"""The examples run and print what they claim: examples/lecture_2r.py as a script (the
+lecture's torques, eqs. 18 and 23, corrected), the others through their ``main(out)``, each
+checked against a law it shows. (cart_pole_swingup and ur5_feedforward have their own test
+files.)"""
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -37,3 +40,25 @@ def test_lecture_2r_example_prints_the_lecture_torques():
     tau1, tau2 = terms1.sum(axis=1)[0], terms2.sum(axis=1)[0]
     np.testing.assert_allclose(tau, [tau1, tau2], rtol=1e-7)  # numpy prints 8 digits
     assert "N*m" in out
+
+
+def _example(name: str):
+    """examples/<name>.py imported as a module (examples/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_waypoints_and_tool_box_example(tmp_path, capsys):
+    res = _example("waypoints_and_tool_box").main(tmp_path)
+    free, via, tool = res["free"], res["waypoint"], res["waypoint + tool"]
+    assert [r["status"] for r in res.values()] == ["ok", "ok", "ok"]
+    assert via["waypoint_error"] < 1e-8 and tool["waypoint_error"] < 1e-8  # q(T/2) = q_w
+    assert tool["tool_error"] < 1e-8  # the tool at its target at 0.75 T
+    assert tool["min_tool_x"] >= -1e-8  # the box x >= 0 holds on the 1 kHz samples
+    # unconstrained, the arm goes elsewhere (the box binds), and every constraint costs
+    assert free["waypoint_error"] > 0.1 and free["tool_error"] > 0.1 and free["min_tool_x"] < -0.05
+    assert free["cost"] < via["cost"] < tool["cost"]
+    assert (tmp_path / "arm.png").stat().st_size > 1000
+    assert "waypoint + tool  ok: J = " in capsys.readouterr().out
