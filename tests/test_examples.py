@@ -62,3 +62,14 @@ def test_waypoints_and_tool_box_example(tmp_path, capsys):
     assert free["cost"] < via["cost"] < tool["cost"]
     assert (tmp_path / "arm.png").stat().st_size > 1000
     assert "waypoint + tool  ok: J = " in capsys.readouterr().out
+
+
+def test_minimum_time_example(tmp_path, capsys):
+    res = _example("minimum_time").main(tmp_path)
+    assert res["status"] == "ok" and res["fixed_status"] == "ok"
+    assert res["T"] < res["fixed_T"]  # faster than the 1.5 s minimum-torque swing
+    # the torque limits hold on the 1 kHz samples and bind (bang-bang-like)
+    assert 0.98 * res["effort"] < res["peak_torque"] <= res["effort"] * (1 + 1e-6)
+    assert not res["shorter_success"]  # 5 % shorter than the minimum time: infeasible
+    assert (tmp_path / "minimum_time.png").stat().st_size > 1000
+    assert f"minimum time: ok, T = {res['T']:.4f} s" in capsys.readouterr().out
