@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.lecture import lecture_terms
 
@@ -73,3 +74,19 @@ def test_minimum_time_example(tmp_path, capsys):
     assert not res["shorter_success"]  # 5 % shorter than the minimum time: infeasible
     assert (tmp_path / "minimum_time.png").stat().st_size > 1000
     assert f"minimum time: ok, T = {res['T']:.4f} s" in capsys.readouterr().out
+
+
+def test_objectives_compared_example(tmp_path, capsys):
+    rows = _example("objectives_compared").main(tmp_path)
+    assert {k: r["status"] for k, r in rows.items()} == dict.fromkeys(rows, "ok")
+    base = rows["torque"]
+    # the method's quadrature of ∫τ² dt and the trapezoid on the 1 kHz samples agree
+    assert base["cost"] == pytest.approx(base["tau2"], rel=1e-3)
+    # optimality: minimum torque has the least ∫τ²; each added term lowers its own measure
+    assert all(base["tau2"] <= r["tau2"] * (1 + 1e-4) for r in rows.values())
+    assert rows["power"]["power2"] < base["power2"]
+    assert rows["abs_power"]["work"] < base["work"]
+    assert rows["jerk"]["jerk2"] < 0.5 * base["jerk2"]
+    csv = (tmp_path / "objectives.csv").read_text().splitlines()
+    assert csv[0] == "objective,status,cost,tau2,power2,work,jerk2" and len(csv) == 5
+    assert "abs_power" in capsys.readouterr().out
