@@ -90,3 +90,16 @@ def test_objectives_compared_example(tmp_path, capsys):
     csv = (tmp_path / "objectives.csv").read_text().splitlines()
     assert csv[0] == "objective,status,cost,tau2,power2,work,jerk2" and len(csv) == 5
     assert "abs_power" in capsys.readouterr().out
+
+
+def test_methods_and_solvers_example(tmp_path):
+    rows = _example("methods_and_solvers").main(tmp_path)
+    assert len(rows) == 16 and all(r["status"] == "ok" for r in rows.values())
+    for (method, solver, formulation), r in rows.items():
+        ipopt = rows[method, "ipopt", formulation]["cost"]
+        assert r["cost"] == pytest.approx(ipopt, rel=1e-4), (method, solver, formulation)
+        inverse = rows[method, solver, "inverse"]["cost"]
+        assert r["cost"] == pytest.approx(inverse, rel=1e-4), (method, solver, formulation)
+    hs = rows["hermite_simpson", "ipopt", "inverse"]["cost"]
+    assert all(r["cost"] == pytest.approx(hs, rel=2e-3) for r in rows.values())  # one optimum
+    assert len((tmp_path / "methods.csv").read_text().splitlines()) == 17
