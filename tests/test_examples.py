@@ -103,3 +103,15 @@ def test_methods_and_solvers_example(tmp_path):
     hs = rows["hermite_simpson", "ipopt", "inverse"]["cost"]
     assert all(r["cost"] == pytest.approx(hs, rel=2e-3) for r in rows.values())  # one optimum
     assert len((tmp_path / "methods.csv").read_text().splitlines()) == 17
+
+
+def test_dh_robot_example(tmp_path):
+    res = _example("dh_robot").main(tmp_path)
+    np.testing.assert_allclose(res["tau"], res["tau_catalogue"], rtol=1e-12)
+    # horizontal at rest: the static moments g((m1 + m2) l1 + m2 l2), g m2 l2 by hand
+    np.testing.assert_allclose(res["static"], [9.81 * 2.9, 9.81 * 0.5], rtol=1e-12)
+    assert res["status"] == "ok" and res["cost"] > 0
+    latex = res["latex"]
+    assert r"\begin{align*}" in latex and r"\ddot{\theta}_{2}" in latex
+    assert r"\tau_{1} &=" in latex and "m_{2} L_{1} L_{2}" in latex
+    assert (tmp_path / "equations.tex").read_text().strip() == latex.strip()
