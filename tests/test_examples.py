@@ -6,6 +6,7 @@ files.)"""
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
 import subprocess
 import sys
@@ -115,3 +116,18 @@ def test_dh_robot_example(tmp_path):
     assert r"\begin{align*}" in latex and r"\ddot{\theta}_{2}" in latex
     assert r"\tau_{1} &=" in latex and "m_{2} L_{1} L_{2}" in latex
     assert (tmp_path / "equations.tex").read_text().strip() == latex.strip()
+
+
+def test_dask_sweep_example(tmp_path):
+    pytest.importorskip("distributed")
+    res = _example("dask_sweep").main(tmp_path)
+    assert res["n_ok"] == 4
+    dask, local = res["dask"], res["local"]
+    assert sorted(dask) == sorted(local) == [1.0, 1.2, 1.4, 1.6]
+    for T, (status, cost, pid) in dask.items():
+        assert status == "ok" and local[T][0] == "ok"
+        assert cost == pytest.approx(local[T][1], rel=1e-9)  # where a case ran changes nothing
+        assert pid != os.getpid()  # it ran on a Dask worker
+    costs = [dask[T][1] for T in sorted(dask)]
+    assert all(a > b for a, b in zip(costs, costs[1:]))  # more time, less torque
+    assert (tmp_path / "dask" / "summary.csv").is_file()
