@@ -183,8 +183,9 @@ class Equations:
         is_text = isinstance(style, TextStyle)
 
         def sub(*idx):
+            # with a comma in LaTeX too: C_{12} is the notation's cos(θ1 + θ2)
             s = ",".join(str(i + 1) for i in idx)
-            return f"[{s}]" if is_text else f"_{{{''.join(str(i + 1) for i in idx)}}}"
+            return f"[{s}]" if is_text else f"_{{{s}}}"
 
         tau_name = "τ" if is_text else r"\tau"
         rows = []

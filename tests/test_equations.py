@@ -187,9 +187,12 @@ def test_2r_latex(eq2r):
         r" - m_{2} L_{1} L_{2} S_{2} \dot{\theta}_{2}^{2} + g \left(m_{1} L_{1} + m_{2} L_{1}"
         r"\right) C_{1} + g m_{2} L_{2} C_{12} \\"
     )
+    # matrix entries carry a comma: C_{12} on the right is cos(θ1 + θ2), not C[1,2]
+    lhs_all = [x.split("&=")[0].strip() for x in tex.splitlines() if "&=" in x]
+    assert "C_{12}" not in lhs_all and "C_{1,2}" in lhs_all
     for lhs in (
-        r"M_{12} = M_{21} &=",
-        r"C_{21} &=",
+        r"M_{1,2} = M_{2,1} &=",
+        r"C_{2,1} &=",
         r"g_{2} &=",
         r"K &=",
         r"P &=",
