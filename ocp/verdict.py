@@ -21,6 +21,9 @@ from dataclasses import asdict, dataclass
 
 __all__ = ["Check", "Verdict"]
 
+#: How a failed check whose name says what passing means reads in a status.
+_FAILED_AS = {"converged": "not converged"}
+
 
 @dataclass(frozen=True)
 class Check:
@@ -79,8 +82,11 @@ class Verdict:
 
     @property
     def status(self) -> str:
-        """``"ok"``, or the failed checks' names joined by ``", "`` (e.g. ``"limits"``)."""
-        return "ok" if self.ok else ", ".join(c.name for c in self.failed)
+        """``"ok"``, or what failed, joined by ``", "`` (e.g. ``"limits"``): each failed
+        check's name, except that a failed ``converged`` check reads ``"not converged"``."""
+        if self.ok:
+            return "ok"
+        return ", ".join(_FAILED_AS.get(c.name, c.name) for c in self.failed)
 
     @property
     def message(self) -> str:

@@ -212,3 +212,12 @@ def test_non_uniform_mesh_solution_matches_the_uniform_optimum(dyn_2r):
     assert graded.success and graded.cost == pytest.approx(fine.cost, rel=1e-4)
     t = graded.trajectory.t
     assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(pr.T)
+
+
+def test_a_solve_that_did_not_converge_reads_not_converged():
+    from ocp.verdict import Check, Verdict
+
+    v = Verdict((Check("converged", False, message="IPOPT: Maximum_Iterations_Exceeded"),))
+    assert v.status == "not converged" and v["converged"].passed is False
+    both = Verdict((Check("converged", False), Check("limits", False)))
+    assert both.status == "not converged, limits"
