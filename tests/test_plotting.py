@@ -580,7 +580,7 @@ def test_samples_beyond_a_limit_are_marked_and_free_joints_named(ur5_robot):
     fig = plotting.plot_trajectory(traj, robot=ur5_robot, limits=free, fields=("qd",))
     (use,) = _use(fig, 1)
     assert len(_use_lines(use)) == 5
-    assert any("no limit: shoulder_pan_joint" in t.get_text() for t in use.texts)
+    assert use.get_title(loc="right") == "no limit: shoulder_pan_joint"
     # no limits at all: no utilisation panels and no legend entry
     free = models.planar_2r()
     fig = plotting.plot_trajectory(_traj(free), robot=free)

@@ -164,7 +164,7 @@ def _draw_utilisation(ax, t, f: str, x, lo, up, styles, names) -> bool:
     free = [names[j] for j in np.flatnonzero(~limited)]
     if free:
         text = "no limit: " + ", ".join(free) if limited.any() else "no limits"
-        ax.text(0.01, 0.03, text, transform=ax.transAxes, fontsize="small", color="0.35")
+        ax.set_title(text, loc="right", fontsize="small", color="0.35")  # off the data
     return beyond
 
 
