@@ -21,12 +21,16 @@ _LAZY = {
     "from_urdf": "models.urdf",
     "equations": "models.closed_form",
     "Equations": "models.closed_form",
+    "base_parameters": "models.identifiability",
+    "BaseParameters": "models.identifiability",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [
+    "BaseParameters",
+    "base_parameters",
     "Equations",
     "equations",
     "from_urdf",

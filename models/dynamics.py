@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 from models.description import Robot
 from models.errors import InputError, RobotOcpError
 from models.kinematics import frame_jacobian
+from models.regressor import inertial_parameter_names, inertial_parameters
 from models.validation import check_parameter, first_nonfinite
 
 # Output layout of each Function for the numpy front: "vector" (n,), "matrix" (r, c),
@@ -42,6 +43,7 @@ _LAYOUT = {
     "tool_jacobian": "matrix",
     "link_poses": "frames",
     "link_coms": "columns",
+    "regressor": "matrix",
 }
 
 _MAX_MAPS = 32
@@ -52,8 +54,9 @@ TOOL_FRAME = "tool"
 FRAME_KINDS = ("pose", "jacobian")
 
 #: Functions compiled by :meth:`Dynamics.compile` when ``names`` is not given (the
-#: Coriolis matrix is left out: it is large, and rarely needed in batches).
-DEFAULT_COMPILED = tuple(k for k in _LAYOUT if k != "coriolis")
+#: Coriolis matrix and the regressor are left out: they are large, and rarely needed in
+#: batches; ``compile(["regressor"])`` compiles the regressor).
+DEFAULT_COMPILED = tuple(k for k in _LAYOUT if k not in ("coriolis", "regressor"))
 
 
 class NonFiniteResult(RobotOcpError, ValueError):
@@ -582,6 +585,41 @@ class Dynamics:
     def link_coms(self, q: ArrayLike, p: Any = None) -> np.ndarray:
         """World centres of mass of the links, (n, 3) or (N, n, 3)."""
         return self.evaluate("link_coms", q, p=p)
+
+    def regressor(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, p: Any = None) -> np.ndarray:
+        """Y(q, q̇, q̈) with τ = Y π (:meth:`inertial_parameters`): shape (n, 13·n), or
+        (N, n, 13·n) for a batch. Columns follow :attr:`inertial_parameter_names`; the
+        entries have the units of τ per unit of each parameter. ``functions["regressor"]``
+        is the CasADi Function (q, qd, qdd) -> Y; it does not depend on ``p``."""
+        return self.evaluate("regressor", q, qd, qdd, p=p)
+
+    @property
+    def inertial_parameter_names(self) -> tuple[str, ...]:
+        """Names of the 13·n inertial parameters π: per link ``<link>.m``, ``.mcx``,
+        ``.mcy``, ``.mcz``, ``.Ixx``, ``.Ixy``, ``.Iyy``, ``.Ixz``, ``.Iyz``, ``.Izz`` (about
+        the link frame origin, Pinocchio's order), then per joint ``<joint>.viscous``,
+        ``.coulomb``, ``.armature``. Not :attr:`parameter_names` (the symbolic model
+        parameters such as ``payload_mass``)."""
+        return inertial_parameter_names(self.robot)
+
+    def inertial_parameters(self, p: Any = None) -> np.ndarray:
+        """(13·n,) π of this model, so that ``regressor(q, qd, qdd) @ π`` is
+        ``inverse_dynamics(q, qd, qdd, p)``: kg, kg·m, kg·m², N·m·s/rad, N·m, kg·m² (see
+        :mod:`models.regressor`). A ``payload_mass`` model parameter (``p``, default its
+        default) is folded into the last link's parameters."""
+        payload = 0.0
+        if self.n_p:
+            vec = self.parameter_vector(p)
+            if "payload_mass" in self.parameter_names:
+                payload = float(vec[self.parameter_names.index("payload_mass")])
+        elif p is not None:
+            raise InputError(
+                "inertial_parameters: this model has no symbolic parameters, but p was given",
+                field="inertial_parameters: p",
+                value=p,
+                rule="must be None (this model has no symbolic parameters)",
+            )
+        return inertial_parameters(self.robot, payload_mass=payload)
 
     def energy(self, q: ArrayLike, qd: ArrayLike, p: Any = None) -> float | np.ndarray:
         """Total mechanical energy K + P [J]."""

@@ -47,6 +47,7 @@ from models.kinematics import (
     link_kinetic_energy,
     world_frames,
 )
+from models.regressor import friction_in, kinetic_energy_in, n_inertial_parameters
 from models.validation import PARAMETERS, check_parameter, positive
 
 
@@ -285,6 +286,22 @@ def _add_kinematics(ex: LazyMap, robot: Robot, q: cs.SX, tau_in: cs.SX) -> None:
     )
 
 
+def _add_regressor(ex: LazyMap, robot: Robot, q, qd, qdd, coulomb_smoothing: float) -> None:
+    """Lazy ``regressor``: Y = ∂τ/∂π (n, 13·n), τ rebuilt with the inertial parameters π as
+    symbols (see :mod:`models.regressor`). τ is linear in π, so Y holds no π and is exact."""
+
+    def regressor():
+        pi = cs.SX.sym("pi", n_inertial_parameters(robot))
+        v0 = cs.SX.sym("v0", 3)
+        states = body_velocities(robot, q, qd, base_velocity=v0, gravity=False)
+        K = kinetic_energy_in(pi, states, qd)
+        tau = euler_lagrange_moving_base(K, q, qd, qdd, v0, robot.gravity)
+        tau = tau + friction_in(pi, qd, coulomb_smoothing)
+        return cs.jacobian(tau, pi)
+
+    ex.lazy("regressor", regressor)
+
+
 def _checked_request(
     robot: Robot, parameters: Mapping | None, coulomb_smoothing: float
 ) -> tuple[dict[str, float], float]:
@@ -376,6 +393,7 @@ def derive(
         )
 
     _add_kinematics(ex, robot, q, tau_in)
+    _add_regressor(ex, robot, q, qd, qdd, coulomb_smoothing)
 
     opts = {"cse": True} if cse else {}
     signatures = {
@@ -392,6 +410,7 @@ def derive(
         "tool_jacobian": ([q], ["q"], "J"),
         "link_poses": ([q], ["q"], "T"),
         "link_coms": ([q], ["q"], "c"),
+        "regressor": ([q, qd, qdd], ["q", "qd", "qdd"], "Y"),
     }
 
     def make(name):
