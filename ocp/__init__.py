@@ -30,6 +30,9 @@ _EXPORTS = by_module(
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.references.retiming": ("retime", "RetimeInfeasible"),
         "ocp.tables.torque_table": ("feedforward", "TorqueTable", "track"),
+        # identification
+        "ocp.identification.fitting": ("identify", "Identification"),
+        "ocp.identification.excitation_design": ("excitation",),
         # figures
         "ocp.plot": ("plot",),
         # experiments

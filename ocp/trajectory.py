@@ -699,6 +699,7 @@ SOURCES = {
     "feedforward": "a feedforward torque table (ocp.feedforward)",
     "simulate": "a simulation (ocp.simulate)",
     "retime": "a time-optimal retiming along a path (ocp.retime)",
+    "excitation": "an identification excitation (ocp.excitation)",
 }
 
 
