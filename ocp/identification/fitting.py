@@ -20,11 +20,13 @@ sample of the measured trajectories, τ = Y_b π_b + e, and solves
 
   Why an NLP through CasADi/IPOPT: the constraint is a linear matrix inequality, so the
   textbook form is a semidefinite program, but that needs an SDP solver this package does
-  not depend on. Writing J = L Lᵀ, L lower triangular with diagonal exp(θ) (Rucker &
-  Wensing, 2022), maps ten unconstrained numbers per link one to one onto the realisable
-  links, so the problem becomes a smooth, small (13·n variables, friction bounds only) NLP
+  not depend on. Writing J = L Lᵀ, L lower triangular with a positive diagonal (the
+  Cholesky factor; Rucker & Wensing, 2022, use exp of it), maps ten numbers per link one
+  to one onto the realisable links, so the problem becomes a smooth, small (13·n
+  variables, simple bounds only) NLP
   that IPOPT, already used for collocation, solves in milliseconds. It is not convex in θ;
-  it starts from the model's own (realisable) parameters.
+  it starts from the least-squares fit nearest the prior, each link's pseudo-inertia
+  made positive definite by clipping its eigenvalues.
 
   The fit only determines β π; among the realisable π with the same fit, the one nearest
   the prior (the model's parameters) in the unidentifiable directions is taken, by a small
@@ -63,6 +65,10 @@ from ocp.trajectory import Trajectory
 #: Weight of the prior in the unidentifiable directions (module docstring), in the units
 #: of the cost (χ², i.e. squared weighted residuals over σ̂²) per SI unit squared.
 PRIOR_WEIGHT = 1e-4
+#: IPOPT iterations of the consistent fit. On the UR5 the cost is within ~1e-2 of a χ²
+#: unit of its end value after ~100 and then creeps along a flat valley of the Cholesky
+#: parametrisation (IPOPT then reports Maximum_Iterations_Exceeded in ``solver``).
+ITERATIONS = 300
 #: Regressor rows evaluated per batched call.
 CHUNK = 4000
 
@@ -227,25 +233,29 @@ def _weights(weights: Any, n: int) -> np.ndarray | None:
 
 
 def _solve_wls(Yb: np.ndarray, tau: np.ndarray, w: np.ndarray):
-    """(π_b, covariance, R, σ̂²) of the weighted problem; Yb (N, n, r), tau (N, n)."""
+    """(π_b, covariance, R, σ̂²) of the weighted problem; Yb (N, n, r), tau (N, n).
+
+    One Householder QR of the augmented [A b] (R only, Q never formed): its last column
+    holds Qᵀb and the residual norm."""
     N, n, r = Yb.shape
-    A = (Yb * w[None, :, None]).reshape(N * n, r)
-    b = (tau * w[None, :]).reshape(N * n)
-    Q, R = np.linalg.qr(A)
-    x = np.linalg.solve(R, Q.T @ b)
-    res = b - A @ x
+    Ab = np.empty((N * n, r + 1))
+    Ab[:, :r] = (Yb * w[None, :, None]).reshape(N * n, r)
+    Ab[:, r] = (tau * w[None, :]).reshape(N * n)
+    Raug = np.linalg.qr(Ab, mode="r")
+    R, z = Raug[:r, :r], Raug[:r, r]
+    x = np.linalg.solve(R, z)
     dof = max(N * n - r, 1)
-    s2 = float(res @ res) / dof
+    s2 = float(Raug[r, r] ** 2) / dof if Raug.shape[0] > r else 0.0
     Rinv = np.linalg.inv(R)
     return x, s2 * (Rinv @ Rinv.T), R, s2
 
 
 def _cholesky_parameters(theta: cs.SX) -> list:
-    """The ten parameters of J = L Lᵀ, L lower triangular with diagonal exp(θ[0:4]) and
-    θ[4:10] below it."""
+    """The ten parameters of J = L Lᵀ, L lower triangular with diagonal θ[0:4] (bounded
+    below by ``_DIAGONAL_MIN`` > 0) and θ[4:10] below it."""
     L = cs.SX.zeros(4, 4)
     for k in range(4):
-        L[k, k] = cs.exp(theta[k])
+        L[k, k] = theta[k]
     for k, (i, j) in enumerate([(1, 0), (2, 0), (2, 1), (3, 0), (3, 1), (3, 2)]):
         L[i, j] = theta[4 + k]
     J = cs.mtimes(L, L.T)
@@ -266,22 +276,25 @@ def _cholesky_parameters(theta: cs.SX) -> list:
 
 
 def _theta_of(p: np.ndarray) -> np.ndarray:
-    """θ (10,) of one link's parameters (J regularised if not positive definite)."""
+    """θ (10,) of one link's parameters, the eigenvalues of J clipped to ≥ 1e-6·‖J‖ (and
+    1e-10) when it is not safely positive definite."""
     J = pseudo_inertia(p)
-    lo = np.linalg.eigvalsh(J).min()
-    scale = max(abs(J).max(), 1e-6)
-    if lo < 1e-9 * scale:
-        J = J + (1e-9 * scale - lo) * np.eye(4)
-    L = np.linalg.cholesky(J)
-    return np.array([*np.log(np.diag(L)), L[1, 0], L[2, 0], L[2, 1], L[3, 0], L[3, 1], L[3, 2]])
+    lam, V = np.linalg.eigh(J)
+    floor = max(1e-6 * float(np.abs(lam).max()), 1e-10)
+    if lam.min() < floor:
+        J = (V * np.maximum(lam, floor)) @ V.T
+    L = np.linalg.cholesky(0.5 * (J + J.T))
+    return np.array([*np.diag(L), L[1, 0], L[2, 0], L[2, 1], L[3, 0], L[3, 1], L[3, 2]])
 
 
-#: Lower bounds of θ: the diagonal of L at least 1e-6 (J ≻ 0 by a margin IPOPT can
-#: converge to when the fit pushes a link to the boundary of realisability).
-_THETA_LOWER = np.array([np.log(1e-6)] * 4 + [-np.inf] * 6)
+#: Lower bound of the diagonal of L [√kg·m or √kg]: J ≻ 0 by a margin. A bound rather
+#: than exp(θ) (Rucker & Wensing's form), because a fit that pushes a link to the boundary
+#: of realisability would creep towards it geometrically in θ = log L_kk.
+_DIAGONAL_MIN = 1e-6
+_THETA_LOWER = np.array([_DIAGONAL_MIN] * 4 + [-np.inf] * 6)
 
 
-def _consistent_fit(base: BaseParameters, x_ls, R, s2, prior) -> tuple[np.ndarray, dict]:
+def _consistent_fit(base: BaseParameters, x_ls, R, s2, prior, start) -> tuple[np.ndarray, dict]:
     n13 = prior.size
     n = n13 // 13
     theta = cs.SX.sym("theta", 10 * n)
@@ -298,10 +311,19 @@ def _consistent_fit(base: BaseParameters, x_ls, R, s2, prior) -> tuple[np.ndarra
         "consistent_fit",
         "ipopt",
         {"x": x, "f": f},
-        {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-9, "ipopt.max_iter": 1000},
+        {
+            "ipopt.print_level": 0,
+            "print_time": False,
+            "ipopt.tol": 1e-9,
+            "ipopt.max_iter": ITERATIONS,
+            # the cost is a χ²: a change of 1e-6 of it is nothing
+            "ipopt.acceptable_tol": 1e-4,
+            "ipopt.acceptable_obj_change_tol": 1e-6,
+            "ipopt.acceptable_iter": 5,
+        },
     )
-    th0 = np.concatenate([_theta_of(prior[10 * i : 10 * i + 10]) for i in range(n)])
-    phi0 = np.maximum(prior[10 * n :], 0.0)
+    th0 = np.concatenate([_theta_of(start[10 * i : 10 * i + 10]) for i in range(n)])
+    phi0 = np.maximum(start[10 * n :], 0.0)
     lbx = np.concatenate([np.tile(_THETA_LOWER, n), np.zeros(3 * n)])
     sol = solver(x0=np.concatenate([th0, phi0]), lbx=lbx)
     stats = solver.stats()
@@ -381,21 +403,22 @@ def identify(
         taus.append(tau)
     Yb = np.concatenate(Ybs)
     tau = np.concatenate(taus)
+    x0, _, R1, _ = _solve_wls(Yb, tau, np.ones(n))  # unweighted: weights, condition
     if w_fixed is None:
-        x0, *_ = _solve_wls(Yb, tau, np.ones(n))
         sigma = np.sqrt(np.mean((tau - Yb @ x0) ** 2, axis=0))
         w = 1.0 / np.maximum(sigma, 1e-12 * max(float(sigma.max()), 1e-300))
     else:
         w = w_fixed
     x_ls, cov, R, s2 = _solve_wls(Yb, tau, w)
     prior = dyn.inertial_parameters()
+    beta = base.combination
+    nearest = prior + np.linalg.pinv(beta) @ (x_ls - beta @ prior)  # fits, nearest the prior
     solver: dict = {}
-    if physically_consistent:
-        pi, solver = _consistent_fit(base, x_ls, R, max(s2, 1e-300), prior)
+    if physically_consistent:  # started from `nearest` made realisable
+        pi, solver = _consistent_fit(base, x_ls, R, max(s2, 1e-300), prior, nearest)
         values = base.of(pi)
     else:
-        beta = base.combination
-        pi = prior + np.linalg.pinv(beta) @ (x_ls - beta @ prior)
+        pi = nearest
         values = x_ls
     residual = tau - Yb @ values
     solver["seconds"] = time.perf_counter() - t0
@@ -408,7 +431,7 @@ def identify(
         covariance=cov,
         parameters=pi,
         residual_rms=np.sqrt(np.mean(residual**2, axis=0)),
-        condition_number=float(np.linalg.cond(Yb.reshape(-1, Yb.shape[-1]))),
+        condition_number=float(np.linalg.cond(R1)),  # = cond of the stacked Y_b
         weights=w,
         realisable=is_realisable(pi),
         physically_consistent=physically_consistent,
