@@ -213,3 +213,49 @@ def test_input_errors(ur5_case):
         ocp.excitation(dyn, T=-1.0, limits=robot.limits.replace(acceleration=5.0))
     with pytest.raises(InputError, match="uniform"):
         differentiate(np.array([0.0, 0.1, 0.3, 0.4]), np.zeros((4, 1)), window=0.2, order=2)
+
+
+def test_spec_task_identify_writes_the_identification(tmp_path):
+    """[task.identify] through ocp.run_experiment: the report and the identified Robot."""
+    import json
+
+    from ocp.experiments.runner import run_experiment
+
+    robot = models.planar_2r().replace_link("link2", com=[0.5, 0.0, 0.0])
+    dyn = models.derive(robot)
+    limits = robot.limits.replace(velocity=2.0, acceleration=5.0)
+    paths = []
+    for seed in (1, 2):
+        tr = _random_fourier(robot, limits, 5.0, 200.0, seed)
+        tau = dyn.inverse_dynamics(tr.q, tr.qd, tr.qdd)
+        tau = tau + np.random.default_rng(seed).normal(0.0, 0.05, tau.shape)
+        paths.append(str(tr.replace(qd=None, qdd=None, tau=tau).save(tmp_path / f"m{seed}.npz")))
+    spec = {
+        "name": "ident",
+        "model": {"builtin": "planar_2r"},
+        "task": {"kind": "identify", "identify": {"data": paths[:1], "validation": paths[1:]}},
+        "outputs": {"plots": [], "formats": ["npz"]},
+    }
+    res = run_experiment(spec, tmp_path / "out", workers=1, progress=False)
+    assert res.n_ok == 1 and res.n_failed == 0
+    (case,) = [p for p in (tmp_path / "out" / "cases").iterdir() if not p.name.startswith(".")]
+    report = json.loads((case / "identification.json").read_text())
+    assert report["realisable"] and len(report["names"]) == 11
+    assert max(report["validation_rms"]) < 0.06  # the noise is 0.05 N·m
+    assert (case / "robot.json").is_file()
+
+
+def test_ocp_identify_command(tmp_path, capsys, monkeypatch):
+    from ocp.experiments.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    robot = models.planar_2r()
+    dyn = models.derive(robot)
+    tr = _random_fourier(robot, robot.limits.replace(velocity=2.0, acceleration=5.0), 5.0, 200.0, 1)
+    tr.replace(tau=dyn.inverse_dynamics(tr.q, tr.qd, tr.qdd)).save(tmp_path / "m.npz")
+    code = main(["identify", "planar_2r", "--data", "m.npz", "--no-consistent", "--out", "o"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "11 base parameters" in out
+    (case,) = [p for p in (tmp_path / "o" / "cases").iterdir() if not p.name.startswith(".")]
+    assert (case / "identification.json").is_file()

@@ -222,7 +222,7 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``ocp`` command (sub-commands run, models, show, solve,
-    feedforward, simulate)."""
+    feedforward, simulate, identify)."""
     parser = argparse.ArgumentParser(
         prog="ocp",
         description="Robot optimal control: minimum-torque motions, feedforward tables, experiments.",
@@ -359,6 +359,25 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"payload mass [{PARAMETER_UNITS['payload_mass']}] at the tool",
     )
     _add_run_args(p)
+
+    p = sub.add_parser(
+        "identify",
+        help="identify the dynamic parameters from measured trajectories",
+        description="Identify the base parameters (ocp.identify) from saved Trajectories "
+        "(.npz from Trajectory.save) with measured q and tau; writes identification.json "
+        "and, when realisable, robot.json.",
+    )
+    _add_model_args(p)
+    p.add_argument("--data", nargs="+", required=True, help="measured trajectories (.npz)")
+    p.add_argument("--validation", nargs="+", help="trajectories to report the torque RMS on")
+    p.add_argument(
+        "--no-consistent",
+        dest="consistent",
+        action="store_false",
+        help="plain weighted least squares (no physical-consistency constraint)",
+    )
+    p.add_argument("--window", type=float, default=0.05, help="filter window [s]")
+    _add_run_args(p)
     return parser
 
 
@@ -489,6 +508,14 @@ def _shortcut_spec(args) -> dict:
             "fit_to_limits": bool(args.fit),
             "retime": bool(args.retime),
         }
+    elif cmd == "identify":
+        o = {
+            "data": list(args.data),
+            "physically_consistent": bool(args.consistent),
+            "window": args.window,
+        }
+        if args.validation:
+            o["validation"] = list(args.validation)
     else:
         o = {
             "q0": args.q0,
@@ -503,6 +530,8 @@ def _shortcut_spec(args) -> dict:
     plots = ["trajectory", "arm"] + (
         ["terms"] if cmd == "feedforward" or getattr(args, "feedforward", False) else []
     )
+    if cmd == "identify":
+        plots = []
     formats = ["npz", "csv"] + (["c_header"] if cmd == "feedforward" else [])
     return {
         "name": name,

@@ -419,7 +419,64 @@ def _run_simulate(
     _plots(dyn, sim[:: max(1, sim.n_samples // 400)], outputs["plots"], files, subtitle=subtitle)
 
 
-_RUNNERS = {"solve": _run_solve, "feedforward": _run_feedforward, "simulate": _run_simulate}
+def _run_identify(
+    dyn, model: dict, o: dict, outputs: dict, summary: dict, files: dict, subtitle=None
+) -> None:
+    """``task.identify``: :func:`ocp.identify` on the data files; ``identification.json``
+    (base parameter names, values, standard errors, residual RMS, condition number, the
+    full parameters) and ``robot.json`` (the identified Robot, when realisable)."""
+    import ocp
+
+    t0 = time.perf_counter()
+    data = [ocp.Trajectory.load(path) for path in o["data"]]
+    ident = ocp.identify(
+        dyn,
+        data,
+        physically_consistent=o["physically_consistent"],
+        window=o["window"],
+    )
+    report = {
+        "names": list(ident.names),
+        "values": ident.values.tolist(),
+        "standard_errors": ident.standard_errors.tolist(),
+        "least_squares": ident.least_squares.tolist(),
+        "parameter_names": list(dyn.inertial_parameter_names),
+        "parameters": ident.parameters.tolist(),
+        "residual_rms": ident.residual_rms.tolist(),
+        "condition_number": ident.condition_number,
+        "realisable": ident.realisable,
+        "n_samples": ident.n_samples,
+        "solver": _json_safe(ident.solver),
+    }
+    if "validation" in o:
+        val = [ocp.Trajectory.load(path) for path in o["validation"]]
+        err = np.concatenate([_validation_error(ident, tr, o["window"]) for tr in val])
+        report["validation_rms"] = np.sqrt(np.mean(err**2, axis=0)).tolist()
+    summary.update(
+        status=STATUS_OK if ident.realisable or not o["physically_consistent"] else "failed",
+        message=f"{len(ident.names)} base parameters from {ident.n_samples} samples",
+        wall_time=time.perf_counter() - t0,
+        identification=report,
+    )
+    files["identification.json"] = json.dumps(report, indent=1).encode()
+    if ident.realisable:
+        files["robot.json"] = json.dumps(ident.robot.to_dict(), indent=1).encode()
+
+
+def _validation_error(ident, tr, window: float) -> np.ndarray:
+    """Measured minus predicted τ (N, n) on one validation trajectory."""
+    from ocp.identification.fitting import _samples
+
+    q, qd, qdd, tau = _samples(tr, window, 4)
+    return tau - ident.predict(q, qd, qdd)
+
+
+_RUNNERS = {
+    "solve": _run_solve,
+    "feedforward": _run_feedforward,
+    "simulate": _run_simulate,
+    "identify": _run_identify,
+}
 
 
 def run_case(task: CaseTask) -> CaseOutcome:

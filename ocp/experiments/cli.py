@@ -4,7 +4,7 @@
             [--retry-failed] [--no-wait]
     ocp models
     ocp show MODEL_OR_URDF [--equations] [--latex]
-    ocp solve | feedforward | simulate MODEL ...   (one-off runs; see --help of each)
+    ocp solve | feedforward | simulate | identify MODEL ...   (one-off runs; see --help)
 
 Exit codes: 0 when everything succeeded, 1 when some case failed (a summary is printed;
 a solve case fails when its verdict does, its status naming the failed checks) or the run
@@ -249,7 +249,7 @@ def _solve_line(row: dict, out_dir: Path, earlier: bool) -> str:
 
 
 def _task_line(row: dict, out_dir: Path, earlier: bool) -> str:
-    """The one-line result of ``ocp feedforward`` and ``ocp simulate``: status, duration,
+    """The one-line result of ``ocp feedforward``, ``simulate`` and ``identify``: status, duration,
     ∫τᵀτ dt with its unit, the table's peak limit ratios or the tracking error, the folder."""
     parts = [str(row.get("status", "?"))]
     if isinstance(row.get("T"), (int, float)):
@@ -266,6 +266,13 @@ def _task_line(row: dict, out_dir: Path, earlier: bool) -> str:
         parts.append(f"peak {', '.join(peaks)} of limits")
     elif row.get("task") == "feedforward":
         parts.append("no effort or velocity limits")
+    ident = row.get("identification")
+    if isinstance(ident, dict) and ident.get("names"):
+        rms = max(ident.get("residual_rms") or [float("nan")])
+        parts.append(
+            f"{len(ident['names'])} base parameters, residual RMS ≤ {rms:.3g} (N·m or N), "
+            f"condition number {ident.get('condition_number', float('nan')):.3g}"
+        )
     tracking = row.get("tracking_error") or (row.get("tracking") or {})
     if isinstance(tracking, dict) and isinstance(tracking.get("max"), (int, float)):
         parts.append(f"tracking error max {tracking['max']:.3g} (rad or m, by joint)")
@@ -279,7 +286,7 @@ def _report(result, retry_failed: bool = False, command: str | None = None) -> i
     from ocp.experiments.forms import case_label
 
     rows = result.rows
-    if command in ("solve", "feedforward", "simulate") and len(rows) == 1:
+    if command in ("solve", "feedforward", "simulate", "identify") and len(rows) == 1:
         row = rows[0]
         line = _solve_line if command == "solve" else _task_line
         print(line(row, result.out_dir, bool(result.n_skipped)))
@@ -334,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     from ocp.experiments.schema import SpecError
     from ocp.experiments.validation import load_spec, validate
 
-    shortcut = args.command in ("show", "solve", "feedforward", "simulate")
+    shortcut = args.command in ("show", "solve", "feedforward", "simulate", "identify")
     try:
         if args.command == "models":
             _print_models()

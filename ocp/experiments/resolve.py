@@ -60,17 +60,35 @@ _REQUIRED = {
     "solve": ("T", "q0", "qT"),
     "feedforward": ("v_max", "a_max", "j_max"),
     "simulate": ("q0", "duration"),
+    "identify": ("data",),
 }
+_KINDS = ("solve", "feedforward", "simulate", "identify")
+
+
+def _resolve_files(src: str, base_dir: Path, opts: dict, pre: str) -> None:
+    """``task.identify.data`` and ``.validation``: files relative to the spec, made absolute."""
+    for key in ("data", "validation"):
+        if key not in opts:
+            continue
+        paths = []
+        for i, name in enumerate(opts[key]):
+            path = (base_dir / name).resolve()
+            if not path.is_file():
+                raise SpecError(
+                    src, f"{pre}.{key}.{i}", f"file not found: {_toml(name)} (looked at {path})"
+                )
+            paths.append(str(path))
+        opts[key] = paths
 
 
 def _resolve_task(src: str, task: dict | None, swept) -> tuple[str, dict]:
     """The task's kind, its required fields and combinations, and its defaults."""
     is_swept = _swept_test(swept)
-    kinds = ", ".join(_toml(k) for k in ("solve", "feedforward", "simulate"))
+    kinds = ", ".join(_toml(k) for k in _KINDS)
     if task is None or "kind" not in task:
         raise SpecError(src, "task.kind", f"missing: expected one of {kinds}")
     kind = task["kind"]
-    for other in ("solve", "feedforward", "simulate"):
+    for other in _KINDS:
         if other != kind and other in task:
             raise SpecError(
                 src,
@@ -121,6 +139,8 @@ def _resolve(src: str, base_dir: Path, raw: dict, swept) -> dict:
     model = _resolve_model(src, base_dir, out.get("model"), swept)
     kind, opts = _resolve_task(src, out.get("task"), swept)
     pre = f"task.{kind}"
+    if kind == "identify":
+        _resolve_files(src, base_dir, opts, pre)
     outs = out.setdefault("outputs", {})
     for k, chk in SCHEMA["outputs"].items():
         outs.setdefault(k, copy.deepcopy(chk.default))

@@ -193,6 +193,13 @@ def _file_name(v):
     return v
 
 
+def _files(v):
+    """A non-empty list of file names (paths relative to the spec file)."""
+    if not isinstance(v, list) or not v or not all(isinstance(x, str) and x for x in v):
+        raise _Bad
+    return list(v)
+
+
 def str_set(options=None, default=None) -> _Check:
     """A list of strings used as a set: normalised to sorted, without repeats."""
 
@@ -335,7 +342,7 @@ SCHEMA: dict[str, Any] = {
         "compile": boolean(False),
     },
     "task": {
-        "kind": choice("solve", "feedforward", "simulate"),
+        "kind": choice("solve", "feedforward", "simulate", "identify"),
         "solve": {
             "T": _Check("a number > 0 or [T_min, T_max]", horizon),
             "q0": vec(allow_none=True),
@@ -393,6 +400,12 @@ SCHEMA: dict[str, Any] = {
                 "a_max": _ruckig_limit(),
                 "j_max": _ruckig_limit(),
             },
+        },
+        "identify": {
+            "data": _Check("a list of .npz trajectory files", _files),
+            "validation": _Check("a list of .npz trajectory files", _files),
+            "physically_consistent": boolean(True),
+            "window": num(0, strict_lo=True, default=0.05),
         },
     },
     "sweep": {"grid": "sweep-grid", "cases": "sweep-cases"},

@@ -36,7 +36,16 @@ FIELD_DOCS: dict[str, str] = {
     "model.armature": "Rotor inertia on the joint's diagonal of M [kg·m² or kg].",
     "model.compile": "Compile the model's Functions to C (cached per user) before the task.",
     "task.kind": "Which task runs: `solve` (an optimal-control problem), `feedforward` (a "
-    "ruckig reference and its torque table) or `simulate` (forward dynamics).",
+    "ruckig reference and its torque table), `simulate` (forward dynamics) or `identify` "
+    "(dynamic parameters from measured data).",
+    "task.identify.data": "Measured trajectories (`.npz` from `Trajectory.save`, relative to "
+    "the spec) with q [rad or m] and tau [N·m or N]; q̇, q̈ are filtered from q when absent.",
+    "task.identify.validation": "Further measured trajectories, only to report the identified "
+    "model's torque RMS on them [N·m or N].",
+    "task.identify.physically_consistent": "Keep every link physically realisable "
+    "(positive-definite pseudo-inertia; friction, armature >= 0).",
+    "task.identify.window": "Window [s] of the zero-phase Savitzky-Golay filter that "
+    "differentiates q.",
     "task.solve.T": "Horizon [s]; `[T_min, T_max]` makes it free (with a time objective).",
     "task.solve.q0": 'Start configuration [rad or m], one per joint; `"free"` leaves an '
     "entry free.",

@@ -50,7 +50,7 @@ from ocp.experiments.sweep import (
     _PathError,
     _validate_sweep,
 )
-from ocp.trajectory import MAX_SAMPLES
+from ocp.trajectory import MAX_SAMPLES, Trajectory
 
 
 @dataclass
@@ -84,6 +84,7 @@ _JOINT_FIELDS = {
     + [(f"controller.{k}", True) for k in ("Kp", "Kd")]
     + [("reference.qT", False)]
     + [(f"reference.{k}", True) for k in ("v_max", "a_max", "j_max")],
+    "identify": [],
 }
 
 
@@ -414,7 +415,31 @@ def _dry_simulate(src: str, resolved: dict, robot) -> None:
             raise _dry_error(src, pre, e, keys, {"q0": origin, "qT": origin}) from None
 
 
-_DRY_BUILDS = {"solve": _dry_solve, "feedforward": _dry_feedforward, "simulate": _dry_simulate}
+def _dry_identify(src: str, resolved: dict, robot) -> None:
+    """Each data and validation file is a saved Trajectory with q and tau for this robot's
+    joints (identification itself is the run's)."""
+    opts, pre = resolved["task"]["identify"], "task.identify"
+    for key in ("data", "validation"):
+        for i, path in enumerate(opts.get(key, [])):
+            where = f"{pre}.{key}.{i}"
+            try:
+                tr = Trajectory.load(path)
+            except (ValueError, OSError) as e:
+                raise SpecError(src, where, str(e)) from None
+            if tr.q is None or tr.tau is None:
+                raise SpecError(src, where, f"{path}: must hold measured q and tau")
+            if tr.n_dof != robot.n_dof:
+                raise SpecError(
+                    src, where, f"{path}: has {tr.n_dof} joints, {robot.name} has {robot.n_dof}"
+                )
+
+
+_DRY_BUILDS = {
+    "solve": _dry_solve,
+    "feedforward": _dry_feedforward,
+    "simulate": _dry_simulate,
+    "identify": _dry_identify,
+}
 
 
 def _check_against_model(
