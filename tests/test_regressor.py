@@ -136,3 +136,13 @@ def test_base_parameters_input_errors(case):
         models.base_parameters(dyn, n_states=3)
     with pytest.raises(InputError, match="tol"):
         models.base_parameters(dyn, tol=-1.0)
+
+
+def test_compiled_regressor_matches_the_vm(tmp_path):
+    dyn = models.derive(models.planar_2r().with_joint_values(viscous=0.1, coulomb=0.2))
+    q, qd, qdd = np.random.default_rng(5).normal(size=(3, 50, 2))
+    vm = dyn.regressor(q, qd, qdd)
+    dyn.compile(["regressor"], cache_dir=tmp_path)
+    if not dyn.compiled:
+        pytest.skip("no C compiler")
+    np.testing.assert_allclose(dyn.regressor(q, qd, qdd), vm, rtol=0, atol=1e-12)

@@ -9,8 +9,8 @@ Gautier 1997). The first and last ``window // 2`` samples, where the window does
 are dropped rather than extrapolated.
 
 The bias is negligible for motion much slower than the window (an identification
-excitation of a few harmonics below 1 Hz is differentiated to about 1e-6 relative in q̈ by
-the defaults at 1 kHz; see tests/test_identification.py).
+excitation of a few harmonics below 1 Hz is differentiated to better than 1e-5 relative in q̈
+by the defaults at 1 kHz; see tests/test_identification.py).
 """
 
 from __future__ import annotations
