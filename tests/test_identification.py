@@ -257,5 +257,5 @@ def test_ocp_identify_command(tmp_path, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "11 base parameters" in out
-    (case,) = [p for p in (tmp_path / "o" / "cases").iterdir() if not p.name.startswith(".")]
+    case = tmp_path / "o"  # a one-off command writes into its folder (no case store)
     assert (case / "identification.json").is_file()
