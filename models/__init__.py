@@ -12,6 +12,7 @@ from models.catalogue import (
 )
 from models.description import Joint, JointLimits, Limits, Link, Robot
 from models.dh import from_dh
+from models.drives import Drive
 from models.dynamics import Dynamics
 from models.errors import InputError, RobotOcpError
 from models.lagrange import derive
@@ -30,6 +31,7 @@ __all__ = [
     "Equations",
     "equations",
     "from_urdf",
+    "Drive",
     "Dynamics",
     "InputError",
     "Joint",

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from models.drives import Drive
 from models.errors import InputError
 from models.validation import finite_number, finite_vector
 
@@ -358,6 +359,9 @@ class Joint:
     rounded URDF values, is accepted and normalised). ``viscous`` [N·m·s/rad],
     ``coulomb`` [N·m] and ``armature`` [kg·m²] (reflected rotor inertia) act on q.
     ``actuated=False`` makes the joint passive (its torque is constrained to zero).
+    ``drive`` is the joint's :class:`models.Drive` (None: no drive data), given as a Drive
+    or a dict of its fields; its reflected rotor inertia r²·J_m adds to ``armature``
+    (:attr:`total_armature` is what enters the dynamics).
     """
 
     name: str
@@ -370,6 +374,7 @@ class Joint:
     coulomb: float = 0.0
     armature: float = 0.0
     actuated: bool = True
+    drive: Drive | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -417,6 +422,36 @@ class Joint:
         if not isinstance(self.actuated, (bool, np.bool_)):
             raise InputError.broken(f"{what}: actuated", self.actuated, "must be True or False")
         object.__setattr__(self, "actuated", bool(self.actuated))
+        d = self.drive
+        if d is not None:
+            if isinstance(d, dict):
+                unknown = sorted(set(d) - {f.name for f in fields(Drive)} - {"joint"})
+                if unknown:
+                    raise InputError.unknown(
+                        what,
+                        "drive field",
+                        unknown[0],
+                        [f.name for f in fields(Drive)][:-1],
+                        listed="fields",
+                        field=f"{what}: drive",
+                    )
+                d = Drive(**{**d, "joint": self.name})
+            elif isinstance(d, Drive):
+                d = d if d.joint == self.name else d.named(self.name)
+            else:
+                raise InputError.broken(
+                    f"{what}: drive",
+                    d,
+                    "must be a models.Drive, a dict or None",
+                    got=type(d).__name__,
+                )
+            object.__setattr__(self, "drive", d)
+
+    @property
+    def total_armature(self) -> float:
+        """The inertia on the joint's diagonal of M beyond the links [kg·m² or kg]:
+        ``armature`` plus the drive's reflected rotor inertia r²·J_m (they add)."""
+        return self.armature + (0.0 if self.drive is None else self.drive.reflected_inertia)
 
 
 @dataclass(frozen=True)
@@ -568,6 +603,16 @@ class Robot:
         return np.array([j.actuated for j in self.joints], dtype=bool)
 
     @property
+    def drives(self) -> list[Drive | None]:
+        """Each joint's :class:`models.Drive` (None where a joint has none)."""
+        return [j.drive for j in self.joints]
+
+    @property
+    def has_drives(self) -> bool:
+        """Whether any joint has a drive."""
+        return any(j.drive is not None for j in self.joints)
+
+    @property
     def limits(self) -> Limits:
         """The robot's :class:`Limits`: (n,) arrays from each joint's :class:`JointLimits`."""
         return Limits.of_joints(self.joints)
@@ -578,7 +623,8 @@ class Robot:
 
     # ------------------------------------------------------------------ edits
     def replace_joint(self, name: str, **changes: Any) -> Robot:
-        """Return a copy with joint ``name`` changed (e.g. ``armature=0.1``)."""
+        """Return a copy with joint ``name`` changed (e.g. ``armature=0.1``, or
+        ``drive=models.Drive(gear_ratio=100.0, ...)``; ``drive=None`` removes one)."""
         names = self.joint_names
         if name not in names:
             raise InputError.unknown(
@@ -623,6 +669,8 @@ class Robot:
         def conv(v):
             if isinstance(v, np.ndarray):
                 return v.tolist()
+            if isinstance(v, Drive):
+                return v.as_dict()
             if isinstance(v, JointLimits):  # acceleration/jerk only when set (stable digests)
                 return {
                     f.name: getattr(v, f.name)
@@ -635,7 +683,14 @@ class Robot:
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name in ("joints", "links"):
-                out[f.name] = [{g.name: conv(getattr(it, g.name)) for g in fields(it)} for it in v]
+                out[f.name] = [  # a joint without a drive: as before drives (stable digests)
+                    {
+                        g.name: conv(getattr(it, g.name))
+                        for g in fields(it)
+                        if g.name != "drive" or getattr(it, g.name) is not None
+                    }
+                    for it in v
+                ]
             elif f.name != "source":
                 out[f.name] = conv(v)
         return out

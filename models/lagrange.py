@@ -126,7 +126,7 @@ def moving_base_kinetic_energy(robot: Robot, q, qd, v0, *, payload_mass=None) ->
     if payload_mass is not None:
         ts = _tool_state(robot, LinkState(states[-1].omega, states[-1].v, None, None))
         K = K + 0.5 * payload_mass * cs.dot(ts.v, ts.v)
-    armature = np.array([j.armature for j in robot.joints])
+    armature = np.array([j.total_armature for j in robot.joints])
     if np.any(armature):
         K = K + 0.5 * cs.dot(cs.SX(armature), qd * qd)
     return cs.SX(K)
@@ -176,7 +176,7 @@ def energies(robot: Robot, q, qd, *, payload_mass=None) -> tuple[cs.SX, cs.SX]:
         ts = _tool_state(robot, states[-1])
         K = K + 0.5 * payload_mass * cs.dot(ts.v, ts.v)
         P = P - payload_mass * ts.s
-    armature = np.array([j.armature for j in robot.joints])
+    armature = np.array([j.total_armature for j in robot.joints])
     if np.any(armature):
         K = K + 0.5 * cs.dot(cs.SX(armature), qd * qd)
     return cs.SX(K), cs.SX(P)

@@ -277,7 +277,11 @@ class _SymJoint:
     axis: np.ndarray
     origin_xyz: np.ndarray
     origin_rpy: np.ndarray
-    armature: float
+    armature: float  # the joint's total armature (its own plus the drive's r²·J_m)
+
+    @property
+    def total_armature(self) -> float:
+        return self.armature
 
 
 @dataclass
@@ -323,7 +327,12 @@ def symbolic_chain(
     """
     joints = [
         _SymJoint(
-            j.name, j.type, j.axis, np.array(j.origin_xyz, dtype=object), j.origin_rpy, j.armature
+            j.name,
+            j.type,
+            j.axis,
+            np.array(j.origin_xyz, dtype=object),
+            j.origin_rpy,
+            j.total_armature,
         )
         for j in robot.joints
     ]

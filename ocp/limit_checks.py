@@ -1,7 +1,11 @@
-"""The one check of sampled motion against a :class:`models.Limits`, with one record type.
+"""The one check of sampled motion against a :class:`models.Limits` and the joints'
+:class:`models.Drive` ratings, with one record type.
 
 Simulation reports, torque tables and (through them) experiments all find violations
-here. A sample violates a bound when it is beyond it by more than ``1e-9 · max(1, |bound|)``
+here. Drive ratings are judged on the motor side (:func:`models.drives.motor_side`):
+|τ_m| against ``peak_torque``, |ω_m| against ``max_speed``, each sample's |τ_m| against
+the torque-speed envelope at its |ω_m|, and the RMS of τ_m over the cycle (with an
+optional dwell) against ``continuous_torque``. A sample violates a bound when it is beyond it by more than ``1e-9 · max(1, |bound|)``
 (float noise is not a violation).
 
 Examples
@@ -18,9 +22,18 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from models.description import Limits
+from models.drives import cycle_rms, envelope_torque, motor_side
 from models.errors import InputError
 
-__all__ = ["KINDS", "Violation", "bound_peaks", "bound_violations", "peak_samples", "violations"]
+__all__ = [
+    "KINDS",
+    "Violation",
+    "bound_peaks",
+    "bound_violations",
+    "drive_violations",
+    "peak_samples",
+    "violations",
+]
 
 #: Kinds of violation, in the order they are reported: the quantity and its bound.
 KINDS = {
@@ -31,6 +44,10 @@ KINDS = {
     "acceleration": "|q̈| above acceleration",
     "jerk": "|d³q/dt³| above jerk",
     "passive": "a passive joint that would need torque",
+    "motor_torque": "|τ_m| above the drive's peak_torque",
+    "motor_speed": "|ω_m| above the drive's max_speed",
+    "motor_envelope": "|τ_m| above the drive's torque-speed curve at |ω_m|",
+    "motor_rms": "RMS τ_m over the cycle above the drive's continuous_torque",
     "path_lower": "a path constraint below its lower bound",
     "path_upper": "a path constraint above its upper bound",
 }
@@ -111,6 +128,8 @@ def violations(
     tau: np.ndarray | None = None,
     actuated: np.ndarray | None = None,
     passive: bool = False,
+    drives: list | None = None,
+    dwell: float = 0.0,
 ) -> list[Violation]:
     """Every bound of ``limits`` that the samples break, one :class:`Violation` per
     (kind, joint), in the order of :data:`KINDS` and then of the joints.
@@ -123,6 +142,9 @@ def violations(
     actuated : (n,) bool; effort bounds apply to actuated joints only (default: all).
     passive : also report passive joints (``~actuated``) whose τ is not zero (beyond
         ``1e-9 · max(1, max |τ|)``), as kind ``"passive"``.
+    drives : n entries, a :class:`models.Drive` or None: also judge the drive ratings
+        (needs ``tau`` and ``qd``; see :func:`drive_violations`).
+    dwell : [s] >= 0, a dwell at the end of the cycle for the RMS rating.
     """
     names = limits.joint_names
     out: list[Violation] = []
@@ -134,6 +156,97 @@ def violations(
         out += _scan(
             "passive", np.asarray(tau, dtype=float), np.where(act, np.inf, floor), 0.0, t, names
         )
+    if drives is not None and tau is not None and qd is not None:
+        m = motor_side(drives, tau, qd)
+        out += drive_violations(drives, t, m["motor_torque"], m["motor_speed"], names, dwell=dwell)
+    return out
+
+
+def _ratings(drives: list, key: str) -> np.ndarray:
+    """(n,) a drive rating per joint, inf where no drive or no rating."""
+    vals = [None if d is None else getattr(d, key) for d in drives]
+    return np.array([np.inf if v is None else v for v in vals], dtype=float)
+
+
+def drive_violations(
+    drives: list,
+    t: np.ndarray,
+    motor_torque: np.ndarray,
+    motor_speed: np.ndarray,
+    names: list[str],
+    *,
+    dwell: float = 0.0,
+) -> list[Violation]:
+    """The drive ratings that motor-side samples break, one :class:`Violation` per
+    (kind, joint), kinds ``motor_torque``, ``motor_speed``, ``motor_envelope``, ``motor_rms``.
+
+    Parameters
+    ----------
+    drives : n entries, a :class:`models.Drive` or None (not judged).
+    t : (N,) sample times [s].
+    motor_torque, motor_speed : (N, n) τ_m [N·m] and ω_m [rad/s]
+        (:func:`models.drives.motor_side`; NaN columns of joints without a drive).
+    names : the n joint names.
+    dwell : [s] >= 0, the dwell after the cycle that the RMS includes
+        (:func:`models.drives.cycle_rms`).
+
+    Notes
+    -----
+    For ``motor_envelope`` the record's ``limit`` is the curve's torque at the worst
+    sample (``worst`` is τ_m there). For ``motor_rms`` ``worst`` is the RMS, ``t_worst`` the
+    time of the largest |τ_m| (the sample that weighs most), ``t_first``/``t_last`` the
+    cycle's ends and ``n_samples`` all of its samples.
+    """
+    t = np.asarray(t, dtype=float)
+    tm = np.nan_to_num(np.asarray(motor_torque, dtype=float))
+    wm = np.nan_to_num(np.asarray(motor_speed, dtype=float))
+    out = _scan("motor_torque", tm, _ratings(drives, "peak_torque"), 0.0, t, names)
+    out += _scan("motor_speed", wm, _ratings(drives, "max_speed"), 0.0, t, names)
+    for j, d in enumerate(drives):  # the envelope: a bound per sample
+        if d is None or d.torque_speed is None:
+            continue
+        env = envelope_torque(d.torque_speed, wm[:, j])
+        excess = np.abs(tm[:, j]) - env
+        bad = excess > 1e-9 * np.maximum(1.0, env)
+        if not bad.any():
+            continue
+        ib = np.flatnonzero(bad)
+        iw = int(np.argmax(excess))
+        e = float(excess[iw])
+        out.append(
+            Violation(
+                joint=names[j],
+                kind="motor_envelope",
+                limit=float(env[iw]),
+                worst=float(tm[iw, j]),
+                excess=e,
+                excess_ratio=e / env[iw] if env[iw] > 0 else float("inf"),
+                t_first=float(t[ib[0]]),
+                t_last=float(t[ib[-1]]),
+                t_worst=float(t[iw]),
+                n_samples=int(ib.size),
+            )
+        )
+    cont = _ratings(drives, "continuous_torque")
+    if np.isfinite(cont).any() and t.size:
+        rms = cycle_rms(t, tm, dwell)
+        for j in np.flatnonzero(np.isfinite(cont)):
+            e = float(rms[j] - cont[j])
+            if e > 1e-9 * max(1.0, cont[j]):
+                out.append(
+                    Violation(
+                        joint=names[j],
+                        kind="motor_rms",
+                        limit=float(cont[j]),
+                        worst=float(rms[j]),
+                        excess=e,
+                        excess_ratio=e / cont[j],
+                        t_first=float(t[0]),
+                        t_last=float(t[-1]),
+                        t_worst=float(t[int(np.argmax(np.abs(tm[:, j])))]),
+                        n_samples=int(t.size),
+                    )
+                )
     return out
 
 

@@ -14,8 +14,10 @@ all prefixed with ``name``::
     static const char *const name_joint_names[NAME_DOF];
     static const char name_model[], name_model_digest[], name_version[];
 
-plus ``name_uniform`` (1 when t_k = k / rate exactly, i.e. a constant step) and, with
-``terms=True``, the ``tau_*`` breakdown. The metadata (model, digest, limits, rate,
+plus ``name_uniform`` (1 when t_k = k / rate exactly, i.e. a constant step), with
+``terms=True`` the ``tau_*`` breakdown, and when the robot has drives the motor side
+``name_motor_torque`` [N*m], ``name_motor_speed`` [rad/s], ``name_current`` [A] and
+``name_electrical_power`` [W] (NAN for a joint without a drive or its data). The metadata (model, digest, limits, rate,
 package version) also opens the file as a comment. Numbers are written with 17
 significant digits, so doubles round-trip exactly.
 """
@@ -43,6 +45,8 @@ _C_KEYWORDS = {
 
 
 def _num(x: float, suffix: str) -> str:
+    if np.isnan(x):
+        return "NAN"
     if not np.isfinite(x):
         return "INFINITY" if x > 0 else "-INFINITY"
     s = f"{x:.17g}"
@@ -144,6 +148,8 @@ def write_c_header(
     fields = [("q", tr.q), ("qd", tr.qd), ("qdd", tr.qdd), ("tau", tr.tau)]
     if terms:
         fields += list(table.terms.items())
+    if getattr(table, "drives", None) is not None:
+        fields += list(table.motor().items())
     for key, a in fields:
         body.append(f"/* {key} */")
         body.append(_array(dtype, f"{name}_{key}", f"[{up}_N_SAMPLES][{up}_DOF]", a, suffix))

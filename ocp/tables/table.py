@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Limits
+from models.drives import MOTOR_SERIES, Drive, cycle_rms, motor_side
 from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive
@@ -62,7 +63,11 @@ def feedforward(
     -------
     TorqueTable
         Its trajectory has tau (N, n) [N·m or N], the ``tau_*`` terms (N, n), ``power`` =
-        τ·q̇ (N, n) [W] and the reference's jerk in ``extra``, and meta with the model name
+        τ·q̇ (N, n) [W] and the reference's jerk in ``extra`` and, when the robot has drives
+        (:class:`models.Drive`), the motor side (N, n) ``motor_torque`` [N·m],
+        ``motor_speed`` [rad/s], ``current`` [A] and ``electrical_power`` [W]
+        (:func:`models.drives.motor_side`; NaN for joints without a drive, ``meta["drives"]``
+        the drives), and meta with the model name
         and digest, limits (those it is judged against), the reference's
         ``reference_limits`` (None unless a ruckig reference), rate and package version.
 
@@ -98,6 +103,9 @@ def feedforward(
     extra = {k: v for k, v in traj.extra.items() if k not in (*TERMS, "power")}
     extra.update(zip(TERMS, terms))
     extra["power"] = power
+    drives = robot.drives if robot.has_drives else None
+    if drives is not None:  # numpy on the table's own samples (models.drives.motor_side)
+        extra.update(motor_side(drives, tau, traj.qd))
     meta = {
         **traj.meta,
         **provenance(
@@ -108,9 +116,11 @@ def feedforward(
             limits=judged.as_dict(),
             reference_limits=traj.meta.get("reference_limits"),
             actuated=robot.actuated.tolist(),
-            units=UNITS,
+            units=UNITS if drives is None else {**UNITS, **MOTOR_SERIES},
         ),
     }
+    if drives is not None:
+        meta["drives"] = [None if d is None else d.as_dict() for d in drives]
     if dyn.n_p:
         meta["parameters"] = dict(zip(dyn.parameter_names, pv.tolist()))
     interp = _interpolant(traj, dyn, pv, compile)
@@ -300,6 +310,16 @@ class TorqueTable(TimeStretching):
         #: The :class:`models.Limits` the table is judged against.
         self.limits = Limits.from_dict(trajectory.joint_names, lim if isinstance(lim, dict) else {})
         self.actuated = np.array(trajectory.meta.get("actuated", [True] * n), dtype=bool)
+        drives = trajectory.meta.get("drives")
+        #: Each joint's :class:`models.Drive` (None where none), or None: no drives.
+        self.drives = (
+            None
+            if drives is None
+            else [
+                None if d is None else Drive(**d, joint=name)
+                for d, name in zip(drives, trajectory.joint_names)
+            ]
+        )
         self._peaks = None
 
     # ---------------------------------------------------------------- basics
@@ -373,17 +393,92 @@ class TorqueTable(TimeStretching):
                 ),
             }
 
-    def check(self) -> LimitCheck:
-        """Verdict per joint: ok, or which limit (effort |τ|, velocity |q̇|, a passive joint
-        that would need torque) is exceeded, by how much and when."""
+    # ---------------------------------------------------------------- motor side
+    def motor(self) -> dict[str, np.ndarray]:
+        """The motor side (N, n): ``motor_torque`` τ_m [N·m], ``motor_speed`` ω_m [rad/s],
+        ``current`` i [A], ``electrical_power`` P_el = i²R + τ_m·ω_m [W] (conventions:
+        :mod:`models.drives`; NaN for joints without a drive)."""
+        self._needs_drives("TorqueTable.motor")
+        ex = self.trajectory.extra
+        if all(k in ex for k in MOTOR_SERIES):
+            return {k: ex[k] for k in MOTOR_SERIES}
+        return motor_side(self.drives, self.tau, self.trajectory.qd)
+
+    def _needs_drives(self, fn: str) -> None:
+        if self.drives is None:
+            raise InputError.of(
+                fn,
+                "drives",
+                "needs drive data (give the robot's joints a models.Drive: "
+                "robot.replace_joint(name, drive=models.Drive(...)))",
+                None,
+                "a robot with drives",
+            )
+
+    def _dwell(self, fn: str, dwell: float) -> float:
+        return positive(f"{fn}: dwell", dwell, allow_zero=True)
+
+    def rms(self, dwell: float = 0.0) -> np.ndarray:
+        """(n,) RMS motor torque [N·m] over the cycle, followed by a dwell [s] holding the
+        last sample (:func:`models.drives.cycle_rms`: trapezoidal ∫ τ_m² dt on the table's
+        samples, over T + dwell); NaN for joints without a drive."""
+        self._needs_drives("TorqueTable.rms")
+        dwell = self._dwell("TorqueTable.rms", dwell)
+        return cycle_rms(self.trajectory.t, self.motor()["motor_torque"], dwell)
+
+    def electrical_energy(
+        self, regenerative: bool = True, *, regen_efficiency: float = 1.0, dwell: float = 0.0
+    ) -> np.ndarray:
+        """(n,) electrical energy [J] each drive draws over the cycle (then ``dwell`` [s]
+        holding the last sample).
+
+        With ``regenerative``, negative electrical power returns to the bus at
+        ``regen_efficiency`` in [0, 1]: E = ∫ max(P_el, 0) − η_reg·max(−P_el, 0) dt; without
+        it, negative power is dissipated (a braking resistor): E = ∫ max(P_el, 0) dt. Per
+        drive (no exchange between drives); the integral is trapezoidal on the samples.
+        """
+        self._needs_drives("TorqueTable.electrical_energy")
+        if not isinstance(regenerative, (bool, np.bool_)):
+            raise InputError.broken(
+                "TorqueTable.electrical_energy: regenerative", regenerative, "must be True or False"
+            )
+        eta = positive(
+            "TorqueTable.electrical_energy: regen_efficiency", regen_efficiency, allow_zero=True
+        )
+        if eta > 1:
+            raise InputError.broken(
+                "TorqueTable.electrical_energy: regen_efficiency", eta, "must be in [0, 1]"
+            )
+        dwell = self._dwell("TorqueTable.electrical_energy", dwell)
+        P = self.motor()["electrical_power"]
+        eff = np.maximum(P, 0.0) - (eta if regenerative else 0.0) * np.maximum(-P, 0.0)
+        t = self.trajectory.t
+        dt = np.diff(t)
+        return np.einsum("k,kj->j", dt, 0.5 * (eff[1:] + eff[:-1])) + dwell * eff[-1]
+
+    def check(self, dwell: float = 0.0) -> LimitCheck:
+        """Verdict per joint: ok, or which limit is exceeded, by how much and when: effort
+        |τ|, velocity |q̇|, a passive joint that would need torque, and with drives the
+        ratings (peak |τ_m|, RMS τ_m over the cycle and ``dwell`` [s], |ω_m|, the
+        torque-speed envelope; :func:`ocp.limit_checks.drive_violations`). The check's
+        ``binding`` names the quantity closest to (or furthest beyond) its limit and when."""
         tr = self.trajectory
         names = self.joint_names
+        dwell = self._dwell("TorqueTable.check", dwell)
         found: dict[str, list] = {}
         for v in violations(
-            self.limits, tr.t, qd=tr.qd, tau=tr.tau, actuated=self.actuated, passive=True
+            self.limits,
+            tr.t,
+            qd=tr.qd,
+            tau=tr.tau,
+            actuated=self.actuated,
+            passive=True,
+            drives=self.drives,
+            dwell=dwell,
         ):
             found.setdefault(v.joint, []).append(v)
         pk = self.peaks()
+        motor = self._motor_summary(dwell)
         joints = tuple(
             JointVerdict(
                 joint=name,
@@ -393,19 +488,90 @@ class TorqueTable(TimeStretching):
                 peak_velocity=float(pk["velocity"][j]),
                 velocity_limit=float(self.limits.velocity[j]),
                 violations=tuple(found.get(name, ())),
+                motor=None if motor is None else motor[j],
             )
             for j, name in enumerate(names)
         )
-        return LimitCheck(ok=not found, joints=joints)
+        return LimitCheck(ok=not found, joints=joints, binding=self.binding(dwell))
 
-    def binding(self) -> dict:
-        """The joint and limit kind with the largest peak/limit ratio."""
+    def _motor_summary(self, dwell: float) -> list | None:
+        """Per joint, the motor-side peaks and ratings of :class:`JointVerdict` (or None)."""
+        if self.drives is None:
+            return None
+        m = self.motor()
+        rms = self.rms(dwell)
+        out = []
+        for j, d in enumerate(self.drives):
+            if d is None:
+                out.append(None)
+                continue
+            out.append(
+                {
+                    "peak_torque": float(np.abs(m["motor_torque"][:, j]).max()),
+                    "peak_torque_rating": d.peak_torque,
+                    "rms_torque": float(rms[j]),
+                    "continuous_torque": d.continuous_torque,
+                    "peak_speed": float(np.abs(m["motor_speed"][:, j]).max()),
+                    "max_speed": d.max_speed,
+                }
+            )
+        return out
+
+    def binding(self, dwell: float = 0.0) -> dict:
+        """The joint and limit kind with the largest peak/limit ratio, with the peak, the
+        limit, the ratio and ``t`` [s], the time of the peak: effort and velocity, and with
+        drives ``motor_torque``, ``motor_speed``, ``motor_envelope`` (|τ_m| over the curve
+        at its |ω_m|) and ``motor_rms`` (its t: the largest |τ_m|; over ``dwell`` [s] too)."""
         pk = self.peaks()
+        t = self.trajectory.t
+        rows = [
+            (
+                "effort",
+                pk["torque"],
+                np.where(self.actuated, self.limits.effort, np.inf),
+                pk["t_torque"],
+            ),
+            ("velocity", pk["velocity"], self.limits.velocity, pk["t_velocity"]),
+        ]
+        if self.drives is not None:
+            from models.drives import envelope_torque
+
+            m = self.motor()
+            tm = np.nan_to_num(np.abs(m["motor_torque"]))
+            wm = np.nan_to_num(np.abs(m["motor_speed"]))
+            it, iw = np.argmax(tm, axis=0), np.argmax(wm, axis=0)
+            cols = np.arange(self.n_dof)
+            rating = lambda k: np.array(  # noqa: E731
+                [
+                    np.inf if d is None or getattr(d, k) is None else getattr(d, k)
+                    for d in self.drives
+                ]
+            )
+            rows.append(("motor_torque", tm[it, cols], rating("peak_torque"), t[it]))
+            rows.append(("motor_speed", wm[iw, cols], rating("max_speed"), t[iw]))
+            rows.append(
+                ("motor_rms", np.nan_to_num(self.rms(dwell)), rating("continuous_torque"), t[it])
+            )
+            env_ratio = np.full(tm.shape, -np.inf)
+            for j, d in enumerate(self.drives):
+                if d is not None and d.torque_speed is not None:
+                    env = envelope_torque(d.torque_speed, wm[:, j])
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        env_ratio[:, j] = np.where(
+                            env > 0, tm[:, j] / env, np.where(tm[:, j] > 0, np.inf, 0.0)
+                        )
+            ie = np.argmax(env_ratio, axis=0)
+            r_env = env_ratio[ie, cols]
+            rows.append(
+                (
+                    "motor_envelope",
+                    np.where(np.isfinite(r_env), r_env, 0.0),
+                    np.where(np.isfinite(r_env), 1.0, np.inf),
+                    t[ie],
+                )
+            )
         best = {"ratio": -np.inf}
-        for kind, peak, lim in (
-            ("effort", pk["torque"], np.where(self.actuated, self.limits.effort, np.inf)),
-            ("velocity", pk["velocity"], self.limits.velocity),
-        ):
+        for kind, peak, lim, when in rows:
             with np.errstate(divide="ignore", invalid="ignore"):
                 r = np.where(np.isfinite(lim), peak / lim, -np.inf)
             j = int(np.argmax(r))
@@ -416,6 +582,7 @@ class TorqueTable(TimeStretching):
                     "peak": float(peak[j]),
                     "limit": float(lim[j]),
                     "ratio": float(r[j]),
+                    "t": float(when[j]),
                 }
         return best
 

@@ -58,7 +58,7 @@ def terms_function(dyn: Dynamics) -> cs.Function:
     m_qdd = cs.jtimes(tau, qdd, qdd)
     gravity = dyn.call("inverse_dynamics", q, zero, zero, p=pk)
     friction = dyn.call("friction", qd, p=pk)
-    armature = cs.SX(np.array([j.armature for j in dyn.robot.joints], dtype=float)) * qdd
+    armature = cs.SX(np.array([j.total_armature for j in dyn.robot.joints], dtype=float)) * qdd
     outs = [
         tau,
         m_qdd - armature,

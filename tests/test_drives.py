@@ -1,0 +1,206 @@
+"""Motor drives (models.Drive): description, reflected inertia in the dynamics, the motor
+side of torque tables (RMS, current, electrical energy) and their checks.
+
+Oracles: the definitions recomputed in NumPy on the table's own samples, ID without the
+drive plus r²·J_m·q̈, and forward/inverse dynamics round trips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import models
+import ocp
+from models.drives import envelope_torque
+
+DRIVE = dict(
+    gear_ratio=50.0,
+    efficiency=0.9,
+    back_efficiency=0.8,
+    rotor_inertia=2e-5,
+    torque_constant=0.1,
+    resistance=0.4,
+)
+
+
+def _with_drives(robot: models.Robot, **changes) -> models.Robot:
+    for name in robot.joint_names:
+        robot = robot.replace_joint(name, drive=models.Drive(**{**DRIVE, **changes}))
+    return robot
+
+
+@pytest.fixture(scope="module")
+def dyn_drives():
+    """The 2R arm with drives on both joints (and an explicit armature on the second)."""
+    r = _with_drives(models.planar_2r())
+    r = r.replace_joint(r.joint_names[1], armature=0.01)
+    return models.derive(r)
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0)
+
+
+# ---------------------------------------------------------------------- the description
+def test_drive_validation_names_field_value_and_rule():
+    with pytest.raises(models.InputError) as e:
+        models.Drive(gear_ratio=-2.0)
+    assert e.value.field == "Drive: drive gear_ratio" and e.value.value == -2.0
+    assert "> 0" in e.value.rule
+    with pytest.raises(models.InputError, match="efficiency") as e:
+        models.Drive(gear_ratio=10.0, efficiency=1.5)
+    assert e.value.rule == "must be in (0, 1]"
+    with pytest.raises(models.InputError, match="continuous_torque"):
+        models.Drive(gear_ratio=10.0, peak_torque=1.0, continuous_torque=2.0)
+    with pytest.raises(models.InputError, match="torque_speed"):
+        models.Drive(gear_ratio=10.0, torque_speed=[[1.0, 2.0], [3.0, 1.0]])  # not from 0
+    r = models.planar_2r()
+    with pytest.raises(models.InputError) as e:
+        r.replace_joint(r.joint_names[0], drive={"gear_ratio": 10.0, "gear": 2})
+    assert "gear" in str(e.value) and e.value.value == "gear"
+    with pytest.raises(models.InputError) as e:
+        r.replace_joint(r.joint_names[0], drive={"gear_ratio": 0.0})
+    assert e.value.field == f"joint '{r.joint_names[0]}': drive gear_ratio"
+
+
+def test_linear_envelope_is_two_points_and_interpolates():
+    d = models.Drive(gear_ratio=10.0, torque_speed={"stall_torque": 2.0, "no_load_speed": 400.0})
+    assert d.torque_speed == ((0.0, 2.0), (400.0, 0.0))
+    w = np.array([0.0, -100.0, 200.0, 500.0])
+    assert np.allclose(envelope_torque(d.torque_speed, w), [2.0, 1.5, 1.0, 0.0])
+
+
+def test_no_drive_keeps_the_digest():
+    r = models.planar_2r()
+    assert r.replace_joint(r.joint_names[0], drive=None).digest() == r.digest()
+    assert _with_drives(r).digest() != r.digest()
+
+
+# ---------------------------------------------------------------------- the dynamics
+def test_reflected_inertia_in_inverse_and_forward_dynamics(dyn_2r, dyn_drives):
+    rng = np.random.default_rng(1)
+    q, qd, qdd = rng.normal(size=(3, 200, 2))
+    r2j = DRIVE["gear_ratio"] ** 2 * DRIVE["rotor_inertia"]
+    extra = np.array([r2j, r2j + 0.01])  # the drive's r²J_m adds to the joint's armature
+    tau = dyn_drives.inverse_dynamics(q, qd, qdd)
+    assert np.abs(tau - (dyn_2r.inverse_dynamics(q, qd, qdd) + extra * qdd)).max() < 1e-12
+    back = dyn_drives.forward_dynamics(q, qd, tau)
+    assert np.abs(back - qdd).max() < 1e-10
+    M = dyn_drives.mass_matrix(q)
+    assert np.allclose(M - dyn_2r.mass_matrix(q), np.broadcast_to(np.diag(extra), M.shape))
+
+
+# ---------------------------------------------------------------------- the table
+def _oracle(tab, drives):
+    """The motor side recomputed in NumPy from the table's τ and q̇ (module conventions)."""
+    tau, qd = tab.tau, tab.trajectory.qd
+    r = np.array([d.gear_ratio for d in drives])
+    eta = np.array([d.efficiency for d in drives])
+    eta_b = np.array([d.eta_back for d in drives])
+    kt = np.array([d.torque_constant for d in drives])
+    R = np.array([d.resistance for d in drives])
+    tm = np.where(tau * qd >= 0, tau / (r * eta), tau * eta_b / r)
+    wm = r * qd
+    i = tm / kt
+    P = i**2 * R + tm * wm
+    return tm, wm, i, P
+
+
+def test_motor_side_rms_current_energy_equal_numpy(dyn_drives, ref):
+    tab = ocp.feedforward(dyn_drives, ref)
+    tm, wm, i, P = _oracle(tab, dyn_drives.robot.drives)
+    m = tab.motor()
+    for key, want in (("motor_torque", tm), ("motor_speed", wm), ("current", i)):
+        assert np.abs(m[key] - want).max() <= 1e-9 * max(1.0, np.abs(want).max())
+    assert np.abs(m["electrical_power"] - P).max() <= 1e-9 * max(1.0, np.abs(P).max())
+    t = tab.trajectory.t
+    T = t[-1] - t[0]
+    assert (tm * wm < 0).any() and (P < 0).any()  # the move back-drives and regenerates
+    rms = np.sqrt(np.trapezoid(tm**2, t, axis=0) / T)
+    assert np.allclose(tab.rms(), rms, rtol=1e-9, atol=0)
+    dwell = 0.7
+    rms_d = np.sqrt((np.trapezoid(tm**2, t, axis=0) + dwell * tm[-1] ** 2) / (T + dwell))
+    assert np.allclose(tab.rms(dwell=dwell), rms_d, rtol=1e-9, atol=0)
+    e_regen = np.trapezoid(np.maximum(P, 0) - 0.6 * np.maximum(-P, 0), t, axis=0)
+    e_dissip = np.trapezoid(np.maximum(P, 0), t, axis=0)
+    assert np.allclose(tab.electrical_energy(regen_efficiency=0.6), e_regen, rtol=1e-9, atol=1e-12)
+    assert np.allclose(tab.electrical_energy(regenerative=False), e_dissip, rtol=1e-9, atol=1e-12)
+    assert np.allclose(tab.electrical_energy(), np.trapezoid(P, t, axis=0), rtol=1e-9, atol=1e-12)
+    assert (tab.electrical_energy(False) >= tab.electrical_energy(True)).all()
+
+
+def test_motor_columns_in_exports_and_they_round_trip(dyn_drives, ref, tmp_path):
+    tab = ocp.feedforward(dyn_drives, ref)
+    tab.to_csv(tmp_path / "t.csv")
+    header = (tmp_path / "t.csv").read_text().splitlines()[1]
+    for col in ("motor_torque[joint0] [N*m]", "motor_speed[joint1] [rad/s]",
+                "current[joint0] [A]", "electrical_power[joint1] [W]"):  # fmt: skip
+        assert col in header
+    tab.save(tmp_path / "t.npz")
+    back = ocp.TorqueTable.load(tmp_path / "t.npz")
+    assert back.drives == dyn_drives.robot.drives
+    assert np.allclose(back.rms(), tab.rms(), rtol=1e-12)
+    text = tab.to_c_header(tmp_path / "t.h").read_text()
+    assert "feedforward_motor_torque[FEEDFORWARD_N_SAMPLES][FEEDFORWARD_DOF]" in text
+    assert "feedforward_current" in text
+
+
+def test_without_drives_the_motor_side_is_refused(dyn_2r, ref):
+    tab = ocp.feedforward(dyn_2r, ref)
+    assert tab.drives is None and "motor_torque" not in tab.trajectory.extra
+    with pytest.raises(models.InputError, match="drive"):
+        tab.rms()
+    with pytest.raises(models.InputError, match="dwell"):
+        ocp.feedforward(dyn_2r, ref).check(dwell=-1.0)
+
+
+def _table(ref, **ratings):
+    r = _with_drives(models.planar_2r(), **ratings)
+    return ocp.feedforward(models.derive(r), ref)
+
+
+def test_check_flags_rms_while_peaks_pass_and_the_reverse(dyn_drives, ref):
+    tab = ocp.feedforward(dyn_drives, ref)
+    m = tab.motor()
+    peak = np.abs(m["motor_torque"]).max(axis=0)
+    rms = tab.rms()
+    # RMS over its rating, peak within its rating
+    c = _table(ref, peak_torque=float(peak.max()) * 1.1, continuous_torque=float(rms[0]) * 0.9)
+    kinds = {v["kind"] for v in c.check().violations}
+    assert not c.check().ok and kinds == {"motor_rms"}
+    v = next(v for v in c.check().violations if v["joint"] == "joint0")
+    assert np.isclose(v["worst"], rms[0], rtol=1e-12) and v["excess"] > 0
+    assert c.check().binding["kind"] == "motor_rms"
+    assert "motor_rms" in str(c.check())
+    # the reverse: a peak over its rating with the RMS well within the continuous one
+    c2 = _table(ref, peak_torque=float(peak[0]) * 0.95, continuous_torque=float(peak[0]) * 0.95)
+    kinds = {(v["joint"], v["kind"]) for v in c2.check().violations}
+    assert ("joint0", "motor_torque") in kinds and all(k != "motor_rms" for _, k in kinds)
+    v = next(v for v in c2.check().violations if v["kind"] == "motor_torque")
+    i = int(np.argmax(np.abs(m["motor_torque"][:, 0])))
+    assert v["t_worst"] == tab.trajectory.t[i]
+    # a dwell at the end (holding gravity, below the cycle's RMS) changes the RMS verdict
+    c3 = _table(ref, continuous_torque=float(rms[0]) * 0.99)
+    held = abs(m["motor_torque"][-1, 0])
+    assert held < 0.9 * rms[0] and not c3.check().ok and c3.check(dwell=5.0).ok
+
+
+def test_envelope_flags_a_sample_above_the_curve(dyn_drives, ref):
+    tab = ocp.feedforward(dyn_drives, ref)
+    m = tab.motor()
+    tm, wm = np.abs(m["motor_torque"][:, 0]), np.abs(m["motor_speed"][:, 0])
+    k = int(np.argmax(wm))  # the fastest sample: put the curve just below it there
+    stall = 1.5 * tm.max()
+    w0 = wm[k] / (1 - 0.99 * tm[k] / stall)  # τ_env(ω_k) = 0.99 τ_k
+    c = _table(ref, torque_speed={"stall_torque": stall, "no_load_speed": w0})
+    env = stall * (1 - wm / w0)
+    over = tm - env > 1e-9 * np.maximum(1.0, env)
+    v = [v for v in c.check().violations if v["kind"] == "motor_envelope"]
+    assert over.any() and len(v) == 1 and v[0]["joint"] == "joint0"
+    assert v[0]["n_samples"] == int(over.sum())
+    iw = int(np.argmax(tm - env))
+    assert v[0]["t_worst"] == tab.trajectory.t[iw]
+    assert np.isclose(v[0]["limit"], env[iw]) and np.isclose(abs(v[0]["worst"]), tm[iw])
+    ok = _table(ref, torque_speed={"stall_torque": 10 * stall, "no_load_speed": 10 * w0})
+    assert ok.check().ok
