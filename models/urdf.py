@@ -16,7 +16,9 @@ an XML bomb fails at its first declaration) and handed as an element tree to the
 * continuous joints become revolute joints without position limits; ``<limit>`` fills
   :class:`~models.JointLimits` and ``<dynamics damping friction>`` fills ``viscous``/``coulomb``
   (``friction=False`` reads them as zero: the rigid-body model alone);
-* the tool frame is the ``tip`` link frame (it may be a fixed child such as ``tool0``).
+* the tool frame is the ``tip`` link frame (it may be a fixed child such as ``tool0``);
+* with ``transmissions=True``, simple ``<transmission>`` elements (ROS 1 and ros2_control)
+  give their joints a :class:`~models.Drive` with the mechanical reduction as gear ratio.
 """
 
 from __future__ import annotations
@@ -25,12 +27,14 @@ import os
 import stat
 import threading
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from models.description import Joint, JointLimits, Link, Robot
+from models.drives import Drive
 from models.errors import InputError
 from models.spatial import axis_angle, homogeneous, matrix_to_rpy, rpy_to_matrix, transform
 from models.validation import finite_number
@@ -648,6 +652,57 @@ def _chain_joint(j, raw_joint, prefix: np.ndarray | None, friction: bool) -> Joi
     )
 
 
+def _reduction_text(el) -> tuple[str, str] | None:
+    """(tag, text) of the first mechanical reduction inside ``el`` (ROS 1:
+    ``mechanicalReduction``, in the actuator or, in old files, the transmission itself;
+    ros2_control: ``mechanical_reduction`` in the joint or actuator), or None."""
+    for tag in ("mechanicalReduction", "mechanical_reduction"):
+        found = el.find(tag)
+        if found is None:
+            for child in el:
+                if child.tag in ("actuator", "joint") and child.find(tag) is not None:
+                    found = child.find(tag)
+                    break
+        if found is not None:
+            return tag, (found.text or "").strip()
+    return None
+
+
+def _transmissions(root, source: str) -> dict[str, float]:
+    """Joint name -> |mechanical reduction| of the simple (one joint, one actuator)
+    ``<transmission>`` elements of a URDF, top-level (ROS 1) or inside ``<ros2_control>``.
+
+    Transmissions of several joints or actuators (differentials) are not read. A joint in
+    two transmissions, or a reduction that is not a finite non-zero number, is an error.
+    """
+    out: dict[str, float] = {}
+    for tr in root.iter("transmission"):
+        name = tr.get("name", "?")
+        joints = [j.get("name") for j in tr.findall("joint")]
+        if len(joints) != 1 or len(tr.findall("actuator")) > 1:
+            continue
+        found = _reduction_text(tr)
+        if found is None:
+            continue
+        tag, text = found
+        where = f"from_urdf: {source}: transmission '{name}': {tag}"
+        try:
+            r = float(text)
+        except ValueError:
+            raise InputError.broken(where, text, "must be a number") from None
+        if not np.isfinite(r) or r == 0.0:
+            raise InputError.broken(where, r, "must be finite and non-zero")
+        if joints[0] in out:
+            raise InputError(
+                f"from_urdf: {source}: joint '{joints[0]}' is in two transmissions",
+                field=f"from_urdf: {source}: transmission '{name}'",
+                value=joints[0],
+                rule="one transmission per joint",
+            )
+        out[joints[0]] = abs(r)
+    return out
+
+
 def _lumped_link(tree: _Tree, link: str, on_chain: set[str]) -> Link:
     """The chain link ``link`` with everything rigidly attached to it merged in."""
     group = tree.rigid_group(link, on_chain)
@@ -667,6 +722,7 @@ def from_urdf(
     tip: str | None = None,
     locked: Mapping[str, float] | None = None,
     friction: bool = True,
+    transmissions: bool = False,
 ) -> Robot:
     """Load the serial chain ``base`` → ``tip`` of a URDF (file path or XML text) as a Robot.
 
@@ -686,6 +742,14 @@ def from_urdf(
         ``coulomb_smoothing``). ``False`` gives the frictionless rigid-body model (every
         ``viscous`` and ``coulomb`` zero, everything else unchanged), e.g. to compare with a
         rigid-body library such as Pinocchio.
+    transmissions : bool, default False
+        Whether the URDF's simple ``<transmission>`` elements give the chain joints a
+        :class:`models.Drive` with ``gear_ratio`` = |mechanical reduction| (ROS 1
+        ``<actuator><mechanicalReduction>`` and ros2_control ``<ros2_control><transmission>
+        <joint><mechanical_reduction>``; the other drive fields at their defaults, to be
+        completed with ``robot.replace_joint(name, drive=...)``). Off by default: many
+        published URDFs carry placeholder reductions of 1 (the UR5's), which are not drive
+        data, and reading them would change those robots' identity (digest).
 
     Returns
     -------
@@ -708,6 +772,8 @@ def from_urdf(
     """
     if not isinstance(friction, (bool, np.bool_)):
         raise InputError.wrong_type("from_urdf: friction", friction, "True or False")
+    if not isinstance(transmissions, (bool, np.bool_)):
+        raise InputError.wrong_type("from_urdf: transmissions", transmissions, "True or False")
     text, source = _read_source(path_or_string)
     root_el = _parse_safely(text, source)
     model = _read_urdf(root_el, source)
@@ -729,6 +795,14 @@ def from_urdf(
         rlinks.append(_lumped_link(tree, j.child, on_chain))
         prefix = None
     tool = np.eye(4) if prefix is None else prefix  # fixed joints from the last moving link
+    if transmissions:
+        ratios = _transmissions(root_el, source)
+        rjoints = [
+            replace(j, drive=Drive(gear_ratio=ratios[j.name], joint=j.name))
+            if j.name in ratios
+            else j
+            for j in rjoints
+        ]
     return Robot(
         model.name or "urdf_robot",
         joints=tuple(rjoints),

@@ -204,3 +204,61 @@ def test_envelope_flags_a_sample_above_the_curve(dyn_drives, ref):
     assert np.isclose(v[0]["limit"], env[iw]) and np.isclose(abs(v[0]["worst"]), tm[iw])
     ok = _table(ref, torque_speed={"stall_torque": 10 * stall, "no_load_speed": 10 * w0})
     assert ok.check().ok
+
+
+# ---------------------------------------------------------------------- URDF
+_LINK = """
+  <link name="{n}"><inertial><origin xyz="0.25 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>"""
+_JOINT = """
+  <joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/>
+    <origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="50" velocity="3"/></joint>"""
+_URDF = """<?xml version="1.0"?>
+<robot name="arm3">
+  <link name="base"/>{links}{joints}
+  <transmission name="t1">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="j1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="m1"><mechanicalReduction>100</mechanicalReduction></actuator>
+  </transmission>
+  <transmission name="t2" type="pr2_mechanism_model/SimpleTransmission">
+    <joint name="j2"/><actuator name="m2"/><mechanicalReduction>-80.5</mechanicalReduction>
+  </transmission>
+  <ros2_control name="arm" type="system">
+    <hardware><plugin>mock_components/GenericSystem</plugin></hardware>
+    <joint name="j3"><command_interface name="effort"/></joint>
+    <transmission name="t3">
+      <plugin>transmission_interface/SimpleTransmission</plugin>
+      <actuator name="m3" role="m3"/>
+      <joint name="j3" role="j3"><mechanical_reduction>50.0</mechanical_reduction></joint>
+    </transmission>
+  </ros2_control>
+</robot>
+"""
+
+
+def _urdf_text() -> str:
+    links = "".join(_LINK.format(n=f"l{i}") for i in (1, 2, 3))
+    parents = ["base", "l1", "l2"]
+    joints = "".join(
+        _JOINT.format(n=f"j{i}", p=parents[i - 1], c=f"l{i}", x=0.0 if i == 1 else 0.5)
+        for i in (1, 2, 3)
+    )
+    return _URDF.format(links=links, joints=joints)
+
+
+def test_urdf_transmissions_give_gear_ratios(tmp_path):
+    path = tmp_path / "arm3.urdf"
+    path.write_text(_urdf_text())
+    robot = models.from_urdf(path, transmissions=True)
+    assert [d.gear_ratio for d in robot.drives] == [100.0, 80.5, 50.0]
+    plain = models.from_urdf(path)  # off by default: the description is unchanged
+    assert plain.drives == [None, None, None] and plain.digest() != robot.digest()
+    twice = _urdf_text().replace('<joint name="j2"/>', '<joint name="j1"/>')
+    with pytest.raises(models.InputError, match="two transmissions"):
+        models.from_urdf(twice, transmissions=True)
+    bad = _urdf_text().replace(">100<", ">fast<")
+    with pytest.raises(models.InputError) as e:
+        models.from_urdf(bad, transmissions=True)
+    assert "mechanicalReduction" in e.value.field and e.value.value == "fast"
