@@ -127,6 +127,7 @@ OBJECTIVE_UNITS = {
     "time": {"rad": "s", "m": "s"},
     "power": {"rad": "W^2*s", "m": "W^2*s"},
     "abs_power": {"rad": "J", "m": "J"},
+    "electrical_energy": {"rad": "J", "m": "J"},
     "acceleration": {"rad": "rad^2/s^3", "m": "m^2/s^3"},
     "jerk": {"rad": "rad^2/s^5", "m": "m^2/s^5"},
 }
@@ -160,7 +161,7 @@ def objective_unit(term: str, position_units: Sequence[str]) -> str | None:
     joints with these units of position, or None when the sum has no single unit (torque,
     acceleration or jerk over revolute and prismatic joints together)."""
     units = {OBJECTIVE_UNITS[term][k] for k in set(position_units)}
-    if term in ("time", "power", "abs_power"):  # the same for every joint type
+    if term in ("time", "power", "abs_power", "electrical_energy"):  # the same for every joint type
         units = {OBJECTIVE_UNITS[term]["rad"]}
     return units.pop() if len(units) == 1 else None
 

@@ -30,6 +30,11 @@ OBJECTIVE_TERMS = {
     "time": "weight · T, the final time (needs a free horizon T=(T_min, T_max))",
     "power": "∫ (τᵀ q̇)² dt, the squared mechanical power",
     "abs_power": "∫ Σ_i √((τ_i q̇_i)² + ε²) − ε dt, a smoothed |power| per joint (ε = ABS_POWER_EPS)",
+    "electrical_energy": (
+        "∫ Σ_i P_el,i dt, the drives' electrical energy with regeneration (i²R + τ_m ω_m, "
+        "the gearbox efficiency smoothed with ELECTRICAL_EPS; needs every actuated joint's "
+        "drive with torque_constant and resistance > 0)"
+    ),
     "acceleration": "∫ q̈ᵀ W q̈ dt (a number or one per joint)",
     "jerk": "Σ over consecutive collocation points of |Δq̈|²/Δt ≈ ∫ |d q̈/dt|² dt (W as above)",
 }
@@ -37,6 +42,9 @@ PER_JOINT_TERMS = ("torque", "acceleration", "jerk")
 #: Smoothing of |τ_i q̇_i| in the "abs_power" term [W]. Sharper values make the NLP nearly
 #: non-smooth and IPOPT slow to converge; pair the term with a small "torque" weight.
 ABS_POWER_EPS = 1.0
+#: Smoothing [W] of the switch between driving (τ_m = τ_j/(rη)) and back-driving
+#: (τ_m = τ_j η_b/r) in the "electrical_energy" term: |p| ≈ √(p² + ε²) − ε, p = τ_j q̇.
+ELECTRICAL_EPS = 0.1
 #: The keyword fields of :class:`Problem`, in order (what :meth:`Problem.replace` changes).
 _FIELDS = ("T", "q0", "qT", "qd0", "qdT", "objective", "limits", "constraints", "p")
 
@@ -174,7 +182,7 @@ class Problem:
         number broadcasts; None/NaN entries are free.
     objective : str, dict, ocp.Objective or a list of those
         A term name or a dict ``{term: weight}`` of weighted terms, see
-        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk). A
+        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, electrical_energy, acceleration, jerk). A
         weight is a number >= 0, or (n,) for the per-joint terms torque, acceleration, jerk.
         :class:`ocp.Objective` terms of your own add to them, e.g.
         ``["torque", ocp.Objective(f, weight=10.0, kind="terminal")]``.
@@ -331,6 +339,8 @@ class Problem:
                     field="Problem: objective",
                 )
             obj[k] = _weight(k, w, self.n)
+        if "electrical_energy" in obj:
+            self._check_drives_for_energy()
         if "time" in obj and not self.free_T:
             raise InputError(
                 "Problem: the 'time' objective needs a free horizon, give T=(T_min, T_max)",
@@ -339,6 +349,32 @@ class Problem:
                 rule="needs a free horizon T=(T_min, T_max)",
             )
         return {k: obj[k] for k in OBJECTIVE_TERMS if k in obj}
+
+    def _check_drives_for_energy(self) -> None:
+        """Every actuated joint needs a drive with k_t and R > 0 (the copper losses i²R
+        make the electrical energy strictly convex in τ; without them it is degenerate)."""
+        for j in self.dyn.robot.joints:
+            if not j.actuated:
+                continue
+            d = j.drive
+            why = (
+                "has no drive"
+                if d is None
+                else "has no torque_constant"
+                if d.torque_constant is None
+                else "has resistance 0"
+                if d.resistance == 0.0
+                else None
+            )
+            if why is not None:
+                raise InputError(
+                    f"Problem: objective 'electrical_energy' needs every actuated joint's drive "
+                    f"with torque_constant and resistance > 0; joint '{j.name}' {why} "
+                    f"(robot.replace_joint('{j.name}', drive=models.Drive(...)))",
+                    field="Problem: objective",
+                    value="electrical_energy",
+                    rule="every actuated joint has a drive with torque_constant and resistance > 0",
+                )
 
     def _model_parameters(self, p: Any) -> np.ndarray:
         """(n_p,) read-only model parameter vector (empty for a model without parameters)."""
@@ -612,6 +648,7 @@ class Problem:
 
 __all__ = [
     "ABS_POWER_EPS",
+    "ELECTRICAL_EPS",
     "OBJECTIVE_TERMS",
     "FrameRows",
     "Problem",

@@ -43,7 +43,13 @@ import numpy as np
 from ocp.collocation.constraints import ToolBox, Waypoint
 from ocp.collocation.custom_terms import PATH_MARGIN
 from ocp.collocation.methods import Method, integrate
-from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, FrameRows, Problem
+from ocp.collocation.problem import (
+    ABS_POWER_EPS,
+    ELECTRICAL_EPS,
+    PER_JOINT_TERMS,
+    FrameRows,
+    Problem,
+)
 from ocp.collocation.targets import normal_basis
 
 FORMULATIONS = ("inverse", "forward")
@@ -150,11 +156,13 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             ["r"],
         )
     }
-    # running cost integrand; weights w = [torque (n) | power | abs_power | acceleration (n)]
-    terms = [t for t in ("torque", "power", "abs_power", "acceleration") if t in problem.objective]
+    # running cost integrand; weights w = [torque (n) | power | abs_power |
+    # electrical_energy | acceleration (n)]
+    running = ("torque", "power", "abs_power", "electrical_energy", "acceleration")
+    terms = [t for t in running if t in problem.objective]
     fns["running_terms"] = terms
     if terms:
-        sizes = {"torque": n, "power": 1, "abs_power": 1, "acceleration": n}
+        sizes = {"torque": n, "power": 1, "abs_power": 1, "electrical_energy": 1, "acceleration": n}
         w = cs.SX.sym("w", sum(sizes[t] for t in terms))
         off = 0
         ell = 0
@@ -169,6 +177,10 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             elif t == "abs_power":
                 pj = tau_full * qd
                 ell = ell + wt * cs.sum1(cs.sqrt(pj * pj + ABS_POWER_EPS**2) - ABS_POWER_EPS)
+            elif t == "electrical_energy":  # losses + η̄ q̇ᵀ τ_friction (see electrical_losses)
+                eta = regeneration_efficiency(dyn.robot)
+                fric = cs.dot(qd, dyn.call("friction", qd, **pargs))
+                ell = ell + wt * (electrical_losses(dyn.robot, tau_full, qd) + eta * fric)
             else:
                 ell = ell + cs.dot(wt, a * a)
         fns["running"] = cs.Function(
@@ -196,6 +208,44 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             name = f"position_{len(fns['position'])}"
             fns["position"][frame] = _function(name, [q, p], [Tf[:3, 3]], ["q", "p"], ["xyz"])
     return fns, act
+
+
+def electrical_losses(robot, tau, qd) -> cs.SX:
+    """Σ_i over actuated joints of the drive losses (SX scalar [W]), smooth in (τ, q̇).
+
+    The electrical power of drive i is P_el,i = i²R + τ_m ω_m (:mod:`models.drives`), and
+    τ_m ω_m = p/η driving (p = τ q̇ > 0), η_b p back-driven: η_b p + c p⁺ with
+    c = 1/η − η_b >= 0. So Σ P_el,i = Σ [copper_i + c_i p_i⁺] + Σ η_b,i p_i. This is the
+    first sum: copper (R/k_t²)(τ/r)²(σ/η² + (1 − σ)η_b²), σ = ½(1 + p/√(p² + ε²)) (1
+    driving, 0 back-driven), plus c·½(p + √(p² + ε²) − ε) (ε = :data:`ELECTRICAL_EPS`);
+    both are >= 0 and the copper term is strictly convex in τ. The second sum, the net
+    mechanical work, is added exactly by :func:`regenerated_work` (never by quadrature of
+    τ q̇, which a transcription can drive to −∞ by chattering: why ``power`` alone is
+    degenerate).
+    """
+    out = 0
+    eps = ELECTRICAL_EPS
+    for i, j in enumerate(robot.joints):
+        if not j.actuated:
+            continue
+        d = j.drive
+        eta, eb = d.efficiency, d.eta_back
+        p = tau[i] * qd[i]
+        root = cs.sqrt(p * p + eps * eps)
+        tm = tau[i] / d.gear_ratio
+        copper = d.resistance / d.torque_constant**2 * tm * tm
+        if (eta, eb) != (1.0, 1.0):
+            sigma = 0.5 * (1 + p / root)
+            copper = copper * (sigma / eta**2 + (1 - sigma) * eb**2)
+        c = 1 / eta - eb
+        out = out + copper + (c * 0.5 * (p + root - eps) if c else 0)
+    return out
+
+
+def regeneration_efficiency(robot) -> float:
+    """η̄, the back-driving efficiency of the net work in the ``electrical_energy`` term:
+    the smallest η_b of the actuated joints' drives (exact when they agree)."""
+    return min(j.drive.eta_back for j in robot.joints if j.actuated)
 
 
 class Transcription:
@@ -809,6 +859,16 @@ class Transcription:
             J = J + l_k
             if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
+            if k in (0, N) and "electrical_energy" in problem.objective:
+                # η̄ (H(x_N) − H(x_0)): with the friction work in the integrand, the exact
+                # net mechanical work η̄ Σ ∫ τ q̇ dt (H = K + P, the model's energy)
+                q_k, qd_k = self._split_point(X[k], 0)[:2]
+                pk = {"p": p_model} if problem.dyn.n_p else {}
+                H = problem.dyn.call("kinetic_energy", q_k, qd_k, **pk) + problem.dyn.call(
+                    "potential_energy", q_k, **pk
+                )
+                eta = regeneration_efficiency(problem.dyn.robot)
+                J = J + (1 if k == N else -1) * eta * P[self._p_w["electrical_energy"]] * H
             for ci in at_node.get(k, []):
                 self._path_constraint(problem, g_parts, ci, X[k][:n], P)
             for ci, s in in_interval.get(k, []):

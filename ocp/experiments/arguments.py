@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--objective",
         default="torque",
         metavar="TERM|TERM=WEIGHT,...",
-        help="torque, time, power, abs_power, acceleration or jerk, or a weighted sum of "
+        help="torque, time, power, abs_power, electrical_energy, acceleration or jerk, or a weighted sum of "
         "them, e.g. torque=1,acceleration=0.01 (default torque)",
     )
     p.add_argument(

@@ -179,6 +179,7 @@ def _cost_labels() -> dict:
         "jerk": f"cost ∫ |d q̈/dt|² dt [({jerk})²·{T}]",
         "power": f"cost ∫ (τᵀq̇)² dt [{power}²·{T}]",
         "abs_power": "cost ∫ Σ|τᵢq̇ᵢ| dt [J]",
+        "electrical_energy": "cost ∫ Σ P_el,i dt [J] (i²R + τ_m ω_m, regenerative)",
     }
 
 
