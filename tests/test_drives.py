@@ -262,3 +262,152 @@ def test_urdf_transmissions_give_gear_ratios(tmp_path):
     with pytest.raises(models.InputError) as e:
         models.from_urdf(bad, transmissions=True)
     assert "mechanicalReduction" in e.value.field and e.value.value == "fast"
+
+
+# ---------------------------------------------------------------------- electrical energy
+def _ee_robot(base: models.Robot, drives: list[dict]) -> models.Robot:
+    for name, d in zip(base.joint_names, drives):
+        base = base.replace_joint(name, drive=models.Drive(**d))
+    return base
+
+
+def _energy_vs_torque(dyn, **problem):
+    """(min-torque table, min-energy table, min-energy solution) of one move."""
+    out = []
+    for objective in ("torque", "electrical_energy"):
+        sol = ocp.solve(
+            ocp.Problem(dyn, objective=objective, **problem), method=ocp.HermiteSimpson(N=30)
+        )
+        assert sol.verdict.ok, str(sol.verdict)
+        out.append(ocp.feedforward(dyn, sol.trajectory.resample(1000.0)))
+    return out[0], out[1], sol
+
+
+def _tau2(tab):
+    tr = tab.trajectory
+    return np.trapezoid((tr.tau**2).sum(axis=1), tr.t)
+
+
+def test_minimum_electrical_energy_on_the_2r_is_not_degenerate():
+    drives = [
+        dict(DRIVE, efficiency=0.8, back_efficiency=0.7),
+        dict(DRIVE, gear_ratio=30.0, torque_constant=0.05, resistance=1.2, efficiency=0.8,
+             back_efficiency=0.7),
+    ]  # fmt: skip
+    dyn = models.derive(_ee_robot(models.planar_2r(), drives))
+    torque, energy, sol = _energy_vs_torque(dyn, T=2.0, q0=[-np.pi / 2, 0.0], qT=[0.5, 1.0])
+    E_t, E_e = torque.electrical_energy().sum(), energy.electrical_energy().sum()
+    assert sol.cost > 0 and np.isfinite(sol.cost)
+    assert E_e < E_t and _tau2(energy) > _tau2(torque)
+    assert np.abs(energy.tau).max() < 100.0  # not the degenerate 'power' kind of solution
+    assert abs(sol.cost - E_e) < 0.02 * E_e  # the smoothed cost is the table's energy
+
+
+def test_minimum_electrical_energy_on_the_ur5_within_its_limits(ur5):
+    # UR5-class drives (examples/ur5_drives.py): size-3 joints 0-2, size-1 joints 3-5
+    big = dict(gear_ratio=101.0, efficiency=0.8, back_efficiency=0.7, rotor_inertia=4e-5,
+               torque_constant=0.125, resistance=0.5)  # fmt: skip
+    small = dict(big, rotor_inertia=1.5e-5, torque_constant=0.07, resistance=1.8)
+    dyn = models.derive(_ee_robot(ur5, [big] * 3 + [small] * 3))
+    q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+    qT = q0 + np.array([1.2, 0.5, -0.6, 0.4, 0.8, 0.5])
+    torque, energy, sol = _energy_vs_torque(dyn, T=2.0, q0=q0, qT=qT)
+    E_t, E_e = torque.electrical_energy().sum(), energy.electrical_energy().sum()
+    assert sol.cost > 0 and E_e < E_t and _tau2(energy) > _tau2(torque)
+    assert (np.abs(energy.tau).max(axis=0) <= dyn.robot.limits.effort).all()
+
+
+def test_electrical_energy_needs_drives_with_copper_losses(dyn_2r):
+    with pytest.raises(models.InputError, match="has no drive") as e:
+        ocp.Problem(dyn_2r, T=1.0, q0=[0, 0], qT=[1, 1], objective="electrical_energy")
+    assert e.value.field == "Problem: objective" and e.value.value == "electrical_energy"
+    r = _with_drives(models.planar_2r(), resistance=0.0)
+    with pytest.raises(models.InputError, match="resistance 0"):
+        ocp.Problem(models.derive(r), T=1.0, q0=[0, 0], qT=[1, 1], objective="electrical_energy")
+
+
+# ---------------------------------------------------------------------- specs
+def test_spec_drives_build_the_robot_and_name_bad_keys():
+    from ocp.experiments import check_model
+    from ocp.experiments.schema import SpecError
+
+    model, robot = check_model(
+        {
+            "builtin": "planar_2r",
+            "drives": {
+                "gear_ratio": {"joint1": 50.0, "joint2": 30.0},
+                "torque_constant": 0.1,
+                "resistance": 0.4,
+                "stall_torque": 2.0,
+                "no_load_speed": 300.0,
+            },
+        }
+    )
+    assert [d.gear_ratio for d in robot.drives] == [50.0, 30.0]
+    assert robot.drives[1].torque_speed == ((0.0, 2.0), (300.0, 0.0))
+    for drives, key in (
+        ({"gear_ratio": -1.0}, "model.drives.gear_ratio"),
+        ({"gear_ratio": 10.0, "efficiency": 1.2}, "model.drives.efficiency"),
+        ({"gear_ratio": {"joint9": 10.0}}, "model.drives.gear_ratio.joint9"),
+        ({"gear_ratio": 10.0, "peak_torque": 1.0, "continuous_torque": 2.0},
+         "model.drives.continuous_torque"),
+        ({"gear_ratio": 10.0, "stall_torque": 1.0}, "model.drives"),
+        ({"gear": 10.0}, "model.drives.gear"),
+    ):  # fmt: skip
+        with pytest.raises(SpecError) as e:
+            check_model({"builtin": "planar_2r", "drives": drives})
+        assert e.value.key == key, (drives, str(e.value))
+    # no drives: the model section (and so every case id) is what it was
+    plain, _ = check_model({"builtin": "planar_2r"})
+    assert "drives" not in plain
+
+
+def test_example_spec_sweeps_the_gear_ratio():
+    from pathlib import Path
+
+    from ocp.experiments import load_spec
+
+    spec = load_spec(Path(__file__).parents[1] / "examples" / "drives_gear_sweep_2r.toml")
+    cases = spec.cases()
+    ratios = [o["model.drives.gear_ratio"] for o, _ in cases]
+    assert ratios == [20.0, 35.0, 50.0, 80.0, 120.0]
+    assert {r["model"]["drives"]["gear_ratio"] for _, r in cases} == set(ratios)
+    assert all(r["task"]["solve"]["objective"] == "electrical_energy" for _, r in cases)
+
+
+def test_a_drives_case_runs_and_reports_the_motor_side(tmp_path):
+    from ocp.experiments.cli import main
+
+    spec = tmp_path / "d.toml"
+    spec.write_text(
+        """name = "d"
+[model]
+builtin = "planar_2r"
+[model.drives]
+gear_ratio = 50.0
+torque_constant = 0.1
+resistance = 0.5
+efficiency = 0.85
+continuous_torque = 0.4
+[task]
+kind = "solve"
+[task.solve]
+T = 2.0
+q0 = [-1.5707963267948966, 0.0]
+qT = [0.5, 1.0]
+objective = "electrical_energy"
+N = 20
+feedforward = true
+[outputs]
+plots = []
+formats = ["csv"]
+"""
+    )
+    assert main(["run", str(spec), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    import json
+
+    (summary,) = (tmp_path / "out").glob("cases/*/summary.json")
+    s = json.loads(summary.read_text())
+    motor = s["feedforward"]["motor"]
+    assert s["cost"] > 0 and s["cost_unit"] == "J" and len(motor["rms_torque"]) == 2
+    assert motor["electrical_energy_no_regen"] >= motor["electrical_energy"] > 0

@@ -44,7 +44,8 @@ PER_JOINT_TERMS = ("torque", "acceleration", "jerk")
 ABS_POWER_EPS = 1.0
 #: Smoothing [W] of the switch between driving (τ_m = τ_j/(rη)) and back-driving
 #: (τ_m = τ_j η_b/r) in the "electrical_energy" term: |p| ≈ √(p² + ε²) − ε, p = τ_j q̇.
-ELECTRICAL_EPS = 0.1
+#: As for ABS_POWER_EPS, sharper values make IPOPT struggle (0.1 W failed on the 2R).
+ELECTRICAL_EPS = 1.0
 #: The keyword fields of :class:`Problem`, in order (what :meth:`Problem.replace` changes).
 _FIELDS = ("T", "q0", "qT", "qd0", "qdT", "objective", "limits", "constraints", "p")
 

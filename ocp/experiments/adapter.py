@@ -18,6 +18,8 @@ from ocp.trajectory import uniform_times
 
 #: Model-section keys that are joint values applied to a built robot (by joint name).
 FRICTION_KEYS = ("viscous", "coulomb", "armature")
+#: ... and the drives table (``[model.drives]``), applied after them.
+JOINT_VALUE_KEYS = (*FRICTION_KEYS, "drives")
 #: Controller gains when a spec gives none, and a simulate reference's ruckig limits.
 DEFAULT_GAINS = {"Kp": 100.0, "Kd": 20.0}
 DEFAULT_REFERENCE_LIMITS = {"v_max": 1.0, "a_max": 2.0, "j_max": 10.0}
@@ -41,7 +43,7 @@ def _robot_key(model: dict) -> str:
 def base_robot(model: dict):
     """The robot of a model section without its friction tables (cached): what the
     catalogue or the URDF gives, with the section's locked joints frozen."""
-    bare = {k: v for k, v in model.items() if k not in FRICTION_KEYS}
+    bare = {k: v for k, v in model.items() if k not in JOINT_VALUE_KEYS}
     key = _robot_key(bare)
     robot = _ROBOTS.get(key)
     if robot is None:
@@ -73,7 +75,49 @@ def build_robot(model: dict):
                     robot = robot.replace_joint(jname, **{fk: v})
             else:
                 robot = robot.with_joint_values(**{fk: value})
+        if "drives" in model:
+            robot = with_drives(robot, model["drives"])
         _ROBOTS[key] = robot
+    return robot
+
+
+def drive_fields(drives: dict, joint_names) -> dict[str, dict]:
+    """Joint name -> its models.Drive fields from a ``[model.drives]`` table: a number
+    applies to every joint, a table to the joints it names; ``stall_torque`` and
+    ``no_load_speed`` become the linear ``torque_speed`` envelope. Joints with no
+    ``gear_ratio`` get no drive (and must have no other drive field: ValueError)."""
+    out: dict[str, dict] = {}
+    for j in joint_names:
+        fields = {}
+        for k, v in drives.items():
+            x = v.get(j) if isinstance(v, dict) else v
+            if x is not None:
+                fields[k] = x
+        if not fields:
+            continue
+        if "gear_ratio" not in fields:
+            raise ValueError(
+                f"joint '{j}' has drive fields {sorted(fields)} but no gear_ratio "
+                "(model.drives.gear_ratio)"
+            )
+        if "stall_torque" in fields or "no_load_speed" in fields:
+            ts, w0 = fields.pop("stall_torque", None), fields.pop("no_load_speed", None)
+            if ts is None or w0 is None:
+                raise ValueError(
+                    f"joint '{j}': the linear torque-speed envelope needs both stall_torque "
+                    "and no_load_speed (model.drives)"
+                )
+            fields["torque_speed"] = {"stall_torque": ts, "no_load_speed": w0}
+        out[j] = fields
+    return out
+
+
+def with_drives(robot, drives: dict):
+    """``robot`` with the drives of a ``[model.drives]`` table (see :func:`drive_fields`)."""
+    import models
+
+    for j, fields in drive_fields(drives, robot.joint_names).items():
+        robot = robot.replace_joint(j, drive=models.Drive(**fields))
     return robot
 
 
@@ -82,7 +126,7 @@ def joint_types(model: dict | None) -> dict[str, str]:
     locked ones included (from the robot before locking); {} when it does not build."""
     if not isinstance(model, dict) or not ({"builtin", "urdf"} & set(model)):
         return {}
-    unlocked = {k: v for k, v in model.items() if k not in ("locked", *FRICTION_KEYS)}
+    unlocked = {k: v for k, v in model.items() if k not in ("locked", *JOINT_VALUE_KEYS)}
     try:
         robot = base_robot(unlocked)
     except Exception:  # a model that no longer builds (an error case): unknown

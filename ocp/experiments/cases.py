@@ -317,7 +317,15 @@ def _as_dict(v) -> dict:
 def _verdict(table) -> dict:
     check = table.check()
     ok = bool(getattr(check, "ok", check.get("ok") if isinstance(check, dict) else False))
-    return {"ok": ok, "check": _json_safe(_as_dict(check))}
+    out = {"ok": ok, "check": _json_safe(_as_dict(check))}
+    if getattr(table, "drives", None) is not None:  # the motor side of a robot with drives
+        with np.errstate(invalid="ignore"):
+            out["motor"] = {
+                "rms_torque": [_finite(x) for x in table.rms()],  # N*m, per joint
+                "electrical_energy": _finite(np.nansum(table.electrical_energy(True))),  # J
+                "electrical_energy_no_regen": _finite(np.nansum(table.electrical_energy(False))),
+            }
+    return out
 
 
 def _run_feedforward(

@@ -292,6 +292,35 @@ FRICTION = _Check(
 PARAMS = _Check("a table of the built-in's parameters", builtin_params, entries="table")
 
 
+def _joint_values(lo=None, hi=None, *, strict_lo=False) -> _Check:
+    """A number (every joint) or a table { joint = number }, each in the given range."""
+    item = num(lo, hi, strict_lo=strict_lo)
+
+    def fn(v):
+        return table_of(item)(v) if isinstance(v, dict) else item(v)
+
+    return _Check(
+        f"{item.expected} or a table {{ joint = number }}", fn, item=item, entries="table"
+    )
+
+
+#: ``[model.drives]``: each models.Drive field, for every joint or per joint (a joint
+#: gets a drive when it has a gear_ratio); stall_torque/no_load_speed: the linear envelope.
+DRIVES = {
+    "gear_ratio": _joint_values(0, strict_lo=True),
+    "efficiency": _joint_values(0, 1, strict_lo=True),
+    "back_efficiency": _joint_values(0, 1, strict_lo=True),
+    "rotor_inertia": _joint_values(0),
+    "torque_constant": _joint_values(0, strict_lo=True),
+    "resistance": _joint_values(0),
+    "peak_torque": _joint_values(0, strict_lo=True),
+    "continuous_torque": _joint_values(0, strict_lo=True),
+    "max_speed": _joint_values(0, strict_lo=True),
+    "stall_torque": _joint_values(0, strict_lo=True),
+    "no_load_speed": _joint_values(0, strict_lo=True),
+}
+
+
 _VECTOR = vec()
 
 
@@ -332,6 +361,7 @@ SCHEMA: dict[str, Any] = {
         "viscous": FRICTION,
         "coulomb": FRICTION,
         "armature": FRICTION,
+        "drives": DRIVES,
         "compile": boolean(False),
     },
     "task": {

@@ -34,6 +34,22 @@ FIELD_DOCS: dict[str, str] = {
     "per joint.",
     "model.coulomb": "Coulomb friction f_c, τ = f_c·tanh(q̇/ε) [N·m or N].",
     "model.armature": "Rotor inertia on the joint's diagonal of M [kg·m² or kg].",
+    "model.drives.gear_ratio": "Each joint's motor drive (models.Drive): gear ratio r = ω_m/q̇, "
+    "one for all joints or `{ joint = r }`; a joint gets a drive when it has one. Its rotor's "
+    "r²·J_m adds to the armature; tables gain the motor side (τ_m, ω_m, current, P_el).",
+    "model.drives.efficiency": "Gearbox efficiency η when the motor drives: τ_m = τ/(r·η) "
+    "(absent: 1).",
+    "model.drives.back_efficiency": "Efficiency η_b when back-driven: τ_m = τ·η_b/r (absent: η).",
+    "model.drives.rotor_inertia": "Rotor inertia J_m [kg·m²], reflected as r²·J_m.",
+    "model.drives.torque_constant": "Motor torque constant k_t [N·m/A]: i = τ_m/k_t.",
+    "model.drives.resistance": "Winding resistance R [Ω]: copper losses i²R.",
+    "model.drives.peak_torque": "Peak motor torque rating, bound on |τ_m| [N·m].",
+    "model.drives.continuous_torque": "Continuous (RMS) motor torque rating over the cycle [N·m].",
+    "model.drives.max_speed": "Maximum motor speed, bound on |ω_m| [rad/s].",
+    "model.drives.stall_torque": "Linear torque-speed envelope |τ_m| <= τ_s·(1 − |ω_m|/ω_0): "
+    "τ_s [N·m] (with no_load_speed).",
+    "model.drives.no_load_speed": "The linear envelope's no-load speed ω_0 [rad/s] (with "
+    "stall_torque).",
     "model.compile": "Compile the model's Functions to C (cached per user) before the task.",
     "task.kind": "Which task runs: `solve` (an optimal-control problem), `feedforward` (a "
     "ruckig reference and its torque table) or `simulate` (forward dynamics).",

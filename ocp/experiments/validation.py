@@ -22,6 +22,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 from ocp.experiments.adapter import (
     FRICTION_KEYS,
+    JOINT_VALUE_KEYS,
     base_robot,
     build_controller,
     build_dynamics,
@@ -121,8 +122,11 @@ def _spec_syntax(msg: str) -> str:
 def _check_friction_joints(src: str, model: dict, robot) -> None:
     """The joints the friction tables name are joints of the robot, and not locked ones."""
     locked = model.get("locked") if isinstance(model.get("locked"), dict) else {}
-    for fk in FRICTION_KEYS:
-        for j in model.get(fk) if isinstance(model.get(fk), dict) else ():
+    tables = [(fk, model.get(fk)) for fk in FRICTION_KEYS]
+    drives = model.get("drives") if isinstance(model.get("drives"), dict) else {}
+    tables += [(f"drives.{dk}", v) for dk, v in drives.items()]
+    for fk, table in tables:
+        for j in table if isinstance(table, dict) else ():
             if j in robot.joint_names:
                 continue
             if j in locked:
@@ -143,7 +147,7 @@ def _check_friction_joints(src: str, model: dict, robot) -> None:
 def _robot_of(src: str, model: dict):
     """The model section's robot, built by the adapter (cached there); a model that does
     not build is a SpecError at the key its message names."""
-    bare = {k: v for k, v in model.items() if k not in FRICTION_KEYS}
+    bare = {k: v for k, v in model.items() if k not in JOINT_VALUE_KEYS}
     try:
         robot = base_robot(model)
     except (ValueError, FileNotFoundError, TypeError) as e:
@@ -152,7 +156,23 @@ def _robot_of(src: str, model: dict):
     try:
         return build_robot(model)
     except (ValueError, TypeError) as e:
-        raise SpecError(src, "model", _spec_syntax(str(e))) from None
+        key = "model"
+        field = getattr(e, "field", None) or ""
+        m = re.search(r"drive (\w+)", field) or re.search(r"model\.drives\.?(\w*)", str(e))
+        if m:  # a bad drive: the key of its field (its joint when per joint)
+            name = {"torque_speed": "stall_torque"}.get(m.group(1), m.group(1))
+            key = "model.drives" + (f".{name}" if name else "")
+            j = re.search(r"joint '([^']*)'", str(e))
+            value = drives_value(model, name)
+            if j and isinstance(value, dict) and j.group(1) in value:
+                key += f".{toml_key(j.group(1))}"
+        raise SpecError(src, key, _spec_syntax(str(e))) from None
+
+
+def drives_value(model: dict, field: str):
+    """What ``[model.drives]`` gives for ``field`` (None if absent)."""
+    drives = model.get("drives") if isinstance(model.get("drives"), dict) else {}
+    return drives.get(field)
 
 
 def check_model(
