@@ -47,7 +47,9 @@ __all__ = [
     "MOTOR_SERIES",
     "Drive",
     "cycle_rms",
+    "envelope_lines",
     "envelope_torque",
+    "joint_side_bounds",
     "motor_side",
 ]
 
@@ -297,3 +299,44 @@ def cycle_rms(t: np.ndarray, x: np.ndarray, dwell: float = 0.0) -> np.ndarray:
     if T <= 0:
         return np.abs(x[-1])
     return np.sqrt((_trapezoid(x * x, t) + dwell * x[-1] ** 2) / T)
+
+
+def joint_side_bounds(drives: list) -> tuple[np.ndarray, np.ndarray]:
+    """(effort, velocity) (n,) joint-side bounds that keep every drive within its peak
+    torque and maximum speed: |τ_j| <= r·η·τ_peak (the driving case, the stricter one:
+    back-driven, τ_m = τ_j·η_b/r allows |τ_j| up to r·τ_peak/η_b) and |q̇| <= ω_max/r;
+    inf where a joint has no drive or no such rating."""
+    n = len(drives)
+    effort, velocity = np.full(n, np.inf), np.full(n, np.inf)
+    for j, d in enumerate(drives):
+        if d is None:
+            continue
+        if d.peak_torque is not None:
+            effort[j] = d.gear_ratio * d.efficiency * d.peak_torque
+        if d.max_speed is not None:
+            velocity[j] = d.max_speed / d.gear_ratio
+    return effort, velocity
+
+
+def envelope_lines(d: Drive) -> list[tuple[float, float]]:
+    """The torque-speed envelope of a drive as lines (slope s <= 0, intercept c > 0) with
+    τ(ω) = min over lines of c + s·ω on ω >= 0, for a concave envelope (the linear form
+    and the usual "flat, then falling" curves); [] without an envelope.
+
+    Raises
+    ------
+    InputError
+        When the envelope is not concave and non-increasing (it then is no intersection of
+        half-planes: give it as a concave curve).
+    """
+    if d.torque_speed is None:
+        return []
+    w, t = np.array(d.torque_speed, dtype=float).T
+    slopes = np.diff(t) / np.diff(w)
+    if np.any(slopes > 0) or np.any(np.diff(slopes) > 1e-12 * max(1.0, abs(slopes).max())):
+        raise InputError.broken(
+            f"joint '{d.joint}': drive torque_speed" if d.joint else "Drive: torque_speed",
+            [list(p) for p in d.torque_speed],
+            "must be concave and non-increasing to be a constraint",
+        )
+    return [(float(s), float(ti - s * wi)) for s, wi, ti in zip(slopes, w[:-1], t[:-1])]

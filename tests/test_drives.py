@@ -271,12 +271,12 @@ def _ee_robot(base: models.Robot, drives: list[dict]) -> models.Robot:
     return base
 
 
-def _energy_vs_torque(dyn, **problem):
+def _energy_vs_torque(dyn, N=30, **problem):
     """(min-torque table, min-energy table, min-energy solution) of one move."""
     out = []
     for objective in ("torque", "electrical_energy"):
         sol = ocp.solve(
-            ocp.Problem(dyn, objective=objective, **problem), method=ocp.HermiteSimpson(N=30)
+            ocp.Problem(dyn, objective=objective, **problem), method=ocp.HermiteSimpson(N=N)
         )
         assert sol.verdict.ok, str(sol.verdict)
         out.append(ocp.feedforward(dyn, sol.trajectory.resample(1000.0)))
@@ -311,7 +311,7 @@ def test_minimum_electrical_energy_on_the_ur5_within_its_limits(ur5):
     dyn = models.derive(_ee_robot(ur5, [big] * 3 + [small] * 3))
     q0 = np.array([0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
     qT = q0 + np.array([1.2, 0.5, -0.6, 0.4, 0.8, 0.5])
-    torque, energy, sol = _energy_vs_torque(dyn, T=2.0, q0=q0, qT=qT)
+    torque, energy, sol = _energy_vs_torque(dyn, N=10, T=2.0, q0=q0, qT=qT)  # refined to ~50
     E_t, E_e = torque.electrical_energy().sum(), energy.electrical_energy().sum()
     assert sol.cost > 0 and E_e < E_t and _tau2(energy) > _tau2(torque)
     assert (np.abs(energy.tau).max(axis=0) <= dyn.robot.limits.effort).all()
@@ -411,3 +411,52 @@ formats = ["csv"]
     motor = s["feedforward"]["motor"]
     assert s["cost"] > 0 and s["cost_unit"] == "J" and len(motor["rms_torque"]) == 2
     assert motor["electrical_energy_no_regen"] >= motor["electrical_energy"] > 0
+
+
+# ---------------------------------------------------------------------- constraints
+def _rated_2r(**ratings) -> models.Dynamics:
+    return models.derive(_with_drives(models.planar_2r(), efficiency=0.9, **ratings))
+
+
+_MOVE = dict(T=2.0, q0=[-np.pi / 2, 0.0], qT=[0.5, 1.0])
+
+
+def _solved_table(dyn, constraints=()):
+    sol = ocp.solve(
+        ocp.Problem(dyn, constraints=constraints, **_MOVE), method=ocp.HermiteSimpson(N=40)
+    )
+    assert sol.verdict.ok, str(sol.verdict)
+    return sol, ocp.feedforward(dyn, sol.trajectory.resample(1000.0))
+
+
+def test_drive_limits_constrain_speed_and_envelope():
+    dyn = _rated_2r(max_speed=200.0, torque_speed={"stall_torque": 0.45, "no_load_speed": 250.0})
+    _, free = _solved_table(dyn)
+    kinds = {v["kind"] for v in free.check().violations}
+    assert {"motor_speed", "motor_envelope"} <= kinds
+    sol, held = _solved_table(dyn, ocp.DriveLimits())
+    assert held.check().ok, str(held.check())
+    m = held.motor()
+    assert np.abs(m["motor_speed"]).max() <= 200.0 * (1 + 1e-6)
+    env = envelope_torque(dyn.robot.drives[0].torque_speed, m["motor_speed"])
+    assert (np.abs(m["motor_torque"]) <= env + 1e-6).all()
+    assert sol.problem.limits.velocity.tolist() == [4.0, 4.0]  # ω_max / r
+
+
+def test_drive_limits_constrain_the_rms_with_a_dwell():
+    dyn0 = _rated_2r()
+    _, free = _solved_table(dyn0)
+    rms = free.rms()
+    rating = 0.95 * float(rms.max())
+    dyn = _rated_2r(continuous_torque=rating)
+    assert not ocp.feedforward(dyn, free.trajectory).check().ok  # the free solution fails
+    for dwell in (0.0, 1.0):
+        _, held = _solved_table(dyn, ocp.DriveLimits(dwell=dwell))
+        assert held.check(dwell=dwell).ok, str(held.check(dwell=dwell))
+        assert held.rms(dwell=dwell).max() <= rating * (1 + 1e-3)
+        if dwell == 0.0:  # it binds (with the dwell the held pose lowers the RMS)
+            assert held.rms().max() >= rating * (1 - 1e-2)
+    with pytest.raises(models.InputError, match="no drives"):
+        ocp.Problem(models.derive(models.planar_2r()), constraints=ocp.DriveLimits(), **_MOVE)
+    with pytest.raises(models.InputError, match="dwell"):
+        ocp.DriveLimits(dwell=-1.0)

@@ -10,6 +10,7 @@ Examples
 
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint
+from ocp.collocation.drive_limits import DriveLimits
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
@@ -17,6 +18,7 @@ from ocp.collocation.targets import FramePose, FramePosition
 
 __all__ = [
     "OBJECTIVE_TERMS",
+    "DriveLimits",
     "FramePose",
     "FramePosition",
     "HermiteSimpson",

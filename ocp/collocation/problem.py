@@ -22,6 +22,7 @@ from models.errors import InputError
 from models.validation import positive, within_limits
 from ocp.collocation.constraints import CONSTRAINTS, ToolBox, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint, Traced, bounded, trace
+from ocp.collocation.drive_limits import DriveLimits, drive_bounds, envelope_function, rms_rows
 from ocp.collocation.targets import FRAME_TARGETS
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
@@ -246,6 +247,29 @@ class Problem:
         self.objective, self.custom_objectives = self._objectives(objective)
         self.p = self._model_parameters(p)
         self.constraints, self._resolved = self._path_constraints(constraints)
+        self._drive_limits()
+
+    def _drive_limits(self) -> None:
+        """A DriveLimits constraint: its peak and speed ratings into ``limits``, its
+        continuous ratings as ``rms_limit`` (:class:`~ocp.collocation.drive_limits.RMSRows`
+        or None)."""
+        self.rms_limit = None
+        found = [c for c in self.constraints if isinstance(c, DriveLimits)]
+        if not found:
+            return
+        if len(found) > 1:
+            raise InputError(
+                "Problem: constraints has more than one ocp.DriveLimits",
+                field="Problem: constraints",
+                value=len(found),
+                rule="at most one DriveLimits",
+            )
+        c = found[0]
+        tighter = drive_bounds(self.dyn.robot, c)
+        self.limits = self.limits.replace(
+            **{k: np.minimum(getattr(self.limits, k), v) for k, v in tighter.items()}
+        )
+        self.rms_limit = rms_rows(self.dyn.robot, c)
 
     # ------------------------------------------------------------------ checks of __init__
     def _horizon(self, T: Any) -> None:
@@ -399,7 +423,7 @@ class Problem:
         """(constraints, resolved): resolved holds (constraint, fraction or None, what it
         constrains: joint indices of a waypoint, FrameRows of a frame target, the frame
         of a box)."""
-        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint)
+        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint, DriveLimits)
         if isinstance(constraints, kinds):
             constraints = (constraints,)
         try:
@@ -434,6 +458,13 @@ class Problem:
         if isinstance(c, PathConstraint):
             label = f"Problem: constraints[{i}] (PathConstraint '{c.name}')"
             return (c, None, bounded(trace(label, c.function, self.n), c))
+        if isinstance(c, DriveLimits):  # its envelope rows; the rest in _drive_limits
+            env = envelope_function(self.dyn.robot, c)
+            if env is None:
+                return (c, None, None)
+            pc = PathConstraint(env[0], upper=env[1], name="drive envelope")
+            label = f"Problem: constraints[{i}] (DriveLimits)"
+            return (c, None, bounded(trace(label, pc.function, self.n), pc))
         if c.t is not None:
             if self.free_T:
                 raise InputError(
@@ -637,6 +668,7 @@ class Problem:
             tuple(self.objective),
             tuple(cons),
             tuple((o.kind, tr.digest) for o, tr in self.custom_objectives),
+            self.rms_limit,
         )
 
     def __repr__(self) -> str:

@@ -40,6 +40,7 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from models.errors import InputError
 from ocp.collocation.constraints import ToolBox, Waypoint
 from ocp.collocation.custom_terms import PATH_MARGIN
 from ocp.collocation.methods import Method, integrate
@@ -200,6 +201,13 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             fns[f"custom_{kind}"] = cs.Function(
                 f"custom_{kind}", [*point, wc], [ell], [*point_names, "w_custom"], ["l"]
             )
+    rms = problem.rms_limit  # the continuous ratings: (τ_m / τ_c)² per rated joint
+    fns["rms_size"] = 0 if rms is None else len(rms.joints)
+    if rms is not None:
+        v = cs.vertcat(
+            *[(k * tau_full[j] / c) ** 2 for j, k, c in zip(rms.joints, rms.scale, rms.rating)]
+        )
+        fns["rms"] = cs.Function("rms_integrand", [tau], [v], ["tau"], ["v"])
     fns["position"] = {}
     for _, _, what in problem._resolved:
         frame = what if isinstance(what, str) else getattr(what, "frame", None)
@@ -332,6 +340,15 @@ class Transcription:
                 self._boxes.setdefault(frame, []).append(ci)
         self._paths = problem.path_terms
         self._path_size = sum(tr.size for tr in self._paths)
+        self._rms_dwell = 0.0 if problem.rms_limit is None else problem.rms_limit.dwell
+        if problem.rms_limit is not None and staged:
+            raise InputError(
+                "solve: the continuous (RMS) rating of ocp.DriveLimits couples every stage; "
+                "use solver='ipopt' (or DriveLimits(rms=False) with fatrop)",
+                field="solve: solver",
+                value="fatrop",
+                rule="ipopt with an RMS rating",
+            )
         self._n_custom = len(problem.custom_objectives)
         self._limit_base = 4 * n + na  # limit-point rows >= this are path-constraint rows
         self._box_frames = list(self._boxes)
@@ -479,13 +496,18 @@ class Transcription:
         rows = self._defect_constraints(xn, T, values)
         # dynamics and cost at the node and the interior points
         cost = 0
+        acc = cs.SX.zeros(fns["rms_size"])  # ∫ (τ_m/τ_c)² dt by the cost's quadrature
         if node_dyn:
             rows.append(("zero", True, fns["dynamics"](*node, p)))
             cost = cost + T * wn * self._running_cost(node, wr, t0, wc)
+            if fns["rms_size"]:
+                acc = acc + T * wn * fns["rms"](node[3])
         for i, j in enumerate(self._interior):
             rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
             t_j = t0 + float(c[j]) * h
             cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr, t_j, wc)
+            if fns["rms_size"]:
+                acc = acc + (h * float(b[j])) * fns["rms"](inner[i][3])
         if self._jerk:
             cost = self._add_jerk_cost(cost, values, wj, jerk_node)
         # whole-path boxes at every point, path constraints at the collocated ones
@@ -501,9 +523,9 @@ class Transcription:
         f = _function(
             "interval",
             [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc],
-            [cs.vertcat(*[r[2] for r in rows]), cost],
+            [cs.vertcat(*[r[2] for r in rows]), cost, acc],
             ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0", "w_custom"],
-            ["g", "l"],
+            ["g", "l", "rms"],
         )
         out = f, _spec(rows)
         self._interval_functions[key] = out
@@ -687,12 +709,16 @@ class Transcription:
         cost = T * wn * self._running_cost(node, wr, T, wc)
         if "custom_terminal" in fns:
             cost = cost + fns["custom_terminal"](*node, T, wc)
+        acc = cs.SX.zeros(fns["rms_size"])
+        if fns["rms_size"]:  # its quadrature share, and the dwell holding the final τ
+            v = fns["rms"](node[3])
+            acc = T * wn * v + self._rms_dwell * v
         f = _function(
             "terminal",
             [xk, T, p, wr, wn, wc],
-            [cs.vertcat(*[r[2] for r in rows]), cost],
+            [cs.vertcat(*[r[2] for r in rows]), cost, acc],
             ["x", "T", "p", "w_run", "w_node", "w_custom"],
-            ["g", "l"],
+            ["g", "l", "rms"],
         )
         return f, _spec(rows)
 
@@ -833,11 +859,12 @@ class Transcription:
             self._limit_rows([], X, U, P)
         g_parts: list = []
         J = 0
+        rms_acc = 0
         for k in range(N + 1):
             Tk = X[k][iT] if self._free_T else P[self._p_T]
             if k < N:
                 f, spec = self._interval_function(self._lob or k > 0, (not self._lob) and k > 0)
-                g_k, l_k = f(
+                g_k, l_k, a_k = f(
                     X[k],
                     U[k],
                     X[k + 1],
@@ -852,11 +879,13 @@ class Transcription:
                 )
             else:
                 f, spec = self._terminal
-                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
+                g_k, l_k, a_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
             g_parts.append(g_k)
             for kind, eq, size, index in spec:
                 self._add_rows(g_parts, kind, eq, size, index)
             J = J + l_k
+            if self._fns["rms_size"]:
+                rms_acc = rms_acc + a_k
             if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
             if k in (0, N) and "electrical_energy" in problem.objective:
@@ -881,6 +910,10 @@ class Transcription:
                 self._staged_limit_rows(g_parts, k)
         if not self._staged:
             self._limit_rows(g_parts, X, U, P)
+        if self._fns["rms_size"]:  # ∫ (τ_m/τ_c)² dt + dwell (τ_m(T)/τ_c)² <= T + dwell
+            T_end = X[N][iT] if self._free_T else P[self._p_T]
+            size = self._fns["rms_size"]
+            self._add_rows(g_parts, "rms", False, size, -1, rms_acc - (T_end + self._rms_dwell))
         return J, g_parts
 
     # ------------------------------------------------------------------ solver
@@ -975,6 +1008,9 @@ class Transcription:
             elif r.kind == "path":  # every path constraint's rows at one point
                 lo, up = self._path_bounds(problem, PATH_MARGIN)
                 lbg[sl], ubg[sl] = np.tile(lo, r.size // lo.size), np.tile(up, r.size // up.size)
+            elif r.kind == "rms":  # the continuous ratings, LIMIT_MARGIN inside
+                lbg[sl] = -np.inf
+                ubg[sl] = -LIMIT_MARGIN
             elif r.kind == "limit":
                 lo, up = self._limit_bounds(problem)
                 rows = self._limit_sel[r.index]
