@@ -9,7 +9,8 @@ Conventions (SI; motor-side quantities carry the subscript m):
   §6.2; the back-driving form as in the gearhead data of Harmonic Drive AG's and maxon's
   catalogues, which quote a separate, lower efficiency when the load drives the motor):
 
-  - driving (the motor delivers power to the joint, τ_j·q̇ >= 0): τ_m = τ_j / (r·η);
+  - driving (the motor delivers power to the joint, τ_j·q̇ >= 0), and holding at rest:
+    τ_m = τ_j / (r·η);
   - back-driven (the joint delivers power to the motor, τ_j·q̇ < 0): τ_m = τ_j·η_b / r,
     with η_b = ``back_efficiency`` (default: ``efficiency``).
 
@@ -229,6 +230,11 @@ def envelope_torque(curve: tuple | None, speed: np.ndarray) -> np.ndarray:
     return np.interp(speed, w, t)
 
 
+#: |q̇| [rad/s or m/s] up to which a joint is at rest, and its drive counted as driving
+#: (holding a load takes τ/(r·η)): float noise of a sampled stop (q̇ = −1e-16) must not
+#: switch the efficiency.
+REST_SPEED = 1e-9
+
 #: Motor-side series of :func:`motor_side`: name -> unit.
 MOTOR_SERIES = {
     "motor_torque": "N*m",
@@ -250,8 +256,8 @@ def motor_side(drives: list, tau: np.ndarray, qd: np.ndarray) -> dict[str, np.nd
     Returns
     -------
     dict of (N, n) arrays (:data:`MOTOR_SERIES`)
-        ``motor_torque`` τ_m = τ_j/(r·η) where τ_j·q̇ >= 0 (driving), τ_j·η_b/r where
-        τ_j·q̇ < 0 (back-driven) [N·m]; ``motor_speed`` ω_m = r·q̇ [rad/s]; ``current``
+        ``motor_torque`` τ_m = τ_j/(r·η) where τ_j·q̇ >= 0 (driving) or the joint is at
+        rest (|q̇| <= :data:`REST_SPEED`), τ_j·η_b/r where τ_j·q̇ < 0 (back-driven) [N·m]; ``motor_speed`` ω_m = r·q̇ [rad/s]; ``current``
         i = τ_m/k_t [A] (NaN without k_t); ``electrical_power`` P_el = i²R + τ_m·ω_m [W]
         (the i²R term is 0 when R = 0, NaN when R > 0 and k_t is not given).
     """
@@ -262,7 +268,7 @@ def motor_side(drives: list, tau: np.ndarray, qd: np.ndarray) -> dict[str, np.nd
         if d is None:
             continue
         r = d.gear_ratio
-        driving = tau[:, j] * qd[:, j] >= 0.0
+        driving = (tau[:, j] * qd[:, j] >= 0.0) | (np.abs(qd[:, j]) <= REST_SPEED)
         tm = np.where(driving, tau[:, j] / (r * d.efficiency), tau[:, j] * d.eta_back / r)
         wm = r * qd[:, j]
         out["motor_torque"][:, j] = tm

@@ -39,7 +39,9 @@ def dyn_drives():
 
 @pytest.fixture(scope="module")
 def ref():
-    return ocp.reference([0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0)
+    return ocp.reference(
+        [0.0, 0.0], [1.0, -0.5], v_max=1.0, a_max=2.0, j_max=10.0, robot=models.planar_2r()
+    )
 
 
 # ---------------------------------------------------------------------- the description
@@ -100,7 +102,8 @@ def _oracle(tab, drives):
     eta_b = np.array([d.eta_back for d in drives])
     kt = np.array([d.torque_constant for d in drives])
     R = np.array([d.resistance for d in drives])
-    tm = np.where(tau * qd >= 0, tau / (r * eta), tau * eta_b / r)
+    driving = (tau * qd >= 0) | (np.abs(qd) <= 1e-9)  # at rest: holding, as driving
+    tm = np.where(driving, tau / (r * eta), tau * eta_b / r)
     wm = r * qd
     i = tm / kt
     P = i**2 * R + tm * wm
@@ -134,8 +137,8 @@ def test_motor_columns_in_exports_and_they_round_trip(dyn_drives, ref, tmp_path)
     tab = ocp.feedforward(dyn_drives, ref)
     tab.to_csv(tmp_path / "t.csv")
     header = (tmp_path / "t.csv").read_text().splitlines()[1]
-    for col in ("motor_torque[joint0] [N*m]", "motor_speed[joint1] [rad/s]",
-                "current[joint0] [A]", "electrical_power[joint1] [W]"):  # fmt: skip
+    for col in ("motor_torque[joint1] [N*m]", "motor_speed[joint2] [rad/s]",
+                "current[joint1] [A]", "electrical_power[joint2] [W]"):  # fmt: skip
         assert col in header
     tab.save(tmp_path / "t.npz")
     back = ocp.TorqueTable.load(tmp_path / "t.npz")
@@ -169,14 +172,14 @@ def test_check_flags_rms_while_peaks_pass_and_the_reverse(dyn_drives, ref):
     c = _table(ref, peak_torque=float(peak.max()) * 1.1, continuous_torque=float(rms[0]) * 0.9)
     kinds = {v["kind"] for v in c.check().violations}
     assert not c.check().ok and kinds == {"motor_rms"}
-    v = next(v for v in c.check().violations if v["joint"] == "joint0")
+    v = next(v for v in c.check().violations if v["joint"] == "joint1")
     assert np.isclose(v["worst"], rms[0], rtol=1e-12) and v["excess"] > 0
     assert c.check().binding["kind"] == "motor_rms"
     assert "motor_rms" in str(c.check())
     # the reverse: a peak over its rating with the RMS well within the continuous one
     c2 = _table(ref, peak_torque=float(peak[0]) * 0.95, continuous_torque=float(peak[0]) * 0.95)
     kinds = {(v["joint"], v["kind"]) for v in c2.check().violations}
-    assert ("joint0", "motor_torque") in kinds and all(k != "motor_rms" for _, k in kinds)
+    assert ("joint1", "motor_torque") in kinds and all(k != "motor_rms" for _, k in kinds)
     v = next(v for v in c2.check().violations if v["kind"] == "motor_torque")
     i = int(np.argmax(np.abs(m["motor_torque"][:, 0])))
     assert v["t_worst"] == tab.trajectory.t[i]
@@ -197,7 +200,7 @@ def test_envelope_flags_a_sample_above_the_curve(dyn_drives, ref):
     env = stall * (1 - wm / w0)
     over = tm - env > 1e-9 * np.maximum(1.0, env)
     v = [v for v in c.check().violations if v["kind"] == "motor_envelope"]
-    assert over.any() and len(v) == 1 and v[0]["joint"] == "joint0"
+    assert over.any() and len(v) == 1 and v[0]["joint"] == "joint1"
     assert v[0]["n_samples"] == int(over.sum())
     iw = int(np.argmax(tm - env))
     assert v[0]["t_worst"] == tab.trajectory.t[iw]
@@ -460,3 +463,78 @@ def test_drive_limits_constrain_the_rms_with_a_dwell():
         ocp.Problem(models.derive(models.planar_2r()), constraints=ocp.DriveLimits(), **_MOVE)
     with pytest.raises(models.InputError, match="dwell"):
         ocp.DriveLimits(dwell=-1.0)
+
+
+# ---------------------------------------------------------------------- retime and fit
+def _swing(robot, speed=1.0):
+    """A swing through the hanging pose (gravity small, the dynamics large)."""
+    down = -np.pi / 2
+    return ocp.reference(
+        [down - 0.8, 0.3],
+        [down + 0.8, -0.3],
+        v_max=3.0 * speed,
+        a_max=20.0 * speed**2,
+        j_max=200.0 * speed**3,
+        robot=robot,
+    )
+
+
+def test_retime_holds_the_motor_peak_and_speed():
+    dyn = _rated_2r(peak_torque=0.5, max_speed=150.0)
+    lim = dyn.robot.limits.replace(velocity=10.0, acceleration=50.0, effort=100.0)
+    ref = _swing(dyn.robot)
+    fast = ocp.retime(dyn, ref, limits=lim)
+    tab = ocp.feedforward(dyn, fast)
+    m = tab.motor()
+    assert np.abs(m["motor_speed"]).max() <= 150.0 * (1 + 1e-6)
+    assert np.abs(m["motor_torque"]).max() <= 0.5 * (1 + 1e-6)
+    assert tab.check().ok, str(tab.check())
+    # the binding one is a motor rating: without drives the same path is faster
+    plain = ocp.retime(dyn, ref, limits=lim, drives=False)
+    assert plain.duration < fast.duration
+
+
+@pytest.mark.parametrize("method", ["retime", "uniform"])
+def test_fit_to_limits_holds_the_rms_rating(method):
+    dyn0 = _rated_2r()
+    ref = _swing(dyn0.robot)
+    rms = ocp.feedforward(dyn0, ref).rms(dwell=0.5)
+    dyn = _rated_2r(continuous_torque=0.9 * float(rms.max()), peak_torque=5.0, max_speed=500.0)
+    tab = ocp.feedforward(dyn, ref)
+    assert {v["kind"] for v in tab.check(dwell=0.5).violations} == {"motor_rms"}
+    fit = tab.fit_to_limits(method=method, dwell=0.5)
+    assert fit.ok, fit.message
+    assert fit.table.check(dwell=0.5).ok
+    rated = dyn.robot.drives[0].continuous_torque
+    got = fit.table.rms(dwell=0.5).max()
+    assert rated * (1 - 2e-2) <= got <= rated  # the smallest stretch that holds it
+    assert fit.table.trajectory.duration > ref.duration or method == "retime"
+
+
+def test_fit_to_limits_says_when_no_stretch_holds_the_rms(ref):
+    # the continuous rating below what gravity alone needs at the end pose
+    dyn0 = _rated_2r()
+    held = abs(ocp.feedforward(dyn0, ref).motor()["motor_torque"][-1]).max()
+    dyn = _rated_2r(continuous_torque=0.5 * float(held))
+    fit = ocp.feedforward(dyn, ref).fit_to_limits(method="uniform", dwell=10.0)
+    assert not fit.ok and fit.status == "drive_infeasible"
+    assert "motor_rms" in fit.message
+
+
+def test_ur5_example_fails_on_rms_and_the_fit_passes(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "ur5_drives.py"
+    spec = importlib.util.spec_from_file_location("ur5_drives", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--out", str(tmp_path)])
+    table, fit = out["table"], out["fit"]
+    c = table.check(mod.DWELL)
+    assert not c.ok and {v["kind"] for v in c.violations} == {"motor_rms"}
+    assert (table.peaks()["torque"] <= table.limits.effort).all()  # joint limits hold
+    assert fit.ok and fit.table.check(mod.DWELL).ok
+    e = fit.table.electrical_energy(True, dwell=mod.DWELL).sum()
+    assert 0 < e < fit.table.electrical_energy(False, dwell=mod.DWELL).sum()
+    assert "motor_torque[shoulder_lift_joint] [N*m]" in (tmp_path / "ur5_drives.csv").read_text()

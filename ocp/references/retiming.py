@@ -62,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Limits
+from models.drives import joint_side_bounds
 from models.dynamics import Dynamics
 from models.errors import InputError, RobotOcpError
 from models.validation import joint_vector, positive
@@ -530,6 +531,7 @@ def retime(
     p: ArrayLike | dict | None = None,
     max_refinements: int = 8,
     discrete: bool = False,
+    drives: bool = True,
 ) -> Trajectory:
     """The fastest timing of ``traj``'s path that meets the limits.
 
@@ -555,6 +557,12 @@ def retime(
     max_refinements : passes that tighten the bounds where a dense sample exceeds one.
     discrete : round the duration up to a whole number of periods 1/rate (the law slowed
         uniformly by less than one period), so that every sample is on the uniform grid.
+    drives : when the robot has drives (:class:`models.Drive`), also hold each motor's
+        peak torque and maximum speed, as the joint-side bounds |τ| <= r·η·τ_peak and
+        |q̇| <= ω_max/r folded into ``limits`` (:func:`models.drives.joint_side_bounds`).
+        The torque-speed envelope and the RMS rating depend on the whole timing and are
+        not retime's constraints: :meth:`ocp.TorqueTable.fit_to_limits` stretches the
+        retimed timing until they hold.
 
     Returns
     -------
@@ -589,6 +597,13 @@ def retime(
 
     t_start = time.perf_counter()
     path, limits, rate, s, sd0, sdT = _check_inputs(dyn, traj, limits, jerk, rate, grid, sd0, sdT)
+    if not isinstance(drives, (bool, np.bool_)):
+        raise InputError.wrong_type("retime: drives", drives, "True or False")
+    if drives and dyn.robot.has_drives:  # the motors' peak torque and speed, joint side
+        eff, vel = joint_side_bounds(dyn.robot.drives)
+        limits = limits.replace(
+            effort=np.minimum(limits.effort, eff), velocity=np.minimum(limits.velocity, vel)
+        )
     max_refinements = int(positive("retime: max_refinements", max_refinements, allow_zero=True))
     pv = dyn.parameter_vector(p) if dyn.n_p else None
     if p is not None and not dyn.n_p:

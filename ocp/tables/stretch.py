@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from models.description import Limits
+from models.drives import joint_side_bounds
 from models.errors import InputError
 from models.validation import positive
 from ocp.references.retiming import RetimeInfeasible, retime
@@ -32,6 +33,7 @@ class TimeStretch:
     status: ``"retimed"`` (the fastest timing of the path, :func:`ocp.retime`; k = new
     duration / old), ``"feasible"`` (already within limits, k = 1), ``"stretched"``,
     ``"gravity_infeasible"`` (no stretch helps; ``where`` says joint, time, torque, limit),
+    ``"drive_infeasible"`` (no stretch holds a drive's envelope or RMS rating),
     ``"passive_infeasible"``, ``"not_converged"``. ``binding``: the joint and limit kind
     whose peak is closest to its limit, with peak, limit and ratio = peak/limit.
     """
@@ -88,10 +90,19 @@ class TimeStretching:
             return None
         return b, fc, eps
 
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(effort, velocity) (n,) the table must keep: its limits, within the drives'
+        peak torque and speed seen from the joint (:func:`models.drives.joint_side_bounds`)."""
+        eff, vel = self.limits.effort, self.limits.velocity
+        if getattr(self, "drives", None) is not None:
+            d_eff, d_vel = joint_side_bounds(self.drives)
+            eff, vel = np.minimum(eff, d_eff), np.minimum(vel, d_vel)
+        return eff, vel
+
     def gravity_check(self, effort: np.ndarray | None = None) -> dict | None:
         """Where gravity alone needs more than the effort limit (the worst sample), else None."""
         tr = self.trajectory
-        lim = np.where(self.actuated, self.limits.effort if effort is None else effort, np.inf)
+        lim = np.where(self.actuated, self._bounds()[0] if effort is None else effort, np.inf)
         over = np.abs(tr.extra["tau_gravity"]) - lim
         if not np.any(over > 0):
             return None
@@ -103,7 +114,7 @@ class TimeStretching:
             "t_first": float(tr.t[bad[0]]),
             "t_last": float(tr.t[bad[-1]]),
             "gravity_torque": float(tr.extra["tau_gravity"][i, j]),
-            "limit": float(self.limits.effort[j]),
+            "limit": float(lim[j]),
             "q": tr.q[i].tolist(),
         }
 
@@ -132,12 +143,13 @@ class TimeStretching:
             t = np.union1d(tr.t, switches())
             tr = tr.sample(t[(t >= tr.t[0]) & (t <= tr.t[-1])])
         u_star = u_max
-        vel_lim = self.limits.velocity * (1 - margin)
+        eff_lim, vel_lim = self._bounds()
+        vel_lim = vel_lim * (1 - margin)
         peak_v = np.abs(tr.qd).max(axis=0)
         with np.errstate(divide="ignore"):
             uv = np.where(peak_v > 0, vel_lim / peak_v, np.inf)
         u_star = min(u_star, float(uv.min()))
-        L = np.where(self.actuated, self.limits.effort, np.inf) * (1 - margin)
+        L = np.where(self.actuated, eff_lim, np.inf) * (1 - margin)
         G = tr.extra["tau_gravity"]
         if np.any(np.abs(G) >= L):
             return np.inf
@@ -222,6 +234,7 @@ class TimeStretching:
         margin: float = 1e-3,
         tolerance: float = 5e-3,
         max_iter: int = 6,
+        dwell: float = 0.0,
     ) -> TimeStretch:
         """The timing of the table's path that fits its limits; returns a
         :class:`TimeStretch` that unpacks as (reference, table).
@@ -246,6 +259,16 @@ class TimeStretching:
         by the stretch factor of the new table (which may also be < 1), up to ``max_iter``
         times. If gravity alone exceeds a limit no stretch helps: status
         ``"gravity_infeasible"`` with the joint, time and gravity torque in ``where``.
+
+        With drives (:class:`models.Drive`) the motors' ratings are limits too: peak torque
+        and maximum speed as joint-side bounds (in the retiming and in the stretch factor),
+        and the torque-speed envelope and the RMS over the cycle and ``dwell`` [s], which
+        depend on the whole timing: where the retimed or stretched table still breaks one
+        of them, it is stretched further, uniformly, by a factor that holds them with the
+        rating binding (growth by 1.25, then bisection to ``tolerance``; the smallest when
+        the RMS falls with the stretch, as it usually does); status ``"drive_infeasible"``
+        when no stretch up to 100 does (the RMS of the gravity torque alone is above the
+        rating, say).
         """
         self._needs_model("fit_to_limits", "a table")
         if method not in ("retime", "uniform"):
@@ -259,8 +282,9 @@ class TimeStretching:
                 value=margin,
                 rule="< tolerance",
             )
+        dwell = positive("fit_to_limits: dwell", dwell, allow_zero=True)
         ref = self.reference if self.reference is not None else self.trajectory
-        c = self.check()
+        c = self.check(dwell)
         if any(v["kind"] == "passive" for v in c.violations):
             v = next(v for v in c.violations if v["kind"] == "passive")
             return TimeStretch(
@@ -285,7 +309,7 @@ class TimeStretching:
                 where=g,
             )
         if method == "retime":
-            fit, why = self._retimed(ref)
+            fit, why = self._retimed(ref, dwell, tolerance)
             if fit is not None:
                 return fit
         if c.ok:
@@ -295,11 +319,11 @@ class TimeStretching:
                 ref,
                 self,
                 "already within the limits" + (f" (retime: {why})" if method == "retime" else ""),
-                binding=self.binding(),
+                binding=self.binding(dwell),
             )
         k = self.stretch_factor(margin=margin)
         if not np.isfinite(k):
-            g = self.gravity_check(self.limits.effort * (1 - margin))
+            g = self.gravity_check(self._bounds()[0] * (1 - margin))
             return TimeStretch(
                 "gravity_infeasible",
                 np.inf,
@@ -313,9 +337,17 @@ class TimeStretching:
         new_ref, table = self._remade(k)
         it = 1
         while True:
-            c = table.check()
-            b = table.binding()
+            c = table.check(dwell)
+            b = table.binding(dwell)
             if c.ok and b["ratio"] >= 1 - tolerance:
+                status = "stretched"
+                break
+            if not c.ok and _drive_only(c):  # the envelope or the RMS: stretch further
+                more = table._drive_fit(dwell, tolerance)
+                if more is None:
+                    return _drive_infeasible(c)
+                k, new_ref, table = k * more[0], more[1], more[2]
+                c, b = table.check(dwell), table.binding(dwell)
                 status = "stretched"
                 break
             if it >= max_iter:
@@ -366,7 +398,27 @@ class TimeStretching:
             return False
         return bool(np.allclose(np.diff(t) * rate, 1.0, rtol=0.0, atol=1e-6))
 
-    def _retimed(self, ref: Trajectory) -> tuple[TimeStretch | None, str]:
+    def _drive_fit(self, dwell: float, tolerance: float, k_max: float = 100.0):
+        """(k, reference, table): a uniform stretch k > 1 of this table at which its
+        table holds every limit and drive rating and k/(1 + ``tolerance``) does not, or
+        None when none up to ``k_max`` does: k grows by 1.25 until one holds, then is
+        bisected. The smallest such k when the ratings fall with k (the envelope does;
+        the RMS need not: the dynamic torque may partly cancel gravity)."""
+        lo, hi, best = 1.0, None, None
+        while hi is None or hi - lo > tolerance * hi:
+            k = lo * 1.25 if hi is None else 0.5 * (lo + hi)
+            if k > k_max:
+                return None
+            ref, table = self._remade(k)
+            if table.check(dwell).ok:
+                hi, best = k, (k, ref, table)
+            else:
+                lo = k
+        return best
+
+    def _retimed(
+        self, ref: Trajectory, dwell: float = 0.0, tolerance: float = 5e-3
+    ) -> tuple[TimeStretch | None, str]:
         """(the retimed fit, "") or (None, why not)."""
         try:
             new = retime(
@@ -382,22 +434,53 @@ class TimeStretching:
         v = new.meta["verdict"]
         if not v["checks"][0]["passed"]:
             return None, "failed its dense check: " + v["checks"][0]["message"]
-        if new.duration >= ref.duration and self.check().ok:
+        if new.duration >= ref.duration and self.check(dwell).ok:
             return None, (
                 f"no faster ({new.duration:.6g} s) than the reference, which is within the limits"
             )
         table = self._table_of(new)
-        c = table.check()
+        c = table.check(dwell)
+        extra = ""
+        if not c.ok and _drive_only(c):  # the envelope or the RMS: stretch the retimed law
+            more = table._drive_fit(dwell, tolerance)
+            if more is None:
+                return None, "no stretch of the retimed law holds the drives:\n" + str(c)
+            new, table = more[1], more[2]
+            c = table.check(dwell)
+            extra = f", stretched by {more[0]:.4g} for the drives' envelope or RMS rating"
         if not c.ok:
             return None, "failed the table's check:\n" + str(c)
-        b = table.binding()
+        b = table.binding(dwell)
         k = new.duration / ref.duration
         msg = (
             f"retimed along the path: {new.duration:.6g} s instead of {ref.duration:.6g} s "
-            f"(k = {k:.4g}); binding {b['kind']} limit of joint '{b['joint']}' at "
+            f"(k = {k:.4g}{extra}); binding {b['kind']} limit of joint '{b['joint']}' at "
             f"{100 * b['ratio']:.3f} % ({b['peak']:.5g} of {b['limit']:.5g})"
         )
         return TimeStretch("retimed", k, new, table, msg, binding=b), ""
+
+
+#: Violation kinds that a further uniform stretch can fix after the retiming or the
+#: stretch factor (which hold the joint-side bounds): they depend on the whole timing.
+_DRIVE_KINDS = {"motor_rms", "motor_envelope"}
+
+
+def _drive_only(check) -> bool:
+    """Whether every violation of a LimitCheck is of a drive rating of :data:`_DRIVE_KINDS`."""
+    kinds = {v["kind"] for v in check.violations}
+    return bool(kinds) and kinds <= _DRIVE_KINDS
+
+
+def _drive_infeasible(check) -> TimeStretch:
+    return TimeStretch(
+        "drive_infeasible",
+        np.inf,
+        None,
+        None,
+        "no time stretch up to 100 holds the drives' ratings (the gravity torque alone may "
+        "be above the continuous rating or the torque-speed curve):\n" + str(check),
+        where={"violations": check.violations},
+    )
 
 
 __all__ = ["TimeStretch", "TimeStretching"]
