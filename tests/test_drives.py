@@ -538,3 +538,20 @@ def test_ur5_example_fails_on_rms_and_the_fit_passes(tmp_path):
     e = fit.table.electrical_energy(True, dwell=mod.DWELL).sum()
     assert 0 < e < fit.table.electrical_energy(False, dwell=mod.DWELL).sum()
     assert "motor_torque[shoulder_lift_joint] [N*m]" in (tmp_path / "ur5_drives.csv").read_text()
+
+
+def test_cli_drive_flags_solve_and_show(tmp_path, capsys):
+    from ocp.experiments.cli import main
+
+    common = ["planar_2r", "--drive", "gear_ratio=50", "--drive", "torque_constant=0.1"]
+    assert main(["show", *common, "--drive", "rotor_inertia=1e-5"]) == 0
+    out = capsys.readouterr().out
+    assert "drive: r 50" in out and "r^2 J_m 0.025" in out
+    argv = ["solve", *common, "--drive", "resistance=0.4", "--q0=-1.5708,0", "--qT", "0.5,1.0"]
+    argv += ["--T", "2", "--N", "20", "--objective", "electrical_energy"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    assert "J" in capsys.readouterr().out
+    bad = ["solve", "planar_2r", "--drive", "gear_ratio=-5", "--q0=0,0", "--qT", "1,1"]
+    assert main([*bad, "--T", "1", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert "model.drives.gear_ratio" in err and "--drive gear_ratio=VALUE" in err

@@ -150,6 +150,8 @@ def _model_section(args) -> dict:
         )
     if getattr(args, "payload", None) is not None:
         model["payload_mass"] = args.payload
+    if getattr(args, "drive", None):  # [model.drives]: one value for every joint
+        model["drives"] = dict(args.drive)
     return model
 
 
@@ -166,6 +168,13 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--base", help="URDF: base link of the chain")
     p.add_argument("--tip", help="URDF: tip link of the chain")
     _add_pairs(p, "--lock", "JOINT=VALUE", "URDF: freeze a joint at a value (repeatable)")
+    _add_pairs(
+        p,
+        "--drive",
+        "FIELD=VALUE",
+        "a models.Drive field for every joint, as in [model.drives], e.g. --drive "
+        "gear_ratio=50 --drive torque_constant=0.1 --drive resistance=0.4 (repeatable)",
+    )
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
@@ -519,6 +528,8 @@ def _flag_of(key: str) -> str | None:
         return f"--param {parts[2]}=VALUE"
     if parts[:2] == ["model", "locked"] and len(parts) > 2:
         return f"--lock {parts[2]}=VALUE"
+    if parts[:2] == ["model", "drives"] and len(parts) > 2:
+        return f"--drive {parts[2]}=VALUE"
     if key in ("model.base", "model.tip"):
         return "--" + parts[1]
     if key == "model.payload_mass":

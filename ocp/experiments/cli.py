@@ -145,6 +145,19 @@ def _show(args) -> None:
             f" viscous {j.viscous:g}, coulomb {j.coulomb:g} {force}, armature {j.armature:g}"
             f"{'' if j.actuated else '  (passive)'}"
         )
+        if j.drive is not None:
+            d = j.drive
+            rated = ", ".join(
+                f"{k} {getattr(d, k):g}"
+                for k in ("torque_constant", "peak_torque", "continuous_torque", "max_speed")
+                if getattr(d, k) is not None
+            )
+            print(
+                f"  {'':<20} drive: r {d.gear_ratio:g}, eta {d.efficiency:g}/{d.eta_back:g},"
+                f" J_m {d.rotor_inertia:g} kg*m^2 (r^2 J_m {d.reflected_inertia:g}),"
+                f" R {d.resistance:g} ohm{', ' + rated if rated else ''}"
+                f"{', envelope' if d.torque_speed is not None else ''}"
+            )
     print("links:")
     for lk in robot.links:
         I = lk.inertia
