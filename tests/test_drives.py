@@ -93,6 +93,22 @@ def test_reflected_inertia_in_inverse_and_forward_dynamics(dyn_2r, dyn_drives):
     assert np.allclose(M - dyn_2r.mass_matrix(q), np.broadcast_to(np.diag(extra), M.shape))
 
 
+def test_reflected_inertia_on_the_ur5(ur5):
+    """Six joints, two drive sizes and an explicit armature on one: ID and the round trip."""
+    robot = ur5.replace_joint(ur5.joint_names[2], armature=0.05)
+    for i, name in enumerate(robot.joint_names):
+        robot = robot.replace_joint(
+            name, drive=models.Drive(gear_ratio=101.0, rotor_inertia=4e-5 if i < 3 else 1.5e-5)
+        )
+    plain, driven = models.derive(ur5), models.derive(robot)
+    extra = 101.0**2 * np.array([4e-5] * 3 + [1.5e-5] * 3) + np.array([0, 0, 0.05, 0, 0, 0])
+    rng = np.random.default_rng(2)
+    q, qd, qdd = rng.normal(size=(3, 50, 6))
+    tau = driven.inverse_dynamics(q, qd, qdd)
+    assert np.abs(tau - plain.inverse_dynamics(q, qd, qdd) - extra * qdd).max() < 1e-12
+    assert np.abs(driven.forward_dynamics(q, qd, tau) - qdd).max() < 1e-10
+
+
 # ---------------------------------------------------------------------- the table
 def _oracle(tab, drives):
     """The motor side recomputed in NumPy from the table's τ and q̇ (module conventions)."""

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Limits
-from models.drives import MOTOR_SERIES, Drive, cycle_rms, motor_side
+from models.drives import MOTOR_SERIES, Drive, cycle_rms, envelope_torque, motor_side
 from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive
@@ -534,8 +534,6 @@ class TorqueTable(TimeStretching):
             ("velocity", pk["velocity"], self.limits.velocity, pk["t_velocity"]),
         ]
         if self.drives is not None:
-            from models.drives import envelope_torque
-
             m = self.motor()
             tm = np.nan_to_num(np.abs(m["motor_torque"]))
             wm = np.nan_to_num(np.abs(m["motor_speed"]))
