@@ -32,6 +32,7 @@ __all__ = [
     "bound_violations",
     "drive_violations",
     "peak_samples",
+    "rms_violations",
     "violations",
 ]
 
@@ -168,6 +169,42 @@ def _ratings(drives: list, key: str) -> np.ndarray:
     return np.array([np.inf if v is None else v for v in vals], dtype=float)
 
 
+def rms_violations(
+    names: list[str], t: np.ndarray, x: np.ndarray, rating: np.ndarray, *, dwell: float = 0.0
+) -> list[Violation]:
+    """Kind ``motor_rms``: columns whose RMS over the cycle (and ``dwell`` [s] holding the
+    last sample, :func:`models.drives.cycle_rms`) is above ``rating`` (n,) (inf: none).
+
+    ``worst`` is the RMS, ``t_worst`` the time of the largest |x| (the sample that weighs
+    most), ``t_first``/``t_last`` the cycle's ends and ``n_samples`` all of its samples.
+    """
+    t = np.asarray(t, dtype=float)
+    out: list[Violation] = []
+    rating = np.asarray(rating, dtype=float)
+    if not np.isfinite(rating).any() or not t.size:
+        return out
+    x = np.asarray(x, dtype=float)
+    rms = cycle_rms(t, x, dwell)
+    for j in np.flatnonzero(np.isfinite(rating)):
+        e = float(rms[j] - rating[j])
+        if e > 1e-9 * max(1.0, rating[j]):
+            out.append(
+                Violation(
+                    joint=names[j],
+                    kind="motor_rms",
+                    limit=float(rating[j]),
+                    worst=float(rms[j]),
+                    excess=e,
+                    excess_ratio=e / rating[j],
+                    t_first=float(t[0]),
+                    t_last=float(t[-1]),
+                    t_worst=float(t[int(np.argmax(np.abs(x[:, j])))]),
+                    n_samples=int(t.size),
+                )
+            )
+    return out
+
+
 def drive_violations(
     drives: list,
     t: np.ndarray,
@@ -228,25 +265,7 @@ def drive_violations(
             )
         )
     cont = _ratings(drives, "continuous_torque")
-    if np.isfinite(cont).any() and t.size:
-        rms = cycle_rms(t, tm, dwell)
-        for j in np.flatnonzero(np.isfinite(cont)):
-            e = float(rms[j] - cont[j])
-            if e > 1e-9 * max(1.0, cont[j]):
-                out.append(
-                    Violation(
-                        joint=names[j],
-                        kind="motor_rms",
-                        limit=float(cont[j]),
-                        worst=float(rms[j]),
-                        excess=e,
-                        excess_ratio=e / cont[j],
-                        t_first=float(t[0]),
-                        t_last=float(t[-1]),
-                        t_worst=float(t[int(np.argmax(np.abs(tm[:, j])))]),
-                        n_samples=int(t.size),
-                    )
-                )
+    out += rms_violations(names, t, tm, cont, dwell=dwell)
     return out
 
 

@@ -475,6 +475,13 @@ def test_drive_limits_constrain_the_rms_with_a_dwell():
         assert held.rms(dwell=dwell).max() <= rating * (1 + 1e-3)
         if dwell == 0.0:  # it binds (with the dwell the held pose lowers the RMS)
             assert held.rms().max() >= rating * (1 - 1e-2)
+    # the verdict judges the RMS on the dense samples: the free solution breaks it
+    from ocp.collocation.refinement import assess
+
+    free_sol = ocp.solve(ocp.Problem(dyn0, **_MOVE), method=ocp.HermiteSimpson(N=40))
+    rated = ocp.Problem(dyn, constraints=ocp.DriveLimits(), **_MOVE)
+    found = assess(rated, free_sol.trajectory, 1000.0).violations
+    assert [v.kind for v in found] == ["motor_rms"] and found[0].joint == "joint1"
     with pytest.raises(models.InputError, match="no drives"):
         ocp.Problem(models.derive(models.planar_2r()), constraints=ocp.DriveLimits(), **_MOVE)
     with pytest.raises(models.InputError, match="dwell"):

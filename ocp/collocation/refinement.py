@@ -40,7 +40,13 @@ import numpy as np
 
 from ocp.collocation.custom_terms import row_names
 from ocp.collocation.methods import Method
-from ocp.limit_checks import bound_peaks, bound_violations, peak_samples, violations
+from ocp.limit_checks import (
+    bound_peaks,
+    bound_violations,
+    peak_samples,
+    rms_violations,
+    violations,
+)
 from ocp.trajectory import Trajectory
 from ocp.verdict import Check, Verdict
 
@@ -244,6 +250,7 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
     }
     path = _path_checks(problem, dense, poly, bool(found))
     found += path["violations"]
+    found += _rms_checks(problem, dense)
     peaks += path["peaks"]
     new = _limit_points(problem, poly, peaks, float(trajectory.t[0]), T)
     return Assessment(
@@ -260,6 +267,18 @@ def assess(problem, trajectory: Trajectory, rate: float) -> Assessment:
         path_broken=path["broken"],
         path_margin=path["margin"],
     )
+
+
+def _rms_checks(problem, dense: Trajectory) -> list:
+    """The continuous ratings of an ``ocp.DriveLimits`` on the dense samples (τ_m taken
+    as τ/(r·η), as the constraint does): ``motor_rms`` violations."""
+    rms = problem.rms_limit
+    if rms is None:
+        return []
+    cols = list(rms.joints)
+    x = dense.tau[:, cols] * np.asarray(rms.scale)
+    names = [problem.robot.joint_names[j] for j in cols]
+    return rms_violations(names, dense.t, x, np.asarray(rms.rating), dwell=rms.dwell)
 
 
 def _path_checks(problem, dense: Trajectory, poly, limits_broken: bool) -> dict:
