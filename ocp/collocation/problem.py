@@ -29,12 +29,14 @@ from ocp.collocation.targets import FRAME_TARGETS
 OBJECTIVE_TERMS = {
     "torque": "∫ τᵀ W τ dt with W = diag(weight) (a number or one per joint) — the default",
     "time": "weight · T, the final time (needs a free horizon T=(T_min, T_max))",
-    "power": "∫ (τᵀ q̇)² dt, the squared mechanical power",
+    "power": "∫ (τᵀ q̇)² dt, the squared mechanical power (degenerate alone: a transcription"
+    " can chatter to τᵀq̇ ≈ 0 with huge torques; add torque, or use electrical_energy)",
     "abs_power": "∫ Σ_i √((τ_i q̇_i)² + ε²) − ε dt, a smoothed |power| per joint (ε = ABS_POWER_EPS)",
     "electrical_energy": (
-        "∫ Σ_i P_el,i dt, the drives' electrical energy with regeneration (i²R + τ_m ω_m, "
-        "the gearbox efficiency smoothed with ELECTRICAL_EPS; needs every actuated joint's "
-        "drive with torque_constant and resistance > 0)"
+        "∫ Σ_i P_el,i dt, the drives' electrical energy with regeneration: copper and "
+        "gearbox losses (smoothed with ELECTRICAL_EPS) plus η_b times the net mechanical "
+        "work, exact (transcription.electrical_losses); needs every actuated joint's drive "
+        "with torque_constant and resistance > 0"
     ),
     "acceleration": "∫ q̈ᵀ W q̈ dt (a number or one per joint)",
     "jerk": "Σ over consecutive collocation points of |Δq̈|²/Δt ≈ ∫ |d q̈/dt|² dt (W as above)",
