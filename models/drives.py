@@ -52,6 +52,7 @@ __all__ = [
     "envelope_torque",
     "joint_side_bounds",
     "motor_side",
+    "ratings",
 ]
 
 #: Fields of :class:`Drive`: name -> (unit, meaning).
@@ -305,6 +306,13 @@ def cycle_rms(t: np.ndarray, x: np.ndarray, dwell: float = 0.0) -> np.ndarray:
     if T <= 0:
         return np.abs(x[-1])
     return np.sqrt((_trapezoid(x * x, t) + dwell * x[-1] ** 2) / T)
+
+
+def ratings(drives: list, key: str) -> np.ndarray:
+    """(n,) the drive field ``key`` (a rating: ``peak_torque``, ``continuous_torque``,
+    ``max_speed``) per joint, inf where a joint has no drive or no such rating."""
+    vals = [None if d is None else getattr(d, key) for d in drives]
+    return np.array([np.inf if v is None else v for v in vals], dtype=float)
 
 
 def joint_side_bounds(drives: list) -> tuple[np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from models.description import Limits
-from models.drives import cycle_rms, envelope_torque, motor_side
+from models.drives import cycle_rms, envelope_torque, motor_side, ratings
 from models.errors import InputError
 
 __all__ = [
@@ -163,12 +163,6 @@ def violations(
     return out
 
 
-def _ratings(drives: list, key: str) -> np.ndarray:
-    """(n,) a drive rating per joint, inf where no drive or no rating."""
-    vals = [None if d is None else getattr(d, key) for d in drives]
-    return np.array([np.inf if v is None else v for v in vals], dtype=float)
-
-
 def rms_violations(
     names: list[str], t: np.ndarray, x: np.ndarray, rating: np.ndarray, *, dwell: float = 0.0
 ) -> list[Violation]:
@@ -237,8 +231,8 @@ def drive_violations(
     t = np.asarray(t, dtype=float)
     tm = np.nan_to_num(np.asarray(motor_torque, dtype=float))
     wm = np.nan_to_num(np.asarray(motor_speed, dtype=float))
-    out = _scan("motor_torque", tm, _ratings(drives, "peak_torque"), 0.0, t, names)
-    out += _scan("motor_speed", wm, _ratings(drives, "max_speed"), 0.0, t, names)
+    out = _scan("motor_torque", tm, ratings(drives, "peak_torque"), 0.0, t, names)
+    out += _scan("motor_speed", wm, ratings(drives, "max_speed"), 0.0, t, names)
     for j, d in enumerate(drives):  # the envelope: a bound per sample
         if d is None or d.torque_speed is None:
             continue
@@ -264,7 +258,7 @@ def drive_violations(
                 n_samples=int(ib.size),
             )
         )
-    cont = _ratings(drives, "continuous_torque")
+    cont = ratings(drives, "continuous_torque")
     out += rms_violations(names, t, tm, cont, dwell=dwell)
     return out
 

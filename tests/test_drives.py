@@ -389,7 +389,7 @@ def test_example_spec_sweeps_the_gear_ratio():
     spec = load_spec(Path(__file__).parents[1] / "examples" / "drives_gear_sweep_2r.toml")
     cases = spec.cases()
     ratios = [o["model.drives.gear_ratio"] for o, _ in cases]
-    assert ratios == [20.0, 35.0, 50.0, 80.0, 120.0]
+    assert ratios == [20.0, 35.0, 50.0, 70.0, 100.0]
     assert {r["model"]["drives"]["gear_ratio"] for _, r in cases} == set(ratios)
     assert all(r["task"]["solve"]["objective"] == "electrical_energy" for _, r in cases)
 
@@ -415,6 +415,8 @@ T = 2.0
 q0 = [-1.5707963267948966, 0.0]
 qT = [0.5, 1.0]
 objective = "electrical_energy"
+drive_limits = true
+dwell = 0.5
 N = 20
 feedforward = true
 [outputs]
@@ -430,6 +432,24 @@ formats = ["csv"]
     motor = s["feedforward"]["motor"]
     assert s["cost"] > 0 and s["cost_unit"] == "J" and len(motor["rms_torque"]) == 2
     assert motor["electrical_energy_no_regen"] >= motor["electrical_energy"] > 0
+    assert s["feedforward"]["ok"] and max(motor["rms_torque"]) <= 0.4 * (1 + 1e-3)
+
+
+def test_spec_drive_limits_need_drives():
+    from ocp.experiments import validation
+    from ocp.experiments.schema import SpecError
+
+    data = {
+        "name": "x",
+        "model": {"builtin": "planar_2r"},
+        "task": {
+            "kind": "solve",
+            "solve": {"T": 1.0, "q0": [0.0, 0.0], "qT": [1.0, 1.0], "drive_limits": True},
+        },
+    }
+    with pytest.raises(SpecError) as e:
+        validation.validate(data, "s.toml")
+    assert e.value.key == "task.solve.drive_limits" and "no drives" in str(e.value)
 
 
 # ---------------------------------------------------------------------- constraints

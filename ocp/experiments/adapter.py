@@ -187,9 +187,18 @@ def build_problem(dyn, model: dict, o: dict):
         T=solve_horizon(o),
         objective=o["objective"],
         limits=solve_limits(o),
+        constraints=solve_constraints(o),
         p=_p_of(dyn, model),
         **solve_boundary(o),
     )
+
+
+def solve_constraints(o: dict) -> tuple:
+    """The constraints of a ``task.solve`` section: ``ocp.DriveLimits`` (with the section's
+    dwell) when ``drive_limits`` is true, else none."""
+    import ocp
+
+    return (ocp.DriveLimits(dwell=o.get("dwell", 0.0)),) if o.get("drive_limits") else ()
 
 
 def build_method(o: dict):

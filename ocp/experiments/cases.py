@@ -126,6 +126,7 @@ def _solve_structure_key(model: dict, o: dict) -> str:
         },
         **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
         "limits": sorted(o.get("limits", {})),
+        "drive_limits": [o.get("drive_limits"), o.get("dwell")],
         # a re-solve refines with the cached solution's settings: they are part of the key
         "refinement": _refinement(o),
     }
@@ -227,7 +228,7 @@ def _run_solve(
         _table_files(table, outputs["formats"], files)
         if "terms" in outputs["plots"]:
             _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
-        summary["feedforward"] = _verdict(table)
+        summary["feedforward"] = _verdict(table, o.get("dwell", 0.0))
 
 
 def _solve_status(sol) -> str:
@@ -314,16 +315,22 @@ def _as_dict(v) -> dict:
     return {"result": v}
 
 
-def _verdict(table) -> dict:
-    check = table.check()
+def _verdict(table, dwell: float = 0.0) -> dict:
+    """The table's check (with ``dwell`` [s] for the RMS of drives) and, with drives, the
+    motor side: RMS motor torque per joint and the energy with and without regeneration."""
+    check = table.check(dwell) if getattr(table, "drives", None) is not None else table.check()
     ok = bool(getattr(check, "ok", check.get("ok") if isinstance(check, dict) else False))
     out = {"ok": ok, "check": _json_safe(_as_dict(check))}
     if getattr(table, "drives", None) is not None:  # the motor side of a robot with drives
         with np.errstate(invalid="ignore"):
             out["motor"] = {
-                "rms_torque": [_finite(x) for x in table.rms()],  # N*m, per joint
-                "electrical_energy": _finite(np.nansum(table.electrical_energy(True))),  # J
-                "electrical_energy_no_regen": _finite(np.nansum(table.electrical_energy(False))),
+                "rms_torque": [_finite(x) for x in table.rms(dwell)],  # N*m, per joint
+                "electrical_energy": _finite(
+                    np.nansum(table.electrical_energy(True, dwell=dwell))
+                ),  # J
+                "electrical_energy_no_regen": _finite(
+                    np.nansum(table.electrical_energy(False, dwell=dwell))
+                ),
             }
     return out
 
@@ -338,14 +345,16 @@ def _run_feedforward(
     if o.get("fit_to_limits") or o.get("retime"):
         # retime = true: the fastest timing of the path (ocp.retime); fit_to_limits alone:
         # the uniform time stretch
-        fit = table.fit_to_limits(method="retime" if o.get("retime") else "uniform")
+        fit = table.fit_to_limits(
+            method="retime" if o.get("retime") else "uniform", dwell=o.get("dwell", 0.0)
+        )
         if getattr(fit, "success", True) is False:
             status, message = "failed", fit.message
         else:
             ref, table = fit.reference, fit.table
             summary["stretch"] = float(fit.k)
             summary["fit"] = {"status": fit.status, "k": float(fit.k), "message": fit.message}
-    verdict = _verdict(table)
+    verdict = _verdict(table, o.get("dwell", 0.0))
     if status == STATUS_OK and not verdict["ok"]:
         status, message = (
             "failed",

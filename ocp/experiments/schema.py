@@ -392,6 +392,9 @@ SCHEMA: dict[str, Any] = {
             "verify": boolean(False),
             "feedforward": boolean(False),
             "rate": RATE,
+            # absent unless set, so the ids of cases without drives stay what they were
+            "drive_limits": boolean(),
+            "dwell": num(0),
         },
         "feedforward": {
             "q0": vec(),
@@ -403,6 +406,7 @@ SCHEMA: dict[str, Any] = {
             "rate": RATE,
             "fit_to_limits": boolean(False),
             "retime": boolean(False),
+            "dwell": num(0),
             "track": {"Kp": _gain(), "Kd": _gain(), "payload_error": num(0)},
         },
         "simulate": {

@@ -71,6 +71,12 @@ FIELD_DOCS: dict[str, str] = {
     "task.solve.tolerance": "Dynamics residual allowed between the nodes, relative to the "
     "effort limits (absent: 1e-3).",
     "task.solve.max_refinements": "Mesh refinement rounds allowed (absent: 8; 0 solves once).",
+    "task.solve.drive_limits": "Impose the drives' ratings (ocp.DriveLimits): peak torque and "
+    "speed as joint bounds, the torque-speed envelope, the RMS over the cycle and `dwell`.",
+    "task.solve.dwell": "A dwell after the motion [s], holding the final pose: counted in the "
+    "RMS rating (drive_limits) and in the table's RMS and energy (absent: 0).",
+    "task.feedforward.dwell": "A dwell after the motion [s], holding the final pose: counted "
+    "in the RMS rating, fit_to_limits/retime and the table's RMS and energy (absent: 0).",
     "task.solve.limits.q_lower": "Lower position limits [rad or m], replacing the model's.",
     "task.solve.limits.q_upper": "Upper position limits [rad or m], replacing the model's.",
     "task.solve.limits.velocity": "Velocity limits [rad/s or m/s], replacing the model's.",

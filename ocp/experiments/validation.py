@@ -296,7 +296,8 @@ def _problem_key(model_key: str, opts: dict) -> str:
     inputs, a fixed horizon T counting only as one (its one rule, T > 0, is the schema's
     and was checked with the case's value)."""
     T = opts["T"] if isinstance(opts["T"], list) else "fixed"
-    inputs = {k: opts.get(k) for k in ("objective", "limits", "q0", "qT", "qd0", "qdT")}
+    names = ("objective", "limits", "q0", "qT", "qd0", "qdT", "drive_limits", "dwell")
+    inputs = {k: opts.get(k) for k in names}
     return _canonical([model_key, T, inputs])
 
 
@@ -336,6 +337,7 @@ def _dry_solve(
         for a, b in (("q_lower", "q_upper"), ("q_upper", "q_lower"))
         if a not in lim and b in lim
     }
+    keys["DriveLimits"] = "drive_limits"
     dyn = _dynamics_or_none(model)
     try:
         if dyn is not None:

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from models.description import Limits
-from models.drives import MOTOR_SERIES, Drive, cycle_rms, envelope_torque, motor_side
+from models.drives import MOTOR_SERIES, Drive, cycle_rms, envelope_torque, motor_side, ratings
 from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive
@@ -539,35 +539,25 @@ class TorqueTable(TimeStretching):
             wm = np.nan_to_num(np.abs(m["motor_speed"]))
             it, iw = np.argmax(tm, axis=0), np.argmax(wm, axis=0)
             cols = np.arange(self.n_dof)
-            rating = lambda k: np.array(  # noqa: E731
-                [
-                    np.inf if d is None or getattr(d, k) is None else getattr(d, k)
-                    for d in self.drives
-                ]
-            )
-            rows.append(("motor_torque", tm[it, cols], rating("peak_torque"), t[it]))
-            rows.append(("motor_speed", wm[iw, cols], rating("max_speed"), t[iw]))
-            rows.append(
-                ("motor_rms", np.nan_to_num(self.rms(dwell)), rating("continuous_torque"), t[it])
-            )
+            d = self.drives
+            rows.append(("motor_torque", tm[it, cols], ratings(d, "peak_torque"), t[it]))
+            rows.append(("motor_speed", wm[iw, cols], ratings(d, "max_speed"), t[iw]))
+            rms = np.nan_to_num(self.rms(dwell))
+            rows.append(("motor_rms", rms, ratings(d, "continuous_torque"), t[it]))
             env_ratio = np.full(tm.shape, -np.inf)
-            for j, d in enumerate(self.drives):
-                if d is not None and d.torque_speed is not None:
-                    env = envelope_torque(d.torque_speed, wm[:, j])
+            for j, dj in enumerate(d):
+                if dj is not None and dj.torque_speed is not None:
+                    env = envelope_torque(dj.torque_speed, wm[:, j])
                     with np.errstate(divide="ignore", invalid="ignore"):
                         env_ratio[:, j] = np.where(
                             env > 0, tm[:, j] / env, np.where(tm[:, j] > 0, np.inf, 0.0)
                         )
             ie = np.argmax(env_ratio, axis=0)
-            r_env = env_ratio[ie, cols]
-            rows.append(
-                (
-                    "motor_envelope",
-                    np.where(np.isfinite(r_env), r_env, 0.0),
-                    np.where(np.isfinite(r_env), 1.0, np.inf),
-                    t[ie],
-                )
-            )
+            r_env = env_ratio[ie, cols]  # |τ_m|/curve; +inf: torque where the curve is 0
+            finite = np.isfinite(r_env)
+            peak_env = np.where(finite, r_env, tm[ie, cols])
+            limit_env = np.where(finite, 1.0, np.where(r_env > 0, 0.0, np.inf))
+            rows.append(("motor_envelope", peak_env, limit_env, t[ie]))
         best = {"ratio": -np.inf}
         for kind, peak, lim, when in rows:
             with np.errstate(divide="ignore", invalid="ignore"):
