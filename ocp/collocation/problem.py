@@ -22,14 +22,22 @@ from models.errors import InputError
 from models.validation import positive, within_limits
 from ocp.collocation.constraints import CONSTRAINTS, ToolBox, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint, Traced, bounded, trace
+from ocp.collocation.drive_limits import DriveLimits, drive_bounds, envelope_function, rms_rows
 from ocp.collocation.targets import FRAME_TARGETS
 
 #: Objective terms (name -> meaning). Weights: a number, or one per joint where noted.
 OBJECTIVE_TERMS = {
     "torque": "∫ τᵀ W τ dt with W = diag(weight) (a number or one per joint) — the default",
     "time": "weight · T, the final time (needs a free horizon T=(T_min, T_max))",
-    "power": "∫ (τᵀ q̇)² dt, the squared mechanical power",
+    "power": "∫ (τᵀ q̇)² dt, the squared mechanical power (degenerate alone: a transcription"
+    " can chatter to τᵀq̇ ≈ 0 with huge torques; add torque, or use electrical_energy)",
     "abs_power": "∫ Σ_i √((τ_i q̇_i)² + ε²) − ε dt, a smoothed |power| per joint (ε = ABS_POWER_EPS)",
+    "electrical_energy": (
+        "∫ Σ_i P_el,i dt, the drives' electrical energy with regeneration: copper and "
+        "gearbox losses (smoothed with ELECTRICAL_EPS) plus η_b times the net mechanical "
+        "work, exact (transcription.electrical_losses); needs every actuated joint's drive "
+        "with torque_constant and resistance > 0"
+    ),
     "acceleration": "∫ q̈ᵀ W q̈ dt (a number or one per joint)",
     "jerk": "Σ over consecutive collocation points of |Δq̈|²/Δt ≈ ∫ |d q̈/dt|² dt (W as above)",
 }
@@ -37,6 +45,10 @@ PER_JOINT_TERMS = ("torque", "acceleration", "jerk")
 #: Smoothing of |τ_i q̇_i| in the "abs_power" term [W]. Sharper values make the NLP nearly
 #: non-smooth and IPOPT slow to converge; pair the term with a small "torque" weight.
 ABS_POWER_EPS = 1.0
+#: Smoothing [W] of the switch between driving (τ_m = τ_j/(rη)) and back-driving
+#: (τ_m = τ_j η_b/r) in the "electrical_energy" term: |p| ≈ √(p² + ε²) − ε, p = τ_j q̇.
+#: As for ABS_POWER_EPS, sharper values make IPOPT struggle (0.1 W failed on the 2R).
+ELECTRICAL_EPS = 1.0
 #: The keyword fields of :class:`Problem`, in order (what :meth:`Problem.replace` changes).
 _FIELDS = ("T", "q0", "qT", "qd0", "qdT", "objective", "limits", "constraints", "p")
 
@@ -174,7 +186,7 @@ class Problem:
         number broadcasts; None/NaN entries are free.
     objective : str, dict, ocp.Objective or a list of those
         A term name or a dict ``{term: weight}`` of weighted terms, see
-        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, acceleration, jerk). A
+        :data:`OBJECTIVE_TERMS` (torque, time, power, abs_power, electrical_energy, acceleration, jerk). A
         weight is a number >= 0, or (n,) for the per-joint terms torque, acceleration, jerk.
         :class:`ocp.Objective` terms of your own add to them, e.g.
         ``["torque", ocp.Objective(f, weight=10.0, kind="terminal")]``.
@@ -237,6 +249,29 @@ class Problem:
         self.objective, self.custom_objectives = self._objectives(objective)
         self.p = self._model_parameters(p)
         self.constraints, self._resolved = self._path_constraints(constraints)
+        self._drive_limits()
+
+    def _drive_limits(self) -> None:
+        """A DriveLimits constraint: its peak and speed ratings into ``limits``, its
+        continuous ratings as ``rms_limit`` (:class:`~ocp.collocation.drive_limits.RMSRows`
+        or None)."""
+        self.rms_limit = None
+        found = [c for c in self.constraints if isinstance(c, DriveLimits)]
+        if not found:
+            return
+        if len(found) > 1:
+            raise InputError(
+                "Problem: constraints has more than one ocp.DriveLimits",
+                field="Problem: constraints",
+                value=len(found),
+                rule="at most one DriveLimits",
+            )
+        c = found[0]
+        tighter = drive_bounds(self.dyn.robot, c)
+        self.limits = self.limits.replace(
+            **{k: np.minimum(getattr(self.limits, k), v) for k, v in tighter.items()}
+        )
+        self.rms_limit = rms_rows(self.dyn.robot, c)
 
     # ------------------------------------------------------------------ checks of __init__
     def _horizon(self, T: Any) -> None:
@@ -331,6 +366,8 @@ class Problem:
                     field="Problem: objective",
                 )
             obj[k] = _weight(k, w, self.n)
+        if "electrical_energy" in obj:
+            self._check_drives_for_energy()
         if "time" in obj and not self.free_T:
             raise InputError(
                 "Problem: the 'time' objective needs a free horizon, give T=(T_min, T_max)",
@@ -339,6 +376,32 @@ class Problem:
                 rule="needs a free horizon T=(T_min, T_max)",
             )
         return {k: obj[k] for k in OBJECTIVE_TERMS if k in obj}
+
+    def _check_drives_for_energy(self) -> None:
+        """Every actuated joint needs a drive with k_t and R > 0 (the copper losses i²R
+        make the electrical energy strictly convex in τ; without them it is degenerate)."""
+        for j in self.dyn.robot.joints:
+            if not j.actuated:
+                continue
+            d = j.drive
+            why = (
+                "has no drive"
+                if d is None
+                else "has no torque_constant"
+                if d.torque_constant is None
+                else "has resistance 0"
+                if d.resistance == 0.0
+                else None
+            )
+            if why is not None:
+                raise InputError(
+                    f"Problem: objective 'electrical_energy' needs every actuated joint's drive "
+                    f"with torque_constant and resistance > 0; joint '{j.name}' {why} "
+                    f"(robot.replace_joint('{j.name}', drive=models.Drive(...)))",
+                    field="Problem: objective",
+                    value="electrical_energy",
+                    rule="every actuated joint has a drive with torque_constant and resistance > 0",
+                )
 
     def _model_parameters(self, p: Any) -> np.ndarray:
         """(n_p,) read-only model parameter vector (empty for a model without parameters)."""
@@ -362,7 +425,7 @@ class Problem:
         """(constraints, resolved): resolved holds (constraint, fraction or None, what it
         constrains: joint indices of a waypoint, FrameRows of a frame target, the frame
         of a box)."""
-        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint)
+        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint, DriveLimits)
         if isinstance(constraints, kinds):
             constraints = (constraints,)
         try:
@@ -397,6 +460,13 @@ class Problem:
         if isinstance(c, PathConstraint):
             label = f"Problem: constraints[{i}] (PathConstraint '{c.name}')"
             return (c, None, bounded(trace(label, c.function, self.n), c))
+        if isinstance(c, DriveLimits):  # its envelope rows; the rest in _drive_limits
+            env = envelope_function(self.dyn.robot, c)
+            if env is None:
+                return (c, None, None)
+            pc = PathConstraint(env[0], upper=env[1], name="drive envelope")
+            label = f"Problem: constraints[{i}] (DriveLimits)"
+            return (c, None, bounded(trace(label, pc.function, self.n), pc))
         if c.t is not None:
             if self.free_T:
                 raise InputError(
@@ -600,6 +670,7 @@ class Problem:
             tuple(self.objective),
             tuple(cons),
             tuple((o.kind, tr.digest) for o, tr in self.custom_objectives),
+            self.rms_limit,
         )
 
     def __repr__(self) -> str:
@@ -612,6 +683,7 @@ class Problem:
 
 __all__ = [
     "ABS_POWER_EPS",
+    "ELECTRICAL_EPS",
     "OBJECTIVE_TERMS",
     "FrameRows",
     "Problem",

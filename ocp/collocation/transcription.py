@@ -40,10 +40,17 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from models.errors import InputError
 from ocp.collocation.constraints import ToolBox, Waypoint
 from ocp.collocation.custom_terms import PATH_MARGIN
 from ocp.collocation.methods import Method, integrate
-from ocp.collocation.problem import ABS_POWER_EPS, PER_JOINT_TERMS, FrameRows, Problem
+from ocp.collocation.problem import (
+    ABS_POWER_EPS,
+    ELECTRICAL_EPS,
+    PER_JOINT_TERMS,
+    FrameRows,
+    Problem,
+)
 from ocp.collocation.targets import normal_basis
 
 FORMULATIONS = ("inverse", "forward")
@@ -150,11 +157,13 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             ["r"],
         )
     }
-    # running cost integrand; weights w = [torque (n) | power | abs_power | acceleration (n)]
-    terms = [t for t in ("torque", "power", "abs_power", "acceleration") if t in problem.objective]
+    # running cost integrand; weights w = [torque (n) | power | abs_power |
+    # electrical_energy | acceleration (n)]
+    running = ("torque", "power", "abs_power", "electrical_energy", "acceleration")
+    terms = [t for t in running if t in problem.objective]
     fns["running_terms"] = terms
     if terms:
-        sizes = {"torque": n, "power": 1, "abs_power": 1, "acceleration": n}
+        sizes = {"torque": n, "power": 1, "abs_power": 1, "electrical_energy": 1, "acceleration": n}
         w = cs.SX.sym("w", sum(sizes[t] for t in terms))
         off = 0
         ell = 0
@@ -169,6 +178,10 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             elif t == "abs_power":
                 pj = tau_full * qd
                 ell = ell + wt * cs.sum1(cs.sqrt(pj * pj + ABS_POWER_EPS**2) - ABS_POWER_EPS)
+            elif t == "electrical_energy":  # losses + η̄ q̇ᵀ τ_friction (see electrical_losses)
+                eta = regeneration_efficiency(dyn.robot)
+                fric = cs.dot(qd, dyn.call("friction", qd, **pargs))
+                ell = ell + wt * (electrical_losses(dyn.robot, tau_full, qd) + eta * fric)
             else:
                 ell = ell + cs.dot(wt, a * a)
         fns["running"] = cs.Function(
@@ -188,6 +201,13 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             fns[f"custom_{kind}"] = cs.Function(
                 f"custom_{kind}", [*point, wc], [ell], [*point_names, "w_custom"], ["l"]
             )
+    rms = problem.rms_limit  # the continuous ratings: (τ_m / τ_c)² per rated joint
+    fns["rms_size"] = 0 if rms is None else len(rms.joints)
+    if rms is not None:
+        v = cs.vertcat(
+            *[(k * tau_full[j] / c) ** 2 for j, k, c in zip(rms.joints, rms.scale, rms.rating)]
+        )
+        fns["rms"] = cs.Function("rms_integrand", [tau], [v], ["tau"], ["v"])
     fns["position"] = {}
     for _, _, what in problem._resolved:
         frame = what if isinstance(what, str) else getattr(what, "frame", None)
@@ -196,6 +216,44 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
             name = f"position_{len(fns['position'])}"
             fns["position"][frame] = _function(name, [q, p], [Tf[:3, 3]], ["q", "p"], ["xyz"])
     return fns, act
+
+
+def electrical_losses(robot, tau, qd) -> cs.SX:
+    """Σ_i over actuated joints of the drive losses (SX scalar [W]), smooth in (τ, q̇).
+
+    The electrical power of drive i is P_el,i = i²R + τ_m ω_m (:mod:`models.drives`), and
+    τ_m ω_m = p/η driving (p = τ q̇ > 0), η_b p back-driven: η_b p + c p⁺ with
+    c = 1/η − η_b >= 0. So Σ P_el,i = Σ [copper_i + c_i p_i⁺] + Σ η_b,i p_i. This is the
+    first sum: copper (R/k_t²)(τ/r)²(σ/η² + (1 − σ)η_b²), σ = ½(1 + p/√(p² + ε²)) (1
+    driving, 0 back-driven), plus c·½(p + √(p² + ε²) − ε) (ε = :data:`ELECTRICAL_EPS`);
+    both are >= 0 and the copper term is strictly convex in τ. The second sum, the net
+    mechanical work, is added exactly by :func:`regenerated_work` (never by quadrature of
+    τ q̇, which a transcription can drive to −∞ by chattering: why ``power`` alone is
+    degenerate).
+    """
+    out = 0
+    eps = ELECTRICAL_EPS
+    for i, j in enumerate(robot.joints):
+        if not j.actuated:
+            continue
+        d = j.drive
+        eta, eb = d.efficiency, d.eta_back
+        p = tau[i] * qd[i]
+        root = cs.sqrt(p * p + eps * eps)
+        tm = tau[i] / d.gear_ratio
+        copper = d.resistance / d.torque_constant**2 * tm * tm
+        if (eta, eb) != (1.0, 1.0):
+            sigma = 0.5 * (1 + p / root)
+            copper = copper * (sigma / eta**2 + (1 - sigma) * eb**2)
+        c = 1 / eta - eb
+        out = out + copper + (c * 0.5 * (p + root - eps) if c else 0)
+    return out
+
+
+def regeneration_efficiency(robot) -> float:
+    """η̄, the back-driving efficiency of the net work in the ``electrical_energy`` term:
+    the smallest η_b of the actuated joints' drives (exact when they agree)."""
+    return min(j.drive.eta_back for j in robot.joints if j.actuated)
 
 
 class Transcription:
@@ -282,6 +340,15 @@ class Transcription:
                 self._boxes.setdefault(frame, []).append(ci)
         self._paths = problem.path_terms
         self._path_size = sum(tr.size for tr in self._paths)
+        self._rms_dwell = 0.0 if problem.rms_limit is None else problem.rms_limit.dwell
+        if problem.rms_limit is not None and staged:
+            raise InputError(
+                "solve: the continuous (RMS) rating of ocp.DriveLimits couples every stage; "
+                "use solver='ipopt' (or DriveLimits(rms=False) with fatrop)",
+                field="solve: solver",
+                value="fatrop",
+                rule="ipopt with an RMS rating",
+            )
         self._n_custom = len(problem.custom_objectives)
         self._limit_base = 4 * n + na  # limit-point rows >= this are path-constraint rows
         self._box_frames = list(self._boxes)
@@ -429,13 +496,18 @@ class Transcription:
         rows = self._defect_constraints(xn, T, values)
         # dynamics and cost at the node and the interior points
         cost = 0
+        acc = cs.SX.zeros(fns["rms_size"])  # ∫ (τ_m/τ_c)² dt by the cost's quadrature
         if node_dyn:
             rows.append(("zero", True, fns["dynamics"](*node, p)))
             cost = cost + T * wn * self._running_cost(node, wr, t0, wc)
+            if fns["rms_size"]:
+                acc = acc + T * wn * fns["rms"](node[3])
         for i, j in enumerate(self._interior):
             rows.append(("zero", True, fns["dynamics"](*inner[i], p)))
             t_j = t0 + float(c[j]) * h
             cost = cost + (h * float(b[j])) * self._running_cost(inner[i], wr, t_j, wc)
+            if fns["rms_size"]:
+                acc = acc + (h * float(b[j])) * fns["rms"](inner[i][3])
         if self._jerk:
             cost = self._add_jerk_cost(cost, values, wj, jerk_node)
         # whole-path boxes at every point, path constraints at the collocated ones
@@ -451,9 +523,9 @@ class Transcription:
         f = _function(
             "interval",
             [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc],
-            [cs.vertcat(*[r[2] for r in rows]), cost],
+            [cs.vertcat(*[r[2] for r in rows]), cost, acc],
             ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0", "w_custom"],
-            ["g", "l"],
+            ["g", "l", "rms"],
         )
         out = f, _spec(rows)
         self._interval_functions[key] = out
@@ -637,12 +709,16 @@ class Transcription:
         cost = T * wn * self._running_cost(node, wr, T, wc)
         if "custom_terminal" in fns:
             cost = cost + fns["custom_terminal"](*node, T, wc)
+        acc = cs.SX.zeros(fns["rms_size"])
+        if fns["rms_size"]:  # its quadrature share, and the dwell holding the final τ
+            v = fns["rms"](node[3])
+            acc = T * wn * v + self._rms_dwell * v
         f = _function(
             "terminal",
             [xk, T, p, wr, wn, wc],
-            [cs.vertcat(*[r[2] for r in rows]), cost],
+            [cs.vertcat(*[r[2] for r in rows]), cost, acc],
             ["x", "T", "p", "w_run", "w_node", "w_custom"],
-            ["g", "l"],
+            ["g", "l", "rms"],
         )
         return f, _spec(rows)
 
@@ -783,11 +859,12 @@ class Transcription:
             self._limit_rows([], X, U, P)
         g_parts: list = []
         J = 0
+        rms_acc = 0
         for k in range(N + 1):
             Tk = X[k][iT] if self._free_T else P[self._p_T]
             if k < N:
                 f, spec = self._interval_function(self._lob or k > 0, (not self._lob) and k > 0)
-                g_k, l_k = f(
+                g_k, l_k, a_k = f(
                     X[k],
                     U[k],
                     X[k + 1],
@@ -802,13 +879,25 @@ class Transcription:
                 )
             else:
                 f, spec = self._terminal
-                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
+                g_k, l_k, a_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
             g_parts.append(g_k)
             for kind, eq, size, index in spec:
                 self._add_rows(g_parts, kind, eq, size, index)
             J = J + l_k
+            if self._fns["rms_size"]:
+                rms_acc = rms_acc + a_k
             if k == 0 and "time" in problem.objective:
                 J = J + P[self._p_w["time"]] * Tk
+            if k in (0, N) and "electrical_energy" in problem.objective:
+                # η̄ (H(x_N) − H(x_0)): with the friction work in the integrand, the exact
+                # net mechanical work η̄ Σ ∫ τ q̇ dt (H = K + P, the model's energy)
+                q_k, qd_k = self._split_point(X[k], 0)[:2]
+                pk = {"p": p_model} if problem.dyn.n_p else {}
+                H = problem.dyn.call("kinetic_energy", q_k, qd_k, **pk) + problem.dyn.call(
+                    "potential_energy", q_k, **pk
+                )
+                eta = regeneration_efficiency(problem.dyn.robot)
+                J = J + (1 if k == N else -1) * eta * P[self._p_w["electrical_energy"]] * H
             for ci in at_node.get(k, []):
                 self._path_constraint(problem, g_parts, ci, X[k][:n], P)
             for ci, s in in_interval.get(k, []):
@@ -821,6 +910,10 @@ class Transcription:
                 self._staged_limit_rows(g_parts, k)
         if not self._staged:
             self._limit_rows(g_parts, X, U, P)
+        if self._fns["rms_size"]:  # ∫ (τ_m/τ_c)² dt + dwell (τ_m(T)/τ_c)² <= T + dwell
+            T_end = X[N][iT] if self._free_T else P[self._p_T]
+            size = self._fns["rms_size"]
+            self._add_rows(g_parts, "rms", False, size, -1, rms_acc - (T_end + self._rms_dwell))
         return J, g_parts
 
     # ------------------------------------------------------------------ solver
@@ -915,6 +1008,9 @@ class Transcription:
             elif r.kind == "path":  # every path constraint's rows at one point
                 lo, up = self._path_bounds(problem, PATH_MARGIN)
                 lbg[sl], ubg[sl] = np.tile(lo, r.size // lo.size), np.tile(up, r.size // up.size)
+            elif r.kind == "rms":  # the continuous ratings, LIMIT_MARGIN inside
+                lbg[sl] = -np.inf
+                ubg[sl] = -LIMIT_MARGIN
             elif r.kind == "limit":
                 lo, up = self._limit_bounds(problem)
                 rows = self._limit_sel[r.index]

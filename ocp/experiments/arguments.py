@@ -150,6 +150,8 @@ def _model_section(args) -> dict:
         )
     if getattr(args, "payload", None) is not None:
         model["payload_mass"] = args.payload
+    if getattr(args, "drive", None):  # [model.drives]: one value for every joint
+        model["drives"] = dict(args.drive)
     return model
 
 
@@ -166,6 +168,13 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--base", help="URDF: base link of the chain")
     p.add_argument("--tip", help="URDF: tip link of the chain")
     _add_pairs(p, "--lock", "JOINT=VALUE", "URDF: freeze a joint at a value (repeatable)")
+    _add_pairs(
+        p,
+        "--drive",
+        "FIELD=VALUE",
+        "a models.Drive field for every joint, as in [model.drives], e.g. --drive "
+        "gear_ratio=50 --drive torque_constant=0.1 --drive resistance=0.4 (repeatable)",
+    )
 
 
 def _add_out_arg(p: argparse.ArgumentParser) -> None:
@@ -274,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--objective",
         default="torque",
         metavar="TERM|TERM=WEIGHT,...",
-        help="torque, time, power, abs_power, acceleration or jerk, or a weighted sum of "
+        help="torque, time, power, abs_power, electrical_energy, acceleration or jerk, or a weighted sum of "
         "them, e.g. torque=1,acceleration=0.01 (default torque)",
     )
     p.add_argument(
@@ -574,6 +583,8 @@ def _flag_of(key: str) -> str | None:
         return f"--param {parts[2]}=VALUE"
     if parts[:2] == ["model", "locked"] and len(parts) > 2:
         return f"--lock {parts[2]}=VALUE"
+    if parts[:2] == ["model", "drives"] and len(parts) > 2:
+        return f"--drive {parts[2]}=VALUE"
     if key in ("model.base", "model.tip"):
         return "--" + parts[1]
     if key == "model.payload_mass":
