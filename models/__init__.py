@@ -21,12 +21,22 @@ _LAZY = {
     "from_urdf": "models.urdf",
     "equations": "models.closed_form",
     "Equations": "models.closed_form",
+    "collision_geometry": "models.geometry",
+    "disabled_pairs": "models.geometry",
+    "CollisionGeometry": "models.geometry",
+    "LinkSphere": "models.geometry",
+    "LinkCapsule": "models.geometry",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [
+    "CollisionGeometry",
+    "LinkCapsule",
+    "LinkSphere",
+    "collision_geometry",
+    "disabled_pairs",
     "Equations",
     "equations",
     "from_urdf",

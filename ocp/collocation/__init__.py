@@ -8,6 +8,7 @@ Examples
 >>> sol.success, sol.cost
 """
 
+from ocp.collocation.collisions import AvoidCollisions, Box, HalfSpace, Sphere
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
@@ -17,6 +18,10 @@ from ocp.collocation.targets import FramePose, FramePosition
 
 __all__ = [
     "OBJECTIVE_TERMS",
+    "AvoidCollisions",
+    "Box",
+    "HalfSpace",
+    "Sphere",
     "FramePose",
     "FramePosition",
     "HermiteSimpson",

@@ -158,6 +158,8 @@ class Traced:
         A hash of the traced expression (what makes two terms the same NLP structure).
     name : str
         The term's own name (what violations are reported under).
+    rows : tuple of str
+        Names of the k rows (empty: ``name``, or ``name[i]`` per row).
     """
 
     label: str
@@ -167,6 +169,7 @@ class Traced:
     upper: np.ndarray
     digest: str
     name: str = ""
+    rows: tuple = ()
     _maps: dict = field(default_factory=dict, repr=False)
 
     def __call__(self, q, qd, qdd, tau, t):
@@ -285,7 +288,10 @@ def bounded(traced: Traced, con: PathConstraint) -> Traced:
 
 
 def row_names(traced: Traced) -> list[str]:
-    """Names of the rows of a path constraint: its name, or ``name[i]`` per row."""
+    """Names of the rows of a path constraint: its own row names, else its name, or
+    ``name[i]`` per row."""
+    if len(traced.rows) == traced.size:
+        return list(traced.rows)
     return (
         [traced.name] if traced.size == 1 else [f"{traced.name}[{i}]" for i in range(traced.size)]
     )

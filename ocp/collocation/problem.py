@@ -20,6 +20,7 @@ from models.description import Limits, Robot
 from models.dynamics import Dynamics
 from models.errors import InputError
 from models.validation import positive, within_limits
+from ocp.collocation.collisions import AvoidCollisions
 from ocp.collocation.constraints import CONSTRAINTS, ToolBox, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint, Traced, bounded, trace
 from ocp.collocation.targets import FRAME_TARGETS
@@ -185,11 +186,12 @@ class Problem:
         none). Position and velocity limits hold at every collocation point; effort limits
         bound the actuated torques. Passive joints (``Joint.actuated=False``) always have
         τ = 0.
-    constraints : sequence of Waypoint, FramePose, FramePosition, ToolPosition, ToolBox or
-        PathConstraint
+    constraints : sequence of Waypoint, FramePose, FramePosition, ToolPosition, ToolBox,
+        PathConstraint or AvoidCollisions
         Path constraints and targets (:class:`ocp.Waypoint`, :class:`ocp.FramePose`,
         :class:`ocp.FramePosition`, :class:`ocp.ToolPosition`, :class:`ocp.ToolBox`,
-        :class:`ocp.PathConstraint`); a single one needs no list.
+        :class:`ocp.PathConstraint`, :class:`ocp.AvoidCollisions`); a single one needs no
+        list.
     p : array_like, shape (n_p,), dict or None
         Model parameters (``dyn.parameter_names``, e.g. payload mass [kg]) as a vector or
         dict; the model's defaults otherwise.
@@ -362,7 +364,7 @@ class Problem:
         """(constraints, resolved): resolved holds (constraint, fraction or None, what it
         constrains: joint indices of a waypoint, FrameRows of a frame target, the frame
         of a box)."""
-        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint)
+        kinds = (*CONSTRAINTS, *FRAME_TARGETS, PathConstraint, AvoidCollisions)
         if isinstance(constraints, kinds):
             constraints = (constraints,)
         try:
@@ -397,6 +399,8 @@ class Problem:
         if isinstance(c, PathConstraint):
             label = f"Problem: constraints[{i}] (PathConstraint '{c.name}')"
             return (c, None, bounded(trace(label, c.function, self.n), c))
+        if isinstance(c, AvoidCollisions):
+            return (c, None, c.traced(f"Problem: constraints[{i}] (AvoidCollisions)", self.dyn))
         if c.t is not None:
             if self.free_T:
                 raise InputError(

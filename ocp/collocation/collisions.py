@@ -1,0 +1,467 @@
+"""Collision avoidance as a path constraint: link spheres and capsules against obstacles
+and against each other.
+
+    ball = ocp.Sphere([0.45, 0.1, 0.3], 0.15)
+    table = ocp.HalfSpace([0, 0, 1], 0.0)  # the solid is z <= 0
+    avoid = ocp.AvoidCollisions([ball, table], margin=0.02, geometry={"forearm_link": [...]})
+    problem = ocp.Problem(dyn, T=2.0, q0=q0, qT=qT, constraints=[avoid])
+
+One row per (body, obstacle) pair and per (body, body) pair of the checked link pairs,
+each a signed distance d(q) [m] bounded below by ``margin``. The rows are a
+:class:`~ocp.PathConstraint` in all but name: they hold at every collocation point, are
+checked on the dense (1 kHz) samples with the limits (the verdict's ``limits`` check names
+the row, e.g. ``collisions: forearm_link[1] – Sphere 0``), and where a sample breaks one,
+the mesh is split and the row is imposed at that sample. A check on the nodes alone is not
+enough: the arm can pass through an obstacle between two nodes.
+
+The distances, for bodies of radius r (world points from ``dyn.frame_pose(link, q)``):
+
+* sphere c – sphere (c_o, r_o): ‖c − c_o‖ − r − r_o;
+* capsule a–b – sphere: the same from the closest point of the segment,
+  a + clamp((c − a)·(b − a)/‖b − a‖², 0, 1)(b − a);
+* sphere – box (centre, half extents h, rotation R): the exact box distance of
+  p = Rᵀ(c − centre), ‖max(|p| − h, 0)‖ + min(max_i(|p_i| − h_i), 0), minus r;
+* sphere – half-space {x: n·x <= offset}: n·c − offset − r; a capsule gives two rows, one
+  per end (min(d_a, d_b) >= margin exactly);
+* capsule – box and capsule – capsule: one capsule as spheres on its axis, spacing δ <= r,
+  radius √(r² + (δ/2)²) (they cover the capsule: conservative by at most 12 % of r).
+
+These are exact distances (to :data:`NORM_EPS`, and never larger than the true one: the
+norm is √(‖v‖² + ε²) − ε), so the dense check in the verdict is honest. They are not C²:
+the clamp and the box's max/min switch branches. They are C¹ wherever the bodies do not
+touch (the distance to a convex set is continuously differentiable outside it), which is
+where a solution lies; IPOPT copes with the jumps of their second derivatives.
+
+Obstacle positions are baked into the traced rows: a new obstacle changes the NLP
+structure, and a sweep over it builds one NLP per position.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as cs
+import numpy as np
+
+from models.dynamics import Dynamics
+from models.errors import InputError
+from models.geometry import CollisionGeometry, LinkCapsule, LinkSphere, collision_geometry
+from models.validation import finite_number, positive
+from ocp.collocation.custom_terms import PathConstraint, Traced, bounded, trace
+from ocp.collocation.targets import _frozen, _matrix, _rotation, _unit
+
+#: The smoothing of every norm √(‖v‖² + ε²) − ε [m]: distances are at most this much
+#: smaller than the exact ones (and differentiable where two centres coincide).
+NORM_EPS = 1e-6
+
+
+def _point(cls: str, field: str, value: Any) -> np.ndarray:
+    return _frozen(_matrix(cls, field, value, (3,)))
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A spherical obstacle.
+
+    Parameters
+    ----------
+    center : array_like, shape (3,)
+        World centre [m].
+    radius : float
+        Radius [m], > 0.
+    """
+
+    center: Any
+    radius: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _point("Sphere", "center", self.center))
+        object.__setattr__(self, "radius", positive("Sphere: radius", self.radius))
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box obstacle.
+
+    Parameters
+    ----------
+    center : array_like, shape (3,)
+        World centre [m].
+    half_extents : array_like, shape (3,)
+        Half its edge lengths along its own axes [m], each > 0.
+    rotation : array_like, shape (3, 3), or None
+        World rotation of the box's axes (columns); None for the world axes.
+    """
+
+    center: Any
+    half_extents: Any
+    rotation: Any = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _point("Box", "center", self.center))
+        h = _matrix("Box", "half_extents", self.half_extents, (3,))
+        for i, v in enumerate(h):
+            positive(f"Box: half_extents[{i}]", v)
+        object.__setattr__(self, "half_extents", _frozen(h))
+        R = np.eye(3) if self.rotation is None else self.rotation
+        R = _rotation("Box", "rotation", _matrix("Box", "rotation", R, (3, 3)))
+        object.__setattr__(self, "rotation", _frozen(R))
+
+
+@dataclass(frozen=True)
+class HalfSpace:
+    """A half-space obstacle: the solid {x : normal·x <= offset} (a table, a wall, a floor).
+
+    Parameters
+    ----------
+    normal : array_like, shape (3,)
+        Outward normal (pointing into free space), non-zero; it is normalised.
+    offset : float
+        normal·x on the surface [m] (e.g. the table height for normal +z).
+    """
+
+    normal: Any
+    offset: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "normal", _unit("HalfSpace", "normal", self.normal))
+        object.__setattr__(self, "offset", finite_number("HalfSpace: offset", self.offset))
+
+
+OBSTACLES = (Sphere, Box, HalfSpace)
+
+
+@dataclass(frozen=True, eq=False)
+class AvoidCollisions:
+    """Keep the link bodies ``margin`` away from obstacles and from each other.
+
+    Parameters
+    ----------
+    obstacles : sequence of Sphere, Box or HalfSpace
+        World-fixed obstacles (one may be given without a list; may be empty).
+    self_collision : bool
+        Also keep the bodies of the checked link pairs apart (default True).
+    margin : float
+        Least signed distance [m], >= 0.
+    pairs : sequence of (str, str) or None
+        The link pairs checked for self-collision; None: every pair of links that are not
+        adjacent on the chain (the SRDF convention: parent and child links touch at their
+        joint), less those ``srdf`` disables.
+    geometry : dict, models.geometry.CollisionGeometry or None
+        The bodies: a CollisionGeometry (``models.collision_geometry``), or
+        ``{link: [(center_in_link, radius), ...]}`` (``(a, b, radius)`` for a capsule;
+        [m]) that replaces the URDF's bodies of those links. None or a dict: the
+        ``<collision>`` primitives of the URDF the robot was read from (its
+        ``robot.source``, when that is a file), see :mod:`models.geometry`.
+    srdf : str, bytes, os.PathLike or None
+        An SRDF whose ``<disable_collisions>`` pairs are not checked.
+    name : str
+        Names the rows in messages and violations (default ``"collisions"``).
+
+    Examples
+    --------
+    >>> ocp.AvoidCollisions(ocp.Sphere([0.4, 0.0, 0.3], 0.15), margin=0.01,
+    ...                     geometry={"wrist_3_link": [([0, 0.05, 0], 0.05)]})
+    """
+
+    obstacles: Any = ()
+    self_collision: bool = True
+    margin: float = 0.0
+    pairs: Any = None
+    geometry: Any = None
+    srdf: Any = None
+    name: str = "collisions"
+
+    def __post_init__(self):
+        cls = "AvoidCollisions"
+        obs = self.obstacles
+        obs = (obs,) if isinstance(obs, OBSTACLES) else obs
+        if not isinstance(obs, Sequence) or isinstance(obs, str):
+            raise InputError.wrong_type(
+                f"{cls}: obstacles", obs, "a list of ocp.Sphere, ocp.Box or ocp.HalfSpace"
+            )
+        for i, o in enumerate(obs):
+            if not isinstance(o, OBSTACLES):
+                raise InputError.broken(
+                    f"{cls}: obstacles[{i}]",
+                    o,
+                    "must be an ocp.Sphere, ocp.Box or ocp.HalfSpace",
+                    got=type(o).__name__,
+                )
+        object.__setattr__(self, "obstacles", tuple(obs))
+        if not isinstance(self.self_collision, (bool, np.bool_)):
+            raise InputError.wrong_type(f"{cls}: self_collision", self.self_collision, "a bool")
+        object.__setattr__(self, "self_collision", bool(self.self_collision))
+        object.__setattr__(self, "margin", positive(f"{cls}: margin", self.margin, allow_zero=True))
+        if self.pairs is not None:
+            pairs = []
+            for i, p in enumerate(self.pairs):
+                if (
+                    not isinstance(p, (tuple, list))
+                    or len(p) != 2
+                    or not all(isinstance(s, str) for s in p)
+                    or p[0] == p[1]
+                ):
+                    raise InputError.broken(
+                        f"{cls}: pairs[{i}]", p, "must be two different link names"
+                    )
+                pairs.append((str(p[0]), str(p[1])))
+            object.__setattr__(self, "pairs", tuple(pairs))
+        if self.geometry is not None and not isinstance(
+            self.geometry, (Mapping, CollisionGeometry)
+        ):
+            raise InputError.wrong_type(
+                f"{cls}: geometry",
+                self.geometry,
+                "a dict {link: [(center, radius), ...]} or a models CollisionGeometry",
+            )
+        if not isinstance(self.name, str) or not self.name:
+            raise InputError.broken(f"{cls}: name", self.name, "must be a non-empty string")
+        if not self.obstacles and not self.self_collision:
+            raise InputError.broken(
+                f"{cls}: obstacles",
+                [],
+                "must not be empty when self_collision is False (nothing to avoid)",
+            )
+
+    # ------------------------------------------------------------------ resolution
+    def bodies(self, dyn: Dynamics, where: str = "AvoidCollisions") -> CollisionGeometry:
+        """The CollisionGeometry used for ``dyn``'s robot (see ``geometry``)."""
+        robot = dyn.robot
+        if isinstance(self.geometry, CollisionGeometry):
+            geo = self.geometry
+            names = [lk.name for lk in robot.links]
+            for b in geo.bodies:
+                if b.link not in names:
+                    raise InputError.unknown(
+                        f"{where}: geometry", "link", b.link, names, field=f"{where}: geometry"
+                    )
+        else:
+            src = robot.source
+            urdf = src if src and src.lower().endswith(".urdf") and _is_file(src) else None
+            try:
+                geo = collision_geometry(robot, urdf, geometry=self.geometry)
+            except InputError as e:
+                field = e.field.replace("collision_geometry", where, 1)
+                raise InputError(
+                    str(e).replace("collision_geometry", where, 1),
+                    field=field,
+                    value=e.value,
+                    rule=e.rule,
+                ) from None
+        if not geo.bodies:
+            raise InputError(
+                f"{where}: robot '{robot.name}' has no collision bodies (links with none: "
+                f"{list(geo.without)}; URDF meshes are not read), give geometry="
+                "{link: [(center, radius), ...]}",
+                field=f"{where}: geometry",
+                value=None,
+                rule="must give at least one body",
+            )
+        return geo
+
+    def link_pairs(self, dyn: Dynamics, geo: CollisionGeometry, where: str) -> list[tuple]:
+        """The (link, link) pairs checked for self-collision, chain order within a pair."""
+        if not self.self_collision:
+            return []
+        names = [lk.name for lk in dyn.robot.links]
+        if self.pairs is not None:
+            out = []
+            for i, (a, b) in enumerate(self.pairs):
+                for s in (a, b):
+                    if s not in names:
+                        raise InputError.unknown(
+                            f"{where}: pairs[{i}]",
+                            "link",
+                            s,
+                            names,
+                            field=f"{where}: pairs[{i}]",
+                            listed=f"links of '{dyn.robot.name}'",
+                        )
+                out.append(tuple(sorted((a, b), key=names.index)))
+            return out
+        disabled: frozenset = frozenset()
+        if self.srdf is not None:
+            from models.geometry import disabled_pairs
+
+            disabled = disabled_pairs(self.srdf)
+        have = set(geo.links)
+        return [
+            (a, b)
+            for i, a in enumerate(names)
+            for b in names[i + 2 :]
+            if a in have and b in have and frozenset((a, b)) not in disabled
+        ]
+
+    def traced(self, label: str, dyn: Dynamics) -> Traced:
+        """The rows as a traced path constraint (distance >= margin), named per row."""
+        geo = self.bodies(dyn, label)
+        pairs = self.link_pairs(dyn, geo, label)
+        names: list[str] = []
+        counts: dict[str, int] = {}
+        body_names = []  # "link[k]", parallel to geo.bodies
+        for b in geo.bodies:
+            body_names.append(f"{b.link}[{counts.get(b.link, 0)}]")
+            counts[b.link] = counts.get(b.link, 0) + 1
+        of_link = {
+            link: [i for i, b in enumerate(geo.bodies) if b.link == link] for link in geo.links
+        }
+        obstacle_names = [f"{type(o).__name__} {i}" for i, o in enumerate(self.obstacles)]
+        pkw = (lambda: [dyn.parameter_defaults]) if dyn.n_p else (lambda: [])
+
+        def rows(q, qd, qdd, tau, t):
+            poses = {}
+
+            def pose(link):
+                if link not in poses:
+                    poses[link] = dyn.frame_function(link)(q, *pkw())
+                return poses[link]
+
+            out = []
+            names.clear()
+            world = [_world(b, pose(b.link)) for b in geo.bodies]
+            for i, wb in enumerate(world):
+                for o, on in zip(self.obstacles, obstacle_names):
+                    for d in _to_obstacle(wb, o):
+                        out.append(d)
+                        names.append(f"{body_names[i]} – {on}")
+            for la, lb in pairs:
+                for i in of_link[la]:
+                    for j in of_link[lb]:
+                        for d in _between(world[i], world[j]):
+                            out.append(d)
+                            names.append(f"{body_names[i]} – {body_names[j]}")
+            if not out:
+                raise InputError(
+                    f"{label}: nothing to check (no obstacle and no link pair with bodies)",
+                    field=f"{label}: obstacles",
+                    value=[],
+                    rule="must give an obstacle or a pair of links with bodies",
+                )
+            return cs.vertcat(*out)
+
+        con = PathConstraint(rows, lower=self.margin, name=self.name)
+        tr = bounded(trace(label, rows, dyn.n_dof), con)
+        return replace(tr, rows=tuple(f"{self.name}: {s}" for s in names))
+
+
+def _is_file(path: str) -> bool:
+    import os
+
+    return os.path.isfile(path)
+
+
+# ---------------------------------------------------------------------- distances
+def _norm(v):
+    """√(‖v‖² + ε²) − ε: ‖v‖ to within NORM_EPS (never above), smooth at v = 0."""
+    return cs.sqrt(cs.sumsqr(v) + NORM_EPS**2) - NORM_EPS
+
+
+def _world(b: LinkSphere | LinkCapsule, T) -> tuple:
+    """("sphere", c, r) or ("capsule", a, b, r) in world coordinates (SX), T the link pose."""
+    R, p = T[:3, :3], T[:3, 3]
+    if isinstance(b, LinkSphere):
+        return ("sphere", cs.mtimes(R, cs.DM(b.center)) + p, b.radius)
+    a = cs.mtimes(R, cs.DM(b.a)) + p
+    e = cs.mtimes(R, cs.DM(b.b)) + p
+    length = float(np.linalg.norm(b.b - b.a))
+    if length < 1e-12:
+        return ("sphere", a, b.radius)
+    return ("capsule", a, e, b.radius, length)
+
+
+def _covering(cap: tuple) -> list[tuple]:
+    """Spheres on a capsule's axis that cover it: k points, spacing δ <= r, radius
+    √(r² + (δ/2)²)."""
+    _, a, e, r, length = cap
+    k = max(2, math.ceil(length / r) + 1)
+    delta = length / (k - 1)
+    rr = math.sqrt(r * r + 0.25 * delta * delta)
+    return [("sphere", a + (e - a) * (i / (k - 1)), rr) for i in range(k)]
+
+
+def _segment_point(cap: tuple, c):
+    """Closest point of a capsule's axis segment to the point c."""
+    _, a, e, _, length = cap
+    s = cs.dot(c - a, e - a) / (length * length)
+    return a + cs.fmin(cs.fmax(s, 0.0), 1.0) * (e - a)
+
+
+def _sphere_sphere(c1, r1, c2, r2):
+    return _norm(c1 - c2) - r1 - r2
+
+
+def _to_obstacle(wb: tuple, o: Any) -> list:
+    """Signed distances [m] of a world body to an obstacle (one or more rows)."""
+    if wb[0] == "capsule":
+        if isinstance(o, Sphere):
+            c = cs.DM(o.center)
+            return [_sphere_sphere(_segment_point(wb, c), wb[3], c, o.radius)]
+        if isinstance(o, HalfSpace):
+            n = cs.DM(o.normal)
+            return [cs.dot(n, wb[i]) - o.offset - wb[3] for i in (1, 2)]
+        return [d for s in _covering(wb) for d in _to_obstacle(s, o)]
+    _, c, r = wb
+    if isinstance(o, Sphere):
+        return [_sphere_sphere(c, r, cs.DM(o.center), o.radius)]
+    if isinstance(o, HalfSpace):
+        return [cs.dot(cs.DM(o.normal), c) - o.offset - r]
+    p = cs.mtimes(cs.DM(o.rotation).T, c - cs.DM(o.center))
+    gap = cs.fabs(p) - cs.DM(o.half_extents)
+    outside = _norm(cs.fmax(gap, 0.0))
+    inside = cs.fmin(cs.fmax(cs.fmax(gap[0], gap[1]), gap[2]), 0.0)
+    return [outside + inside - r]
+
+
+def _between(wa: tuple, wb: tuple) -> list:
+    """Signed distances [m] between two world bodies (one or more rows)."""
+    if wa[0] == "sphere" and wb[0] == "sphere":
+        return [_sphere_sphere(wa[1], wa[2], wb[1], wb[2])]
+    if wa[0] == "sphere":
+        wa, wb = wb, wa
+    if wb[0] == "sphere":  # capsule – sphere
+        return [_sphere_sphere(_segment_point(wa, wb[1]), wa[3], wb[1], wb[2])]
+    return [d for s in _covering(wb) for d in _between(wa, s)]
+
+
+def obstacle_distances(obstacle: Any, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Exact signed distances [m] of spheres to an obstacle, in numpy (plots, reports).
+
+    Parameters
+    ----------
+    obstacle : Sphere, Box or HalfSpace
+        The obstacle.
+    centers : ndarray, shape (M, 3)
+        World centres [m].
+    radii : ndarray, shape (M,)
+        Radii [m].
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Signed distances [m] (negative: penetration depth).
+    """
+    c = np.asarray(centers, dtype=float).reshape(-1, 3)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    if isinstance(obstacle, Sphere):
+        return np.linalg.norm(c - obstacle.center, axis=1) - obstacle.radius - r
+    if isinstance(obstacle, HalfSpace):
+        return c @ obstacle.normal - obstacle.offset - r
+    p = (c - obstacle.center) @ obstacle.rotation
+    gap = np.abs(p) - obstacle.half_extents
+    outside = np.linalg.norm(np.maximum(gap, 0.0), axis=1)
+    return outside + np.minimum(gap.max(axis=1), 0.0) - r
+
+
+__all__ = [
+    "NORM_EPS",
+    "OBSTACLES",
+    "AvoidCollisions",
+    "Box",
+    "HalfSpace",
+    "Sphere",
+    "obstacle_distances",
+]
