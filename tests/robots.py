@@ -24,6 +24,16 @@ _FILES = {
     "xarm7": "xarm_description/urdf/xarm7.urdf",
 }
 TOOL_FRAME = {"panda": "panda_hand_tcp", "ur5": "tool0"}
+#: Collision spheres of the UR5's links, (centre in the link frame [m], radius [m]): its
+#: URDF has collision meshes only, which are not read (``models.geometry``).
+UR5_SPHERES = {
+    "shoulder_link": [([0.0, 0.0, 0.0], 0.075)],
+    "upper_arm_link": [([0.0, 0.0, 0.14], 0.06), ([0.0, 0.0, 0.28], 0.06)],
+    "forearm_link": [([0.0, 0.0, 0.13], 0.05), ([0.0, 0.0, 0.26], 0.05)],
+    "wrist_1_link": [([0.0, 0.0, 0.0], 0.045)],
+    "wrist_2_link": [([0.0, 0.0, 0.0], 0.045)],
+    "wrist_3_link": [([0.0, 0.05, 0.0], 0.045)],
+}
 
 
 def urdf_path(name: str) -> Path:
