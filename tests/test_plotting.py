@@ -756,3 +756,31 @@ def test_ocp_plot_is_the_public_face_of_the_figures(tmp_path):
         fig = fig_of(path)
         assert fig.axes and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     assert ocp.plot.sweep is ocp.plotting.plot_sweep
+
+
+def test_arm_draws_obstacles_and_link_bodies(dyn_2r):
+    """Planar: a circle per sphere obstacle, a polygon per box, a line per half-space and
+    the link bodies at the sample of least clearance (named with it in the legend)."""
+    from matplotlib.patches import Circle, Polygon
+
+    import ocp
+
+    traj = _traj(dyn_2r.robot, n_samples=50)
+    avoid = ocp.AvoidCollisions(
+        [
+            ocp.Sphere([1.0, 1.0, 0.0], 0.2),
+            ocp.Box([-1.0, 1.0, 0.0], [0.1, 0.2, 0.1]),
+            ocp.HalfSpace([0.0, 1.0, 0.0], -2.5),
+        ],
+        geometry={"link2": [([0.5, 0.0, 0.0], 0.1), ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.05)]},
+    )
+    fig = plotting.plot_arm(dyn_2r, traj, n_frames=4, collisions=avoid)
+    ax = fig.axes[0]
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    assert len(circles) == 1 + 3  # the ball, the link sphere, the capsule's two ends
+    assert sum(isinstance(p, Polygon) for p in ax.patches) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "Sphere obstacle" in labels and "HalfSpace obstacle" in labels
+    assert any(lb.startswith("link bodies at t = ") and "least clearance" in lb for lb in labels)
+    with pytest.raises(models.InputError, match="plot_arm: collisions"):
+        plotting.plot_arm(dyn_2r, traj, collisions=[ocp.Sphere([1, 1, 0], 0.2)])

@@ -51,6 +51,7 @@ def plot_arm(
     title: str | None = None,
     subtitle: str | None = None,
     p: Any = None,
+    collisions: Any = None,
 ) -> Figure:
     """Stroboscopic drawing of the arm along ``traj``: planar (x-y) when every joint origin
     stays in one z plane, a 3-D stick figure otherwise.
@@ -75,6 +76,10 @@ def plot_arm(
         A second title line, e.g. the case parameters (:func:`case_title`).
     p : array-like, optional
         The model's parameters, if it has any.
+    collisions : ocp.AvoidCollisions, optional
+        Draws its obstacles (spheres, boxes, the plane of a half-space) and the link
+        spheres and capsules at the sample of least clearance to them (the legend gives
+        that time and the clearance [m]).
 
     Returns
     -------
@@ -100,6 +105,10 @@ def plot_arm(
         )
     if not (isinstance(n_frames, (int, np.integer)) and n_frames >= 1):
         raise InputError.broken("plot_arm: n_frames", n_frames, "must be a positive integer")
+    from ocp.collocation.collisions import AvoidCollisions
+
+    if collisions is not None and not isinstance(collisions, AvoidCollisions):
+        raise InputError.wrong_type("plot_arm: collisions", collisions, "an ocp.AvoidCollisions")
     idx, pts, tool_path, planar = _poses(dyn, traj, n_frames, p)
     shades = np.linspace(0.25, 1.0, len(idx))
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)
@@ -132,6 +141,14 @@ def plot_arm(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     box = np.concatenate([pts.reshape(-1, 3), tool_path])
+    if collisions is not None:
+        from ocp.plotting import obstacles
+
+        bounds = np.array([box.min(axis=0), box.max(axis=0)])
+        more_h, more_l, seen = obstacles.draw(ax, dyn, traj, collisions, planar, bounds, p)
+        handles += more_h
+        labels += more_l
+        box = np.concatenate([box, seen])
     if planar:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
