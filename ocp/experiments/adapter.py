@@ -134,18 +134,127 @@ def solve_boundary(o: dict) -> dict:
     return {k: _free(o[k]) for k in ("q0", "qT", "qd0", "qdT")}
 
 
+def _at_spec(field: str, e: Exception) -> Exception:
+    """``e`` (an InputError) about the spec's ``field`` (a dotted path below task.solve)."""
+    from models.errors import InputError
+
+    if not isinstance(e, InputError):
+        return e
+    detail = str(e).split(": ", 1)[-1] if ": " in str(e) else str(e)
+    return InputError(
+        f"adapter: {field}: {detail}", field=f"adapter: {field}", value=e.value, rule=e.rule
+    )
+
+
+def build_target(t: dict):
+    """The ocp.FramePose of one ``[[task.solve.targets]]`` table."""
+    import ocp
+    from models.spatial import rpy_to_matrix
+
+    rotation = t.get("rotation")
+    if "rpy" in t:
+        rotation = rpy_to_matrix(np.asarray(t["rpy"], dtype=float))
+    at = t.get("at", "end")
+    return ocp.FramePose(t["frame"], position=t.get("position"), rotation=rotation, at=at)
+
+
+def build_obstacle(ob: dict):
+    """The ocp.Sphere, ocp.Box or ocp.HalfSpace of one ``[[task.solve.obstacles]]`` table
+    (a sphere's size is its radius, a box's its half extents; a half-space's plane goes
+    through center with the outward normal)."""
+    import ocp
+    from models.spatial import rpy_to_matrix
+
+    c = np.asarray(ob["center"], dtype=float)
+    if ob["kind"] == "sphere":
+        return ocp.Sphere(c, ob["size"])
+    if ob["kind"] == "box":
+        R = rpy_to_matrix(np.asarray(ob["rpy"], dtype=float)) if "rpy" in ob else None
+        return ocp.Box(c, ob["size"], rotation=R)
+    n = np.asarray(ob["normal"], dtype=float)
+    norm = float(np.linalg.norm(n))
+    return ocp.HalfSpace(n, float(n @ c) / norm if norm > 0 else 0.0)
+
+
+def build_constraints(o: dict) -> list:
+    """The targets and the collision avoidance of a ``task.solve`` section, in that order:
+    one FramePose per target, then one AvoidCollisions when there are obstacles or a
+    ``collisions`` table (its geometry spheres [x, y, z, r] per link; without geometry,
+    the URDF's collision primitives)."""
+    import ocp
+
+    out = []
+    for i, t in enumerate(o.get("targets", [])):
+        try:
+            out.append(build_target(t))
+        except ValueError as e:
+            raise _at_spec(f"targets.{i}", e) from None
+    obstacles = []
+    for i, ob in enumerate(o.get("obstacles", [])):
+        try:
+            obstacles.append(build_obstacle(ob))
+        except ValueError as e:
+            raise _at_spec(f"obstacles.{i}", e) from None
+    col = o.get("collisions")
+    if obstacles or col is not None:
+        col = col or {}
+        geometry = None
+        if "geometry" in col:
+            geometry = {
+                link: [(s[:3], s[3]) for s in spheres] for link, spheres in col["geometry"].items()
+            }
+        try:
+            out.append(
+                ocp.AvoidCollisions(
+                    obstacles,
+                    self_collision=col.get("self_collision", True),
+                    margin=col.get("margin", 0.0),
+                    geometry=geometry,
+                )
+            )
+        except ValueError as e:
+            raise _at_spec("collisions", e) from None
+    return out
+
+
+def _constraint_field(field: str, o: dict) -> str | None:
+    """The spec path (below task.solve) of a Problem error about ``constraints[k]``."""
+    import re
+
+    m = re.match(r"Problem: constraints\[(\d+)\] \([^)]*\)(?:: (.*))?$", field)
+    if not m:
+        return None
+    k, rest = int(m.group(1)), m.group(2) or ""
+    rest = re.sub(r"\[['\"]([^'\"\]]*)['\"]\]", r".\1", rest)
+    rest = re.sub(r"\[(\d+)\]", r".\1", rest).replace(": ", ".")
+    n_targets = len(o.get("targets", []))
+    base = f"targets.{k}" if k < n_targets else "collisions"
+    if k >= n_targets and rest.startswith("obstacles"):
+        base, rest = "obstacles", rest[len("obstacles") :].lstrip(".")
+    return f"{base}.{rest}" if rest else base
+
+
 def build_problem(dyn, model: dict, o: dict):
     """The ocp.Problem of a ``task.solve`` section (cheap: no NLP is built)."""
     import ocp
+    from models.errors import InputError
 
-    return ocp.Problem(
-        dyn,
-        T=solve_horizon(o),
-        objective=o["objective"],
-        limits=solve_limits(o),
-        p=_p_of(dyn, model),
-        **solve_boundary(o),
-    )
+    constraints = build_constraints(o)
+    try:
+        return ocp.Problem(
+            dyn,
+            T=solve_horizon(o),
+            objective=o["objective"],
+            limits=solve_limits(o),
+            p=_p_of(dyn, model),
+            constraints=constraints,
+            **solve_boundary(o),
+        )
+    except InputError as e:
+        spec_field = _constraint_field(e.field, o)
+        if spec_field is None:
+            raise
+        raise _at_spec(spec_field, e) from None
 
 
 def build_method(o: dict):

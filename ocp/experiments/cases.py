@@ -73,9 +73,10 @@ def _trajectory_files(traj, name: str, formats) -> dict:
     return _written(write)
 
 
-def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None:
+def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None, collisions=None) -> None:
     """The case's figures (``plots`` names), named by ``subtitle`` (the case's sweep values);
-    ``limits`` (the problem's own, if any) are drawn on the trajectory plot."""
+    ``limits`` (the problem's own, if any) are drawn on the trajectory plot, the obstacles
+    and link spheres of ``collisions`` (an ocp.AvoidCollisions) in the arm figure."""
     from ocp import plotting
 
     kw = {"subtitle": subtitle or None}
@@ -84,7 +85,9 @@ def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None
             plotting.plot_trajectory(traj, robot=dyn.robot, limits=limits, **kw)
         )
     if "arm" in plots and traj.q is not None:
-        files["arm.png"] = plotting.png_bytes(plotting.plot_arm(dyn, traj, **kw))
+        files["arm.png"] = plotting.png_bytes(
+            plotting.plot_arm(dyn, traj, collisions=collisions, **kw)
+        )
     if "terms" in plots and any(k in traj.extra for k in plotting.TERMS):
         files["terms.png"] = plotting.png_bytes(plotting.plot_torque_terms(traj, **kw))
 
@@ -126,6 +129,9 @@ def _solve_structure_key(model: dict, o: dict) -> str:
         },
         **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
         "limits": sorted(o.get("limits", {})),
+        # targets and obstacles in full: obstacles are part of the NLP, and a re-solve
+        # keeps the cached Problem's constraints
+        "constraints": {k: o.get(k) for k in ("targets", "obstacles", "collisions")},
         # a re-solve refines with the cached solution's settings: they are part of the key
         "refinement": _refinement(o),
     }
@@ -221,6 +227,7 @@ def _run_solve(
         files,
         subtitle=subtitle,
         limits=sol.problem.limits if o.get("limits") else None,
+        collisions=_collisions_of(sol.problem),
     )
     if o.get("feedforward"):
         table = _feedforward(dyn, model, traj.resample(o["rate"]))
@@ -228,6 +235,13 @@ def _run_solve(
         if "terms" in outputs["plots"]:
             _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
         summary["feedforward"] = _verdict(table)
+
+
+def _collisions_of(problem):
+    """The problem's ocp.AvoidCollisions, if it has one (drawn in the arm figure)."""
+    from ocp.collocation.collisions import AvoidCollisions
+
+    return next((c for c in problem.constraints if isinstance(c, AvoidCollisions)), None)
 
 
 def _solve_status(sol) -> str:

@@ -306,6 +306,145 @@ WAYPOINTS = _Check(
 RATE = num(0, MAX_RATE, strict_lo=True, default=1000.0)
 
 
+def record(fields: dict, expected: str, required: tuple = (), check=None) -> _Check:
+    """A table of named fields, each with its own check (``fields``); ``required`` keys
+    must be there and ``check(out)`` may refuse a combination (raise _Bad). A sweep
+    addresses its fields by name (``.fields``)."""
+
+    def fn(v):
+        if not isinstance(v, dict):
+            raise _Bad
+        out = {}
+        for k, x in v.items():
+            if k not in fields:
+                raise _Bad(f"unknown key {toml_key(k)}{_suggest(k, fields)}")
+            try:
+                out[k] = fields[k](x)
+            except _Bad as e:
+                why = f": {e.args[0]}" if e.args else ""
+                raise _Bad(f"{toml_key(k)} must be {fields[k].expected}{why}") from None
+        for k in required:
+            if k not in out:
+                raise _Bad(f"{toml_key(k)} is missing")
+        if check is not None:
+            check(out)
+        return out
+
+    chk = _Check(expected, fn, entries="table")
+    chk.fields = fields
+    return chk
+
+
+def list_of(item: _Check, expected: str) -> _Check:
+    """A list (TOML array of tables) whose entries pass ``item``."""
+
+    def fn(v):
+        if not isinstance(v, list):
+            raise _Bad
+        out = []
+        for i, x in enumerate(v):
+            try:
+                out.append(item(x))
+            except _Bad as e:
+                why = f": {e.args[0]}" if e.args else ""
+                raise _Bad(f"entry {i}{why}") from None
+        return out
+
+    return _Check(expected, fn, item=item, entries="list")
+
+
+def _point3() -> _Check:
+    chk = vec()
+    inner = chk.fn
+
+    def fn(v):
+        out = inner(v)
+        if len(out) != 3:
+            raise _Bad(f"{len(out)} numbers, not 3")
+        return out
+
+    return _Check("a list of 3 numbers", fn, item=chk.item, entries="list")
+
+
+def _matrix3(v):
+    if not isinstance(v, list) or len(v) != 3:
+        raise _Bad("3 rows of 3 numbers")
+    return [_point3()(row) for row in v]
+
+
+def _at(v):
+    if isinstance(v, str):
+        if v not in ("start", "end"):
+            raise _Bad
+        return v
+    return _number(0)(v)
+
+
+def _target_check(out: dict) -> None:
+    if "rotation" in out and "rpy" in out:
+        raise _Bad("give rotation or rpy, not both")
+    if not ({"position", "rotation", "rpy"} & set(out)):
+        raise _Bad("give position, rotation (or rpy) or both")
+
+
+def _obstacle_check(out: dict) -> None:
+    kind, size = out["kind"], out.get("size")
+    if kind == "sphere" and (size is None or isinstance(size, list)):
+        raise _Bad("a sphere's size is its radius, one number > 0")
+    if kind == "box" and (not isinstance(size, list) or len(size) != 3):
+        raise _Bad("a box's size is its half extents [hx, hy, hz], each > 0")
+    if kind == "half_space" and "normal" not in out:
+        raise _Bad("a half_space needs its outward normal (center is a point on its plane)")
+    if kind != "half_space" and "normal" in out:
+        raise _Bad("normal is for a half_space")
+    if kind != "box" and "rpy" in out:
+        raise _Bad("rpy is for a box")
+
+
+TARGET = record(
+    {
+        "frame": string(),
+        "position": _point3(),
+        "rotation": _Check("a 3x3 rotation matrix (a list of 3 rows)", _matrix3),
+        "rpy": _point3(),
+        "at": _Check('"start", "end" or a time >= 0 [s]', _at, "end"),
+    },
+    "a table { frame, position, rotation or rpy, at }",
+    required=("frame",),
+    check=_target_check,
+)
+
+
+OBSTACLE = record(
+    {
+        "kind": choice("sphere", "box", "half_space"),
+        "center": _point3(),
+        "size": vec(allow_scalar=True, lo=0, strict_lo=True),
+        "rpy": _point3(),
+        "normal": _point3(),
+    },
+    "a table { kind, center, size[, rpy][, normal] }",
+    required=("kind", "center"),
+    check=_obstacle_check,
+)
+
+
+def _sphere4(v):
+    out = vec(lo=None)(v)
+    if len(out) != 4 or out[3] <= 0:
+        raise _Bad("[x, y, z, radius] with radius > 0")
+    return out
+
+
+_SPHERE4 = _Check("a sphere [x, y, z, radius] (radius > 0)", _sphere4, item=num(), entries="list")
+LINK_SPHERES = _Check(
+    "a list of spheres [x, y, z, radius] [m] in the link frame",
+    lambda v: [_SPHERE4(x) for x in _list(v)],
+    item=_SPHERE4,
+    entries="list",
+)
+
+
 def _gain() -> _Check:
     return vec(allow_scalar=True, lo=0)
 
@@ -362,6 +501,13 @@ SCHEMA: dict[str, Any] = {
             "verify": boolean(False),
             "feedforward": boolean(False),
             "rate": RATE,
+            "targets": list_of(TARGET, "a list of targets (TOML [[task.solve.targets]])"),
+            "obstacles": list_of(OBSTACLE, "a list of obstacles (TOML [[task.solve.obstacles]])"),
+            "collisions": {
+                "margin": num(0),
+                "self_collision": boolean(),
+                "geometry": table_of(LINK_SPHERES),
+            },
         },
         "feedforward": {
             "q0": vec(),

@@ -64,6 +64,22 @@ FIELD_DOCS: dict[str, str] = {
     "task.solve.feedforward": "Also make the solution's feedforward table (table.csv/.npz/.h).",
     "task.solve.rate": "Controller rate [Hz]: the samples of trajectory.csv/.npz and of the "
     "table, and of the dense limit checks.",
+    "task.solve.targets": "Frame targets, `[[task.solve.targets]]` tables: `frame` (a link "
+    'or `"tool"`), `position` [m] (world), `rotation` (3x3, rows) or `rpy` (roll-pitch-yaw '
+    '[rad], URDF convention), `at` (`"start"`, `"end"` or a time [s]; default `"end"`). '
+    "Sweepable by entry, e.g. `task.solve.targets.0.position.2`.",
+    "task.solve.obstacles": "Obstacles the links avoid, `[[task.solve.obstacles]]` tables: "
+    "`kind` (`sphere`, `box`, `half_space`), `center` [m]; `size`: a sphere's radius, a box's "
+    "half extents [m]; a box's `rpy` [rad]; a half-space's outward `normal` (its plane goes "
+    "through `center`). Sweepable by entry, e.g. `task.solve.obstacles.0.center.1` (each "
+    "position builds its own NLP).",
+    "task.solve.collisions.margin": "Least signed distance [m] of every link sphere to the "
+    "obstacles and to the other links, on the dense samples (absent: 0).",
+    "task.solve.collisions.self_collision": "Keep the links apart too (pairs of non-adjacent "
+    "links; absent: true).",
+    "task.solve.collisions.geometry": "Link spheres `{ link = [[x, y, z, radius], ...] }` [m] "
+    "in the link frame, replacing the URDF's collision primitives of that link (URDF meshes "
+    "are not read).",
     "task.feedforward.q0": "Start configuration [rad or m] of the reference.",
     "task.feedforward.qT": "Goal configuration [rad or m] of the reference.",
     "task.feedforward.waypoints": "Instead of q0/qT: joint vectors the reference passes "

@@ -73,6 +73,13 @@ def _entry_check(chk: _Check, part: str, builtin: str | None, strict: bool) -> _
                 f"{_suggest(part, sig)}"
             )
         return _ANY_PARAM
+    fields = getattr(chk, "fields", None)
+    if fields is not None:  # a record: each field its own check
+        if part in fields:
+            return fields[part]
+        if strict:
+            raise _PathError(f"{part}: unknown key{_suggest(part, fields)}")
+        return _ANY_PARAM
     return chk.item
 
 

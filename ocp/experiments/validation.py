@@ -275,8 +275,13 @@ def _problem_key(model_key: str, opts: dict) -> str:
     """What the dry build of a case's ocp.Problem depends on: the model and the Problem's
     inputs, a fixed horizon T counting only as one (its one rule, T > 0, is the schema's
     and was checked with the case's value)."""
-    T = opts["T"] if isinstance(opts["T"], list) else "fixed"
-    inputs = {k: opts.get(k) for k in ("objective", "limits", "q0", "qT", "qd0", "qdT")}
+    timed = any(not isinstance(t.get("at", "end"), str) for t in opts.get("targets", []))
+    T = opts["T"] if isinstance(opts["T"], list) or timed else "fixed"
+    inputs = {
+        k: opts.get(k)
+        for k in ("objective", "limits", "q0", "qT", "qd0", "qdT", "targets", "obstacles")
+    }
+    inputs["collisions"] = opts.get("collisions")
     return _canonical([model_key, T, inputs])
 
 
