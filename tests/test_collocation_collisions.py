@@ -175,21 +175,22 @@ def test_distances_match_brute_force(dyn_2r):
     box = ocp.Box([0.3, -0.2, 0.1], [0.2, 0.1, 0.3], rotation=_rot_z(0.4))
     ball = ocp.Sphere([0.1, 0.2, -0.1], 0.2)
     floor = ocp.HalfSpace([0.0, 0.0, 2.0], -0.5)  # normalised: z >= -0.5 is free
+    sym = {o: C._symbolic(o, cs.DM(C.obstacle_parameters(o))) for o in (box, ball, floor)}
     for _ in range(20):
         a, e = rng.uniform(-1.5, 1.5, (2, 3))
         r = 0.05
         cap = ("capsule", cs.DM(a), cs.DM(e), r, float(np.linalg.norm(e - a)))
         seg = a + np.linspace(0, 1, 20001)[:, None] * (e - a)
-        got = float(C._to_obstacle(cap, ball)[0])
+        got = float(C._to_obstacle(cap, sym[ball])[0])
         want = obstacle_distances(ball, seg, np.full(len(seg), r)).min()
         assert want - 2e-6 <= got <= want  # never above the true distance
-        got = [float(v) for v in C._to_obstacle(cap, floor)]
+        got = [float(v) for v in C._to_obstacle(cap, sym[floor])]
         assert min(got) == pytest.approx(min(a[2], e[2]) + 0.5 - r, abs=1e-12)
-        covered = min(float(v) for v in C._to_obstacle(cap, box))
+        covered = min(float(v) for v in C._to_obstacle(cap, sym[box]))
         exact = _box_brute(box, seg) - r
         assert exact - 0.12 * r - 1e-9 <= covered <= exact + 1e-6
         c = rng.uniform(-1.0, 1.0, 3)
-        got = float(C._to_obstacle(("sphere", cs.DM(c), r), box)[0])
+        got = float(C._to_obstacle(("sphere", cs.DM(c), r), sym[box])[0])
         want = _box_brute(box, c[None]) - r
         assert want - 2e-6 <= got <= want + 1e-12
 
@@ -348,3 +349,32 @@ def test_bad_geometry_names_the_field(dyn_2r, kw, field, words):
     with pytest.raises(models.InputError, match=words) as e:
         ocp.Problem(dyn_2r, T=1.0, q0=[0, 0], qT=[1, 0], constraints=avoid)
     assert e.value.field == f"Problem: constraints[0] (AvoidCollisions): {field}", e.value.field
+
+
+def test_a_moved_obstacle_re_solves_the_built_nlp(dyn_2r):
+    """Obstacle numbers are NLP parameters: the same kinds and geometry with the ball
+    moved (and grown) keep the structure, the re-solve reuses the NLP, and its 1 kHz
+    samples clear the new ball."""
+    geometry = {"link2": [([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.05)]}
+    kw = dict(T=1.0, q0=[-PI / 2 - 0.8, 0.0], qT=[-PI / 2 + 0.8, 0.0], objective="acceleration")
+
+    def avoid(center, radius):
+        return ocp.AvoidCollisions(ocp.Sphere(center, radius), margin=0.01, geometry=geometry)
+
+    first = ocp.Problem(dyn_2r, constraints=avoid([0.0, -2.15, 0.0], 0.3), **kw)
+    moved = first.replace(constraints=avoid([0.3, -2.1, 0.0], 0.35))
+    assert moved.structure() == first.structure()
+    assert ocp.Problem(dyn_2r, **kw).structure() != first.structure()
+    sol = ocp.solve(first, ocp.Trapezoidal(N=6), max_refinements=6)
+    assert sol.verdict.ok, sol.verdict
+    sol.resolve(mesh="final")  # builds the final mesh's NLP for a cold start
+    again = sol.resolve(constraints=moved.constraints, mesh="final")
+    assert again.mesh_history[0].cached  # the moved ball re-solved the built NLP
+    assert again.verdict.ok, again.verdict
+    ball = moved.constraints[0].obstacles[0]
+    q = again.trajectory.resample(1000.0).q
+    a = dyn_2r.frame_pose("link2", q)[:, :3, 3]
+    b = dyn_2r.frame_pose("tool", q)[:, :3, 3]
+    s = np.linspace(0.0, 1.0, 101)[None, :, None]
+    points = (a[:, None, :] + s * (b - a)[:, None, :]).reshape(-1, 3)
+    assert obstacle_distances(ball, points, np.full(len(points), 0.05)).min() >= 0.01 - 1e-6

@@ -44,7 +44,7 @@ def test_the_example_spec_sweeps_the_ball_and_builds_its_problem():
     assert [o["task.solve.obstacles.0.center.1"] for o, _ in cases] == [0.15, 0.19]
     assert len({case_id(r) for _, r in cases}) == 2
     keys = {_solve_structure_key(r["model"], r["task"]["solve"]) for _, r in cases}
-    assert len(keys) == 2  # another obstacle is another NLP: no stale cached re-solve
+    assert len(keys) == 1  # the ball's numbers are NLP parameters: one NLP for the sweep
     _, resolved = cases[0]
     o = resolved["task"]["solve"]
     assert o["obstacles"][0]["center"] == [0.5, 0.15, 0.15]  # the other entries kept
@@ -139,3 +139,26 @@ def test_sweep_paths_into_obstacles_are_checked(refused, tmp_path):
         )
     )
     assert [r["task"]["solve"]["obstacles"][0]["size"] for _, r in spec.cases()] == [0.1, 0.3]
+
+
+def test_a_sweep_over_the_ball_re_solves_one_nlp(tmp_path, monkeypatch):
+    """Run: two ball positions on the 2R arm, one worker: the NLP is built once, the second
+    case re-solves it with its own ball (and clears that one on the dense samples)."""
+    import json
+
+    monkeypatch.undo()  # this one runs
+    from ocp.experiments import run_experiment
+
+    text = (
+        SOLVE.replace("N = 5", "N = 10\nmax_refinements = 4")
+        + BALL.replace("center = [1.9, 0.3, 0.0]", "center = [1.9, 0.9, 0.0]")
+        + GEOMETRY
+        + '[sweep]\ngrid = { "task.solve.obstacles.0.center.1" = [0.9, 1.0] }\n'
+    )
+    spec = load_spec(write(tmp_path, text))
+    res = run_experiment(spec, tmp_path / "out", workers=1, progress=False)
+    assert res.n_ok == 2, res.rows
+    dirs = sorted(p for p in (tmp_path / "out" / "cases").iterdir() if not p.name.startswith("."))
+    summaries = [json.loads((d / "summary.json").read_text()) for d in dirs]
+    assert sorted(s["rebuilt"] for s in summaries) == [False, True]
+    assert all(s["verdict"]["ok"] for s in summaries)

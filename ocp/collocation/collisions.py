@@ -32,15 +32,17 @@ the clamp and the box's max/min switch branches. They are C¹ wherever the bodie
 touch (the distance to a convex set is continuously differentiable outside it), which is
 where a solution lies; IPOPT copes with the jumps of their second derivatives.
 
-Obstacle positions are baked into the traced rows: a new obstacle changes the NLP
-structure, and a sweep over it builds one NLP per position.
+Every obstacle's numbers (centre, radius, half extents, rotation, normal, offset) are NLP
+parameters (:func:`obstacle_parameters`): a new position or size re-solves the built NLP
+(``solution.resolve(constraints=...)``, a sweep), only a new kind or count of obstacles,
+new link geometry or pairs build a new one.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as cs
@@ -50,7 +52,7 @@ from models.dynamics import Dynamics
 from models.errors import InputError
 from models.geometry import CollisionGeometry, LinkCapsule, LinkSphere, collision_geometry
 from models.validation import finite_number, positive
-from ocp.collocation.custom_terms import PathConstraint, Traced, bounded, trace
+from ocp.collocation.custom_terms import Traced, function_digest, term_function
 from ocp.collocation.targets import _frozen, _matrix, _rotation, _unit
 
 #: The smoothing of every norm √(‖v‖² + ε²) − ε [m]: distances are at most this much
@@ -62,7 +64,7 @@ def _point(cls: str, field: str, value: Any) -> np.ndarray:
     return _frozen(_matrix(cls, field, value, (3,)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sphere:
     """A spherical obstacle.
 
@@ -82,7 +84,7 @@ class Sphere:
         object.__setattr__(self, "radius", positive("Sphere: radius", self.radius))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Box:
     """A box obstacle.
 
@@ -111,7 +113,7 @@ class Box:
         object.__setattr__(self, "rotation", _frozen(R))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HalfSpace:
     """A half-space obstacle: the solid {x : normal·x <= offset} (a table, a wall, a floor).
 
@@ -132,6 +134,36 @@ class HalfSpace:
 
 
 OBSTACLES = (Sphere, Box, HalfSpace)
+
+
+def obstacle_parameters(o: Any) -> np.ndarray:
+    """The numbers of an obstacle, as the NLP takes them: a sphere [c (3), r], a box
+    [c (3), h (3), R (9, column-major)], a half-space [n (3), offset]."""
+    if isinstance(o, Sphere):
+        return np.concatenate([o.center, [o.radius]])
+    if isinstance(o, Box):
+        return np.concatenate([o.center, o.half_extents, o.rotation.flatten(order="F")])
+    return np.concatenate([o.normal, [o.offset]])
+
+
+def _symbolic(o: Any, th) -> Any:
+    """A stand-in of obstacle ``o`` whose numbers are the symbols ``th`` (see
+    :func:`obstacle_parameters`)."""
+    if isinstance(o, Sphere):
+        return _Sym("sphere", center=th[0:3], radius=th[3])
+    if isinstance(o, Box):
+        return _Sym(
+            "box", center=th[0:3], half_extents=th[3:6], rotation=cs.reshape(th[6:15], 3, 3)
+        )
+    return _Sym("half_space", normal=th[0:3], offset=th[3])
+
+
+class _Sym:
+    """An obstacle of symbolic numbers."""
+
+    def __init__(self, kind: str, **fields):
+        self.kind = kind
+        self.__dict__.update(fields)
 
 
 @dataclass(frozen=True, eq=False)
@@ -310,42 +342,59 @@ class AvoidCollisions:
             link: [i for i, b in enumerate(geo.bodies) if b.link == link] for link in geo.links
         }
         obstacle_names = [f"{type(o).__name__} {i}" for i, o in enumerate(self.obstacles)]
-        pkw = (lambda: [dyn.parameter_defaults]) if dyn.n_p else (lambda: [])
+        extra = [dyn.parameter_defaults] if dyn.n_p else []  # poses do not depend on p
 
-        def rows(q, qd, qdd, tau, t):
-            poses = {}
-
-            def pose(link):
-                if link not in poses:
-                    poses[link] = dyn.frame_function(link)(q, *pkw())
-                return poses[link]
-
-            out = []
-            names.clear()
-            world = [_world(b, pose(b.link)) for b in geo.bodies]
-            for i, wb in enumerate(world):
-                for o, on in zip(self.obstacles, obstacle_names):
-                    for d in _to_obstacle(wb, o):
+        sizes = [obstacle_parameters(o).size for o in self.obstacles]
+        params = (
+            np.concatenate([obstacle_parameters(o) for o in self.obstacles])
+            if self.obstacles
+            else np.zeros(0)
+        )
+        n = dyn.n_dof
+        q, qd, qdd, tau = (cs.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
+        t, theta = cs.SX.sym("t"), cs.SX.sym("theta", params.size)
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        obstacles = [
+            _symbolic(o, theta[offsets[i] : offsets[i + 1]]) for i, o in enumerate(self.obstacles)
+        ]
+        poses = {link: dyn.frame_function(link)(q, *extra) for link in geo.links}
+        world = [_world(b, poses[b.link]) for b in geo.bodies]
+        out = []
+        for i, wb in enumerate(world):
+            for o, on in zip(obstacles, obstacle_names):
+                for d in _to_obstacle(wb, o):
+                    out.append(d)
+                    names.append(f"{body_names[i]} – {on}")
+        for la, lb in pairs:
+            for i in of_link[la]:
+                for j in of_link[lb]:
+                    for d in _between(world[i], world[j]):
                         out.append(d)
-                        names.append(f"{body_names[i]} – {on}")
-            for la, lb in pairs:
-                for i in of_link[la]:
-                    for j in of_link[lb]:
-                        for d in _between(world[i], world[j]):
-                            out.append(d)
-                            names.append(f"{body_names[i]} – {body_names[j]}")
-            if not out:
-                raise InputError(
-                    f"{label}: nothing to check (no obstacle and no link pair with bodies)",
-                    field=f"{label}: obstacles",
-                    value=[],
-                    rule="must give an obstacle or a pair of links with bodies",
-                )
-            return cs.vertcat(*out)
-
-        con = PathConstraint(rows, lower=self.margin, name=self.name)
-        tr = bounded(trace(label, rows, dyn.n_dof), con)
-        return replace(tr, rows=tuple(f"{self.name}: {s}" for s in names))
+                        names.append(f"{body_names[i]} – {body_names[j]}")
+        if not out:
+            raise InputError(
+                f"{label}: nothing to check (no obstacle and no link pair with bodies)",
+                field=f"{label}: obstacles",
+                value=[],
+                rule="must give an obstacle or a pair of links with bodies",
+            )
+        f = term_function([q, qd, qdd, tau, t, theta], cs.vertcat(*out))
+        k = len(out)
+        lower = np.full(k, self.margin)
+        upper = np.full(k, np.inf)
+        for v in (lower, upper, params):
+            v.setflags(write=False)
+        return Traced(
+            label,
+            f,
+            k,
+            lower,
+            upper,
+            function_digest(f),
+            self.name,
+            tuple(f"{self.name}: {s}" for s in names),
+            params,
+        )
 
 
 def _is_file(path: str) -> bool:
@@ -394,23 +443,21 @@ def _sphere_sphere(c1, r1, c2, r2):
     return _norm(c1 - c2) - r1 - r2
 
 
-def _to_obstacle(wb: tuple, o: Any) -> list:
+def _to_obstacle(wb: tuple, o: _Sym) -> list:
     """Signed distances [m] of a world body to an obstacle (one or more rows)."""
     if wb[0] == "capsule":
-        if isinstance(o, Sphere):
-            c = cs.DM(o.center)
-            return [_sphere_sphere(_segment_point(wb, c), wb[3], c, o.radius)]
-        if isinstance(o, HalfSpace):
-            n = cs.DM(o.normal)
-            return [cs.dot(n, wb[i]) - o.offset - wb[3] for i in (1, 2)]
+        if o.kind == "sphere":
+            return [_sphere_sphere(_segment_point(wb, o.center), wb[3], o.center, o.radius)]
+        if o.kind == "half_space":
+            return [cs.dot(o.normal, wb[i]) - o.offset - wb[3] for i in (1, 2)]
         return [d for s in _covering(wb) for d in _to_obstacle(s, o)]
     _, c, r = wb
-    if isinstance(o, Sphere):
-        return [_sphere_sphere(c, r, cs.DM(o.center), o.radius)]
-    if isinstance(o, HalfSpace):
-        return [cs.dot(cs.DM(o.normal), c) - o.offset - r]
-    p = cs.mtimes(cs.DM(o.rotation).T, c - cs.DM(o.center))
-    gap = cs.fabs(p) - cs.DM(o.half_extents)
+    if o.kind == "sphere":
+        return [_sphere_sphere(c, r, o.center, o.radius)]
+    if o.kind == "half_space":
+        return [cs.dot(o.normal, c) - o.offset - r]
+    p = cs.mtimes(o.rotation.T, c - o.center)
+    gap = cs.fabs(p) - o.half_extents
     outside = _norm(cs.fmax(gap, 0.0))
     inside = cs.fmin(cs.fmax(cs.fmax(gap[0], gap[1]), gap[2]), 0.0)
     return [outside + inside - r]
@@ -464,4 +511,5 @@ __all__ = [
     "HalfSpace",
     "Sphere",
     "obstacle_distances",
+    "obstacle_parameters",
 ]

@@ -149,7 +149,8 @@ class Traced:
     label : str
         Where it came from, e.g. ``"Problem: constraints[2] (PathConstraint 'height')"``.
     function : casadi.Function
-        (q, qd, qdd, tau (n,), t) -> (k,) values.
+        (q, qd, qdd, tau (n,), t, theta (m,)) -> (k,) values; theta are the term's own
+        NLP parameters (m = 0 for a user function).
     size : int
         k, the number of rows.
     lower, upper : ndarray, shape (k,)
@@ -160,6 +161,9 @@ class Traced:
         The term's own name (what violations are reported under).
     rows : tuple of str
         Names of the k rows (empty: ``name``, or ``name[i]`` per row).
+    params : ndarray, shape (m,)
+        The values of theta (e.g. obstacle centres [m]): NLP parameters, so new values
+        need no rebuild (they are not part of ``digest``).
     """
 
     label: str
@@ -170,11 +174,13 @@ class Traced:
     digest: str
     name: str = ""
     rows: tuple = ()
+    params: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _maps: dict = field(default_factory=dict, repr=False)
 
-    def __call__(self, q, qd, qdd, tau, t):
-        """The expression at symbolic (SX or MX) arguments."""
-        return self.function(q, qd, qdd, tau, t)
+    def __call__(self, q, qd, qdd, tau, t, theta=None):
+        """The expression at symbolic (SX or MX) arguments (theta: its parameters, by
+        default their values)."""
+        return self.function(q, qd, qdd, tau, t, cs.DM(self.params) if theta is None else theta)
 
     def evaluate(self, t: np.ndarray, q: np.ndarray, qd, qdd, tau) -> np.ndarray:
         """(M, k) values at M samples ((M,) t [s]; (M, n) q, q̇, q̈, τ), one mapped call."""
@@ -185,7 +191,8 @@ class Traced:
             if len(self._maps) > 8:
                 self._maps.pop(next(iter(self._maps)))
         ins = [np.asarray(a, dtype=float).T for a in (q, qd, qdd, tau)]
-        out = f(*ins, np.asarray(t, dtype=float).reshape(1, -1))
+        theta = np.repeat(self.params.reshape(-1, 1), M, axis=1)
+        out = f(*ins, np.asarray(t, dtype=float).reshape(1, -1), theta)
         return np.array(out, dtype=float).reshape(self.size, M).T
 
 
@@ -224,9 +231,7 @@ def trace(label: str, function: Callable, n: int, *, scalar: bool = False) -> Tr
             where, function, "must return a scalar", got=f"{expr.numel()} values"
         )
     try:
-        f = cs.Function(
-            "custom_term", [q, qd, qdd, tau, t], [expr], ["q", "qd", "qdd", "tau", "t"], ["y"]
-        )
+        f = term_function([q, qd, qdd, tau, t, cs.SX.sym("theta", 0)], expr)
     except RuntimeError as e:
         raise InputError(
             f"{where} returned an expression of symbols other than (q, qd, qdd, tau, t): "
@@ -235,9 +240,18 @@ def trace(label: str, function: Callable, n: int, *, scalar: bool = False) -> Tr
             value=function,
             rule="must depend on its arguments (q, qd, qdd, tau, t) only",
         ) from None
-    digest = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
     k = int(expr.numel())
-    return Traced(label, f, k, np.full(k, -np.inf), np.full(k, np.inf), digest)
+    return Traced(label, f, k, np.full(k, -np.inf), np.full(k, np.inf), function_digest(f))
+
+
+def term_function(args: list, expr: cs.SX) -> cs.Function:
+    """The SX Function (q, qd, qdd, tau, t, theta) -> y of a traced term."""
+    return cs.Function("custom_term", args, [expr], ["q", "qd", "qdd", "tau", "t", "theta"], ["y"])
+
+
+def function_digest(f: cs.Function) -> str:
+    """A hash of a traced Function's expression (its structure; parameters are symbols)."""
+    return hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
 
 
 def _as_sx(out: Any) -> cs.SX | None:
@@ -284,7 +298,17 @@ def bounded(traced: Traced, con: PathConstraint) -> Traced:
         )
     for v in out.values():
         v.setflags(write=False)
-    return Traced(where, traced.function, k, out["lower"], out["upper"], traced.digest, con.name)
+    return Traced(
+        where,
+        traced.function,
+        k,
+        out["lower"],
+        out["upper"],
+        traced.digest,
+        con.name,
+        traced.rows,
+        traced.params,
+    )
 
 
 def row_names(traced: Traced) -> list[str]:
@@ -322,6 +346,8 @@ __all__ = [
     "Traced",
     "bounded",
     "check_finite",
+    "function_digest",
     "row_names",
+    "term_function",
     "trace",
 ]

@@ -177,9 +177,15 @@ def _point_functions(problem: Problem, formulation: str) -> tuple[dict, np.ndarr
     point = [q, qd, a, tau, cs.SX.sym("t")]
     point_names = ["q", "qd", "qdd", "tau", "t"]
     paths = problem.path_terms
-    if paths:  # every path constraint's rows at one point
-        rows = cs.vertcat(*[tr(*point[:3], tau_full, point[4]) for tr in paths])
-        fns["path"] = _function("path_rows", point, [rows], point_names, ["y"])
+    if paths:  # every path constraint's rows at one point, theta: all their parameters
+        theta = cs.SX.sym("theta", sum(tr.params.size for tr in paths))
+        rows, off = [], 0
+        for tr in paths:
+            rows.append(tr(*point[:3], tau_full, point[4], theta[off : off + tr.params.size]))
+            off += tr.params.size
+        fns["path"] = _function(
+            "path_rows", [*point, theta], [cs.vertcat(*rows)], [*point_names, "theta"], ["y"]
+        )
     for kind in ("integral", "terminal"):  # Σ w_i f_i of the custom objectives of a kind
         terms = [(i, tr) for i, (o, tr) in enumerate(problem.custom_objectives) if o.kind == kind]
         if terms:
@@ -315,6 +321,9 @@ class Transcription:
                 off += size
         self._p_custom = slice(off, off + len(problem.custom_objectives))
         off += len(problem.custom_objectives)
+        n_theta = sum(tr.params.size for tr in problem.path_terms)
+        self._p_path = slice(off, off + n_theta)  # the path constraints' own parameters
+        off += n_theta
         self.n_par = off
         P = cs.MX.sym("p", off)
         run_terms = self._fns["running_terms"]
@@ -322,6 +331,7 @@ class Transcription:
             cs.vertcat(*[P[self._p_w[t]] for t in run_terms]) if run_terms else cs.MX(0, 1)
         )
         self._jerk_w = P[self._p_w["jerk"]] if self._jerk else cs.MX(0, 1)
+        self._theta = P[self._p_path]
         return P
 
     def _split_point(self, v, off: int) -> tuple:
@@ -368,13 +378,13 @@ class Transcription:
             ell = ell + fns["custom_integral"](*pt, t, wc)
         return ell
 
-    def _point_rows(self, rows: list, pt: tuple, t, p) -> None:
+    def _point_rows(self, rows: list, pt: tuple, t, p, theta) -> None:
         """Append the rows that hold at every collocation point: whole-path boxes and path
-        constraints of the point ``pt`` = (q, q̇, q̈, τ) at time t."""
+        constraints (parameters theta) of the point ``pt`` = (q, q̇, q̈, τ) at time t."""
         for g, frame in enumerate(self._box_frames):
             rows.append(("box", False, self._fns["position"][frame](pt[0], p), -2 - g))
         if self._paths:
-            rows.append(("path", False, self._fns["path"](*pt, t), -1))
+            rows.append(("path", False, self._fns["path"](*pt, t, theta), -1))
 
     def _defect_constraints(self, xn, T, values: tuple) -> list:
         """Rows of gap closing (x_{k+1} = the interval's end) and of collocation at the
@@ -423,6 +433,7 @@ class Transcription:
         wn = cs.SX.sym("w_node")
         t0 = cs.SX.sym("t0")  # the interval's start time [s]
         wc = cs.SX.sym("w_custom", self._n_custom)
+        th = cs.SX.sym("theta", self._p_path.stop - self._p_path.start)
         values = self._interval_values(xk, uk, xn, T, frac)
         h, node, inner = values[:3]
         c = self.method.points
@@ -445,14 +456,18 @@ class Transcription:
                 rows.append(("box", False, position(q_pt, p), -2 - g))
         if self._paths:
             if node_dyn:
-                rows.append(("path", False, fns["path"](*node, t0), -1))
+                rows.append(("path", False, fns["path"](*node, t0, th), -1))
             for i, j in enumerate(self._interior):
-                rows.append(("path", False, fns["path"](*inner[i], t0 + float(c[j]) * h), -1))
+                t_j = t0 + float(c[j]) * h
+                rows.append(("path", False, fns["path"](*inner[i], t_j, th), -1))
         f = _function(
             "interval",
-            [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc],
+            [xk, uk, xn, T, frac, p, wr, wj, wn, t0, wc, th],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0", "w_custom"],
+            [
+                *("x", "u", "x_next", "T", "frac", "p", "w_run", "w_jerk", "w_node", "t0"),
+                *("w_custom", "theta"),
+            ],
             ["g", "l"],
         )
         out = f, _spec(rows)
@@ -619,7 +634,7 @@ class Transcription:
         y = self._limit_function()(*args)
         t = args[3] * float(fraction)
         tau = y[4 * n : 4 * n + na] if na else cs.MX(0, 1)
-        values = self._fns["path"](y[:n], y[n : 2 * n], y[2 * n : 3 * n], tau, t)
+        values = self._fns["path"](y[:n], y[n : 2 * n], y[2 * n : 3 * n], tau, t, self._theta)
         return values[[int(r) - self._limit_base for r in rows]]
 
     def _terminal_function(self) -> tuple:
@@ -631,17 +646,18 @@ class Transcription:
         wr = cs.SX.sym("w_run", self._run_w.shape[0])
         wn = cs.SX.sym("w_node")
         wc = cs.SX.sym("w_custom", self._n_custom)
+        th = cs.SX.sym("theta", self._p_path.stop - self._p_path.start)
         node = self._split_point(xk, 0)
         rows = [("zero", True, fns["dynamics"](*node, p))]
-        self._point_rows(rows, node, T, p)
+        self._point_rows(rows, node, T, p, th)
         cost = T * wn * self._running_cost(node, wr, T, wc)
         if "custom_terminal" in fns:
             cost = cost + fns["custom_terminal"](*node, T, wc)
         f = _function(
             "terminal",
-            [xk, T, p, wr, wn, wc],
+            [xk, T, p, wr, wn, wc, th],
             [cs.vertcat(*[r[2] for r in rows]), cost],
-            ["x", "T", "p", "w_run", "w_node", "w_custom"],
+            ["x", "T", "p", "w_run", "w_node", "w_custom", "theta"],
             ["g", "l"],
         )
         return f, _spec(rows)
@@ -799,10 +815,13 @@ class Transcription:
                     self._node_weight(k),
                     Tk * float(self._t_frac[k]),
                     P[self._p_custom],
+                    self._theta,
                 )
             else:
                 f, spec = self._terminal
-                g_k, l_k = f(X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom])
+                g_k, l_k = f(
+                    X[k], Tk, p_model, run_w, self._node_weight(k), P[self._p_custom], self._theta
+                )
             g_parts.append(g_k)
             for kind, eq, size, index in spec:
                 self._add_rows(g_parts, kind, eq, size, index)
@@ -849,6 +868,8 @@ class Transcription:
         for t, sl in self._p_w.items():
             p[sl] = problem.objective[t]
         p[self._p_custom] = [o.weight for o, _ in problem.custom_objectives]
+        if problem.path_terms:
+            p[self._p_path] = np.concatenate([tr.params for tr in problem.path_terms])
         for ci, sl in self._p_target.items():
             con = problem._resolved[ci][0]
             if con.rotation is not None:

@@ -19,6 +19,7 @@ import numpy as np
 from ocp.experiments.adapter import (
     _model_key,
     _p_of,
+    build_constraints,
     build_controller,
     build_dynamics,
     build_feedforward_reference,
@@ -118,6 +119,22 @@ def _table_files(table, formats, files: dict) -> None:
     files.update(_written(write))
 
 
+def _constraint_structure(o: dict) -> dict:
+    """The NLP-shaping part of a section's targets, obstacles and collisions: a target's
+    frame, whether it has a position and a rotation, and its time; the obstacles' kinds;
+    the link geometry, the self-collision switch (the margin is a bound)."""
+    col = dict(o.get("collisions") or {})
+    col.pop("margin", None)
+    return {
+        "targets": [
+            [t["frame"], "position" in t, "rotation" in t or "rpy" in t, t.get("at", "end")]
+            for t in o.get("targets", [])
+        ],
+        "obstacles": [ob["kind"] for ob in o.get("obstacles", [])],
+        "collisions": col if "collisions" in o else None,
+    }
+
+
 def _solve_structure_key(model: dict, o: dict) -> str:
     s = {
         "model": _model_key(model),
@@ -129,9 +146,9 @@ def _solve_structure_key(model: dict, o: dict) -> str:
         },
         **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
         "limits": sorted(o.get("limits", {})),
-        # targets and obstacles in full: obstacles are part of the NLP, and a re-solve
-        # keeps the cached Problem's constraints
-        "constraints": {k: o.get(k) for k in ("targets", "obstacles", "collisions")},
+        # what of the targets and obstacles shapes the NLP (their numbers are parameters
+        # and bounds: a re-solve passes the case's own constraints)
+        "constraints": _constraint_structure(o),
         # a re-solve refines with the cached solution's settings: they are part of the key
         "refinement": _refinement(o),
     }
@@ -163,6 +180,7 @@ def _solved(dyn, model: dict, o: dict, summary: dict):
             T=solve_horizon(o),
             p=_p_of(dyn, model),
             limits=solve_limits(o),
+            constraints=build_constraints(o),
             initial_guess=None,
             mesh="initial",
             **solve_boundary(o),

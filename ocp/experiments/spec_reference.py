@@ -71,8 +71,8 @@ FIELD_DOCS: dict[str, str] = {
     "task.solve.obstacles": "Obstacles the links avoid, `[[task.solve.obstacles]]` tables: "
     "`kind` (`sphere`, `box`, `half_space`), `center` [m]; `size`: a sphere's radius, a box's "
     "half extents [m]; a box's `rpy` [rad]; a half-space's outward `normal` (its plane goes "
-    "through `center`). Sweepable by entry, e.g. `task.solve.obstacles.0.center.1` (each "
-    "position builds its own NLP).",
+    "through `center`). Sweepable by entry, e.g. `task.solve.obstacles.0.center.1` (the "
+    "numbers are NLP parameters: one NLP per worker for the sweep).",
     "task.solve.collisions.margin": "Least signed distance [m] of every link sphere to the "
     "obstacles and to the other links, on the dense samples (absent: 0).",
     "task.solve.collisions.self_collision": "Keep the links apart too (pairs of non-adjacent "
