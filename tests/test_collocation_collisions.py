@@ -378,3 +378,16 @@ def test_a_moved_obstacle_re_solves_the_built_nlp(dyn_2r):
     s = np.linspace(0.0, 1.0, 101)[None, :, None]
     points = (a[:, None, :] + s * (b - a)[:, None, :]).reshape(-1, 3)
     assert obstacle_distances(ball, points, np.full(len(points), 0.05)).min() >= 0.01 - 1e-6
+
+
+def test_bad_urdf_geometry_names_the_link():
+    robot = models.from_urdf(TWO_LINKS, tip="hand")
+    bad = TWO_LINKS.replace('<sphere radius="0.03"/>', '<sphere radius="-0.03"/>')
+    with pytest.raises(models.InputError, match="> 0") as e:
+        models.collision_geometry(robot, bad)
+    assert e.value.field == "collision_geometry: link 'hand': <collision>: sphere radius"
+    with pytest.raises(models.InputError, match="unknown link 'shoulder_link'") as e:
+        models.collision_geometry(robots.ur5()[0], TWO_LINKS)
+    assert e.value.field == "collision_geometry: urdf"
+    with pytest.raises(models.InputError, match="must be a models.Robot"):
+        models.collision_geometry("robot", TWO_LINKS)

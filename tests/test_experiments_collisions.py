@@ -162,3 +162,15 @@ def test_a_sweep_over_the_ball_re_solves_one_nlp(tmp_path, monkeypatch):
     summaries = [json.loads((d / "summary.json").read_text()) for d in dirs]
     assert sorted(s["rebuilt"] for s in summaries) == [False, True]
     assert all(s["verdict"]["ok"] for s in summaries)
+
+
+def test_ocp_show_lists_the_collision_bodies_and_the_links_without(capsys):
+    from ocp.experiments.cli import main
+
+    urdf = str(ROOT / "examples" / "robots" / "ur5_robot.urdf")
+    assert main(["show", urdf, "--tip", "tool0"]) == 0
+    out = capsys.readouterr().out
+    assert "collision bodies (URDF primitives; meshes are not read):" in out
+    assert "upper_arm_link       none: give task.solve.collisions.geometry" in out
+    assert "wrist_3_link         capsule" in out  # ee_link's small box, merged
+    assert "collision meshes only" in out

@@ -152,6 +152,30 @@ def _show(args) -> None:
             f"  {lk.name:<20} mass {lk.mass:.6g} kg  com {np.round(lk.com, 6).tolist()} m  inertia"
             f" [Ixx Iyy Izz Ixy Ixz Iyz] = {np.round([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]], 8).tolist()} kg*m^2"
         )
+    _show_collision_geometry(robot, _model_section(args))
+
+
+def _show_collision_geometry(robot, model: dict) -> None:
+    """The collision bodies a URDF model's <collision> primitives give (meshes are not
+    read): one line per link, and which links need geometry of their own."""
+    if "urdf" not in model:
+        return
+    import models
+
+    geo = models.collision_geometry(robot, model["urdf"], locked=model.get("locked"))
+    print("collision bodies (URDF primitives; meshes are not read):")
+    for lk in robot.links:
+        bodies = geo.of(lk.name)
+        if not bodies:
+            print(f"  {lk.name:<20} none: give task.solve.collisions.geometry for it")
+        for b in bodies:
+            if isinstance(b, models.LinkSphere):
+                where = f"sphere center {np.round(b.center, 6).tolist()}"
+            else:
+                where = f"capsule {np.round(b.a, 6).tolist()} to {np.round(b.b, 6).tolist()}"
+            print(f"  {lk.name:<20} {where} m, radius {b.radius:.6g} m")
+    for note in geo.notes:
+        print(f"  note: {note}")
 
 
 def _usage_message(e: Exception, shortcut: bool) -> str:
