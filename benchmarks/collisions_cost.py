@@ -7,7 +7,9 @@ to make the Problem [s] (tracing the rows), the NLP build time on N=20 [s]
 round [s], then the refined solve (at most 4 rounds, until the dense residual and every
 limit and clearance hold at 1 kHz; every round builds its own mesh's NLP): total time
 [s], refinement rounds, final intervals; the constraint rows of the N=20 NLP, and the
-least clearance on the 1 kHz samples [mm]. Three runs each, the median times.
+least clearance on the 1 kHz samples [mm]. Three runs each, the median times. The last two
+rows: examples/ur5_around_obstacle.py's move (tool rotation held within 2°, q(T) free)
+without and with the ball and the table (and self-collision).
 
 Run:  python benchmarks/collisions_cost.py
 """
@@ -29,14 +31,17 @@ BALL = ocp.Sphere([0.25, 0.50, 0.22], 0.15)
 MARGIN = 0.01
 
 
-def run(dyn, constraints) -> dict:
+def run(dyn, constraints, make=None) -> dict:
     from ocp.collocation import solving
 
     solving.clear_cache()  # every run builds its NLPs
     t0 = time.perf_counter()
-    problem = ocp.Problem(
-        dyn, T=2.0, q0=Q0, qT=QT, constraints=constraints, objective="acceleration"
-    )
+    if make is not None:
+        problem = make()
+    else:
+        problem = ocp.Problem(
+            dyn, T=2.0, q0=Q0, qT=QT, constraints=constraints, objective="acceleration"
+        )
     t_problem = time.perf_counter() - t0
     first = ocp.solve(problem, ocp.HermiteSimpson(N=20), max_refinements=0)
     solving.clear_cache()
@@ -52,11 +57,24 @@ def run(dyn, constraints) -> dict:
         "rows": first.stats["n_constraints"],
         "clearance": float("nan"),
     }
-    if constraints:
+    avoid = [c for c in problem.constraints if isinstance(c, ocp.AvoidCollisions)]
+    if avoid:
         d = sol.trajectory.resample(1000.0)
-        tr = problem.path_terms[0]
+        tr = problem.path_terms[problem.constraints.index(avoid[0]) - len(problem.constraints)]
         out["clearance"] = 1000 * tr.evaluate(d.t, d.q, d.qd, d.qdd, d.tau).min()
     return out
+
+
+def _example():
+    """examples/ur5_around_obstacle.py as a module."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "ur5_around_obstacle.py"
+    spec = importlib.util.spec_from_file_location("ur5_around_obstacle", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def main() -> None:
@@ -77,8 +95,12 @@ def main() -> None:
         f"{'refined [s]':>11s} "
         f"{'rounds':>6s} {'N':>4s} {'rows':>6s} {'clearance [mm]':>14s}"
     )
+    ex = _example()
+    variants["example, no obstacles"] = lambda: ex.build_problem(dyn, obstacles=())
+    variants["example (ball, table)"] = lambda: ex.build_problem(dyn)
     for name, cons in variants.items():
-        runs = [run(dyn, cons) for _ in range(3)]
+        make = cons if callable(cons) else None
+        runs = [run(dyn, [] if make else cons, make) for _ in range(3)]
         med = {
             k: statistics.median(r[k] for r in runs) for k in ("problem", "build", "first", "total")
         }
