@@ -391,3 +391,29 @@ def test_bad_urdf_geometry_names_the_link():
     assert e.value.field == "collision_geometry: urdf"
     with pytest.raises(models.InputError, match="must be a models.Robot"):
         models.collision_geometry("robot", TWO_LINKS)
+
+
+def test_body_pair_distances_match_brute_force():
+    """Sphere-sphere and capsule-sphere exact; capsule-capsule through covering spheres
+    of one of them: never above the true distance, at most 12 % of its radius below."""
+    import casadi as cs
+
+    from ocp.collocation import collisions as C
+
+    rng = np.random.default_rng(1)
+    s = np.linspace(0.0, 1.0, 2001)[:, None]
+    for _ in range(20):
+        a1, b1, a2, b2 = rng.uniform(-1.0, 1.0, (4, 3))
+        r1, r2 = 0.05, 0.08
+        cap1 = ("capsule", cs.DM(a1), cs.DM(b1), r1, float(np.linalg.norm(b1 - a1)))
+        cap2 = ("capsule", cs.DM(a2), cs.DM(b2), r2, float(np.linalg.norm(b2 - a2)))
+        seg1, seg2 = a1 + s * (b1 - a1), a2 + s * (b2 - a2)
+        exact = float(
+            np.min(np.linalg.norm(seg1[:, None, :] - seg2[None, ::10, :], axis=2)) - r1 - r2
+        )
+        got = min(float(v) for v in C._between(cap1, cap2))
+        assert exact - 0.12 * r2 - 2e-3 <= got <= exact + 1e-6
+        c = rng.uniform(-1.0, 1.0, 3)
+        want = float(np.min(np.linalg.norm(seg1 - c, axis=1))) - r1 - 0.1
+        got = float(C._between(("sphere", cs.DM(c), 0.1), cap1)[0])
+        assert want - 2e-6 <= got <= want + 1e-6
