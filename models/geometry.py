@@ -172,6 +172,8 @@ def _urdf_collisions(urdf: Any, robot: Robot, locked: Any) -> tuple[dict, list, 
     bodies: dict[str, list] = {}
     meshes: list[str] = []
     notes: list[str] = []
+    chain = set(robot.joint_names)
+    skipped: list[str] = []  # moving joints off the chain (locked when robot was made)
     for lk in robot.links:
         if lk.name not in tree.links:
             raise InputError.unknown(
@@ -197,10 +199,17 @@ def _urdf_collisions(urdf: Any, robot: Robot, locked: Any) -> tuple[dict, list, 
             for j in tree.children[name]:
                 if tree.is_fixed(j):
                     stack.append((j.child, T @ tree.T_fixed(j)))
+                elif j.name not in chain:
+                    skipped.append(j.name)
         if out:
             bodies[lk.name] = out
         if has_mesh:
             meshes.append(lk.name)
+    if skipped:
+        notes.append(
+            f"links beyond the joints {sorted(set(skipped))} (not on the chain) are left out: "
+            "give locked= as from_urdf had it to merge them"
+        )
     return bodies, meshes, notes
 
 

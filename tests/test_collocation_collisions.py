@@ -257,6 +257,17 @@ def test_urdf_primitives_become_link_bodies():
     assert len(mine.of("b")) == 1 and mine.of("b")[0].radius == 0.2
 
 
+def test_links_beyond_locked_joints_need_locked():
+    """The Panda's finger boxes merge into panda_link7 only when the fingers' lock is
+    given; without it a note names the joints whose links were left out."""
+    robot, path = robots.panda()
+    without = models.collision_geometry(robot, path)
+    assert without.bodies == ()
+    assert any("panda_finger_joint1" in n and "locked=" in n for n in without.notes)
+    geo = models.collision_geometry(robot, path, locked=robots.PANDA_LOCKED)
+    assert geo.links == ("panda_link7",) and len(geo.bodies) == 8
+
+
 def test_mesh_only_links_are_named():
     robot, path = robots.ur5()
     geo = models.collision_geometry(robot, path)

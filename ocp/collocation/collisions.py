@@ -187,7 +187,9 @@ class AvoidCollisions:
         ``{link: [(center_in_link, radius), ...]}`` (``(a, b, radius)`` for a capsule;
         [m]) that replaces the URDF's bodies of those links. None or a dict: the
         ``<collision>`` primitives of the URDF the robot was read from (its
-        ``robot.source``, when that is a file), see :mod:`models.geometry`.
+        ``robot.source``, when that is a file), see :mod:`models.geometry`. For a robot
+        read with ``locked=`` joints, give ``models.collision_geometry(robot, urdf,
+        locked=...)``: the links beyond them are merged only then.
     srdf : str, bytes, os.PathLike or None
         An SRDF whose ``<disable_collisions>`` pairs are not checked.
     name : str
