@@ -26,7 +26,8 @@ _EXPORTS = by_module(
         "ocp.collocation.constraints": ("Waypoint", "ToolPosition", "ToolBox"),
         "ocp.collocation.targets": ("FramePose", "FramePosition"),
         "ocp.collocation.custom_terms": ("PathConstraint", "Objective"),
-        "ocp.collocation.collisions": ("AvoidCollisions", "Box", "HalfSpace", "Sphere"),
+        "ocp.collocation.collisions": ("AvoidCollisions",),
+        "ocp.collocation.obstacles": ("Box", "HalfSpace", "Sphere"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.references.retiming": ("retime", "RetimeInfeasible"),

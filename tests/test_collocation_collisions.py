@@ -13,7 +13,7 @@ import pytest
 
 import models
 import ocp
-from ocp.collocation.collisions import obstacle_distances
+from ocp.collocation.obstacles import obstacle_distances
 from tests import robots
 
 pin = pytest.importorskip("pinocchio")

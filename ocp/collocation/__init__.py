@@ -8,10 +8,11 @@ Examples
 >>> sol.success, sol.cost
 """
 
-from ocp.collocation.collisions import AvoidCollisions, Box, HalfSpace, Sphere
+from ocp.collocation.collisions import AvoidCollisions
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
+from ocp.collocation.obstacles import Box, HalfSpace, Sphere
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
 from ocp.collocation.targets import FramePose, FramePosition

@@ -10,7 +10,8 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
 
-from ocp.collocation.collisions import AvoidCollisions, Box, HalfSpace, Sphere, obstacle_distances
+from ocp.collocation.collisions import AvoidCollisions
+from ocp.collocation.obstacles import Box, HalfSpace, Sphere, obstacle_distances
 
 if TYPE_CHECKING:
     from models.dynamics import Dynamics
