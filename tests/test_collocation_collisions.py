@@ -428,3 +428,27 @@ def test_body_pair_distances_match_brute_force():
         want = float(np.min(np.linalg.norm(seg1 - c, axis=1))) - r1 - 0.1
         got = float(C._between(("sphere", cs.DM(c), 0.1), cap1)[0])
         assert want - 2e-6 <= got <= want + 1e-6
+
+
+def test_a_clearance_active_along_an_arc_is_held_in_few_rounds():
+    """A capsule swinging past a ball touches it along an arc: every run of samples that
+    breaks the clearance gets limit points spread over it (not its worst sample alone),
+    so the refinement holds it on the 1 kHz samples within the default rounds (chasing
+    the worst sample alone left it 0.2 mm short after 8)."""
+    dyn = models.derive(models.planar_2r(), parameters={"payload_mass": 0.5})
+    geometry = {"link2": [([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.05)]}
+    problem = ocp.Problem(
+        dyn,
+        T=1.0,
+        q0=[-PI / 2 - 0.8, 0.0],
+        qT=[-PI / 2 + 0.8, 0.0],
+        objective="acceleration",
+        p={"payload_mass": 1.0},
+        constraints=ocp.AvoidCollisions(
+            ocp.Sphere([0.0, -2.15, 0.0], 0.3), margin=0.01, geometry=geometry
+        ),
+    )
+    sol = ocp.solve(problem, ocp.HermiteSimpson(N=10))
+    assert sol.verdict.ok, sol.verdict
+    d = sol.trajectory.resample(1000.0)
+    assert problem.path_terms[0].evaluate(d.t, d.q, d.qd, d.qdd, d.tau).min() >= 0.01

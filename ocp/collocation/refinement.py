@@ -22,7 +22,8 @@ worst sample as a *limit point*, where the re-solve bounds that quantity on the
 polynomials (:meth:`ocp.collocation.transcription.Transcription.bounds`), and so do the
 midpoints between the collocation points of that interval (where a polynomial pinned at
 its points bulges next); a broken path constraint does the same (its rows follow the
-limit rows) and also splits the intervals where it broke. Once a limit is broken, samples within :data:`NEAR_LIMIT` of a
+limit rows), also at :data:`RUN_POINTS` samples spread over each run that broke it, and
+splits the intervals where it broke. Once a limit is broken, samples within :data:`NEAR_LIMIT` of a
 bound get a limit point too, one per interval and quantity.
 
 Why the variation rule: the residual measures consistency, not whether the mesh resolves
@@ -284,7 +285,35 @@ def _path_checks(problem, dense: Trajectory, poly, limits_broken: bool) -> dict:
         out["broken"][poly.locate(np.array([b[0] for b in broken]))[0]] = True
     near = NEAR_LIMIT if (found or limits_broken) else 0.0
     out["peaks"] = bound_peaks(dense.t, values, lower, upper, near=near, breaks=poly.t_nodes)
+    out["peaks"] += _run_samples(dense.t, values, lower, upper)
     out["violations"] = found
+    return out
+
+
+#: A run of samples beyond a path-constraint bound gets limit points at this many samples
+#: spread over it (its worst one is imposed too): a bound that is active along an arc
+#: (a clearance while the arm swings past an obstacle) is then held along the arc, not
+#: chased from one worst sample to its neighbour round after round.
+RUN_POINTS = 5
+
+
+def _run_samples(t: np.ndarray, values: np.ndarray, lower, upper) -> list:
+    """(t [s], kind, row) of :data:`RUN_POINTS` samples spread over every run of samples
+    beyond a bound of a path-constraint row."""
+    out = []
+    for kind, bad_of in (
+        ("path_lower", lambda v, b: v < b),
+        ("path_upper", lambda v, b: v > b),
+    ):
+        bounds = lower if kind == "path_lower" else upper
+        for j in np.flatnonzero(np.isfinite(bounds)):
+            bad = bad_of(values[:, j], bounds[j])
+            if not bad.any():
+                continue
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.view(np.int8), [0]])))
+            for a, b in zip(edges[::2], edges[1::2]):
+                idx = np.unique(np.linspace(a, b - 1, min(RUN_POINTS, b - a)).round().astype(int))
+                out += [(float(t[i]), kind, int(j)) for i in idx]
     return out
 
 
