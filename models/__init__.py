@@ -24,6 +24,11 @@ _LAZY = {
     "Equations": "models.closed_form",
     "base_parameters": "models.identifiability",
     "BaseParameters": "models.identifiability",
+    "collision_geometry": "models.geometry",
+    "disabled_pairs": "models.geometry",
+    "CollisionGeometry": "models.geometry",
+    "LinkSphere": "models.geometry",
+    "LinkCapsule": "models.geometry",
 }
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
@@ -32,6 +37,11 @@ __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 __all__ = [
     "BaseParameters",
     "base_parameters",
+    "CollisionGeometry",
+    "LinkCapsule",
+    "LinkSphere",
+    "collision_geometry",
+    "disabled_pairs",
     "Equations",
     "equations",
     "from_urdf",

@@ -27,6 +27,8 @@ _EXPORTS = by_module(
         "ocp.collocation.targets": ("FramePose", "FramePosition"),
         "ocp.collocation.custom_terms": ("PathConstraint", "Objective"),
         "ocp.collocation.drive_limits": ("DriveLimits",),
+        "ocp.collocation.collisions": ("AvoidCollisions",),
+        "ocp.collocation.obstacles": ("Box", "HalfSpace", "Sphere"),
         # references and feedforward
         "ocp.references.ruckig_profiles": ("reference", "reference_through"),
         "ocp.references.retiming": ("retime", "RetimeInfeasible"),

@@ -370,6 +370,7 @@ def test_sweep_where_every_case_failed_still_draws():
 # ---------------------------------------------------------------------------- 3. units
 #: Dimensionless fields: integers, and the residual tolerance (relative to the efforts).
 COUNTS = {"seed", "N", "degree", "max_iter", "max_refinements", "tolerance"}
+COUNTS |= {"gear_ratio", "efficiency", "back_efficiency"}  # a drive's ratios
 
 
 def _numeric_leaves(node, path=()):
@@ -813,3 +814,31 @@ def test_readable_names_of_swept_fields():
     assert readable_name("model.locked.elbow_joint") == "the locked position of elbow_joint"
     assert readable_name("model.viscous.j1") == "the viscous friction of j1"
     assert readable_name("outputs.something") == "outputs.something"
+
+
+def test_arm_draws_obstacles_and_link_bodies(dyn_2r):
+    """Planar: a circle per sphere obstacle, a polygon per box, a line per half-space and
+    the link bodies at the sample of least clearance (named with it in the legend)."""
+    from matplotlib.patches import Circle, Polygon
+
+    import ocp
+
+    traj = _traj(dyn_2r.robot, n_samples=50)
+    avoid = ocp.AvoidCollisions(
+        [
+            ocp.Sphere([1.0, 1.0, 0.0], 0.2),
+            ocp.Box([-1.0, 1.0, 0.0], [0.1, 0.2, 0.1]),
+            ocp.HalfSpace([0.0, 1.0, 0.0], -2.5),
+        ],
+        geometry={"link2": [([0.5, 0.0, 0.0], 0.1), ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.05)]},
+    )
+    fig = plotting.plot_arm(dyn_2r, traj, n_frames=4, collisions=avoid)
+    ax = fig.axes[0]
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    assert len(circles) == 1 + 3  # the ball, the link sphere, the capsule's two ends
+    assert sum(isinstance(p, Polygon) for p in ax.patches) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "Sphere obstacle" in labels and "HalfSpace obstacle" in labels
+    assert any(lb.startswith("link bodies at t = ") and "least clearance" in lb for lb in labels)
+    with pytest.raises(models.InputError, match="plot_arm: collisions"):
+        plotting.plot_arm(dyn_2r, traj, collisions=[ocp.Sphere([1, 1, 0], 0.2)])

@@ -8,10 +8,12 @@ Examples
 >>> sol.success, sol.cost
 """
 
+from ocp.collocation.collisions import AvoidCollisions
 from ocp.collocation.constraints import ToolBox, ToolPosition, Waypoint
 from ocp.collocation.custom_terms import Objective, PathConstraint
 from ocp.collocation.drive_limits import DriveLimits
 from ocp.collocation.methods import HermiteSimpson, Radau, Trapezoidal
+from ocp.collocation.obstacles import Box, HalfSpace, Sphere
 from ocp.collocation.problem import OBJECTIVE_TERMS, Problem
 from ocp.collocation.solving import Solution, Verification, solve
 from ocp.collocation.targets import FramePose, FramePosition
@@ -19,6 +21,10 @@ from ocp.collocation.targets import FramePose, FramePosition
 __all__ = [
     "OBJECTIVE_TERMS",
     "DriveLimits",
+    "AvoidCollisions",
+    "Box",
+    "HalfSpace",
+    "Sphere",
     "FramePose",
     "FramePosition",
     "HermiteSimpson",

@@ -19,6 +19,7 @@ import numpy as np
 from ocp.experiments.adapter import (
     _model_key,
     _p_of,
+    build_constraints,
     build_controller,
     build_dynamics,
     build_feedforward_reference,
@@ -73,9 +74,10 @@ def _trajectory_files(traj, name: str, formats) -> dict:
     return _written(write)
 
 
-def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None:
+def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None, collisions=None) -> None:
     """The case's figures (``plots`` names), named by ``subtitle`` (the case's sweep values);
-    ``limits`` (the problem's own, if any) are drawn on the trajectory plot."""
+    ``limits`` (the problem's own, if any) are drawn on the trajectory plot, the obstacles
+    and link spheres of ``collisions`` (an ocp.AvoidCollisions) in the arm figure."""
     from ocp import plotting
 
     kw = {"subtitle": subtitle or None}
@@ -84,7 +86,9 @@ def _plots(dyn, traj, plots, files: dict, *, subtitle=None, limits=None) -> None
             plotting.plot_trajectory(traj, robot=dyn.robot, limits=limits, **kw)
         )
     if "arm" in plots and traj.q is not None:
-        files["arm.png"] = plotting.png_bytes(plotting.plot_arm(dyn, traj, **kw))
+        files["arm.png"] = plotting.png_bytes(
+            plotting.plot_arm(dyn, traj, collisions=collisions, **kw)
+        )
     if "terms" in plots and any(k in traj.extra for k in plotting.TERMS):
         files["terms.png"] = plotting.png_bytes(plotting.plot_torque_terms(traj, **kw))
 
@@ -115,6 +119,22 @@ def _table_files(table, formats, files: dict) -> None:
     files.update(_written(write))
 
 
+def _constraint_structure(o: dict) -> dict:
+    """The NLP-shaping part of a section's targets, obstacles and collisions: a target's
+    frame, whether it has a position and a rotation, and its time; the obstacles' kinds;
+    the link geometry, the self-collision switch (the margin is a bound)."""
+    col = dict(o.get("collisions") or {})
+    col.pop("margin", None)
+    return {
+        "targets": [
+            [t["frame"], "position" in t, "rotation" in t or "rpy" in t, t.get("at", "end")]
+            for t in o.get("targets", [])
+        ],
+        "obstacles": [ob["kind"] for ob in o.get("obstacles", [])],
+        "collisions": col if "collisions" in o else None,
+    }
+
+
 def _solve_structure_key(model: dict, o: dict) -> str:
     s = {
         "model": _model_key(model),
@@ -127,6 +147,9 @@ def _solve_structure_key(model: dict, o: dict) -> str:
         **{k: o[k] for k in ("method", "N", "degree", "formulation", "solver", "max_iter")},
         "limits": sorted(o.get("limits", {})),
         "drive_limits": [o.get("drive_limits"), o.get("dwell")],
+        # what of the targets and obstacles shapes the NLP (their numbers are parameters
+        # and bounds: a re-solve passes the case's own constraints)
+        "constraints": _constraint_structure(o),
         # a re-solve refines with the cached solution's settings: they are part of the key
         "refinement": _refinement(o),
     }
@@ -165,6 +188,7 @@ def _solved(dyn, model: dict, o: dict, summary: dict):
             T=solve_horizon(o),
             p=_p_of(dyn, model),
             limits=solve_limits(o),
+            constraints=build_constraints(o),
             initial_guess=None,
             mesh="initial",
             **solve_boundary(o),
@@ -232,6 +256,7 @@ def _run_solve(
         files,
         subtitle=subtitle,
         limits=sol.problem.limits if o.get("limits") else None,
+        collisions=_collisions_of(sol.problem),
     )
     if o.get("feedforward"):
         table = _feedforward(dyn, model, traj.resample(o["rate"]))
@@ -239,6 +264,13 @@ def _run_solve(
         if "terms" in outputs["plots"]:
             _plots(dyn, table.trajectory, ["terms"], files, subtitle=subtitle)
         summary["feedforward"] = _verdict(table, o.get("dwell", 0.0))
+
+
+def _collisions_of(problem):
+    """The problem's ocp.AvoidCollisions, if it has one (drawn in the arm figure)."""
+    from ocp.collocation.collisions import AvoidCollisions
+
+    return next((c for c in problem.constraints if isinstance(c, AvoidCollisions)), None)
 
 
 def _solve_status(sol) -> str:

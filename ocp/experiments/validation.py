@@ -296,9 +296,11 @@ def _problem_key(model_key: str, opts: dict) -> str:
     """What the dry build of a case's ocp.Problem depends on: the model and the Problem's
     inputs, a fixed horizon T counting only as one (its one rule, T > 0, is the schema's
     and was checked with the case's value)."""
-    T = opts["T"] if isinstance(opts["T"], list) else "fixed"
+    timed = any(not isinstance(t.get("at", "end"), str) for t in opts.get("targets", []))
+    T = opts["T"] if isinstance(opts["T"], list) or timed else "fixed"
     names = ("objective", "limits", "q0", "qT", "qd0", "qdT", "drive_limits", "dwell")
-    inputs = {k: opts.get(k) for k in names}
+    inputs = {k: opts.get(k) for k in (*names, "targets", "obstacles")}
+    inputs["collisions"] = opts.get("collisions")
     return _canonical([model_key, T, inputs])
 
 
@@ -531,7 +533,10 @@ def _settable(base: dict, dotted: str) -> bool:
 
 
 #: The fields of task.solve :func:`_problem_key` looks at (besides T, when it is a range).
-_PROBLEM_INPUTS = frozenset({"objective", "limits", "q0", "qT", "qd0", "qdT"})
+_PROBLEM_INPUTS = frozenset(
+    {"objective", "limits", "q0", "qT", "qd0", "qdT", "drive_limits", "dwell"}
+    | {"targets", "obstacles", "collisions"}
+)
 
 
 def _overlaps(a: str, b: str) -> bool:

@@ -83,6 +83,7 @@ def plot_arm(
     title: str | None = None,
     subtitle: str | None = None,
     p: Any = None,
+    collisions: Any = None,
 ) -> Figure:
     """The arm along ``traj``: a few poses, each in its own colour and labelled with its
     time, and the tool path through every sample (one batched kinematics call).
@@ -108,6 +109,10 @@ def plot_arm(
         A second title line, e.g. the case parameters (:func:`case_title`).
     p : array-like, optional
         The model's parameters, if it has any.
+    collisions : ocp.AvoidCollisions, optional
+        Draws its obstacles (spheres, boxes, the plane of a half-space) and the link
+        spheres and capsules at the sample of least clearance to them (the legend gives
+        that time and the clearance [m]).
 
     Returns
     -------
@@ -137,6 +142,10 @@ def plot_arm(
         isinstance(n_frames, (int, np.integer)) and not isinstance(n_frames, bool) and n_frames >= 1
     ):
         raise InputError.broken("plot_arm: n_frames", n_frames, "must be a positive integer")
+    from ocp.collocation.collisions import AvoidCollisions
+
+    if collisions is not None and not isinstance(collisions, AvoidCollisions):
+        raise InputError.wrong_type("plot_arm: collisions", collisions, "an ocp.AvoidCollisions")
     idx, pts, tool_path, planar = _poses(dyn, traj, 12 if n_frames is None else n_frames, p)
     if n_frames is None and not planar and len(idx) > 4:  # a spatial arm: 4 poses
         keep = np.unique(np.linspace(0, len(idx) - 1, 4).round().astype(int))
@@ -146,10 +155,25 @@ def plot_arm(
     # segment i ends at link i's frame; it slides when joint i is prismatic (drawn as a rail)
     sliding = [j.type == "prismatic" for j in dyn.robot.joints] + [False]
     box = np.concatenate([pts.reshape(-1, 3), tool_path])
+    extra: tuple[list, list] = ([], [])  # the obstacles' and link bodies' legend entries
+
+    def obstacles_on(view) -> np.ndarray:
+        """Draw the obstacles and link bodies on the main view; the box grown to them."""
+        if collisions is None:
+            return box
+        from ocp.plotting import obstacles
+
+        bounds = np.array([box.min(axis=0), box.max(axis=0)])
+        more_h, more_l, seen = obstacles.draw(view, dyn, traj, collisions, planar, bounds, p)
+        extra[0].extend(more_h)
+        extra[1].extend(more_l)
+        return np.concatenate([box, seen])
+
     if planar:
         fig = _new_figure(6, 6)
         ax = fig.add_subplot(1, 1, 1)
         handles = _draw(ax, pts, idx, traj.t, tool_path, sliding, slice(0, 2), colors, 3)
+        obstacles_on(ax)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_aspect("equal", adjustable="datalim")
@@ -159,6 +183,7 @@ def plot_arm(
         fig = _new_figure(11, 5.5)
         ax = fig.add_subplot(1, 2, 1, projection="3d")
         handles = _draw(ax, pts, idx, traj.t, tool_path, sliding, slice(0, 3), colors, 2.5)
+        box = obstacles_on(ax)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
@@ -180,6 +205,8 @@ def plot_arm(
         labels.append("prismatic travel")
     handles.append(Line2D([], [], ls="--", color="C3", lw=1.1))
     labels.append(f"tool path ({traj.n_samples} samples)")
+    handles += extra[0]
+    labels += extra[1]
     _layout(
         fig,
         axes,

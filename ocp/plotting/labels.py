@@ -76,6 +76,22 @@ def _gain_unit(
     return f"{_joint_unit(stiff, joint_units, joint)} (PD) or {ct} (computed torque)"
 
 
+#: Units of the ``[model.drives]`` fields (None: dimensionless ratios).
+_DRIVE_UNITS = {
+    "gear_ratio": None,
+    "efficiency": None,
+    "back_efficiency": None,
+    "rotor_inertia": "kg·m²",
+    "torque_constant": "N·m/A",
+    "resistance": "Ω",
+    "peak_torque": "N·m",
+    "continuous_torque": "N·m",
+    "stall_torque": "N·m",
+    "max_speed": "rad/s",
+    "no_load_speed": "rad/s",
+}
+
+
 def parameter_unit(
     dotted: str,
     *,
@@ -111,6 +127,12 @@ def parameter_unit(
     """
     parts = dotted.split(".")
     types = joint_types or {}
+    if parts[:2] == ["model", "drives"]:  # motor-side quantities: a motor turns
+        return _DRIVE_UNITS.get(parts[2]) if len(parts) > 2 else None
+    if parts[:3] == ["task", "solve", "collisions"] and parts[3:4] == ["margin"]:
+        return "m"
+    if parts[-1] == "dwell" or parts[:3] == ["task", "identify", "window"]:
+        return "s"
     if parts[:2] == ["model", "locked"]:  # locked joints: their type is not in the chain
         return _typed_unit("position", types.get(".".join(parts[2:])) if len(parts) > 2 else None)
     if parts[:2] == ["model", "params"]:  # constructor arguments (and their list entries)
