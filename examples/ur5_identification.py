@@ -13,7 +13,7 @@
    identified model is compared with the real robot's torque, and a computed-torque
    controller built on each model tracks it on the real robot (``ocp.track``).
 
-Run:  python examples/ur5_identification.py [--urdf PATH]
+Run:  python examples/ur5_identification.py [--urdf PATH] [--duration SECONDS]
 """
 
 from __future__ import annotations
@@ -40,7 +40,9 @@ GAINS = {"Kp": 100.0, "Kd": 20.0}  # 1/s², 1/s: soft, so the feedforward matter
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--urdf", type=Path, default=DEFAULT_URDF)
+    ap.add_argument("--duration", type=float, default=10.0, help="excitation length [s]")
     args = ap.parse_args(argv)
+    T = args.duration
 
     nominal = models.from_urdf(args.urdf, tip="tool0", friction=False)
     real = nominal
@@ -51,9 +53,9 @@ def main(argv=None) -> dict:
     limits = nominal.limits.replace(velocity=2.0, acceleration=4.0)
 
     t0 = time.perf_counter()
-    excite = ocp.excitation(dyn, T=10.0, limits=limits, harmonics=5)
+    excite = ocp.excitation(dyn, T=T, limits=limits, harmonics=5)
     print(
-        f"excitation: 10 s, condition number {excite.meta['condition_number']:.1f} "
+        f"excitation: {T:g} s, condition number {excite.meta['condition_number']:.1f} "
         f"(best random start {excite.meta['start_condition_number']:.1f}), "
         f"{time.perf_counter() - t0:.1f} s"
     )

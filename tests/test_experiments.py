@@ -59,7 +59,12 @@ def case_dirs(out):
     return sorted(p for p in (Path(out) / "cases").iterdir() if not p.name.startswith("."))
 
 
-def test_sweep_writes_cases_summary_manifest(tmp_path):
+def test_sweep_writes_cases_summary_manifest(tmp_path, monkeypatch):
+    from ocp.experiments import cases
+
+    # workers=1 runs here: start from an empty per-process NLP cache, as a fresh worker does
+    # (an earlier test in this process may have solved the same structure)
+    monkeypatch.setattr(cases, "_SOLUTIONS", {})
     res = run_experiment(sweep_spec([1.0, 1.5, 2.0]), tmp_path / "out", workers=1, progress=False)
     assert res.n_ok == 3 and res.n_failed == 0
     dirs = case_dirs(tmp_path / "out")

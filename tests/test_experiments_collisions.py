@@ -147,7 +147,9 @@ def test_a_sweep_over_the_ball_re_solves_one_nlp(tmp_path, monkeypatch):
     import json
 
     monkeypatch.undo()  # this one runs
-    from ocp.experiments import run_experiment
+    from ocp.experiments import cases, run_experiment
+
+    monkeypatch.setattr(cases, "_SOLUTIONS", {})  # a fresh worker's NLP cache
 
     text = (
         SOLVE.replace("N = 5", "N = 10\nmax_refinements = 4")
