@@ -98,24 +98,28 @@ def _scan(kind: str, data: np.ndarray, bound: np.ndarray, side: float, t, names)
     for j, b, excess, bad in _excess(data, bound, side):
         if not bad.any():
             continue
-        ib = np.flatnonzero(bad)
-        iw = int(np.argmax(excess))
-        e = float(excess[iw])
-        out.append(
-            Violation(
-                joint=names[j],
-                kind=kind,
-                limit=float(b),
-                worst=float(data[iw, j]),
-                excess=e,
-                excess_ratio=e / abs(b) if b != 0 else float("inf"),
-                t_first=float(t[ib[0]]),
-                t_last=float(t[ib[-1]]),
-                t_worst=float(t[iw]),
-                n_samples=int(ib.size),
-            )
-        )
+        out.append(_violation(names[j], kind, lambda iw, b=b: float(b), data[:, j], excess, bad, t))
     return out
+
+
+def _violation(joint: str, kind: str, limit_at, data, excess, bad, t) -> Violation:
+    """The record of one joint's run of samples ``bad`` (N,) beyond a bound: the worst is
+    where ``excess`` (N,) is largest; ``limit_at(i)`` is the bound at sample i."""
+    ib = np.flatnonzero(bad)
+    iw = int(np.argmax(excess))
+    e, b = float(excess[iw]), limit_at(iw)
+    return Violation(
+        joint=joint,
+        kind=kind,
+        limit=b,
+        worst=float(data[iw]),
+        excess=e,
+        excess_ratio=e / abs(b) if b != 0 else float("inf"),
+        t_first=float(t[ib[0]]),
+        t_last=float(t[ib[-1]]),
+        t_worst=float(t[iw]),
+        n_samples=int(ib.size),
+    )
 
 
 def violations(
@@ -241,23 +245,8 @@ def drive_violations(
         bad = excess > 1e-9 * np.maximum(1.0, env)
         if not bad.any():
             continue
-        ib = np.flatnonzero(bad)
-        iw = int(np.argmax(excess))
-        e = float(excess[iw])
-        out.append(
-            Violation(
-                joint=names[j],
-                kind="motor_envelope",
-                limit=float(env[iw]),
-                worst=float(tm[iw, j]),
-                excess=e,
-                excess_ratio=e / env[iw] if env[iw] > 0 else float("inf"),
-                t_first=float(t[ib[0]]),
-                t_last=float(t[ib[-1]]),
-                t_worst=float(t[iw]),
-                n_samples=int(ib.size),
-            )
-        )
+        limit_at = lambda iw, env=env: float(env[iw])  # noqa: E731 (the curve at sample iw)
+        out.append(_violation(names[j], "motor_envelope", limit_at, tm[:, j], excess, bad, t))
     cont = ratings(drives, "continuous_torque")
     out += rms_violations(names, t, tm, cont, dwell=dwell)
     return out

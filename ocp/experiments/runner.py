@@ -70,14 +70,7 @@ def run_experiment(
         raise InputError.broken("workers", workers, "must be a positive integer")
     if scheduler is not None:
         check_scheduler(scheduler, scheduler_timeout)
-    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
-    cases_dir = out / "cases"
-    try:
-        cases_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
-        rule = "must be a folder that can be created"
-        raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
+    out = _output_folder(out_dir, spec, "cases")
     lock = FolderLock(out, wait=wait)  # one run at a time per output folder
     try:
         return _run_locked(
@@ -85,6 +78,19 @@ def run_experiment(
         )
     finally:
         lock.release()
+
+
+def _output_folder(out_dir, spec: Spec, inner: str = "") -> Path:
+    """``out_dir`` (default ``out/<spec name>``), created with its ``inner`` folder; an
+    InputError naming ``out_dir`` when it cannot be."""
+    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
+    try:
+        (out / inner).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
+        rule = "must be a folder that can be created"
+        raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
+    return out
 
 
 def _run_locked(spec, out, workers, dask, resume, retry_failed, progress):
@@ -179,13 +185,7 @@ def run_single(
             "run_single: spec", f"{len(cases)} cases", "must have exactly one case (no sweep)"
         )
     (overrides, resolved) = cases[0]
-    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        msg = f"out_dir '{out}': cannot create the output folder ({e.strerror or e})"
-        rule = "must be a folder that can be created"
-        raise InputError(msg, field="out_dir", value=str(out), rule=rule) from None
+    out = _output_folder(out_dir, spec)
     lock = FolderLock(out, wait=True)
     try:
         check_scratch()
