@@ -15,7 +15,7 @@ import models
 import ocp
 from ocp.references.ruckig_profiles import stretched
 from ocp.tables.torque_table import TERMS, TorqueTable, evaluate_terms
-from tests.robots import panda, pin_model
+from tests.robots import panda, pin_model, urdf_path
 
 pin = pytest.importorskip("pinocchio")
 
@@ -604,3 +604,24 @@ def test_rate_is_capped_by_the_sample_count_before_any_work(monkeypatch):
     assert "5000001 samples" in str(err.value) and f"{MAX_SAMPLES}" in str(err.value)
     monkeypatch.undo()
     assert ocp.feedforward(dyn, ref, rate=1e5).trajectory.n_samples == 100_001  # below it
+
+
+def test_check_judges_position_acceleration_and_jerk_limits_too():
+    """A newcomer's trial: check() passed a table whose q, q̈ and jerk broke table.limits."""
+    robot = models.from_urdf(urdf_path("ur5"), tip="tool0")
+    dyn = models.derive(robot)
+    ref = ocp.reference(
+        [0, -1.5708, 1.5708, 0, 0, 0],
+        [1.2, -0.8, 0.9, 0.6, -0.5, 1.0],
+        a_max=6.0,
+        j_max=40.0,
+        robot=robot,
+    )
+    tight = robot.limits.replace(q_upper=0.5, acceleration=3.0, jerk=10.0)
+    check = ocp.feedforward(dyn, ref, limits=tight).check()
+    assert not check.ok
+    (pan,) = [j for j in check.joints if j.joint == "shoulder_pan_joint"]
+    kinds = {v.kind for v in pan.violations}
+    assert {"position_upper", "acceleration", "jerk"} <= kinds
+    own = robot.limits.replace(acceleration=6.0, jerk=40.0)  # the reference's own: it holds them
+    assert ocp.feedforward(dyn, ref, limits=own).check().ok

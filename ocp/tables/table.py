@@ -456,9 +456,21 @@ class TorqueTable(TimeStretching):
         dt = np.diff(t)
         return np.einsum("k,kj->j", dt, 0.5 * (eff[1:] + eff[:-1])) + dwell * eff[-1]
 
+    def _jerk(self) -> np.ndarray | None:
+        """(N, n) jerk [rad/s³ or m/s³] of the samples when a jerk limit is set: the
+        trajectory's own, else the central difference of its q̈ (exact where q̈ is
+        piecewise linear in time, as a ruckig profile's is)."""
+        tr = self.trajectory
+        if not np.isfinite(self.limits.jerk).any() or tr.qdd is None or tr.n_samples < 3:
+            return None
+        if "jerk" in tr.extra:
+            return tr.extra["jerk"]
+        return np.gradient(tr.qdd, tr.t, axis=0)
+
     def check(self, dwell: float = 0.0) -> LimitCheck:
-        """Verdict per joint: ok, or which limit is exceeded, by how much and when: effort
-        |τ|, velocity |q̇|, a passive joint that would need torque, and with drives the
+        """Verdict per joint: ok, or which limit is exceeded, by how much and when:
+        position, velocity |q̇|, acceleration |q̈|, jerk and effort |τ| against
+        :attr:`limits`, a passive joint that would need torque, and with drives the
         ratings (peak |τ_m|, RMS τ_m over the cycle and ``dwell`` [s], |ω_m|, the
         torque-speed envelope; :func:`ocp.limit_checks.drive_violations`). The check's
         ``binding`` names the quantity closest to (or furthest beyond) its limit and when."""
@@ -469,7 +481,10 @@ class TorqueTable(TimeStretching):
         for v in violations(
             self.limits,
             tr.t,
+            q=tr.q,
             qd=tr.qd,
+            qdd=tr.qdd,
+            jerk=self._jerk(),
             tau=tr.tau,
             actuated=self.actuated,
             passive=True,
@@ -533,6 +548,29 @@ class TorqueTable(TimeStretching):
             ),
             ("velocity", pk["velocity"], self.limits.velocity, pk["t_velocity"]),
         ]
+        cols = np.arange(self.n_dof)
+        for kind, data, bound in (
+            ("acceleration", self.trajectory.qdd, self.limits.acceleration),
+            ("jerk", self._jerk(), self.limits.jerk),
+        ):
+            if data is not None and np.isfinite(bound).any():
+                i = np.argmax(np.abs(data), axis=0)
+                rows.append((kind, np.abs(data)[i, cols], bound, t[i]))
+        for side, bound in (
+            ("position_upper", self.limits.q_upper),
+            ("position_lower", self.limits.q_lower),
+        ):
+            q = self.trajectory.q
+            if q is None or not np.isfinite(bound).any():
+                continue
+            beyond = (q - bound) if side == "position_upper" else (bound - q)
+            i = np.argmax(beyond, axis=0)
+            worst = beyond[i, cols]
+            # only when beyond it, as 1 + the excess over max(|bound|, 1): a position inside its
+            # range is no use of a limit, and never binds
+            scale = np.maximum(np.abs(bound), 1.0)
+            ratio = np.where(worst > 0, 1.0 + worst / scale, -np.inf)
+            rows.append((side, ratio, np.where(np.isfinite(bound), 1.0, np.inf), t[i]))
         if self.drives is not None:
             m = self.motor()
             tm = np.nan_to_num(np.abs(m["motor_torque"]))
