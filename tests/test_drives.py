@@ -598,3 +598,17 @@ def test_cli_drive_flags_solve_and_show(tmp_path, capsys):
     assert main([*bad, "--T", "1", "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
     assert "model.drives.gear_ratio" in err and "--drive gear_ratio=VALUE" in err
+
+
+def test_a_table_of_a_robot_with_some_drives_or_no_torque_constant(tmp_path):
+    """A newcomer's trial: a drive on one joint only (or without k_t) made feedforward
+    raise "extra 'motor_torque' contains NaN" from deep inside the Trajectory."""
+    r = models.planar_2r().replace_joint("joint1", drive=models.Drive(gear_ratio=50.0))
+    ref = ocp.reference([0, 0], [1, 1], v_max=1, a_max=2, j_max=10, robot=r)
+    table = ocp.feedforward(models.derive(r), ref)
+    m = table.motor()
+    assert np.isnan(m["motor_torque"][:, 1]).all() and np.isfinite(m["motor_torque"][:, 0]).all()
+    np.testing.assert_allclose(m["motor_speed"][:, 0], 50.0 * ref.qd[:, 0])
+    assert "motor_torque" not in table.trajectory.extra  # undefined for joint2: not exported
+    table.to_csv(tmp_path / "t.csv")
+    assert table.check().ok

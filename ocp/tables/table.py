@@ -66,8 +66,9 @@ def feedforward(
         τ·q̇ (N, n) [W] and the reference's jerk in ``extra`` and, when the robot has drives
         (:class:`models.Drive`), the motor side (N, n) ``motor_torque`` [N·m],
         ``motor_speed`` [rad/s], ``current`` [A] and ``electrical_power`` [W]
-        (:func:`models.drives.motor_side`; NaN for joints without a drive, ``meta["drives"]``
-        the drives), and meta with the model name
+        (:func:`models.drives.motor_side`; a series undefined for some joint, one without a
+        drive or a drive without k_t or R, is left out: :meth:`TorqueTable.motor` gives it
+        with NaN there; ``meta["drives"]`` the drives), and meta with the model name
         and digest, limits (those it is judged against), the reference's
         ``reference_limits`` (None unless a ruckig reference), rate and package version.
 
@@ -105,7 +106,10 @@ def feedforward(
     extra["power"] = power
     drives = robot.drives if robot.has_drives else None
     if drives is not None:  # numpy on the table's own samples (models.drives.motor_side)
-        extra.update(motor_side(drives, tau, traj.qd))
+        # a series with NaN (a joint without a drive, a drive without k_t or R) stays out
+        # of the trajectory and its exports; table.motor() gives it, NaN where undefined
+        series = motor_side(drives, tau, traj.qd)
+        extra.update({k: v for k, v in series.items() if np.isfinite(v).all()})
     meta = {
         **traj.meta,
         **provenance(
