@@ -259,3 +259,16 @@ def test_ocp_identify_command(tmp_path, capsys, monkeypatch):
     assert "11 base parameters" in out
     case = tmp_path / "o"  # a one-off command writes into its folder (no case store)
     assert (case / "identification.json").is_file()
+
+
+def test_data_that_do_not_excite_the_robot_is_an_input_error():
+    """A newcomer's trial: a robot at rest gave numpy's LinAlgError from inside the fit."""
+    dyn = models.derive(models.planar_2r())
+    N = 500
+    t = np.linspace(0.0, 1.0, N)
+    still = ocp.Trajectory(
+        t, np.zeros((N, 2)), tau=np.ones((N, 2)), joint_names=["joint1", "joint2"]
+    )
+    with pytest.raises(models.InputError, match="do not excite") as e:
+        ocp.identify(dyn, still)
+    assert e.value.field == "identify: data"

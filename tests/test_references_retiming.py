@@ -353,3 +353,12 @@ def test_spec_retime_and_cli_flag(tmp_path, rated_2r):
         ]
     )
     assert args.retime is True
+
+
+def test_no_finite_limit_is_an_input_error_not_a_microsecond_timing():
+    """A newcomer's trial: the 2R (no limits) came back in 2.25e-6 s with the verdict ok."""
+    dyn = models.derive(models.planar_2r())
+    ref = ocp.reference([0, 0], [1, 1], v_max=1, a_max=1, j_max=5)
+    with pytest.raises(models.InputError, match="no velocity, acceleration or effort") as e:
+        ocp.retime(dyn, ref)
+    assert e.value.field == "retime: limits"

@@ -243,6 +243,17 @@ def _solve_wls(Yb: np.ndarray, tau: np.ndarray, w: np.ndarray):
     Ab[:, r] = (tau * w[None, :]).reshape(N * n)
     Raug = np.linalg.qr(Ab, mode="r")
     R, z = Raug[:r, :r], Raug[:r, r]
+    d = np.abs(np.diag(R)) if R.size else np.zeros(0)
+    if R.shape[0] < r or d.size == 0 or d.min() <= 1e-12 * max(d.max(), 1e-300):
+        weak = int(np.argmin(d)) if d.size else 0
+        raise InputError(
+            f"identify: data: the data do not excite the base parameters (the stacked "
+            f"regressor of {N} samples has rank below {r}; weakest: base parameter {weak}): "
+            "move every joint, e.g. along ocp.excitation(dyn, T=..., limits=...)",
+            field="identify: data",
+            value=f"{N} samples",
+            rule=f"must excite all {r} base parameters",
+        )
     x = np.linalg.solve(R, z)
     dof = max(N * n - r, 1)
     s2 = float(Raug[r, r] ** 2) / dof if Raug.shape[0] > r else 0.0

@@ -472,6 +472,20 @@ def _check_inputs(dyn, traj, limits, jerk, rate, grid, sd0, sdT):
             value=limits.n_dof,
             rule=f"{n} joints, as the model",
         )
+    bounded = [
+        np.isfinite(limits.velocity).any(),
+        np.isfinite(limits.acceleration).any(),
+        np.isfinite(limits.effort).any(),
+    ]
+    if not any(bounded):  # the path could be run in no time: no timing is the fastest
+        raise InputError(
+            "retime: limits bound no velocity, acceleration or effort (all infinite), so no "
+            "timing is the fastest; give some, e.g. limits=robot.limits.replace("
+            "velocity=2.0, acceleration=5.0)",
+            field="retime: limits",
+            value="all infinite",
+            rule="a finite velocity, acceleration or effort bound on some joint",
+        )
     if jerk is not None:
         jv = joint_vector("retime: jerk", jerk, n, names=dyn.robot.joint_names, allow_inf=True)
         bad = ~(jv > 0)
