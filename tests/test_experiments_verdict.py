@@ -208,8 +208,7 @@ def test_verbose_solve_reports_each_round_quiet_prints_only_the_result(tmp_path,
     assert main([*argv, "--quiet", "--out", str(tmp_path / "q")]) in (0, 1)
     out, err = capfd.readouterr()
     assert "round 0" not in err and "EXIT:" not in out
-    result, files = out.strip().splitlines()  # the result line and the files it wrote
-    assert LINE.search(result) and files.startswith("  files: "), out
+    assert len(out.strip().splitlines()) == 1 and LINE.search(out), out  # the result alone
 
 
 def test_one_off_solve_writes_plainly_and_a_rerun_overwrites(tmp_path, capsys):
@@ -225,6 +224,7 @@ def test_one_off_solve_writes_plainly_and_a_rerun_overwrites(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert LINE.fullmatch(lines[0])["folder"] == str(out)
     assert lines[1].startswith("  files: ") and "summary.json" in lines[1]
+    assert "summary.csv" in lines[1]
     again = json.loads((out / "summary.json").read_text())
     assert again["status"] == "ok" and again["started"] != first["started"]
     assert not (out / "table.csv").exists()  # the earlier run's table is not this run's

@@ -340,7 +340,9 @@ def _task_line(row: dict, folder: Path) -> str:
     return "  ".join(parts) + f"  → {folder}/"
 
 
-def _report(result, retry_failed: bool = False, command: str | None = None) -> int:
+def _report(
+    result, retry_failed: bool = False, command: str | None = None, quiet: bool = False
+) -> int:
     """Print what a run did (for ``ocp solve``: its one-line result) and return the exit
     code: 1 when some case failed, else 0."""
     from ocp.experiments.forms import case_label
@@ -350,8 +352,9 @@ def _report(result, retry_failed: bool = False, command: str | None = None) -> i
         row = rows[0]
         line = _solve_line if command == "solve" else _task_line
         print(line(row, result.out_dir))
-        files = sorted({*row.get("files", ()), "summary.json"})
-        print(f"  files: {', '.join(files)}")
+        if not quiet:
+            files = sorted({*row.get("files", ()), "summary.json", "summary.csv"})
+            print(f"  files: {', '.join(files)}")
         message = str(row.get("message") or "")
         if row.get("status") != "ok" and message:
             for text in _wrap(message, "  "):
@@ -474,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, ValueError, OSError) as e:
         print(f"error: {_usage_message(e, shortcut)}", file=sys.stderr)
         return EXIT_USAGE
-    return _report(result, retry_failed, args.command)
+    return _report(result, retry_failed, args.command, bool(getattr(args, "quiet", False)))
 
 
 def _entry() -> int:
