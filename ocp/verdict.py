@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 __all__ = ["Check", "Verdict"]
 
 #: How a failed check whose name says what passing means reads in a status.
-_FAILED_AS = {"converged": "not converged"}
+_FAILED_AS = {"converged": "not converged", "faster": "slower than its input"}
 
 
 @dataclass(frozen=True)

@@ -362,3 +362,22 @@ def test_no_finite_limit_is_an_input_error_not_a_microsecond_timing():
     with pytest.raises(models.InputError, match="no velocity, acceleration or effort") as e:
         ocp.retime(dyn, ref)
     assert e.value.field == "retime: limits"
+
+
+def test_a_retiming_slower_than_its_feasible_input_fails_its_verdict():
+    """A newcomer's trial: a jerk-limited retiming of a waypoint chain that already held
+    a = 6 and j = 40 came back slower than the input, with the verdict ok."""
+    robot, _ = robots.ur5()
+    dyn = models.derive(robot)
+    W = [
+        [0, -1.5708, 1.5708, 0, 0, 0],
+        [0.8, -1, 1.2, -0.4, 0.6, 0.5],
+        [1.6, -0.6, 0.6, 0.3, -0.4, 1.2],
+    ]
+    ref = ocp.reference_through(W, a_max=6.0, j_max=40.0, robot=robot, mode="pass")
+    r = ocp.retime(dyn, ref, limits=robot.limits.replace(acceleration=6.0), jerk=40.0)
+    verdict = r.meta["verdict"]
+    if r.meta["duration"] > ref.duration * (1 + 1e-6):
+        assert not verdict["ok"] and "slower than its input" in verdict["status"]
+    else:
+        assert "faster" not in [c["name"] for c in verdict["checks"]]

@@ -701,6 +701,9 @@ def retime(
                 + ("" if nlp_stats["success"] else " (the timing may be slower than optimal)"),
             )
         )
+    slower = _slower_than_the_input(dyn, traj, pv, limits, rate, law.duration, jerk_limited)
+    if slower is not None:
+        checks.append(slower)
     verdict = Verdict(tuple(checks))
     meta = provenance(
         "retime",
@@ -733,4 +736,40 @@ def retime(
         interpolation=interp,
         extra=extra,
         meta=meta,
+    )
+
+
+def _slower_than_the_input(dyn, traj, pv, limits, rate, duration, jerk_limited):
+    """A failing "faster" check when the retimed path is slower than the input's own timing
+    although that timing holds the same limits on its samples (the optimiser stopped short:
+    use the input, or a finer or coarser grid); None when the result is not slower or the
+    input's timing breaks a limit."""
+    if not duration > traj.duration * (1.0 + 1e-6) or traj.q is None or traj.qd is None:
+        return None
+    ref = traj.resample(rate) if traj.duration > 0 else traj
+    if ref.qdd is None:
+        return None
+    tau = (
+        dyn.inverse_dynamics(ref.q, ref.qd, ref.qdd, p=pv)
+        if pv is not None
+        else (dyn.inverse_dynamics(ref.q, ref.qd, ref.qdd))
+    )
+    jerk = None
+    if jerk_limited:
+        jerk = ref.extra.get("jerk")
+        if jerk is None and ref.n_samples >= 3:
+            jerk = np.gradient(ref.qdd, ref.t, axis=0)
+    broken = violations(
+        limits, ref.t, qd=ref.qd, qdd=ref.qdd, jerk=jerk, tau=tau, actuated=dyn.robot.actuated
+    )
+    if broken:
+        return None
+    return Check(
+        "faster",
+        False,
+        duration,
+        traj.duration,
+        f"the retimed path takes {duration:.4g} s, but its own timing ({traj.duration:.4g} s) "
+        "already holds these limits: the optimiser stopped short (try another grid, or keep "
+        "the input)",
     )
