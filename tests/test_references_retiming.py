@@ -373,6 +373,7 @@ def test_a_retiming_slower_than_its_feasible_input_fails_its_verdict():
         [0, -1.5708, 1.5708, 0, 0, 0],
         [0.8, -1, 1.2, -0.4, 0.6, 0.5],
         [1.6, -0.6, 0.6, 0.3, -0.4, 1.2],
+        [0.4, -1.2, 1.8, 0, 0.3, -0.5],
     ]
     ref = ocp.reference_through(W, a_max=6.0, j_max=40.0, robot=robot, mode="pass")
     r = ocp.retime(dyn, ref, limits=robot.limits.replace(acceleration=6.0), jerk=40.0)
