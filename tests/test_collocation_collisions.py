@@ -452,3 +452,12 @@ def test_a_clearance_active_along_an_arc_is_held_in_few_rounds():
     assert sol.verdict.ok, sol.verdict
     d = sol.trajectory.resample(1000.0)
     assert problem.path_terms[0].evaluate(d.t, d.q, d.qd, d.qdd, d.tau).min() >= 0.01
+
+
+def test_links_without_bodies_are_named_in_a_warning(ur5_dyn):
+    """A newcomer's trial: on the UR5 (meshes only) AvoidCollisions without geometry kept
+    only wrist_3 clear, silently; the forearm passed through the ball with the verdict ok."""
+    q0 = np.array([0.0, -1.57, 1.57, 0.0, 0.0, 0.0])
+    ball = ocp.Sphere(ur5_dyn.frame_pose("forearm_link", q0)[:3, 3], 0.1)
+    with pytest.warns(UserWarning, match=r"links without collision bodies .*forearm_link"):
+        ocp.Problem(ur5_dyn, T=1.0, q0=q0, qT=q0, constraints=[ocp.AvoidCollisions([ball])])

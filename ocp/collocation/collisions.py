@@ -209,6 +209,15 @@ class AvoidCollisions:
                 value=None,
                 rule="must give at least one body",
             )
+        if geo.without:  # those links cannot collide as far as the NLP knows: say so
+            import warnings
+
+            warnings.warn(
+                f"{where}: links without collision bodies are not kept clear: "
+                f"{list(geo.without)} (URDF meshes are not read); give them geometry="
+                "{link: [(center, radius), ...]}",
+                stacklevel=3,
+            )
         return geo
 
     def link_pairs(self, dyn: Dynamics, geo: CollisionGeometry, where: str) -> list[tuple]:
