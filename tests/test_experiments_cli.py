@@ -373,3 +373,11 @@ def test_space_separated_vector_says_vectors_are_comma_separated(capsys):
     err = _usage_error(capsys, argv)
     assert "--q0 0 0: vectors are comma-separated, one argument: --q0 0,0" in err, err
     assert "--qT 1 -1: vectors are comma-separated, one argument: --qT 1,-1" in err, err
+
+
+def test_a_list_entry_names_its_flag_not_its_index():
+    from ocp.experiments.arguments import _flag_of
+
+    assert _flag_of("task.identify.data.0") == "--data"  # was "--0"
+    assert _flag_of("task.solve.limits.velocity") == "--velocity"
+    assert _flag_of("task.solve.qT.1") == "--qT"

@@ -594,5 +594,6 @@ def _flag_of(key: str) -> str | None:
     if parts[0] == "task" and len(parts) >= 4 and parts[2] == "objective":
         return "--objective"  # a weight: task.solve.objective.torque
     if parts[0] == "task" and len(parts) >= 3:
-        return "--" + parts[-1].replace("_", "-")
+        names = [p for p in parts[2:] if not p.isdigit()]  # task.identify.data.0: --data
+        return "--" + names[-1].replace("_", "-") if names else None
     return None
