@@ -397,9 +397,10 @@ class Problem:
             )
             if why is not None:
                 raise InputError(
-                    f"Problem: objective 'electrical_energy' needs every actuated joint's drive "
-                    f"with torque_constant and resistance > 0; joint '{j.name}' {why} "
-                    f"(robot.replace_joint('{j.name}', drive=models.Drive(...)))",
+                    f"Problem: objective 'electrical_energy' needs a drive with torque_constant "
+                    f"and resistance > 0 on every actuated joint; joint '{j.name}' {why} (give "
+                    "it a models.Drive: Robot.replace_joint(name, drive=...) in Python, "
+                    "[model.drives] in a spec, --drive FIELD=VALUE on the command line)",
                     field="Problem: objective",
                     value="electrical_energy",
                     rule="every actuated joint has a drive with torque_constant and resistance > 0",
