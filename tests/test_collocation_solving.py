@@ -394,3 +394,9 @@ def test_solution_load_of_a_plain_trajectory_file_says_so(dyn_2r, tmp_path):
     path = traj.save(tmp_path / "ref.npz")
     with pytest.raises(ocp.InputError, match="Solution.save"):
         ocp.Solution.load(path)
+
+
+def test_solution_load_of_a_missing_file_names_solution_load(tmp_path):
+    with pytest.raises(ocp.InputError, match="Solution.load: path") as e:
+        ocp.Solution.load(tmp_path / "nosuch.npz")
+    assert e.value.field == "Solution.load: path"

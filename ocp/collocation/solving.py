@@ -248,7 +248,19 @@ class Solution:
     def load(cls, path: str | os.PathLike, problem: Problem | None = None) -> Solution:
         """The Solution :meth:`save` wrote. ``problem`` (the one it solved, or None) is
         needed only to re-solve; the trajectory samples exactly without it."""
-        traj = Trajectory.load(path)
+        try:
+            traj = Trajectory.load(path)
+        except FileNotFoundError:
+            raise InputError.broken(
+                "Solution.load: path", str(path), "must be a file written by Solution.save"
+            ) from None
+        except InputError as e:  # a damaged or foreign file: say who read it
+            raise InputError(
+                str(e).replace("Trajectory.load", "Solution.load", 1),
+                field=e.field.replace("Trajectory.load", "Solution.load", 1),
+                value=e.value,
+                rule=e.rule,
+            ) from None
         record = traj.meta.get("solution")
         if not isinstance(record, dict):
             raise InputError.broken(
