@@ -92,7 +92,8 @@ def _checked_limits(limits: Any, n: int) -> tuple[np.ndarray, ...]:
             raise InputError.broken(
                 f"excitation: limits.{name}",
                 arr.tolist() if arr.ndim else arr,
-                "must be finite and > 0 for every joint (e.g. limits.replace(acceleration=5.0))",
+                f"must be finite and > 0 for every joint (e.g. limits.replace({name}="
+                f"{2.0 if name == 'velocity' else 5.0}))",
             )
     lo = np.where(np.isfinite(lo), lo, -np.pi)
     up = np.where(np.isfinite(up), up, np.pi)
