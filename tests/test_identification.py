@@ -272,3 +272,19 @@ def test_data_that_do_not_excite_the_robot_is_an_input_error():
     with pytest.raises(models.InputError, match="do not excite") as e:
         ocp.identify(dyn, still)
     assert e.value.field == "identify: data"
+
+
+def test_identification_has_a_verdict_like_a_solution():
+    robot = models.planar_2r()
+    dyn = models.derive(robot)
+    tr = _random_fourier(robot, robot.limits.replace(velocity=2.0, acceleration=5.0), 5.0, 200.0, 1)
+    noise = np.random.default_rng(0).normal(0.0, 0.1, tr.q.shape)
+    tr = tr.replace(tau=dyn.inverse_dynamics(tr.q, tr.qd, tr.qdd) + noise)
+    plain = ocp.identify(dyn, tr, physically_consistent=False)
+    assert plain.verdict.ok and plain.verdict.checks == ()
+    fit = ocp.identify(dyn, tr)
+    names = [c.name for c in fit.verdict.checks]
+    assert names == ["realisable", "converged"] and fit.verdict["realisable"].passed
+    converged = fit.solver["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert fit.verdict["converged"].passed is converged
+    assert fit.verdict.ok is converged  # realisable: the verdict is IPOPT's word

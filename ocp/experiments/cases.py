@@ -512,8 +512,10 @@ def _run_identify(
         err = np.concatenate([_validation_error(ident, tr, o["window"]) for tr in val])
         report["validation_rms"] = np.sqrt(np.mean(err**2, axis=0)).tolist()
     summary.update(
-        status=STATUS_OK if ident.realisable or not o["physically_consistent"] else "failed",
-        message=f"{len(ident.names)} base parameters from {ident.n_samples} samples",
+        status=ident.verdict.status,  # ok only when realisable and converged
+        message=f"{len(ident.names)} base parameters from {ident.n_samples} samples"
+        + ("" if ident.verdict.ok else f"; {ident.verdict.message}"),
+        verdict=ident.verdict.as_dict(),
         wall_time=time.perf_counter() - t0,
         identification=report,
     )

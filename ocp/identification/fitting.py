@@ -61,6 +61,7 @@ from models.identifiability import BaseParameters, base_parameters
 from models.regressor import pseudo_inertia, robot_with_parameters
 from ocp.identification.filtering import DEFAULT_ORDER, DEFAULT_WINDOW, differentiate
 from ocp.trajectory import Trajectory
+from ocp.verdict import Check, Verdict
 
 #: Weight of the prior in the unidentifiable directions (module docstring), in the units
 #: of the cost (χ², i.e. squared weighted residuals over σ̂²) per SI unit squared.
@@ -123,6 +124,36 @@ class Identification:
     physically_consistent: bool
     n_samples: int
     solver: dict = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> Verdict:
+        """The named checks of the fit, as a solution's: ``realisable`` (the physically
+        consistent fit's links have positive-definite pseudo-inertias) and ``converged``
+        (IPOPT's status, when the consistent fit ran); a plain fit has neither."""
+        checks = []
+        if self.physically_consistent:
+            checks.append(
+                Check(
+                    "realisable",
+                    bool(self.realisable),
+                    message="every link has a positive-definite pseudo-inertia and friction "
+                    "and armature >= 0"
+                    if self.realisable
+                    else "a link of the fit is not physically realisable",
+                )
+            )
+        status = self.solver.get("status")
+        if status is not None:
+            ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+            checks.append(
+                Check(
+                    "converged",
+                    ok,
+                    message=f"IPOPT: {status} after {self.solver.get('iterations')} iterations"
+                    + ("" if ok else " (the fit may be short of its optimum)"),
+                )
+            )
+        return Verdict(tuple(checks))
 
     @property
     def names(self) -> tuple[str, ...]:
