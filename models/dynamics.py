@@ -188,6 +188,21 @@ class Dynamics:
             )
         return self.functions[name]
 
+    def parameters_of(self, fn: str, p: Any) -> np.ndarray | None:
+        """``p`` as this model's (n_p,) parameter vector for the entry point ``fn``: None
+        for a model without parameters when ``p`` is None; InputError naming ``fn: p``
+        when one is given to a model that has none."""
+        if not self.n_p:
+            if p is not None:
+                raise InputError(
+                    f"{fn}: model '{self.name}' has no parameters, but p was given",
+                    field=f"{fn}: p",
+                    value=p,
+                    rule="only for a model with parameters",
+                )
+            return None
+        return self.parameter_vector(p)
+
     def parameter_vector(self, p: Any = None, **named: float) -> np.ndarray:
         """(n_p,) parameter vector: defaults, overridden by ``p`` (array or dict) or names.
 

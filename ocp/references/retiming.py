@@ -619,14 +619,7 @@ def retime(
             effort=np.minimum(limits.effort, eff), velocity=np.minimum(limits.velocity, vel)
         )
     max_refinements = int(positive("retime: max_refinements", max_refinements, allow_zero=True))
-    pv = dyn.parameter_vector(p) if dyn.n_p else None
-    if p is not None and not dyn.n_p:
-        raise InputError(
-            f"retime: model '{dyn.name}' has no parameters, but p was given",
-            field="retime: p",
-            value=p,
-            rule="only for a model with parameters",
-        )
+    pv = dyn.parameters_of("retime", p)
     jerk_limited = bool(np.any(np.isfinite(limits.jerk)))
     nodes = _Nodes(dyn, path, s, pv, limits, limits.jerk)
     if jerk_limited and (grid is None or isinstance(grid, (int, np.integer))):

@@ -98,14 +98,7 @@ class Controller:
                     value=p,
                     rule="only with a model",
                 )
-            if model.n_p == 0:
-                raise InputError(
-                    f"{name}: model '{model.name}' has no parameters, but p was given",
-                    field=f"{name}: p",
-                    value=p,
-                    rule="only for a model with parameters",
-                )
-            self.p = model.parameter_vector(p)
+            self.p = model.parameters_of(name, p)
 
     def __repr__(self) -> str:
         m = f", model='{self.model.name}'" if self.model is not None else ""

@@ -86,14 +86,7 @@ def feedforward(
     _check_reference(dyn, traj)
     judged = _table_limits(dyn, traj, limits)
     traj, rate = _table_rate(traj, rate)
-    pv = dyn.parameter_vector(p) if dyn.n_p else None
-    if p is not None and not dyn.n_p:
-        raise InputError(
-            f"feedforward: model '{dyn.name}' has no parameters, but p was given",
-            field="feedforward: p",
-            value=p,
-            rule="only for a model with parameters",
-        )
+    pv = dyn.parameters_of("feedforward", p)
     outs, finite = _evaluate(dyn, traj.q, traj.qd, traj.qdd, pv, compile)
     for a in outs:  # ours alone: the Trajectory shares them, no copies
         freeze(a)
