@@ -119,8 +119,21 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+class _FrameTarget(_Timed):
+    """What the frame targets share: a frame name and an ``at`` (a time, "start", "end")
+    or a ``fraction`` of T, checked and set on the frozen dataclass."""
+
+    def _set_frame_and_time(self) -> str:
+        cls = type(self).__name__
+        self._set("frame", _frame_name(cls, self.frame))
+        t, f = _at(cls, self.at, self.fraction)
+        self._set("t", t)
+        self._set("fraction", f)
+        return cls
+
+
 @dataclass(frozen=True, eq=False)
-class FramePosition(_Timed):
+class FramePosition(_FrameTarget):
     """The origin of ``frame`` at the world ``position`` at one time.
 
     Parameters
@@ -146,11 +159,7 @@ class FramePosition(_Timed):
     fraction: float | None = None
 
     def __post_init__(self):
-        cls = type(self).__name__
-        self._set("frame", _frame_name(cls, self.frame))
-        t, f = _at(cls, self.at, self.fraction)
-        self._set("t", t)
-        self._set("fraction", f)
+        cls = self._set_frame_and_time()
         self._set("position", _vec(cls, "position", self.position, 3))
 
     # what the transcription reads of every frame target
@@ -160,7 +169,7 @@ class FramePosition(_Timed):
 
 
 @dataclass(frozen=True, eq=False)
-class FramePose(_Timed):
+class FramePose(_FrameTarget):
     """The pose of ``frame`` at one time: its origin, its rotation, or where one of its
     axes points (any of these; see the module docstring for how they are imposed).
 
@@ -202,11 +211,7 @@ class FramePose(_Timed):
     direction: Any = None
 
     def __post_init__(self):
-        cls = type(self).__name__
-        self._set("frame", _frame_name(cls, self.frame))
-        t, f = _at(cls, self.at, self.fraction)
-        self._set("t", t)
-        self._set("fraction", f)
+        cls = self._set_frame_and_time()
         position, rotation = self.position, self.rotation
         if self.pose is not None:
             if position is not None or rotation is not None:
