@@ -56,6 +56,22 @@ class StageConstraints:
     delta: np.ndarray
 
 
+def _project(a, y, z, lim, bu, bl, gu, gl, zb, zg) -> None:
+    """Append the bounds of |a·s̈ + y·b + z| <= lim on b = ṡ² (the rows where a != 0 bound
+    s̈ from above and below, b's coefficient ±y/|a|; rows where a = 0 bound b alone)."""
+    live = (a != 0) & np.isfinite(lim)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(live, y / a, 0.0)
+        sg = np.sign(a)
+        bu.append(r)
+        bl.append(-r)
+        gu.append(np.where(live, (lim - sg * z) / np.abs(a), np.inf))
+        gl.append(np.where(live, (lim + sg * z) / np.abs(a), np.inf))
+    flat = (a == 0) & np.isfinite(lim)
+    zb += [np.where(flat, y, 0.0), np.where(flat, -y, 0.0)]
+    zg += [np.where(flat, lim - z, 1.0), np.where(flat, lim + z, 1.0)]
+
+
 def stage_constraints(
     delta: np.ndarray,
     X: list[np.ndarray],
@@ -87,18 +103,7 @@ def stage_constraints(
         for side in (0, 1):
             sl = slice(side, N + side)
             y, z, lim = Yk[sl], Zk[sl], Lk[sl]
-            al = Xk[sl] + side * d2 * y
-            live = (al != 0) & np.isfinite(lim)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = np.where(live, y / al, 0.0)
-                sg = np.sign(al)
-                bu.append(r)
-                bl.append(-r)
-                gu.append(np.where(live, (lim - sg * z) / np.abs(al), np.inf))
-                gl.append(np.where(live, (lim + sg * z) / np.abs(al), np.inf))
-            flat = (al == 0) & np.isfinite(lim)
-            zb += [np.where(flat, y, 0.0), np.where(flat, -y, 0.0)]
-            zg += [np.where(flat, lim - z, 1.0), np.where(flat, lim + z, 1.0)]
+            _project(Xk[sl] + side * d2 * y, y, z, lim, bu, bl, gu, gl, zb, zg)
     bm = np.minimum(bmax, B_MAX)
     inv = 1.0 / d2
     bu.append(inv)  # b + 2Δa <= bmax_{i+1}
@@ -206,17 +211,7 @@ def max_path_speed_squared(
     (M, n) per kind of bound), by the same projection as the stages; <= :data:`B_MAX`."""
     bu, gu, bl, gl, zb, zg = [], [], [], [], [], []
     for x, y, z, lim in zip(X, Y, Z, L):
-        live = (x != 0) & np.isfinite(lim)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(live, y / x, 0.0)
-            sg = np.sign(x)
-            bu.append(r)
-            bl.append(-r)
-            gu.append(np.where(live, (lim - sg * z) / np.abs(x), np.inf))
-            gl.append(np.where(live, (lim + sg * z) / np.abs(x), np.inf))
-        flat = (x == 0) & np.isfinite(lim)
-        zb += [np.where(flat, y, 0.0), np.where(flat, -y, 0.0)]
-        zg += [np.where(flat, lim - z, 1.0), np.where(flat, lim + z, 1.0)]
+        _project(x, y, z, lim, bu, bl, gu, gl, zb, zg)
     bu, gu, bl, gl = (np.hstack(v) for v in (bu, gu, bl, gl))
     M = bu.shape[0]
     c = (bu[:, :, None] + bl[:, None, :]).reshape(M, -1)
